@@ -1,0 +1,194 @@
+"""A readable summary of an episode and the anomalies found in its data (``robopaint-studio inspect``).
+
+Per-frame data is scanned in blocks so memory stays bounded whatever the episode's size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..video.errors import VideoError
+from .errors import Anomaly, EpisodeError
+from .reader import Episode
+
+BLOCK = 256
+
+
+@dataclass
+class CameraSummary:
+    name: str
+    kind: str
+    codec: str
+    container: str
+    width: int
+    height: int
+    frames: int
+    clock_frames: int
+    offset_ms: float
+    max_residual_ms: float
+    fps: float
+    relative_to: str
+
+
+@dataclass
+class Report:
+    """Everything ``inspect`` prints, as data (tests and the GUI use it too)."""
+
+    path: str
+    frames: int
+    duration_s: float
+    fps: float
+    hands: dict[str, dict[str, object]] = field(default_factory=dict)
+    objects: list[dict[str, object]] = field(default_factory=list)
+    cameras: list[CameraSummary] = field(default_factory=list)
+    conventions: dict[str, str] = field(default_factory=dict)
+    instruction: str = ""
+    meta: dict[str, str] = field(default_factory=dict)
+    anomalies: list[Anomaly] = field(default_factory=list)
+
+
+def _frame_ranges(frames: np.ndarray) -> str:
+    """``[3,4,5,9]`` -> ``"3-5, 9"`` (at most 6 ranges shown)."""
+    if frames.size == 0:
+        return ""
+    breaks = np.flatnonzero(np.diff(frames) != 1)
+    starts = np.r_[frames[0], frames[breaks + 1]]
+    ends = np.r_[frames[breaks], frames[-1]]
+    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, ends, strict=True)]
+    return ", ".join(parts[:6]) + (f", ... ({len(parts)} runs)" if len(parts) > 6 else "")
+
+
+def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> dict[str, object]:
+    hand = episode.hands[side]
+    info: dict[str, object] = {"description": hand.description, "joints": len(hand.joint_names)}
+    n = episode.n_frames
+    if hand.paths.handpose is not None:
+        pose = hand.handpose()
+        bad = np.flatnonzero(~np.isfinite(pose).all(axis=1))
+        if bad.size:
+            anomalies.append(Anomaly("nan_pose", hand.paths.handpose,
+                                     f"{bad.size} frames with non-finite wrist pose: {_frame_ranges(bad)}",
+                                     tuple(int(x) for x in bad)))
+    if hand.paths.joints is not None:
+        joints = hand.joints()
+        bad = np.flatnonzero(~np.isfinite(joints).all(axis=1))
+        if bad.size:
+            anomalies.append(Anomaly("nan_joints", hand.paths.joints,
+                                     f"{bad.size} frames with non-finite joints: {_frame_ranges(bad)}",
+                                     tuple(int(x) for x in bad)))
+    layout = hand.tactile_layout
+    if layout is not None:
+        info["pads"] = {p.name: p.taxels if p.taxels is not None else "total only" for p in layout.pads}
+        lo = np.full(layout.width, np.inf, np.float32)
+        hi = np.full(layout.width, -np.inf, np.float32)
+        peak = dict.fromkeys(layout.names, 0.0)
+        for start in range(0, n, BLOCK):
+            rows = hand.tactile_rows(slice(start, min(n, start + BLOCK)))
+            lo = np.minimum(lo, np.nanmin(rows, axis=0))
+            hi = np.maximum(hi, np.nanmax(rows, axis=0))
+            for pad, frames in hand.tactile(slice(start, min(n, start + BLOCK))).items():
+                peak[pad] = max(peak[pad], float(np.nanmax(frames.total)))
+        info["peak_force"] = peak
+        if n > 1:
+            for pad in layout.pads:
+                span = hi[pad.offset : pad.offset + pad.width] - lo[pad.offset : pad.offset + pad.width]
+                if np.all(span == 0):
+                    value = float(lo[pad.offset : pad.offset + pad.width].mean())
+                    anomalies.append(Anomaly("stuck_pad", f"{hand.paths.tactile}:{pad.name}",
+                                             f"{side} pad {pad.name} never changes over {n} frames "
+                                             f"(mean value {value:.3g}): sensor stuck or disconnected"))
+    return info
+
+
+def inspect_episode(episode: Episode, *, check_video: bool = True) -> Report:
+    """Summarise ``episode`` and scan it for anomalies (NaN poses, invalid object frames, stuck pads,
+    unreadable video payloads, clocks)."""
+    anomalies = list(episode.anomalies)
+    report = Report(path=str(episode.path), frames=episode.n_frames, duration_s=episode.duration_s, fps=episode.fps,
+                    instruction=episode.instruction, meta=dict(episode.meta), anomalies=anomalies)
+    for side in episode.hands:
+        try:
+            report.hands[side] = _scan_hand(episode, side, anomalies)
+        except EpisodeError as exc:
+            anomalies.append(Anomaly("unreadable", exc.h5path, str(exc)))
+    for obj in episode.objects:
+        try:
+            valid = obj.valid()
+        except EpisodeError as exc:
+            anomalies.append(Anomaly("unreadable", obj.path, str(exc)))
+            continue
+        invalid = np.flatnonzero(~valid)
+        report.objects.append({"name": obj.name, "id": obj.object_id, "valid_frames": int(valid.sum())})
+        if invalid.size:
+            anomalies.append(Anomaly("invalid_object", obj.path,
+                                     f"object {obj.name!r} invalid in {invalid.size} frames: {_frame_ranges(invalid)}",
+                                     tuple(int(x) for x in invalid)))
+    for cam in episode.cameras:
+        codec = container = "?"
+        frames = 0
+        if check_video and cam.has_video:
+            try:
+                video = cam.video()
+                video.ensure_index()
+                codec, container, frames = video.codec, video.container, video.num_frames
+            except VideoError as exc:
+                anomalies.append(Anomaly("video", cam.paths.data or cam.name, f"{cam.name}: {exc}"))
+        offset = residual = 0.0
+        clock_frames = 0
+        fps = 0.0
+        try:
+            ts = cam.timestamps_us
+            clock_frames = int(ts.size)
+            if ts.size > 1:
+                fps = (ts.size - 1) / ((ts[-1] - ts[0]) * 1e-6)
+            alignment = cam.alignment()
+            offset = alignment.offset_us / 1000.0
+            residual = alignment.max_abs_residual_us / 1000.0
+            if frames and clock_frames != frames:
+                anomalies.append(Anomaly("clock", cam.paths.timestamp or cam.name,
+                                         f"{cam.name}: {clock_frames} timestamps but {frames} video frames"))
+        except (EpisodeError, ValueError) as exc:
+            anomalies.append(Anomaly("clock", cam.paths.timestamp or cam.name, f"{cam.name}: {exc}"))
+        report.cameras.append(CameraSummary(cam.name, cam.kind, codec, container, cam.width, cam.height, frames,
+                                            clock_frames, offset, residual, fps, cam.relative_to))
+    probe = episode.extrinsics_probe
+    report.conventions = {
+        "extrinsics": probe.describe() if probe is not None else f"{episode.extrinsics_convention} (set by hand)",
+        "depth_unit": episode.depth_unit,
+        "quaternion": "wxyz (stored [x, y, z, qw, qx, qy, qz])",
+    }
+    return report
+
+
+def format_report(report: Report) -> str:
+    """The report as text for a terminal."""
+    lines = [
+        f"Episode   {report.path}",
+        f"Frames    {report.frames} over {report.duration_s:.2f} s ({report.fps:.2f} Hz reference clock)",
+    ]
+    if report.instruction:
+        lines.append(f"Task      {report.instruction}")
+    if report.meta:
+        lines.append("Meta      " + "; ".join(f"{k}={v}" for k, v in sorted(report.meta.items())))
+    for side, info in report.hands.items():
+        pads = info.get("pads", {})
+        lines.append(f"Hand      {side}: {info['description'] or '?'}, {info['joints']} joints, {len(pads)} pads")
+        if pads:
+            peak = info.get("peak_force", {})
+            lines.append("          pads " + ", ".join(f"{p}({t}, peak {peak.get(p, 0):.1f})" for p, t in pads.items()))
+    for obj in report.objects:
+        lines.append(f"Object    {obj['name']} (id {obj['id']}): valid in {obj['valid_frames']}/{report.frames} frames")
+    lines.append("Cameras")
+    lines.append(f"  {'name':<16}{'codec':<7}{'container':<10}{'size':<11}{'frames':>7}{'clock':>7}{'Hz':>7}"
+                 f"{'offset ms':>11}{'max res ms':>11}")
+    for c in report.cameras:
+        lines.append(f"  {c.name:<16}{c.codec:<7}{c.container:<10}{f'{c.width}x{c.height}':<11}{c.frames:>7}"
+                     f"{c.clock_frames:>7}{c.fps:>7.1f}{c.offset_ms:>11.1f}{c.max_residual_ms:>11.1f}")
+    lines.append("Conventions")
+    for key, value in report.conventions.items():
+        lines.append(f"  {key:<11} {value}")
+    lines.append(f"Anomalies ({len(report.anomalies)})" if report.anomalies else "Anomalies none")
+    lines.extend(f"  {a}" for a in report.anomalies)
+    return "\n".join(lines)
