@@ -204,7 +204,7 @@ def probe_layout(f: h5py.File, *, file_label: str) -> Layout:
     """
     root = None
     for candidate in ROOT_CANDIDATES:
-        group = f[candidate] if candidate else f
+        group = f.get(candidate) if candidate else f
         if isinstance(group, h5py.Group) and isinstance(group.get("observation"), h5py.Group):
             root = _join(candidate) if candidate else ""
             break
