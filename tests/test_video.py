@@ -55,8 +55,7 @@ def assert_is_frame(img: np.ndarray, k: int) -> None:
 
 @pytest.fixture(scope="module")
 def payloads() -> dict[tuple[str, str], bytes]:
-    return {cfg: encode_frames(FRAMES, codec=cfg[0], container=cfg[1], gop=GOP, bframes=3, crf=18)
-            for cfg in CONFIGS}
+    return {cfg: encode_frames(FRAMES, codec=cfg[0], container=cfg[1], gop=GOP, bframes=3, crf=18) for cfg in CONFIGS}
 
 
 @pytest.fixture
@@ -153,17 +152,21 @@ def test_errors(payloads, h5ds, tmp_path):
 def test_truncated_payload(cfg, payloads, h5ds, tmp_path):
     """Cut in half: num_frames counts what is there; frames before the cut decode exactly.
 
-    The last access unit of a cut Annex-B stream is partial, so the final frame may be damaged (or raise)."""
+    Matroska: pts gaps after the cut are trimmed, every counted frame is exact.  Annex-B (no timestamps): the
+    last access unit is partial and B-frames whose references were cut are missing, so the final
+    ``bframes + 2`` frames may be damaged or misnumbered (or raise VideoError)."""
     data = payloads[cfg]
+    tail = 5 if cfg[1] == "annexb" else 0
     with open_stream(h5ds(data[: len(data) // 2]), tmp_path) as vs:
         n = vs.num_frames
         assert N // 4 < n < N
-        for k in range(n - 1):
+        for k in range(n - tail):
             assert_is_frame(vs.frame(k), k)
-        try:
-            vs.frame(n - 1)
-        except VideoError as e:
-            assert "could not be decoded" in str(e)
+        for k in range(n - tail, n):
+            try:
+                assert vs.frame(k).shape == (H, W, 3)
+            except VideoError as e:
+                assert "could not be decoded" in str(e)
 
 
 def test_truncated_mp4_is_a_clear_error(payloads):

@@ -1,0 +1,135 @@
+"""Incremental H.265/H.264 encoding to Annex-B, Matroska or MP4 through PyAV (closed, long GOPs)."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Iterable
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, BinaryIO, Literal
+
+import av
+import numpy as np
+
+from .errors import VideoError
+
+_ENCODER = {"hevc": "libx265", "h264": "libx264"}
+
+
+class VideoEncoder:
+    """Encode RGB frames one by one.
+
+    Closed GOPs of exactly ``gop`` frames (x265 ``open-gop=0``, x264 ``open_gop=0``, scene-cut keyframes off
+    unless ``scenecut=True``), so decoding from any keyframe yields that keyframe's display index onwards.
+    ``bframes=None`` keeps the encoder's preset default.
+    """
+
+    def __init__(
+        self,
+        out: BinaryIO | str | Path,
+        *,
+        codec: Literal["hevc", "h264"],
+        container: Literal["annexb", "matroska", "mp4"],
+        width: int,
+        height: int,
+        fps: float,
+        gop: int = 250,
+        crf: int = 28,
+        preset: str = "ultrafast",
+        bframes: int | None = None,
+        scenecut: bool = False,
+        threads: int | None = None,
+    ) -> None:
+        if codec not in _ENCODER:
+            raise VideoError(f"expected codec 'hevc' or 'h264', got {codec!r}")
+        if container not in ("annexb", "matroska", "mp4"):
+            raise VideoError(f"expected container 'annexb', 'matroska' or 'mp4', got {container!r}")
+        if width % 2 or height % 2 or width <= 0 or height <= 0:
+            raise VideoError(f"expected positive even frame sizes for yuv420p, got {width}x{height}")
+        self.width, self.height = int(width), int(height)
+        fmt = codec if container == "annexb" else container
+        self._own = isinstance(out, str | Path)
+        self._out = open(out, "wb") if self._own else out  # noqa: SIM115 - closed in close()
+        self._oc = av.open(self._out, mode="w", format=fmt)
+        rate = Fraction(fps).limit_denominator(1001)
+        st = self._oc.add_stream(_ENCODER[codec], rate=rate)
+        st.width, st.height, st.pix_fmt = self.width, self.height, "yuv420p"
+        st.time_base = 1 / rate
+        if threads is not None:
+            st.codec_context.thread_count = threads
+        opts: dict[str, str] = {"preset": preset, "crf": str(crf)}
+        if codec == "hevc":
+            params = [f"keyint={gop}", f"min-keyint={gop}", "open-gop=0", "log-level=error"]
+            if not scenecut:
+                params.append("scenecut=0")
+            if bframes is not None:
+                params += [f"bframes={bframes}", "b-adapt=0"]
+            opts["x265-params"] = ":".join(params)
+            if container == "mp4":
+                st.codec_context.codec_tag = "hvc1"
+        else:
+            params = [f"keyint={gop}", f"min-keyint={gop}", "open-gop=0"]
+            if not scenecut:
+                params.append("scenecut=0")
+            if bframes is not None:
+                params += [f"bframes={bframes}", "b-adapt=0"]
+            opts["x264-params"] = ":".join(params)
+        st.options = opts
+        self._st = st
+        self._n = 0
+        self._closed = False
+
+    @property
+    def frames_added(self) -> int:
+        """Frames passed to :meth:`add` so far."""
+        return self._n
+
+    def add(self, frame_rgb: np.ndarray) -> None:
+        """Encode one (height, width, 3) uint8 RGB frame."""
+        if self._closed:
+            raise VideoError("encoder already closed")
+        a = np.asarray(frame_rgb)
+        if a.shape != (self.height, self.width, 3) or a.dtype != np.uint8:
+            raise VideoError(f"expected a ({self.height}, {self.width}, 3) uint8 RGB frame, got {a.shape} {a.dtype}")
+        vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(a), format="rgb24")
+        vf.pts = self._n
+        self._n += 1
+        for pkt in self._st.encode(vf):
+            self._oc.mux(pkt)
+
+    def close(self) -> None:
+        """Flush the encoder and finish the container (closes ``out`` only if it was a path)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            for pkt in self._st.encode():
+                self._oc.mux(pkt)
+        finally:
+            self._oc.close()
+            if self._own:
+                self._out.close()
+
+    def __enter__(self) -> VideoEncoder:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def encode_frames(frames: Iterable[np.ndarray], **kw: Any) -> bytes:
+    """Encode ``frames`` into bytes; ``width``/``height`` default to the first frame's size."""
+    it = iter(frames)
+    try:
+        first = np.asarray(next(it))
+    except StopIteration:
+        raise VideoError("expected at least one frame to encode") from None
+    kw.setdefault("height", first.shape[0])
+    kw.setdefault("width", first.shape[1])
+    kw.setdefault("fps", 30.0)
+    buf = io.BytesIO()
+    with VideoEncoder(buf, **kw) as enc:
+        enc.add(first)
+        for f in it:
+            enc.add(f)
+    return buf.getvalue()
