@@ -107,7 +107,11 @@ def _camera_by_key(rig, key: str):
 
 
 def _stream_key(cam) -> str:
-    return cam.name if cam.kind == "rgb" else f"{cam.name}/{cam.kind.removeprefix('rgbd_')}"
+    """The reader's stream name: ``RGB_Camera{i}`` or ``RGBD_{i}/{color,left,right}``."""
+    if cam.kind == "rgb":
+        return cam.name
+    stream = cam.kind.removeprefix("rgbd_")
+    return f"{cam.name.removesuffix('_' + stream)}/{stream}"
 
 
 def _render_stream(job: _StreamJob) -> tuple[str, int]:
@@ -156,19 +160,19 @@ def _stream_times_us(rng: np.random.Generator, obs_us: np.ndarray, cam) -> np.nd
     return np.round(np.concatenate([lead, obs_us]) + offset).astype(np.int64)
 
 
-def _tactile_rows(model, script, states, layout: TactileLayout, side: str) -> np.ndarray:
-    from .tactile import glove_tactile
-
+def _tactile_rows(script, states, layout: TactileLayout) -> dict[str, np.ndarray]:
+    """Per side, (n, width) tactile rows in ``layout`` (stored pad order) from the script's contact model."""
     n = len(states)
-    pads: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    pads: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {"right": {}, "left": {}}
     for i, state in enumerate(states):
-        per_pad = glove_tactile(model, state, side=side, script=script, frame_index=i)
-        for name, (header, forces) in per_pad.items():
-            if name not in pads:
-                pads[name] = (np.zeros((n, HEADER_WIDTH), np.float32), np.zeros((n, *forces.shape), np.float32))
-            pads[name][0][i] = header
-            pads[name][1][i] = forces
-    return encode_pads(layout, pads, n)
+        for side, (forces, headers) in script.tactile(state, noise_key=i).items():
+            for name in layout.names:
+                if name not in pads[side]:
+                    pads[side][name] = (np.zeros((n, HEADER_WIDTH), np.float32),
+                                        np.zeros((n, *forces[name].shape), np.float32))
+                pads[side][name][0][i] = headers[name]
+                pads[side][name][1][i] = forces[name]
+    return {side: encode_pads(layout, per_pad, n) for side, per_pad in pads.items()}
 
 
 def _audio(rng: np.random.Generator, duration: float) -> np.ndarray:
@@ -198,8 +202,10 @@ def generate_sample(
     rig, script = _scene(options)
     clocks = _make_clocks(rng, options.duration)
     obs_us = clocks["observation"]
-    n = obs_us.size
-    to_s = (lambda us: (np.asarray(us, dtype=np.float64) - obs_us[0]) * 1e-6)
+
+    def to_s(us: np.ndarray) -> np.ndarray:
+        return (np.asarray(us, dtype=np.float64) - obs_us[0]) * 1e-6
+
     states = [script.state_at(float(t)) for t in to_s(obs_us)]
 
     gloves = {side: GloveModel.load(side=side) for side in ("right", "left")}
@@ -275,10 +281,11 @@ def _write_tree(f: h5py.File, options: SampleOptions, rig, script, states, obs_u
     audio.attrs["txt"] = INSTRUCTION
 
     action = root.create_group("action")
+    tactile_rows = _tactile_rows(script, states, layout)
     for side in ("right", "left"):
         glove = gloves[side]
         joints, poses = _stack_hand(states, side, glove)
-        tactile = _tactile_rows(glove, script, states, layout, side)
+        tactile = tactile_rows[side]
         common = dict(joint_names=STORED_JOINT_ORDER, description=f"exoskeleton_hand_{side}_2_0_description")
         write_hand(obs.create_group(f"{side}hand"), joints=joints, handpose=poses, tactile=tactile,
                    sensor_names=layout.names, sensor_lengths=[p.width for p in layout.pads], **common)
@@ -288,7 +295,7 @@ def _write_tree(f: h5py.File, options: SampleOptions, rig, script, states, obs_u
     for k, spec in enumerate(script.objects):
         T = np.stack([s.T_world_obj[spec.name] for s in states])
         valid = np.array([s.obj_valid[spec.name] for s in states])
-        write_object(obs, index=k, name=spec.name, object_id=str(spec.object_id), T_world_obj=T, valid=valid)
+        write_object(obs, index=k, name=spec.name, object_id=str(spec.obj_id), T_world_obj=T, valid=valid)
 
     image = obs.create_group("image")
     image.attrs["checked_cam_name"] = f"Camera{rig.rgb[0].name.removeprefix('RGB_Camera')}"
