@@ -15,7 +15,7 @@ from robopaint_studio.episode import EpisodeError, open_episode
 from robopaint_studio.episode.inspect import format_report, inspect_episode
 from robopaint_studio.geometry import invert_transform
 
-from .df2_factory import N, PAD_TAXELS, rgb_camera_pose, wrist_positions, write_tiny_episode
+from .df2_factory import PAD_TAXELS, N, rgb_camera_pose, wrist_positions, write_tiny_episode
 
 
 @pytest.fixture(scope="module")

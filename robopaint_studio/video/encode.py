@@ -50,7 +50,8 @@ class VideoEncoder:
         fmt = codec if container == "annexb" else container
         self._own = isinstance(out, str | Path)
         self._out = open(out, "wb") if self._own else out  # noqa: SIM115 - closed in close()
-        self._oc = av.open(self._out, mode="w", format=fmt)
+        # bitexact: no random segment UID or muxing date, so the same frames always give the same bytes.
+        self._oc = av.open(self._out, mode="w", format=fmt, options={"fflags": "+bitexact"})
         rate = Fraction(fps).limit_denominator(1001)
         st = self._oc.add_stream(_ENCODER[codec], rate=rate)
         st.width, st.height, st.pix_fmt = self.width, self.height, "yuv420p"
