@@ -98,13 +98,17 @@ def test_tactile_grasp(script):
     # The stuck pad reads the same at every instant.
     np.testing.assert_array_equal(before["right"][0]["X22L"], during["right"][0]["X22L"])
     assert before["right"][0]["X22L"].any()
-    # Widths follow 30 + 3 x taxels.
-    from robopaint_studio.sample.tactile import pack_tactile_row
+    # Widths follow 30 + 3 x taxels, and the stored layout decodes back to the same forces.
+    from robopaint_studio.episode.tactile import TactileLayout, decode_pad, encode_pads
 
     names = list(script.models["right"].pad_names)
-    row, lengths = pack_tactile_row(*during["right"], names)
     counts = script.models["right"].taxel_counts()
-    assert lengths == [30 + 3 * counts[p] for p in names] and row.shape == (sum(lengths),)
+    lengths = [30 + 3 * counts[p] for p in names]
+    layout = TactileLayout.from_attributes(names, lengths, sum(lengths))
+    forces, headers = during["right"]
+    row = encode_pads(layout, {p: (headers[p][None], forces[p][None]) for p in names}, 1)
+    assert row.shape == (1, sum(lengths))
+    np.testing.assert_allclose(decode_pad(row, layout.pad("M6L")).forces[0], forces["M6L"], rtol=1e-6, atol=1e-6)
 
 
 def test_projection_consistency(rig, script, renderer):

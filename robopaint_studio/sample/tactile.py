@@ -120,15 +120,3 @@ def glove_tactile(
         h[1] = float((f[:, 2] > CONTACT_THRESHOLD).sum())
         headers[pad] = h
     return forces, headers
-
-
-def pack_tactile_row(forces: dict[str, np.ndarray], headers: dict[str, np.ndarray],
-                     sensor_names: Sequence[str]) -> tuple[np.ndarray, list[int]]:
-    """One DF-2 tactile row: per sensor ``30 header values + 3 x taxels``, concatenated in ``sensor_names``
-    order; returns (row float32, sensor_lengths)."""
-    parts, lengths = [], []
-    for name in sensor_names:
-        part = np.concatenate([headers[name], forces[name].ravel()])
-        parts.append(part)
-        lengths.append(len(part))
-    return np.concatenate(parts).astype(np.float32), lengths
