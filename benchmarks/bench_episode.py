@@ -41,6 +41,7 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=100, help="random frames per camera")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--fresh-index", action="store_true", help="delete cached indexes first")
+    parser.add_argument("--no-proxy", dest="proxy", action="store_false", help="skip the MJPEG proxy figures")
     args = parser.parse_args()
 
     from robopaint_studio.paths import cache_dir
@@ -96,9 +97,23 @@ def main() -> int:
         seq_ms = (time.perf_counter() - t) / 30 * 1000
         budget = 100 if cam.kind == "rgb" else 40
         print(f"{cam.name:<16} {video.codec:<5} {cam.width}x{cam.height} {n} frames | index {index_s * 1000:.0f} ms"
-              f"{' (cached)' if cached else ''} | random p50 {np.percentile(lat_ms, 50):.1f} ms "
+              f"{' (cached)' if cached else ''} | direct random p50 {np.percentile(lat_ms, 50):.1f} ms "
               f"p95 {np.percentile(lat_ms, 95):.1f} ms (budget {budget}) | sequential {seq_ms:.1f} ms/frame | "
-              f"thumbnail {thumb_ms:.1f} ms")
+              f"thumbnail {thumb_ms:.1f} ms", flush=True)
+        if args.proxy:
+            t = time.perf_counter()
+            proxied = cam.video(proxy=True)
+            proxied.wait_proxy()
+            build_s = time.perf_counter() - t
+            lat = []
+            for k in rng.integers(0, n, size=args.frames):
+                t = time.perf_counter()
+                proxied.frame(int(k))
+                lat.append(time.perf_counter() - t)
+            lat_ms = np.array(lat) * 1000
+            print(f"{'':<16} proxy ready after {build_s:.1f} s (built once into the cache) | proxy random "
+                  f"p50 {np.percentile(lat_ms, 50):.1f} ms p95 {np.percentile(lat_ms, 95):.1f} ms (budget {budget})",
+                  flush=True)
     print(f"resident memory after opening and reading {args.frames} random frames from {len(chosen)} cameras: "
           f"{rss_mb():.0f} MB now, peak {peak_rss_mb():.0f} MB (budget 400 MB; {rss0:.0f} MB before opening)")
     ep.close()

@@ -286,3 +286,34 @@ def test_probe_horizon_cue_breaks_in_view_ties():
         probe = probe_extrinsics([c for conv, c in cams if conv == convention], points)
         assert probe.chosen == convention and probe.decisive, probe.describe()
         assert probe.decided_by == "horizon"
+
+
+def test_reads_df2r_robot_hand_layout(tmp_path):
+    """DF-2R: robot-hand joints seen 17 wide with a leading empty name, 11 tactile pads 3750 wide."""
+    from robopaint_studio.episode.writer import write_hand
+
+    path = tmp_path / "episode_000001_120000_R1_S01_dh13.hdf5"
+    n = 6
+    names = [""] + [f"right_{f}_joint_{i}" for f in ("index", "middle", "ring", "thumb") for i in range(4)]
+    pads = [f"right_{f}_tactile_link_{i}" for f in ("index", "middle", "ring") for i in range(3)]
+    pads += ["right_thumb_tactile_link_0", "right_thumb_tactile_link_1"]
+    taxels = [100, 110, 120, 100, 110, 120, 100, 110, 120, 25, 125]
+    assert sum(taxels) == 1140
+    with h5py.File(path, "w") as f:
+        obs = f.create_group("dataset/observation")
+        obs.create_dataset("aligned_timestamp", data=np.arange(n, dtype=np.int64) * 33_333)
+        joints = np.zeros((n, 17))
+        joints[:, 1:] = np.linspace(0, 1, 16)
+        pose = np.tile([0, 0, 0.8, 1, 0, 0, 0], (n, 1))
+        write_hand(obs.create_group("righthand"), joints=joints, joint_names=names, handpose=pose,
+                   description="dexh13_hand_right_description", tactile=np.ones((n, 3750)),
+                   sensor_names=pads, sensor_lengths=[30 + 3 * t for t in taxels])
+    with open_episode(path) as ep:
+        hand = ep.hands["right"]
+        assert hand.description == "dexh13_hand_right_description"
+        assert hand.joints().shape == (n, 17)
+        q = hand.joints_by_name(names[1:])
+        np.testing.assert_allclose(q[0], np.linspace(0, 1, 16), atol=1e-6)
+        assert hand.tactile_layout.width == 3750
+        assert sum(p.taxels for p in hand.tactile_layout.pads) == 1140
+        assert "left" not in ep.hands and ep.cameras == []

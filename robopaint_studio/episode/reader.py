@@ -206,9 +206,9 @@ class Camera:
     def has_video(self) -> bool:
         return self.paths.data is not None
 
-    def video(self) -> VideoStream:
-        """The decoded stream (opened once, cached on the episode)."""
-        return self._episode.video(self.name)
+    def video(self, *, proxy: bool = False) -> VideoStream:
+        """The decoded stream (opened once, cached on the episode); see :meth:`Episode.video`."""
+        return self._episode.video(self.name, proxy=proxy)
 
 
 @dataclass
@@ -277,16 +277,23 @@ class Episode:
                 return cam
         raise KeyError(f"{self.label}: no camera {name!r}; cameras are {', '.join(c.name for c in self.cameras)}")
 
-    def video(self, name: str) -> VideoStream:
+    def video(self, name: str, *, proxy: bool = False) -> VideoStream:
+        """The decoded stream of camera ``name``, opened once per episode.
+
+        ``proxy=True`` also builds (once, in the background, into the user cache) an all-intra MJPEG copy that
+        serves random access quickly: long-GOP streams otherwise decode up to a whole GOP per random frame.
+        """
         from ..video.stream import VideoStream
 
         cam = self.camera(name)
+        if cam.name in self._videos and proxy and not self._videos[cam.name].proxy_requested:
+            self._videos.pop(cam.name).close()
         if cam.name not in self._videos:
             if cam.paths.data is None:
                 raise EpisodeError(self.label, cam.group + "/data", "a 1-D uint8 video payload")
             ds = self._src.dataset(cam.paths.data)
             self._videos[cam.name] = VideoStream(
-                ds, key=f"{self.path.resolve()}:{cam.paths.data}", label=f"{self.label}:{cam.paths.data}"
+                ds, key=f"{self.path.resolve()}:{cam.paths.data}", label=f"{self.label}:{cam.paths.data}", proxy=proxy
             )
         return self._videos[cam.name]
 

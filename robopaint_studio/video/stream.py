@@ -144,6 +144,7 @@ class VideoStream:
         key: str | None = None,
         cache_dir: str | Path | None = None,
         lru_frames: int = 32,
+        lru_bytes: int = 48 << 20,
         label: str | None = None,
         index_cache: bool = True,
         threads: int = 0,
@@ -161,6 +162,9 @@ class VideoStream:
         self.skip_nonref = skip_nonref
         self._lru: OrderedDict[tuple[int, int | None], np.ndarray] = OrderedDict()
         self._lru_max = max(0, lru_frames)
+        # Bounded in bytes too: 32 full 1920x1200 frames would be 220 MB per camera.
+        self._lru_bytes_max = max(0, lru_bytes)
+        self._lru_bytes = 0
         self.lru_hits = 0
         self.decoder_restarts = 0  # decoders (re)started at a seek point; sequential access keeps one going
         self._index: FrameIndex | None = None
@@ -181,6 +185,11 @@ class VideoStream:
             from .proxy import ProxyBuilder
 
             self._proxy = ProxyBuilder(self, max_width=proxy_max_width, quality=proxy_quality)
+
+    @property
+    def proxy_requested(self) -> bool:
+        """Whether this stream builds / serves an MJPEG proxy."""
+        return self._proxy is not None
 
     # -- index ------------------------------------------------------------------------------------------
     def _msg(self, text: str) -> str:
@@ -265,10 +274,11 @@ class VideoStream:
             if arr is None:
                 arr = self._convert(self._decode_to(k), mw)
             arr.flags.writeable = False
-            if self._lru_max:
+            if self._lru_max and arr.nbytes <= self._lru_bytes_max:
                 self._lru[(k, mw)] = arr
-                while len(self._lru) > self._lru_max:
-                    self._lru.popitem(last=False)
+                self._lru_bytes += arr.nbytes
+                while len(self._lru) > self._lru_max or self._lru_bytes > self._lru_bytes_max:
+                    self._lru_bytes -= self._lru.popitem(last=False)[1].nbytes
             return arr
 
     def _size_for(self, mw: int | None) -> tuple[int, int]:
@@ -355,6 +365,7 @@ class VideoStream:
             self._drop_cursor()
             self._held = None
             self._lru.clear()
+            self._lru_bytes = 0
 
     def __enter__(self) -> VideoStream:
         return self
