@@ -19,18 +19,11 @@ from pathlib import Path
 import numpy as np
 
 
-def rss_mb() -> float:
+def memory_mb(field: str = "VmRSS") -> float:
+    """This process's resident memory (``VmRSS``) or its peak (``VmHWM``) in MB."""
     with open("/proc/self/status") as f:
         for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
-
-
-def peak_rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmHWM:"):
+            if line.startswith(field + ":"):
                 return int(line.split()[1]) / 1024
     return float("nan")
 
@@ -61,7 +54,7 @@ def main() -> int:
 
     from robopaint_studio.episode import open_episode
 
-    rss0 = rss_mb()
+    rss0 = memory_mb()
     t = time.perf_counter()
     ep = open_episode(path)
     open_s = time.perf_counter() - t
@@ -115,7 +108,7 @@ def main() -> int:
                   f"p50 {np.percentile(lat_ms, 50):.1f} ms p95 {np.percentile(lat_ms, 95):.1f} ms (budget {budget})",
                   flush=True)
     print(f"resident memory after opening and reading {args.frames} random frames from {len(chosen)} cameras: "
-          f"{rss_mb():.0f} MB now, peak {peak_rss_mb():.0f} MB (budget 400 MB; {rss0:.0f} MB before opening)")
+          f"{memory_mb():.0f} MB now, peak {memory_mb("VmHWM"):.0f} MB (budget 400 MB; {rss0:.0f} MB before opening)")
     ep.close()
     return 0
 

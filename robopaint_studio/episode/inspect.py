@@ -64,19 +64,15 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> dict[st
     hand = episode.hands[side]
     info: dict[str, object] = {"description": hand.description, "joints": len(hand.joint_names)}
     n = episode.n_frames
-    if hand.paths.handpose is not None:
-        pose = hand.handpose()
-        bad = np.flatnonzero(~np.isfinite(pose).all(axis=1))
+    for kind, path, read, what in (
+        ("nan_pose", hand.paths.handpose, hand.handpose, "wrist pose"),
+        ("nan_joints", hand.paths.joints, hand.joints, "joints"),
+    ):
+        if path is None:
+            continue
+        bad = np.flatnonzero(~np.isfinite(read()).all(axis=1))
         if bad.size:
-            anomalies.append(Anomaly("nan_pose", hand.paths.handpose,
-                                     f"{bad.size} frames with non-finite wrist pose: {_frame_ranges(bad)}",
-                                     tuple(int(x) for x in bad)))
-    if hand.paths.joints is not None:
-        joints = hand.joints()
-        bad = np.flatnonzero(~np.isfinite(joints).all(axis=1))
-        if bad.size:
-            anomalies.append(Anomaly("nan_joints", hand.paths.joints,
-                                     f"{bad.size} frames with non-finite joints: {_frame_ranges(bad)}",
+            anomalies.append(Anomaly(kind, path, f"{bad.size} frames with non-finite {what}: {_frame_ranges(bad)}",
                                      tuple(int(x) for x in bad)))
     layout = hand.tactile_layout
     if layout is not None:
