@@ -108,7 +108,7 @@ def main() -> int:
                   f"p50 {np.percentile(lat_ms, 50):.1f} ms p95 {np.percentile(lat_ms, 95):.1f} ms (budget {budget})",
                   flush=True)
     print(f"resident memory after opening and reading {args.frames} random frames from {len(chosen)} cameras: "
-          f"{memory_mb():.0f} MB now, peak {memory_mb("VmHWM"):.0f} MB (budget 400 MB; {rss0:.0f} MB before opening)")
+          f"{memory_mb():.0f} MB now, peak {memory_mb('VmHWM'):.0f} MB (budget 400 MB; {rss0:.0f} MB before opening)")
     ep.close()
     return 0
 
