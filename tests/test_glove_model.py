@@ -11,8 +11,8 @@ from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GLOVE_PAD_NAMES, GloveModel
 from robopaint_studio.paths import ASSETS_DIR
 
-REPO = Path(__file__).resolve().parents[1]
-VENDOR = REPO.parent / "shared" / "vendor" / "px_omnisharing"
+from .vendor_data import rot_angle_deg, vendor_path
+
 SIDES = ("right", "left")
 
 EXPECTED_COUNTS = {
@@ -23,21 +23,13 @@ EXPECTED_COUNTS = {
 
 
 def vendor_desc(side: str) -> Path:
-    d = VENDOR / "urdfs" / f"exoskeleton_hand_{side}_description"
-    if not d.is_dir():
-        pytest.skip(f"vendor glove description not available at {d}")
-    return d
+    return vendor_path("urdfs", f"exoskeleton_hand_{side}_description")
 
 
 def vendor_urdf(side: str) -> Path:
     return vendor_desc(side) / "urdf" / f"exoskeleton_hand_{side}_description.urdf"
 
 
-def rot_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
-    """(n,) rotation angle of Ra^T Rb for (n, 3, 3) stacks."""
-    M = np.einsum("nji,njk->nik", Ra, Rb)
-    c = (np.trace(M, axis1=1, axis2=2) - 1.0) / 2.0
-    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
 @pytest.fixture(scope="module", params=SIDES)

@@ -6,22 +6,32 @@ By default the project's own model is loaded (``assets/glove/exoskeleton_glove_{
 
 Frames: every pose is ``T_base_x`` (4x4, metres) with base = the glove's ``base_link``; pad frames have z =
 outward surface normal. The glove base_link sits at ``T_world_wrist @ T_WRIST_BASE`` (see
-:mod:`robopaint_studio.models.frames`).
+:mod:`robopaint_studio.models.frames`). FK, Jacobians and taxels come from
+:class:`robopaint_studio.models.kinematic_model.KinematicModel`.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
+from robopaint_studio.models.kinematic_model import (
+    GeomPrimitive,
+    KinematicModel,
+    add_fixed_frame,
+    apply_anchor_dir,
+    fixed_child_origin,
+    load_taxel_npz,
+    load_urdf_kinematics,
+    parse_visuals,
+)
 from robopaint_studio.paths import ASSETS_DIR
+
+__all__ = ["GLOVE_JOINT_NAMES", "GLOVE_PAD_NAMES", "GeomPrimitive", "GloveModel", "PALM_PAD", "BASE_LINK"]
 
 #: The 29 glove joints in the order of the vendor's (right-hand) ``controller_joint_names``. Recorded files may
 #: store them in another order (J, M, X, S, Z, W): always index by name.
@@ -42,84 +52,8 @@ GLOVE_ASSETS = ASSETS_DIR / "glove"
 Side = Literal["right", "left"]
 
 
-@dataclass(frozen=True)
-class GeomPrimitive:
-    """One visual of a link: ``kind`` is "box" (size = full edges), "cylinder" (radius, length), "sphere"
-    (radius) or "mesh" (size = scale, ``filename`` as written in the URDF); ``T_link_geom`` is 4x4."""
-
-    link: str
-    kind: str
-    size: tuple[float, ...]
-    T_link_geom: np.ndarray
-    rgba: tuple[float, float, float, float]
-    filename: str | None = None
-
-
-def _origin(el: ET.Element | None) -> np.ndarray:
-    """4x4 from a URDF ``<origin xyz rpy>`` (fixed-axis roll-pitch-yaw: R = Rz(y) Ry(p) Rx(r))."""
-    T = np.eye(4)
-    if el is None:
-        return T
-    xyz = [float(v) for v in el.get("xyz", "0 0 0").split()]
-    rpy = [float(v) for v in el.get("rpy", "0 0 0").split()]
-    T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
-    T[:3, 3] = xyz
-    return T
-
-
-def _parse_visuals(root: ET.Element) -> list[GeomPrimitive]:
-    materials = {}
-    for m in root.findall("material"):
-        c = m.find("color")
-        if c is not None and m.get("name"):
-            materials[m.get("name")] = tuple(float(v) for v in c.get("rgba", "0.7 0.7 0.7 1").split())
-    out: list[GeomPrimitive] = []
-    for link in root.findall("link"):
-        for vis in link.findall("visual"):
-            geom = vis.find("geometry")
-            if geom is None or len(geom) == 0:
-                continue
-            g = geom[0]
-            rgba: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
-            mat = vis.find("material")
-            if mat is not None:
-                c = mat.find("color")
-                if c is not None:
-                    rgba = tuple(float(v) for v in c.get("rgba", "0.7 0.7 0.7 1").split())
-                elif mat.get("name") in materials:
-                    rgba = materials[mat.get("name")]
-            filename = None
-            if g.tag == "box":
-                size = tuple(float(v) for v in g.get("size", "0 0 0").split())
-            elif g.tag == "cylinder":
-                size = (float(g.get("radius", 0)), float(g.get("length", 0)))
-            elif g.tag == "sphere":
-                size = (float(g.get("radius", 0)),)
-            elif g.tag == "mesh":
-                size = tuple(float(v) for v in g.get("scale", "1 1 1").split())
-                filename = g.get("filename")
-            else:
-                continue
-            out.append(GeomPrimitive(link.get("name", ""), g.tag, size, _origin(vis.find("origin")), rgba, filename))  # type: ignore[arg-type]
-    return out
-
-
-def _load_taxels(path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    with np.load(path) as z:
-        poses = {k: np.asarray(z[k], dtype=np.float64) for k in z.files if k != "pad_names" and "__" not in k}
-        uv = {k[: -len("__uv")]: np.asarray(z[k], dtype=np.float64) for k in z.files if k.endswith("__uv")}
-    return poses, uv
-
-
-class GloveModel:
-    """Kinematics of one exoskeleton glove (pinocchio FK, fixed base = ``base_link``)."""
-
-    side: str
-    urdf_path: Path
-    joint_names: tuple[str, ...]
-    pad_names: tuple[str, ...]
-    lower: np.ndarray
-    upper: np.ndarray
+class GloveModel(KinematicModel):
+    """Kinematics of one exoskeleton glove (pinocchio FK, fixed base = ``base_link``); 29 joints, 16 pads."""
 
     def __init__(
         self,
@@ -130,22 +64,16 @@ class GloveModel:
         taxels: dict[str, np.ndarray],
         taxel_uv: dict[str, np.ndarray],
     ) -> None:
-        self.side = side
-        self.urdf_path = urdf_path
-        self._model = model
-        self._data = model.createData()
-        self._visuals = visuals
-        self._taxels = taxels
-        self._taxel_uv = taxel_uv
-        self.joint_names = GLOVE_JOINT_NAMES
-        self.pad_names = GLOVE_PAD_NAMES
-        # q index (pinocchio order) of each of our joints; all glove joints are 1-dof revolute.
-        self._q_idx = np.array([model.joints[model.getJointId(n)].idx_q for n in GLOVE_JOINT_NAMES])
-        self._name_to_i = {n: i for i, n in enumerate(GLOVE_JOINT_NAMES)}
-        self.lower = np.asarray(model.lowerPositionLimit)[self._q_idx].copy()
-        self.upper = np.asarray(model.upperPositionLimit)[self._q_idx].copy()
-        self._link_names = tuple(f.name for f in model.frames if f.type == pin.FrameType.BODY)
-        self._frame_ids: dict[str, int] = {}
+        super().__init__(
+            side,
+            urdf_path,
+            model,
+            joint_names=GLOVE_JOINT_NAMES,
+            pad_names=GLOVE_PAD_NAMES,
+            visuals=visuals,
+            taxels=taxels,
+            taxel_uv=taxel_uv,
+        )
 
     # ------------------------------------------------------------------------------------------------
     @classmethod
@@ -163,132 +91,23 @@ class GloveModel:
             raise ValueError(f"side must be 'right' or 'left', not {side!r}")
         ours = GLOVE_ASSETS / f"exoskeleton_glove_{side}.urdf"
         path = Path(urdf_path) if urdf_path is not None else ours
-        root = ET.parse(path).getroot()
-        model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
+        root, model = load_urdf_kinematics(path)
         missing = [n for n in GLOVE_JOINT_NAMES if not model.existJointName(n)]
         if missing:
             raise ValueError(f"{path}: not a glove URDF, joints missing: {missing}")
         if not model.existFrame(PALM_PAD):
-            T_base_palm = cls._palm_pose_from(ET.parse(ours).getroot())
-            base_id = model.getFrameId(BASE_LINK)
-            model.addFrame(
-                pin.Frame(
-                    PALM_PAD,
-                    model.frames[base_id].parentJoint,
-                    base_id,
-                    model.frames[base_id].placement * pin.SE3(T_base_palm),
-                    pin.FrameType.OP_FRAME,
-                )
-            )
+            add_fixed_frame(model, PALM_PAD, BASE_LINK, cls._palm_pose_from(ET.parse(ours).getroot()))
         for pad in GLOVE_PAD_NAMES:
             if not model.existFrame(pad):
                 raise ValueError(f"{path}: pad frame {pad} missing")
-        taxels, uv = _load_taxels(GLOVE_ASSETS / f"taxels_{side}.npz")
+        taxels, uv = load_taxel_npz(GLOVE_ASSETS / f"taxels_{side}.npz")
         if anchors_dir is not None:
-            for pad in GLOVE_PAD_NAMES:
-                f = Path(anchors_dir) / f"{pad}.npy"
-                if f.exists():
-                    taxels[pad] = np.asarray(np.load(f), dtype=np.float64).reshape(-1, 4, 4)
-                    uv.pop(pad, None)  # our (u, v) describe our layout, not these points
-        return cls(side, path, model, _parse_visuals(root), taxels, uv)
+            apply_anchor_dir(taxels, uv, anchors_dir, GLOVE_PAD_NAMES)
+        return cls(side, path, model, parse_visuals(root), taxels, uv)
 
     @staticmethod
     def _palm_pose_from(root: ET.Element) -> np.ndarray:
-        for j in root.findall("joint"):
-            child = j.find("child")
-            if child is not None and child.get("link") == PALM_PAD:
-                return _origin(j.find("origin"))
-        raise ValueError("our glove URDF has no palm_sensor1 joint")
-
-    # ------------------------------------------------------------------------------------------------
-    def q_from_named(self, values: Mapping[str, float] | np.ndarray, names: Sequence[str] | None = None) -> np.ndarray:
-        """(..., 29) joint vector in ``joint_names`` order from a name->value mapping, or from an array
-        (..., k) whose last axis is ordered as ``names``. Missing joints are 0; unknown names are ignored."""
-        if isinstance(values, Mapping):
-            q = np.zeros(len(self.joint_names))
-            for n, v in values.items():
-                i = self._name_to_i.get(n)
-                if i is not None:
-                    q[i] = float(v)
-            return q
-        arr = np.asarray(values, dtype=np.float64)
-        if names is None:
-            if arr.shape[-1] != len(self.joint_names):
-                raise ValueError(f"need names for an array of {arr.shape[-1]} values")
-            return arr.copy()
-        if arr.shape[-1] != len(names):
-            raise ValueError(f"{arr.shape[-1]} values but {len(names)} names")
-        q = np.zeros((*arr.shape[:-1], len(self.joint_names)))
-        for k, n in enumerate(names):
-            i = self._name_to_i.get(n)
-            if i is not None:
-                q[..., i] = arr[..., k]
-        return q
-
-    def _fk(self, q: np.ndarray) -> None:
-        q = np.asarray(q, dtype=np.float64).reshape(-1)
-        if q.shape[0] != len(self.joint_names):
-            raise ValueError(f"q must have {len(self.joint_names)} values, got {q.shape[0]}")
-        qp = np.zeros(self._model.nq)
-        qp[self._q_idx] = q
-        pin.framesForwardKinematics(self._model, self._data, qp)
-
-    def _fid(self, name: str) -> int:
-        fid = self._frame_ids.get(name)
-        if fid is None:
-            if not self._model.existFrame(name):
-                raise KeyError(f"no frame {name!r} in {self.urdf_path.name}")
-            fid = self._model.getFrameId(name)
-            self._frame_ids[name] = fid
-        return fid
-
-    def frame_poses(self, q: np.ndarray, frames: Sequence[str]) -> np.ndarray:
-        """(len(frames), 4, 4) ``T_base_frame`` at joint vector q (29,) (``joint_names`` order)."""
-        ids = [self._fid(f) for f in frames]
-        self._fk(q)
-        return np.stack([self._data.oMf[i].homogeneous for i in ids]) if ids else np.zeros((0, 4, 4))
-
-    def pad_poses(self, q: np.ndarray) -> np.ndarray:
-        """(16, 4, 4) ``T_base_pad`` in ``pad_names`` order."""
-        return self.frame_poses(q, self.pad_names)
-
-    def batch_pad_poses(self, Q: np.ndarray) -> np.ndarray:
-        """(n, 16, 4, 4) ``T_base_pad`` for joint vectors Q (n, 29)."""
-        Q = np.atleast_2d(np.asarray(Q, dtype=np.float64))
-        return np.stack([self.pad_poses(q) for q in Q]) if len(Q) else np.zeros((0, len(self.pad_names), 4, 4))
-
-    def taxel_poses(self, pad: str) -> np.ndarray:
-        """(N, 4, 4) ``T_pad_taxel`` (z = outward normal)."""
-        return self._taxels[pad].copy()
-
-    def taxel_uv(self, pad: str) -> np.ndarray | None:
-        """(N, 2) normalised pad coordinates (u across, v base->tip, in [0, 1]) of our layout, row-aligned with
-        ``taxel_poses(pad)``; None for a pad whose taxels came from ``anchors_dir``."""
-        uv = self._taxel_uv.get(pad)
-        return None if uv is None else uv.copy()
-
-    def taxel_counts(self) -> dict[str, int]:
-        """Number of taxels per pad, ``pad_names`` order."""
-        return {p: len(self._taxels[p]) for p in self.pad_names}
-
-    def taxel_positions(self, q: np.ndarray, pad: str | None = None) -> np.ndarray:
-        """(N, 3) taxel positions in the base frame; ``pad`` None = all pads concatenated in ``pad_names``
-        order."""
-        pads = self.pad_names if pad is None else (pad,)
-        T = self.frame_poses(q, pads)
-        out = [self._taxels[p][:, :3, 3] @ Tp[:3, :3].T + Tp[:3, 3] for p, Tp in zip(pads, T, strict=True)]
-        return np.concatenate(out, axis=0)
-
-    @property
-    def link_names(self) -> tuple[str, ...]:
-        """Every URDF link (pinocchio BODY frame), base_link included."""
-        return self._link_names
-
-    def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
-        """``{link: T_base_link (4, 4)}`` for every link (for drawing)."""
-        T = self.frame_poses(q, self._link_names)
-        return dict(zip(self._link_names, T, strict=True))
-
-    def geometry(self) -> list[GeomPrimitive]:
-        """The URDF's visuals (our model: boxes only), each with ``T_link_geom``, for renderers."""
-        return list(self._visuals)
+        try:
+            return fixed_child_origin(root, PALM_PAD)
+        except KeyError:
+            raise ValueError("our glove URDF has no palm_sensor1 joint") from None
