@@ -17,3 +17,14 @@ def cache_dir(*parts: str) -> Path:
     path = Path(root).joinpath(*parts)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def config_dir(*parts: str) -> Path:
+    """A per-user config folder (``$ROBOPAINT_CONFIG`` or ``$XDG_CONFIG_HOME/robopaint_studio``, default
+    ``~/.config/robopaint_studio``), created on use."""
+    root = os.environ.get("ROBOPAINT_CONFIG")
+    if root is None:
+        root = Path(os.environ.get("XDG_CONFIG_HOME", Path.home() / ".config")) / "robopaint_studio"
+    path = Path(root).joinpath(*parts)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
