@@ -1,0 +1,116 @@
+"""Glove-side targets of the retargeting, precomputed for a whole episode (independent of the parameters).
+
+Matched fingertip keypoints (the glove's little finger X has no DexH13 counterpart), in DexH13 tip order:
+
+    DexH13 index <- glove S,   middle <- Z,   ring <- W,   thumb <- M
+
+- position: the glove's distal pad (S6L, Z6L, W6L, M6L) at its last taxel row's centre (the taxel(s) of the
+  row v = 1 nearest u = 0.5, averaged), mirroring the DexH13 ``{side}_{finger}_tip`` sites, which sit at the
+  end of the distal pad's mid-line at its last taxel row;
+- pointing direction: the distal pad's +y axis (along the finger, base -> tip) on both hands (DexH13: the
+  distal tactile link's +y, see :class:`~robopaint_studio.retarget.frame_state.HandKinematics`).
+
+All world positions: the glove base_link is at ``T_world_wrist @ T_WRIST_BASE``. Glove taxels are every
+taxel of the glove model, concatenated in ``pad_names`` order (the ``glove_flat`` index space of a
+correspondence).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from robopaint_studio.models.frames import T_WRIST_BASE
+from robopaint_studio.models.glove import GloveModel
+
+__all__ = ["GLOVE_TIP_PADS", "GloveFrames", "GloveKeypointModel", "glove_frames"]
+
+#: glove distal pads matched to the DexH13 tips (index, middle, ring, thumb)
+GLOVE_TIP_PADS: tuple[str, ...] = ("S6L", "Z6L", "W6L", "M6L")
+
+
+@dataclass
+class GloveFrames:
+    """Per-frame glove targets (world frame, metres): ``tip_pos`` / ``tip_dir`` (n, 4, 3) in DexH13 tip
+    order, ``taxels`` (n, M, 3) every glove taxel (``pad_names`` order), ``T_world_wrist`` (n, 4, 4)."""
+
+    tip_pos: np.ndarray
+    tip_dir: np.ndarray
+    taxels: np.ndarray
+    T_world_wrist: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.tip_pos)
+
+
+def _last_row_centre(T_pad_taxel: np.ndarray, uv: np.ndarray | None) -> np.ndarray:
+    """The pad-frame point at the centre of the last (most distal) taxel row."""
+    p = T_pad_taxel[:, :3, 3]
+    if uv is not None:
+        last = np.isclose(uv[:, 1], uv[:, 1].max(), atol=1e-6)
+        du = np.abs(uv[last, 0] - 0.5)
+        pts = p[last][du <= du.min() + 1e-6]
+    else:  # vendor anchors: the row within 0.5 mm of the most distal (pad +y) taxel, its most central taxels
+        last = p[:, 1] >= p[:, 1].max() - 5e-4
+        row = p[last]
+        dx = np.abs(row[:, 0] - np.median(row[:, 0]))
+        pts = row[dx <= dx.min() + 1e-4]
+    return pts.mean(axis=0)
+
+
+class GloveKeypointModel:
+    """The glove's keypoint and taxel definitions, as points fixed in pad frames, for fast batched FK."""
+
+    def __init__(self, glove: GloveModel) -> None:
+        self.glove = glove
+        self.side = glove.side
+        model: pin.Model = glove._model  # noqa: SLF001
+        self._model = model
+        self._data = model.createData()
+        self.pads = tuple(glove.pad_names)
+        self._pad_fids = [model.getFrameId(p) for p in self.pads]
+        pad_index = {p: i for i, p in enumerate(self.pads)}
+        self.tip_pad_index = np.array([pad_index[p] for p in GLOVE_TIP_PADS])
+        self.tip_local = np.stack([_last_row_centre(glove.taxel_poses(p), glove.taxel_uv(p)) for p in GLOVE_TIP_PADS])
+        counts = [len(glove.taxel_poses(p)) for p in self.pads]
+        self.taxel_offsets = np.concatenate([[0], np.cumsum(counts)])
+        self.taxel_local = [glove.taxel_poses(p)[:, :3, 3] for p in self.pads]
+        self.n_taxels = int(self.taxel_offsets[-1])
+        self._q_idx = glove._q_idx  # noqa: SLF001
+        self._qp = np.zeros(model.nq)
+
+    def pad_poses(self, Q: np.ndarray) -> np.ndarray:
+        """(n, n_pads, 4, 4) ``T_base_pad`` for glove joints Q (n, 29) (``GLOVE_JOINT_NAMES`` order)."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=np.float64))
+        out = np.empty((len(Q), len(self.pads), 4, 4))
+        m, d, qp, fids = self._model, self._data, self._qp, self._pad_fids
+        oMf = d.oMf
+        for i, q in enumerate(Q):
+            qp[self._q_idx] = q
+            pin.framesForwardKinematics(m, d, qp)
+            out[i] = [oMf[f].homogeneous for f in fids]
+        return out
+
+    def frames(self, Q: np.ndarray, T_world_wrist: np.ndarray, *, taxels: bool = True) -> GloveFrames:
+        """World keypoints and taxels for glove joints Q (n, 29) and wrists (n, 4, 4)."""
+        T_wr = np.asarray(T_world_wrist, dtype=np.float64).reshape(-1, 4, 4)
+        T_bp = self.pad_poses(Q)
+        T_wb = T_wr @ T_WRIST_BASE
+        T_wp = np.einsum("nij,npjk->npik", T_wb, T_bp)  # (n, pads, 4, 4) world pad poses
+        tp = T_wp[:, self.tip_pad_index]  # (n, 4, 4, 4)
+        tip_pos = np.einsum("nkij,kj->nki", tp[:, :, :3, :3], self.tip_local) + tp[:, :, :3, 3]
+        tip_dir = tp[:, :, :3, 1].copy()
+        n = len(T_wr)
+        tax = np.empty((n, self.n_taxels if taxels else 0, 3))
+        if taxels:
+            for k, loc in enumerate(self.taxel_local):
+                a, b = self.taxel_offsets[k], self.taxel_offsets[k + 1]
+                tax[:, a:b] = np.einsum("nij,mj->nmi", T_wp[:, k, :3, :3], loc) + T_wp[:, k, None, :3, 3]
+        return GloveFrames(tip_pos, tip_dir, tax, T_wr.copy())
+
+
+def glove_frames(glove: GloveModel, Q: np.ndarray, T_world_wrist: np.ndarray) -> GloveFrames:
+    """Convenience: :meth:`GloveKeypointModel.frames` with a one-off keypoint model."""
+    return GloveKeypointModel(glove).frames(Q, T_world_wrist)
