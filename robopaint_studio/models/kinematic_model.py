@@ -307,6 +307,20 @@ class KinematicModel:
         """Every URDF link (pinocchio BODY frame), the root link included."""
         return self._link_names
 
+    def skeleton_edges(self) -> list[tuple[str, str]]:
+        """``(parent link, child link)`` for every link but the root: the kinematic tree, for drawing."""
+        frames = self._model.frames
+        edges = []
+        for i, f in enumerate(frames):
+            if f.type != pin.FrameType.BODY:
+                continue
+            parent = f.parentFrame
+            while parent > 0 and frames[parent].type != pin.FrameType.BODY:
+                parent = frames[parent].parentFrame
+            if frames[parent].type == pin.FrameType.BODY and parent != i:
+                edges.append((frames[parent].name, f.name))
+        return edges
+
     def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """``{link: T_base_link (4, 4)}`` for every link (for drawing)."""
         T = self.frame_poses(q, self._link_names)
