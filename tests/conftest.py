@@ -4,8 +4,20 @@ from __future__ import annotations
 
 import os
 import tempfile
+from pathlib import Path
+
+import pytest
 
 # Set before anything imports mujoco or asks for a cache folder: tests never touch the user's cache.
 os.environ["ROBOPAINT_CACHE"] = tempfile.mkdtemp(prefix="robopaint_test_cache_")
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ["ROBOPAINT_CONFIG"] = tempfile.mkdtemp(prefix="robopaint_test_config_")
+
+
+@pytest.fixture(scope="session")
+def sample(tmp_path_factory) -> Path:
+    """The default sample episode (seed 0, as bundled), generated once per test session."""
+    from robopaint_studio.sample.generate import SampleOptions, generate_sample
+
+    return generate_sample(tmp_path_factory.mktemp("sample") / "episode_000000_000000_R3_S01_glove.hdf5",
+                           SampleOptions(seed=0))

@@ -61,7 +61,7 @@ def test_mesh_outline_surrounds_projection():
     assert img[120, 160].sum() == 0  # the inside stays untouched
 
 
-def test_glove_overlay_on_sample_frame(tmp_path):
+def test_glove_overlay_on_sample_frame(sample, tmp_path):
     """The right glove drawn onto a decoded sample frame; the picture is written for a person to look at."""
     import cv2
 
@@ -69,9 +69,7 @@ def test_glove_overlay_on_sample_frame(tmp_path):
     from robopaint_studio.models.frames import T_WRIST_BASE
     from robopaint_studio.models.glove import GloveModel
     from robopaint_studio.overlay import draw_hand
-    from robopaint_studio.sample.generate import SampleOptions, generate_sample
-
-    path = generate_sample(tmp_path / "ov_glove.hdf5", SampleOptions(seed=1, duration_s=1.2))
+    path = sample
     glove = GloveModel.load(side="right")
     with open_episode(path) as ep:
         cam = ep.camera("RGB_Camera5")

@@ -8,7 +8,6 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -22,13 +21,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 ANNEXB = (b"\x00\x00\x00\x01", b"\x00\x00\x01")
 EBML = b"\x1a\x45\xdf\xa3"
-
-
-@pytest.fixture(scope="session")
-def sample(tmp_path_factory) -> Path:
-    """The default sample (seed 0, as bundled), generated once per test session."""
-    return generate_sample(tmp_path_factory.mktemp("sample") / "episode_000000_000000_R3_S01_glove.hdf5",
-                           SampleOptions(seed=0))
 
 
 @pytest.fixture(scope="session")
