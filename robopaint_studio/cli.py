@@ -3,6 +3,9 @@
     robopaint-studio                      prepare the bundled sample episode and open it
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
+    robopaint-studio retarget EPISODE -o OUT_dh13.hdf5 [--preset NAME] [--set key=value ...]
+                     [--hand-urdf PATH] [--glove-urdf PATH] [--link-cameras]
+                                          retarget both hands to the DexH13 and write DF-2R
 
 Errors about the user's data are one line naming the file, the HDF5 path and what was expected; the exit
 code is non-zero.
@@ -20,6 +23,39 @@ from .episode.errors import EpisodeError
 from .paths import cache_dir
 
 BUNDLED_SAMPLE_SEED = 0
+
+
+class UsageError(Exception):
+    """Bad input on the command line (a one-line message; exit code 2, nothing written)."""
+
+
+class ProgressBar:
+    """A plain-text progress bar on stderr, redrawn in place with ``\r`` (one line per stage)."""
+
+    def __init__(self, stream=None, width: int = 30) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.width = width
+        self._stage: str | None = None
+        self._last = -1
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage != self._stage:
+            self.finish()
+            self._stage, self._last = stage, -1
+        frac = 1.0 if total <= 0 else min(max(done / total, 0.0), 1.0)
+        pct = int(frac * 100)
+        if pct == self._last:
+            return
+        self._last = pct
+        fill = int(frac * self.width)
+        self.stream.write(f"\r{stage:<28} [{'#' * fill}{'.' * (self.width - fill)}] {pct:3d}% {done}/{total}")
+        self.stream.flush()
+
+    def finish(self) -> None:
+        if self._stage is not None:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._stage = None
 
 
 def bundled_sample_path() -> Path:
@@ -52,6 +88,45 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_retarget(args: argparse.Namespace) -> int:
+    from .episode.reader import open_episode
+    from .retarget.pipeline import RetargetInputError, resolve_params, retarget_episode, write_df2r
+
+    src, out = Path(args.episode), Path(args.out)
+    try:
+        same = src.exists() and out.exists() and os.path.samefile(src, out)
+    except OSError:
+        same = False
+    if same or src.resolve() == out.resolve():
+        raise UsageError(f"{out}: the output would overwrite the input episode; choose another -o")
+    if out.suffix not in (".hdf5", ".h5"):
+        raise UsageError(f"{out}: the output should be an .hdf5 file (e.g. …_dh13.hdf5)")
+    for label, path in (("--hand-urdf", args.hand_urdf), ("--glove-urdf", args.glove_urdf)):
+        if path is not None and not Path(path).is_file():
+            raise UsageError(f"{label} {path}: no such file")
+    bar = ProgressBar()
+    with open_episode(src) as episode:
+        try:
+            params, preset = resolve_params([o.name for o in episode.objects], preset=args.preset,
+                                            overrides=args.set or [])
+        except RetargetInputError as exc:
+            raise UsageError(str(exc)) from None
+        try:
+            result = retarget_episode(episode, params=params, preset=preset, hand_urdf=args.hand_urdf,
+                                      glove_urdf=args.glove_urdf, progress=bar)
+            write_df2r(result, episode, out, link_cameras=args.link_cameras, progress=bar)
+        except RetargetInputError as exc:
+            raise UsageError(str(exc)) from None
+        finally:
+            bar.finish()
+    for line in result.summary_lines():
+        print(line)
+    for note in result.notes + [f"{s} hand: {n}" for s, h in result.hands.items() for n in h.notes]:
+        print(f"note: {note}")
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
 def _cmd_default(args: argparse.Namespace) -> int:
     args.episode = bundled_sample_path()
     args.extrinsics, args.depth_unit, args.no_video = "auto", "mm", False
@@ -80,6 +155,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--depth-unit", choices=["mm", "m", "0.1mm"], default="mm")
     p.add_argument("--no-video", action="store_true", help="skip indexing the video payloads")
     p.set_defaults(func=_cmd_inspect)
+
+    p = sub.add_parser("retarget", help="retarget an episode's hands to the DexH13 and write DF-2R")
+    p.add_argument("episode", type=Path, help="a DF-2 episode (*_glove.hdf5)")
+    p.add_argument("-o", "--out", type=Path, required=True, help="the DF-2R file to write (*_dh13.hdf5)")
+    p.add_argument("--preset", default=None,
+                   help="parameter preset (default: the one named like the episode's object, else 'default')")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one parameter (repeatable)")
+    p.add_argument("--hand-urdf", type=Path, default=None, help="another DexH13 URDF (e.g. the vendor's)")
+    p.add_argument("--glove-urdf", type=Path, default=None, help="another glove URDF")
+    p.add_argument("--link-cameras", action="store_true",
+                   help="store the cameras as HDF5 external links to the input instead of copying them")
+    p.set_defaults(func=_cmd_retarget)
     return parser
 
 
@@ -87,7 +174,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except EpisodeError as exc:
+    except (EpisodeError, UsageError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import h5py
 import numpy as np
@@ -59,14 +59,21 @@ def write_hand(
     sensor_names: Sequence[str] = (),
     sensor_lengths: Sequence[int] = (),
     source_camera: str = "RGBD_0",
+    attrs: Mapping[str, Any] | None = None,
+    handpose_detail: str = "wrist pose T_world_wrist in the RGBD_0 world frame, metres, quaternion scalar-first",
 ) -> None:
-    """One hand: ``joints/data`` (n, J) radians, ``handpose/data`` (n, 7) ``[x,y,z,qw,qx,qy,qz]``, tactile."""
+    """One hand: ``joints/data`` (n, J) radians, ``handpose/data`` (n, 7) ``[x,y,z,qw,qx,qy,qz]``, tactile.
+
+    ``attrs``: further attributes of the hand group (DF-2R: ``base_tf_rel_wrist``, the source glove model).
+    """
     group.attrs["description"] = description
+    for key, value in (attrs or {}).items():
+        group.attrs[key] = value
     ds = group.create_dataset("joints/data", data=np.asarray(joints, dtype=np.float32))
     ds.attrs["joint_names"] = names_attr(joint_names)
     ds = group.create_dataset("handpose/data", data=np.asarray(handpose, dtype=np.float32))
     ds.attrs["order"] = HANDPOSE_ORDER
-    ds.attrs["detail"] = "wrist pose T_world_wrist in the RGBD_0 world frame, metres, quaternion scalar-first"
+    ds.attrs["detail"] = handpose_detail
     ds.attrs["source_camera"] = source_camera
     if tactile is not None:
         ds = group.create_dataset("tactile/data", data=np.asarray(tactile, dtype=np.float32), chunks=True,
@@ -126,3 +133,52 @@ def write_inner_extrinsic(group: h5py.Group, transforms: dict[str, np.ndarray], 
     """RGB-D eye extrinsics as JSON bytes, e.g. ``{"left_to_color": 4x4}`` in metres."""
     text = json.dumps({k: np.asarray(v, dtype=float).tolist() for k, v in transforms.items()})
     group.create_dataset(name, data=np.array([text.encode("utf-8")], dtype=object), dtype=h5py.string_dtype("utf-8"))
+
+
+# --------------------------------------------------------------------------------------------------------
+# carrying parts of another file over (DF-2 -> DF-2R)
+
+
+def copy_attrs(source: h5py.HLObject, dest: h5py.HLObject) -> None:
+    """Every attribute of ``source`` onto ``dest`` with its stored HDF5 type (strings stay strings, 1-element
+    object arrays stay arrays)."""
+    for name in source.attrs:
+        aid = source.attrs.get_id(name)
+        dest.attrs.create(name, data=source.attrs[name], shape=aid.shape, dtype=aid.dtype)
+
+
+def copy_item(source: h5py.Group | h5py.Dataset, dest: h5py.Group, name: str | None = None) -> None:
+    """Copy a group (recursively) or a dataset, with its attributes, from any open file into ``dest``.
+
+    This is HDF5's object copy (``H5Ocopy``): the library moves the raw data chunk by chunk (block by block for
+    contiguous datasets) and keeps the storage layout and filters, so a multi-GB video payload never passes
+    through Python memory.
+    """
+    dest.copy(source, dest, name=name or source.name.rsplit("/", 1)[-1])
+
+
+def link_external(dest: h5py.Group, name: str, target: h5py.Group | h5py.Dataset) -> str:
+    """``dest[name]`` as an HDF5 external link to ``target`` (an object of another open file).
+
+    The target file name is stored relative to the directory of the file being written (HDF5 resolves a
+    relative external link against the linking file's directory first), so the two files can move together;
+    an absolute name is stored where no relative one exists (another drive). Returns the stored file name.
+    """
+    target_file = Path(target.file.filename).resolve()
+    here = Path(dest.file.filename).resolve().parent
+    try:
+        stored = os.path.relpath(target_file, here)
+    except ValueError:
+        stored = str(target_file)
+    dest[name] = h5py.ExternalLink(stored, target.name)
+    return stored
+
+
+def write_arrays(group: h5py.Group, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any] | None = None) -> None:
+    """Small per-frame arrays as datasets of ``group`` (float64/ints/bools as given) and scalar attributes
+    (``None`` values are skipped)."""
+    for key, value in arrays.items():
+        group.create_dataset(key, data=np.asarray(value))
+    for key, value in (attrs or {}).items():
+        if value is not None:
+            group.attrs[key] = value
