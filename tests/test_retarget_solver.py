@@ -346,3 +346,62 @@ def test_episode_inputs_from_arrays_left_hand() -> None:
     assert inputs.pair_pos.shape == (n, len(problem.glove_flat), 3)
     sol = solve_episode(inputs, RetargetParams(), cache=None)
     assert sol.q.shape == (n, 16) and np.isfinite(sol.losses["total"]).all()
+
+
+@pytest.mark.parametrize("mode", ["off", "soft", "hard"])
+def test_fused_evaluation_matches_terms(kin: HandKinematics, problem: RetargetProblem, mode: str) -> None:
+    """The solver's fused per-frame evaluation (palm-frame twist) has the value, gradient and normal equations
+    of the terms' generic evaluation (world-aligned twist): f equal, g_palm = V^T g, H_palm = V^T H V with
+    V = diag(I, R_palm, R_palm) (1e-12 added to the joint diagonal)."""
+    from robopaint_studio.retarget.solver import _Fused, _plan, _solve_core
+    from robopaint_studio.retarget.terms import terms_from_params
+
+    rng = np.random.default_rng(13)
+    params = RetargetParams(
+        coupling_mode=mode, coupling=0.9, wrist_prior_pos=0.5, wrist_prior_rot=0.7, smoothness=0.2,
+        lambda_dir=0.3, tactile_weight=2.0,
+    )  # fmt: skip
+    P = len(problem.dex_flat)
+    w = np.where(rng.random(P) < 0.3, rng.uniform(0.1, 1.0, P), 0.0)
+    tip_pos, tip_dir = rng.normal(scale=0.2, size=(4, 3)), rng.normal(size=(4, 3))
+    pair_pos = rng.normal(scale=0.2, size=(P, 3))
+    T_meas, T_prev, q_prev = random_pose(rng), random_pose(rng), rng.uniform(kin.lower, kin.upper)
+    q, T = rng.uniform(kin.lower + 0.05, kin.upper - 0.05), random_pose(rng)
+    f, H, g, _, _, _ = _solve_core(
+        _Fused.of(problem), _plan(params, problem), tip_pos, tip_dir, pair_pos, w, T_meas, q, T, q_prev, T_prev,
+        1e-2, probe=True,
+    )  # fmt: skip
+    active = np.flatnonzero(w > 1e-3)
+    layout = problem.kin.layout(PointSet.concat(problem.kin.tips, problem.pair_points.take(active)))
+    tg = FrameTargets(tip_pos, tip_dir, pair_pos[active], w[active], problem.tactile_norm, T_meas, q_prev, T_prev)
+    terms = terms_from_params(params)
+    robust = RobustRows(terms, tg, layout.n_points, layout.n_dirs)
+    others = [t for t in terms if not isinstance(t, RobustPointTerm)]
+    f2, H2, g2, _ = _evaluate(problem.kin, q, T, layout, robust, others, tg, mode == "hard")
+    R = (T @ T_WRIST_PALM)[:3, :3]
+    V = np.eye(NX)
+    V[NQ : NQ + 3, NQ : NQ + 3] = V[NQ + 3 :, NQ + 3 :] = R
+    assert f == pytest.approx(f2, rel=1e-12)
+    np.testing.assert_allclose(g, V.T @ g2, rtol=1e-10, atol=1e-12 * np.abs(g).max())
+    np.testing.assert_allclose(H, V.T @ H2 @ V, rtol=1e-9, atol=1e-10 * np.abs(H).max())
+
+
+def test_fused_solve_frame_losses_match_terms(dex: DexH13Model, problem: RetargetProblem) -> None:
+    """solve_frame's reported losses are the terms' exact values at its solution."""
+    Q, T = smooth_trajectory(dex, 3, seed=14)
+    inputs, _ = reachable_inputs(problem, Q, T, key="losses")
+    p = RetargetParams(coupling_mode="soft", coupling=0.3, smoothness=0.05)
+    s0 = solve_frame(inputs.frame(0), p)
+    s1 = solve_frame(inputs.frame(1), p, warm_start=s0)
+    from robopaint_studio.retarget.solver import pair_weights
+    from robopaint_studio.retarget.terms import MIN_PAIR_WEIGHT, terms_from_params
+
+    fi = inputs.frame(1)
+    w = pair_weights(fi.pair_force, problem, p)
+    active = np.flatnonzero(w > MIN_PAIR_WEIGHT)
+    layout = problem.kin.layout(PointSet.concat(problem.kin.tips, problem.pair_points.take(active)))
+    st = FrameState(problem.kin, s1.q, s1.T_world_wrist, layout)
+    tg = FrameTargets(fi.tip_pos, fi.tip_dir, fi.pair_pos[active], w[active], problem.tactile_norm,
+                      fi.T_world_wrist, s0.q, s0.T_world_wrist)  # fmt: skip
+    for t in terms_from_params(p):
+        assert s1.losses[t.name] == pytest.approx(t.compute(st, tg).value, rel=1e-9, abs=1e-15), t.name

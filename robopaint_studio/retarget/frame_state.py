@@ -144,12 +144,29 @@ def pose_residual(T: np.ndarray, T_ref: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def retract_wrist(T: np.ndarray, dv: np.ndarray, dw: np.ndarray) -> np.ndarray:
-    """``T_world_wrist`` moved by the LOCAL_WORLD_ALIGNED twist (dv, dw): t + dv, Exp(dw) R."""
-    out = np.empty((4, 4))
-    out[:3, :3] = exp_so3(dw) @ T[:3, :3]
-    out[:3, 3] = T[:3, 3] + dv
-    out[3] = (0.0, 0.0, 0.0, 1.0)
-    return out
+    """``T_world_wrist`` moved by the LOCAL_WORLD_ALIGNED twist (dv, dw): t + dv, Exp(dw) R.
+
+    Scalar code (Rodrigues and the 3 x 3 product on Python floats, one array built at the end): this runs once
+    per solver iteration, where numpy's per-call overhead would dominate."""
+    wx, wy, wz = dw.tolist() if isinstance(dw, np.ndarray) else [float(x) for x in dw]
+    th2 = wx * wx + wy * wy + wz * wz
+    if th2 < 1e-16:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    e = (
+        (1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy),
+        (b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx),
+        (b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)),
+    )
+    (r0, r1, r2, t0), (r3, r4, r5, t1), (r6, r7, r8, t2) = T[:3].tolist()
+    v0, v1, v2 = dv.tolist() if isinstance(dv, np.ndarray) else [float(x) for x in dv]
+    out = []
+    for (e0, e1, e2), tv in zip(e, (t0 + v0, t1 + v1, t2 + v2), strict=True):
+        out.append((e0 * r0 + e1 * r3 + e2 * r6, e0 * r1 + e1 * r4 + e2 * r7, e0 * r2 + e1 * r5 + e2 * r8, tv))
+    out.append((0.0, 0.0, 0.0, 1.0))
+    return np.array(out)
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -124,8 +124,11 @@ class RetargetParams:
         1.0,
         "1",
         "Scale applied to the glove keypoints and taxels about the wrist origin before retargeting "
-        "(p' = p_wrist + s (p - p_wrist)); >1 enlarges the human hand towards the larger DexH13. Vendor "
-        "src_hand_scale / tgt_hand_scale (1.0).",
+        "(p' = p_wrist + s (p - p_wrist)); >1 enlarges the human hand towards the larger DexH13. Default 1.0: "
+        "measured wrist-to-fingertip distances with straight fingers are glove 243/246/236/185 mm vs DexH13 "
+        "236/234/236/185 mm (index/middle/ring/thumb, ratio 0.98), so the glove model needs no scaling; the "
+        "hands differ by an offset of the fingers in the wrist frame (~41 mm along x, ~23 mm along y), "
+        "which a scale cannot absorb. Vendor src_hand_scale / tgt_hand_scale (1.0).",
         1e-6,
     )
 
