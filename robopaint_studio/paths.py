@@ -9,22 +9,21 @@ from pathlib import Path
 ASSETS_DIR = Path(os.environ.get("ROBOPAINT_ASSETS", Path(__file__).resolve().parents[1] / "assets"))
 
 
-def cache_dir(*parts: str) -> Path:
-    """A per-user cache folder (``$ROBOPAINT_CACHE`` or ``$XDG_CACHE_HOME/robopaint_studio``), created on use."""
-    root = os.environ.get("ROBOPAINT_CACHE")
+def _user_dir(env: str, xdg_env: str, xdg_default: str, parts: tuple[str, ...]) -> Path:
+    root = os.environ.get(env)
     if root is None:
-        root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "robopaint_studio"
+        root = Path(os.environ.get(xdg_env, Path.home() / xdg_default)) / "robopaint_studio"
     path = Path(root).joinpath(*parts)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def cache_dir(*parts: str) -> Path:
+    """A per-user cache folder (``$ROBOPAINT_CACHE`` or ``$XDG_CACHE_HOME/robopaint_studio``), created on use."""
+    return _user_dir("ROBOPAINT_CACHE", "XDG_CACHE_HOME", ".cache", parts)
 
 
 def config_dir(*parts: str) -> Path:
     """A per-user config folder (``$ROBOPAINT_CONFIG`` or ``$XDG_CONFIG_HOME/robopaint_studio``, default
     ``~/.config/robopaint_studio``), created on use."""
-    root = os.environ.get("ROBOPAINT_CONFIG")
-    if root is None:
-        root = Path(os.environ.get("XDG_CONFIG_HOME", Path.home() / ".config")) / "robopaint_studio"
-    path = Path(root).joinpath(*parts)
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+    return _user_dir("ROBOPAINT_CONFIG", "XDG_CONFIG_HOME", ".config", parts)
