@@ -80,8 +80,11 @@ def main() -> int:
     fk = problem.kin.batch_forward(Q, T)
     force = np.zeros((n, len(sel)))
     force[:, : len(sel) // 3] = 1.0
-    inputs = EpisodeInputs(problem, "bench-synthetic", fk["tip_pos"], fk["tip_dir"], fk["taxels"][:, sel], force, T)
     params = RetargetParams(coupling_mode="soft", coupling=0.01)
+    # the glove (measured) wrist is the robot wrist less the glove-wrist -> robot-wrist offset
+    T_meas = T @ np.linalg.inv(params.T_wrist_offset("right"))
+    tax = fk["taxels"][:, sel]
+    inputs = EpisodeInputs(problem, "bench-synthetic", fk["tip_pos"], fk["tip_dir"], tax, force, T_meas)
     active = int((force[0] > 0).sum())
     print(f"\nsynthetic reachable targets: {n} frames at {args.fps:g} fps, {active} tactile pairs active, all terms on")
 
@@ -157,12 +160,22 @@ def episode_report(path: Path, *, params) -> None:
     contact = inputs.pair_force > CONTACT_THRESHOLD
     ce = tactile_contact_error(c + s * (inputs.pair_pos - c), out["taxels"][:, problem.dex_flat], contact)
     wrist_mm = np.linalg.norm(sol.T_world_wrist[:, :3, 3] - inputs.T_world_wrist[:, :3, 3], axis=-1) * 1000
+    T_prior = inputs.T_world_wrist @ params.T_wrist_offset("right")
+    prior_mm = np.linalg.norm(sol.T_world_wrist[:, :3, 3] - T_prior[:, :3, 3], axis=-1) * 1000
+    R_rel = np.einsum("nji,njk->nik", sol.T_world_wrist[:, :3, :3], T_prior[:, :3, :3])
+    prior_deg = np.degrees(np.arccos(np.clip((np.trace(R_rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    per_tip = np.linalg.norm(out["tip_pos"] - (c + s * (inputs.tip_pos - c)), axis=-1).mean(axis=0) * 1000
     print(f"  fingertip error: mean {pos_mm.mean():.2f} mm, direction {np.nanmean(dir_deg):.1f} deg")
     print(
         f"  tactile contact error: mean {np.nanmean(ce):.2f} mm over {int(np.isfinite(ce).sum())} contact frames"
         f" (glove taxels above {CONTACT_THRESHOLD} N)"
     )
+    print("  fingertip error per tip (index/middle/ring/thumb): " + " / ".join(f"{v:.1f}" for v in per_tip) + " mm")
     print(f"  robot wrist vs measured wrist: mean {wrist_mm.mean():.1f} mm")
+    print(
+        f"  robot wrist vs prior target (measured @ wrist offset): mean {prior_mm.mean():.1f} mm,"
+        f" {prior_deg.mean():.1f} deg"
+    )
 
 
 if __name__ == "__main__":

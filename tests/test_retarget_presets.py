@@ -6,6 +6,7 @@ import subprocess
 import sys
 import tomllib
 
+import numpy as np
 import pytest
 
 from robopaint_studio.paths import config_dir
@@ -35,6 +36,10 @@ def test_params_defaults_and_docs():
     p = RetargetParams()
     assert (p.lambda_pos, p.lambda_dir, p.force_k, p.force_f0) == (1.0, 0.01, 20.0, 0.5)
     assert p.hand_scale == 1.0 and p.coupling_mode == "off" and not p.coupling_active
+    # tuned on the sample with the glove-wrist -> robot-wrist offset (see params.py)
+    assert (p.tactile_weight, p.wrist_prior_pos, p.wrist_prior_rot) == (5.0, 0.01, 0.01)
+    assert (p.wrist_offset_x, p.wrist_offset_y, p.wrist_offset_z) == (0.0408, 0.0226, 0.0032)
+    assert (p.wrist_offset_roll, p.wrist_offset_pitch, p.wrist_offset_yaw) == (0.0, 0.0, 0.0)
     info = {i.name: i for i in describe()}
     assert set(info) == set(RetargetParams.field_names())
     assert info["alpha"].unit == "1/mm" and info["beta"].unit == "mm"
@@ -152,3 +157,17 @@ def test_preset_for_object(user_config):
 def test_toml_writer_round_trips_values():
     text = presets_mod.dumps_toml({"t": {"a": 1.0, "b": 1e-12, "c": 3, "d": True, "e": 'q"\\\n', "f": 2.5e20}})
     assert tomllib.loads(text)["t"] == {"a": 1.0, "b": 1e-12, "c": 3, "d": True, "e": 'q"\\\n', "f": 2.5e20}
+
+
+def test_estimate_wrist_offset_reproduces_the_default():
+    from robopaint_studio.models.dexh13 import DexH13Model
+    from robopaint_studio.models.glove import GloveModel
+    from robopaint_studio.retarget.keypoints import estimate_wrist_offset
+
+    p = RetargetParams()
+    default = np.array([p.wrist_offset_x, p.wrist_offset_y, p.wrist_offset_z])
+    right = estimate_wrist_offset(GloveModel.load(side="right"), DexH13Model.load(side="right"))
+    np.testing.assert_allclose(np.round(right, 4), default, atol=1e-12)  # the default is it rounded to 0.1 mm
+    # the left models mirror the right ones (to a few mm): the default's mirror image is the left estimate
+    left = estimate_wrist_offset(GloveModel.load(side="left"), DexH13Model.load(side="left"))
+    np.testing.assert_allclose(left, p.T_wrist_offset("left")[:3, 3], atol=5e-3)

@@ -77,12 +77,28 @@ def smooth_trajectory(dex: DexH13Model, n: int, seed: int = 0) -> tuple[np.ndarr
     return Q, T
 
 
-def reachable_inputs(problem: RetargetProblem, Q: np.ndarray, T: np.ndarray, *, key: str, contact: float = 1.0):
+def reachable_inputs(
+    problem: RetargetProblem,
+    Q: np.ndarray,
+    T: np.ndarray,
+    *,
+    key: str,
+    contact: float = 1.0,
+    params: RetargetParams | None = None,
+):
+    """Targets by FK of the DexH13 at joints Q and robot wrists T; the measured (glove) wrists are
+    ``T @ T_offset^-1`` with the glove-wrist -> robot-wrist offset of ``params`` (default: the defaults'), so
+    that the wrist prior's target ``T_meas @ T_offset`` is the true robot wrist."""
     fk = problem.kin.batch_forward(Q, T)
     P = len(problem.dex_flat)
     force = np.zeros((len(Q), P))
     force[:, : P // 3] = contact  # a third of the pairs in firm contact
-    return EpisodeInputs(problem, key, fk["tip_pos"], fk["tip_dir"], fk["taxels"][:, problem.dex_flat], force, T), fk
+    T_off = (params if params is not None else RetargetParams()).T_wrist_offset(problem.side)
+    T_meas = T @ np.linalg.inv(T_off)
+    return (
+        EpisodeInputs(problem, key, fk["tip_pos"], fk["tip_dir"], fk["taxels"][:, problem.dex_flat], force, T_meas),
+        fk,
+    )
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -225,6 +241,44 @@ def test_recovers_reachable_targets(dex: DexH13Model, problem: RetargetProblem) 
     wrist_mm = np.linalg.norm(sol.T_world_wrist[:, :3, 3] - T[:, :3, 3], axis=-1) * 1000
     assert wrist_mm.mean() < 2.0
     assert sol.losses["tip_position"].shape == (80,) and np.all(sol.losses["total"] >= 0)
+
+
+@pytest.mark.parametrize("rpy", [(0.0, 0.0, 0.0), (0.1, -0.05, 0.2)])
+def test_wrist_offset_prior_target_on_reachable_targets(
+    dex: DexH13Model, problem: RetargetProblem, rpy: tuple[float, float, float]
+) -> None:
+    # targets generated with the offset: the robot wrist at T, the glove wrist at T @ T_offset^-1
+    # a firm wrist prior: the test is about where the prior's target is
+    params = RetargetParams(wrist_offset_roll=rpy[0], wrist_offset_pitch=rpy[1], wrist_offset_yaw=rpy[2],
+                            wrist_prior_pos=30.0, wrist_prior_rot=0.3)
+    assert params.has_wrist_offset and not RetargetParams(
+        wrist_offset_x=0.0, wrist_offset_y=0.0, wrist_offset_z=0.0
+    ).has_wrist_offset
+    Q, T = smooth_trajectory(dex, 40, seed=11)
+    inputs, fk = reachable_inputs(problem, Q, T, key=f"offset{rpy}", params=params)
+    sol = solve_episode(inputs, params, cache=None)
+    T_prior = inputs.T_world_wrist @ params.T_wrist_offset("right")
+    np.testing.assert_allclose(T_prior, T, atol=1e-12)
+    prior_mm = np.linalg.norm(sol.T_world_wrist[:, :3, 3] - T_prior[:, :3, 3], axis=-1) * 1000
+    assert prior_mm.max() < 2.0
+    # the offset is real: the solved wrist is ~47 mm from the measured (glove) wrist
+    meas_mm = np.linalg.norm(sol.T_world_wrist[:, :3, 3] - inputs.T_world_wrist[:, :3, 3], axis=-1) * 1000
+    assert np.all(meas_mm > 40.0)
+    R_rel = np.einsum("nji,njk->nik", sol.T_world_wrist[:, :3, :3], T_prior[:, :3, :3])
+    ang = np.degrees(np.arccos(np.clip((np.trace(R_rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert ang.max() < 1.0
+    tip_mm = np.linalg.norm(problem.kin.batch_forward(sol.q, sol.T_world_wrist)["tip_pos"] - fk["tip_pos"], axis=-1)
+    assert tip_mm.mean() * 1000 <= 1.0
+
+
+def test_wrist_offset_matrix_mirrors_left() -> None:
+    p = RetargetParams(wrist_offset_roll=0.1, wrist_offset_pitch=-0.05, wrist_offset_yaw=0.2)
+    R, L = p.T_wrist_offset("right"), p.T_wrist_offset("left")
+    np.testing.assert_allclose(R[:3, 3], [p.wrist_offset_x, p.wrist_offset_y, p.wrist_offset_z])
+    M = np.diag([1.0, -1.0, 1.0, 1.0])
+    np.testing.assert_allclose(L, M @ R @ M, atol=1e-15)
+    np.testing.assert_allclose(R[:3, :3], Rotation.from_euler("ZYX", [0.2, -0.05, 0.1]).as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(R[:3, :3] @ R[:3, :3].T, np.eye(3), atol=1e-12)
 
 
 def test_joint_limits_are_hard(dex: DexH13Model, problem: RetargetProblem) -> None:

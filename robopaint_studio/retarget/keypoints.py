@@ -23,9 +23,9 @@ import numpy as np
 import pinocchio as pin
 
 from robopaint_studio.models.frames import T_WRIST_BASE
-from robopaint_studio.models.glove import GloveModel
+from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GloveModel
 
-__all__ = ["GLOVE_TIP_PADS", "GloveFrames", "GloveKeypointModel", "glove_frames"]
+__all__ = ["GLOVE_TIP_PADS", "GloveFrames", "GloveKeypointModel", "estimate_wrist_offset", "glove_frames"]
 
 #: glove distal pads matched to the DexH13 tips (index, middle, ring, thumb)
 GLOVE_TIP_PADS: tuple[str, ...] = ("S6L", "Z6L", "W6L", "M6L")
@@ -114,3 +114,22 @@ class GloveKeypointModel:
 def glove_frames(glove: GloveModel, Q: np.ndarray, T_world_wrist: np.ndarray) -> GloveFrames:
     """Convenience: :meth:`GloveKeypointModel.frames` with a one-off keypoint model."""
     return GloveKeypointModel(glove).frames(Q, T_world_wrist)
+
+
+def estimate_wrist_offset(glove: GloveModel, dex: object, *, fingers: tuple[int, ...] = (0, 1, 2)) -> np.ndarray:
+    """The glove-wrist -> robot-wrist translation (3,) (metres, in ``glove``'s side's wrist frame) that puts
+    the DexH13's straight fingertips on the glove's: the mean, over ``fingers`` (DexH13 tip order; default
+    index, middle, ring), of glove tip minus DexH13 tip with every joint of both hands at 0.
+
+    The thumb is left out: the two thumbs' rest poses differ in opposition (a joint-space difference, not
+    a wrist offset). Both models put the fingers' straight pointing directions within 0.5 deg of each other,
+    so no rotation is estimated. This is the default of ``RetargetParams.wrist_offset_*`` (right hand, rounded
+    to 0.1 mm); ``dex`` is a :class:`~robopaint_studio.models.dexh13.DexH13Model` of the same side.
+    """
+    from robopaint_studio.retarget.frame_state import HandKinematics
+
+    zero = np.zeros((1, len(GLOVE_JOINT_NAMES)))
+    g_tips = GloveKeypointModel(glove).frames(zero, np.eye(4)[None], taxels=False).tip_pos[0]
+    d_tips = HandKinematics(dex).forward(np.zeros(16), np.eye(4))["tip_pos"]  # type: ignore[arg-type]
+    idx = list(fingers)
+    return (g_tips[idx] - d_tips[idx]).mean(axis=0)

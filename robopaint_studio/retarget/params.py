@@ -7,7 +7,8 @@ Objective (per frame, see issue 3)::
 
     L = lambda_pos * L_pos + lambda_dir * L_dir            fingertip keypoints (L_kin)
       + tactile_weight * 1/M sum_j w_j |g_j - NN_Dex(g_j)|   (L_tac, w_j = sigmoid(force_k * (F_j - force_f0)))
-      + wrist_prior_pos * |p_wrist - p_wrist_measured| + wrist_prior_rot * angle(R_wrist, R_measured)
+      + wrist_prior_pos * |p_wrist - p_prior| + wrist_prior_rot * angle(R_wrist, R_prior)
+            T_prior = T_world_wrist_measured @ T_offset   (wrist_offset_*: glove wrist -> robot wrist)
       + smoothness * |x_t - x_{t-1}|  + coupling * |q3 - c(q2)|   (coupling_mode "soft")
 
 Each weight multiplies its residual's norm in the units stated on the field; a least-squares solver that
@@ -26,6 +27,26 @@ Choices made here (documented again on the fields):
   20 per cm it is 2 per mm, a 10-90 % transition of 2.2 mm around ``beta``. Default ``alpha = 2.0`` /mm,
   ``beta = 5.0`` mm (the lower end of the paper's 5-10 mm: the robot signal is kept only where the
   alignment is good).
+- Wrist: the glove's wrist is not the DexH13's. With straight fingers our glove's index/middle/ring tips sit
+  (40.8, 22.6, 3.2) mm from the DexH13's in the wrist frame (right hand; ``estimate_wrist_offset`` in
+  :mod:`~robopaint_studio.retarget.keypoints`), so the wrist prior pulls the robot wrist to
+  ``T_world_wrist_measured @ T_offset`` (``wrist_offset_*``), not to the measured wrist. Tuned on the
+  sample episode (5 s, right hand; tip / direction / contact error, robot wrist vs prior target)::
+
+      vendor weights, no offset (previous defaults)     3.67 mm  28.4 deg  16.6 mm   69.7 mm / 23.3 deg
+      offset, prior 0.01 / 0.01, tactile 1              3.62     28.4      16.6      98.1 mm / 23.4 deg
+      offset, prior 10 / 0.1, tactile 1                16.2      19.2      13.6       7.9 mm /  1.5 deg
+      offset, prior 30 / 0.3, tactile 1                17.1      19.1      13.3       3.3 mm /  1.6 deg
+      offset, prior 30 / 0.3, tactile 5                18.4      19.6      10.8       3.9 mm /  0.9 deg
+      offset, prior 30 / 0.3, tactile 10               19.5      20.5       9.8       4.6 mm /  0.9 deg
+      offset, prior 0.3 / 0.03, tactile 5              10.2      25.5      11.3
+      offset, prior 0.01 / 0.01, tactile 5 (defaults)   6.1      27.2      12.1      (p50 tip 3.0 mm)
+
+  With a firm prior at the offset wrist the index/middle/ring tips are within 2-4 mm but the thumb is ~64 mm
+  off (the sample's opposed glove thumb is out of the DexH13 thumb's reach from there, joint_0 and joint_3 at
+  their limits). The defaults therefore keep the vendor's weak wrist prior (0.01), which lets the wrist move
+  to where all four fingertips can be matched, with the offset as its target and tactile weight 5 (contact
+  error 16.6 -> 12.1 mm for +2.4 mm mean tip error). A thumb-aware offset is the next step.
 - ``force_full_scale = 1.0`` N: the per-taxel normal force mapped to F = 1. The sample episodes' taxels reach
   ~1.0-1.2 N in firm contact (sample stiffness 400 N/m, ~2.5 mm penetration), noise is ~0.004 N; with
   ``force_f0 = 0.5`` the force weight is 0.5 at 0.5 N and below 1e-4 for the noise floor.
@@ -41,7 +62,9 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["COUPLING_MODES", "ParamInfo", "RetargetParams", "describe"]
+import numpy as np
+
+__all__ = ["COUPLING_MODES", "ParamInfo", "RetargetParams", "describe", "wrist_offset_matrix"]
 
 COUPLING_MODES: tuple[str, ...] = ("off", "soft", "hard")
 
@@ -65,10 +88,11 @@ class RetargetParams:
     )
     # -- tactile term -------------------------------------------------------------------------------------
     tactile_weight: float = _f(
-        1.0,
+        5.0,
         "1/m",
         "Weight of L_tac (force-weighted glove-taxel to DexH13-taxel distance, metres). Vendor "
-        "anchor_position_cost 1.0 (its anchors are the taxels).",
+        "anchor_position_cost 1.0 (its anchors are the taxels); 5.0 tuned on the sample with the wrist held "
+        "at the offset prior: contact error 13.3 -> 10.8 mm for +1.2 mm mean fingertip error.",
         0.0,
     )
     force_k: float = _f(20.0, "1 (per unit normalised force)", "Steepness k of the force weight. Paper: 20.", 0.0)
@@ -98,11 +122,47 @@ class RetargetParams:
         0.0,
     )
     wrist_prior_pos: float = _f(
-        0.01, "1/m", "Keeps the floating wrist near the measured wrist position (metres). Vendor wrist_cost 0.01.", 0.0
+        0.01,
+        "1/m",
+        "Keeps the robot wrist near the prior target T_world_wrist_measured @ T_offset (squared distance, "
+        "metres). Vendor wrist_cost 0.01 (no offset: the wrist floats ~70 mm / 23 deg off the measured one on "
+        "the sample). 30 holds it within ~4 mm of the target, but then the thumb cannot reach (see the table above).",
+        0.0,
     )
     wrist_prior_rot: float = _f(
-        0.01, "1/rad", "Keeps the floating wrist near the measured orientation (radians). Vendor wrist_cost 0.01.", 0.0
+        0.01,
+        "1/rad",
+        "Keeps the robot wrist near the prior target's orientation (squared angle, radians). Vendor wrist_cost "
+        "0.01 (the default); 0.3 holds it within ~1 deg of the target on the sample.",
+        0.0,
     )
+    # glove wrist -> robot wrist offset T_gloveWrist_robotWrist: the wrist prior's target is
+    # T_world_wrist_measured @ T_offset. Right-hand wrist frame; the left hand uses its mirror image (see
+    # :meth:`RetargetParams.T_wrist_offset`). Defaults: ``estimate_wrist_offset(glove, dex)`` of our right glove
+    # and DexH13 models (keypoints.py), rounded to 0.1 mm: (40.8, 22.6, 3.2) mm, no rotation (the straight
+    # fingers' pointing directions agree within 0.5 deg). Left models: (41.6, 22.8 mirrored, 7.4) mm.
+    wrist_offset_x: float = _f(
+        0.0408,
+        "m",
+        "x of the fixed glove-wrist -> robot-wrist offset, in the measured wrist frame (right hand; the left "
+        "hand mirrors y, roll, yaw). The wrist prior pulls the robot wrist to T_world_wrist @ T_offset, so "
+        "that the DexH13's straight fingertips land on the glove's. Default: estimate_wrist_offset (our "
+        "models' straight index/middle/ring fingertips, mean difference).",
+    )
+    wrist_offset_y: float = _f(
+        0.0226, "m", "y of the glove-wrist -> robot-wrist offset (wrist frame, right hand). See wrist_offset_x."
+    )
+    wrist_offset_z: float = _f(
+        0.0032, "m", "z of the glove-wrist -> robot-wrist offset (wrist frame, right hand). See wrist_offset_x."
+    )
+    wrist_offset_roll: float = _f(
+        0.0,
+        "rad",
+        "Rotation of the offset about the wrist x axis (R = Rz(yaw) Ry(pitch) Rx(roll)); 0: the straight "
+        "fingers of both models point the same way.",
+    )
+    wrist_offset_pitch: float = _f(0.0, "rad", "Rotation of the offset about the wrist y axis. See wrist_offset_roll.")
+    wrist_offset_yaw: float = _f(0.0, "rad", "Rotation of the offset about the wrist z axis. See wrist_offset_roll.")
     coupling: float = _f(
         0.0,
         "1/rad",
@@ -155,6 +215,21 @@ class RetargetParams:
         """Whether the linkage is imposed: 'hard', or 'soft' with a positive weight."""
         return self.coupling_mode == "hard" or (self.coupling_mode == "soft" and self.coupling > 0.0)
 
+    @property
+    def has_wrist_offset(self) -> bool:
+        """Whether the glove-wrist -> robot-wrist offset is not the identity."""
+        return any(getattr(self, f"wrist_offset_{a}") != 0.0 for a in _OFFSET_AXES)
+
+    def T_wrist_offset(self, side: str = "right") -> np.ndarray:
+        """``T_gloveWrist_robotWrist`` (4, 4) of ``side``: translation (x, y, z), rotation Rz(yaw) Ry(pitch)
+        Rx(roll). The fields are in the right hand's wrist frame; the left hand is its mirror image about the
+        wrist x-z plane (y, roll and yaw change sign), as the left models mirror the right ones."""
+        return wrist_offset_matrix(
+            (self.wrist_offset_x, self.wrist_offset_y, self.wrist_offset_z),
+            (self.wrist_offset_roll, self.wrist_offset_pitch, self.wrist_offset_yaw),
+            side,
+        )
+
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in dataclasses.fields(cls))
@@ -206,6 +281,30 @@ class RetargetParams:
     def hash(self) -> str:
         """A stable 16-hex-digit digest of the values (same values -> same hash in any process or run)."""
         return hashlib.sha256(self.canonical_json().encode("utf-8")).hexdigest()[:16]
+
+
+_OFFSET_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def wrist_offset_matrix(
+    xyz: Iterable[float], rpy: Iterable[float] = (0.0, 0.0, 0.0), side: str = "right"
+) -> np.ndarray:
+    """(4, 4) offset from a translation (m) and roll/pitch/yaw (rad, R = Rz Ry Rx) given in the right hand's
+    wrist frame; ``side == "left"`` mirrors it about the x-z plane (M T M, M = diag(1, -1, 1))."""
+    x, y, z = (float(v) for v in xyz)
+    r, p, w = (float(v) for v in rpy)
+    cr, sr, cp, sp, cw, sw = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+    T = np.eye(4)
+    T[:3, :3] = [
+        [cw * cp, cw * sp * sr - sw * cr, cw * sp * cr + sw * sr],
+        [sw * cp, sw * sp * sr + cw * cr, sw * sp * cr - cw * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+    T[:3, 3] = (x, y, z)
+    if side == "left":
+        M = np.diag([1.0, -1.0, 1.0, 1.0])
+        T = M @ T @ M
+    return T
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -426,6 +426,11 @@ def evaluate_hand(
         "penetration_mm": np.full(n, np.nan) if pen is None else pen * 1000.0,
         "wrist_offset_mm": np.linalg.norm(sol.T_world_wrist[:, :3, 3] - inputs.T_world_wrist[:, :3, 3], axis=-1)
         * 1000.0,
+        # robot wrist vs the wrist prior's target T_meas @ T_offset (the glove-wrist -> robot-wrist offset)
+        "wrist_prior_mm": np.linalg.norm(
+            sol.T_world_wrist[:, :3, 3] - (inputs.T_world_wrist @ _wrist_offset_of(params, side))[:, :3, 3], axis=-1
+        )
+        * 1000.0,
     }
     for name, depth in pen_objects.items():
         frame_metrics[f"penetration_mm_{name}"] = depth * 1000.0
@@ -634,3 +639,9 @@ def write_df2r(
             write_arrays(g, arrays, summary)
         say("write", 1, 1)
     return out_path
+
+
+def _wrist_offset_of(params: Any, side: str) -> np.ndarray:
+    """The params' glove-wrist -> robot-wrist offset of ``side`` (identity for params without one)."""
+    f = getattr(params, "T_wrist_offset", None)
+    return np.asarray(f(side), dtype=np.float64) if callable(f) else np.eye(4)

@@ -18,9 +18,10 @@ Joint limits are hard: a projected Newton active set (a joint at a bound whose g
 there and removed from the system), then the step is clipped to the box. This costs one extra 22 x 22 solve
 at most, where a QP per iteration would cost a dense QP solve; bounds are active only in a minority of frames.
 Warm start: the previous frame's joints, and its wrist correction relative to the measured wrist carried over
-to this frame's measurement. Stops when the update's norm falls below ``tolerance`` or the objective's
-relative decrease does, or when the next decrease extrapolated from the last two (IRLS converges linearly)
-does, or after ``iterations``.
+to this frame's measurement (a cold start: the wrist prior's target). The wrist prior's target is the measured
+wrist composed with the params' glove-wrist -> robot-wrist offset (:func:`prior_target`, ``_Plan.T_off``).
+Stops when the update's norm falls below ``tolerance`` or the objective's relative decrease does, or when the
+next decrease extrapolated from the last two (IRLS converges linearly) does, or after ``iterations``.
 
 Evaluation (``_Fused``): one pinocchio ``computeJointJacobians`` per trial point, every fingertip, direction
 and tactile row in one product, residuals in the palm frame (the wrist columns of every row Jacobian are then
@@ -78,6 +79,7 @@ __all__ = [
     "SolutionCache",
     "DEFAULT_CACHE",
     "pair_weights",
+    "prior_target",
     "solve_episode",
     "solve_frame",
 ]
@@ -511,7 +513,7 @@ class _Plan:
 
     __slots__ = (
         "params", "prob", "coef8", "tac_scale", "tactile", "smooth", "wp", "wr", "wc", "hard", "scale",
-        "mu0", "tol", "max_it",
+        "mu0", "tol", "max_it", "T_off",
     )  # fmt: skip
 
     def __init__(self, params: Any, prob: RetargetProblem) -> None:
@@ -531,6 +533,22 @@ class _Plan:
         self.mu0 = float(params.damping)
         self.tol = float(params.tolerance)
         self.max_it = int(params.iterations)
+        #: T_gloveWrist_robotWrist of the problem's side (None: identity): the wrist prior's target is
+        #: T_meas @ T_off (see :func:`prior_target`)
+        self.T_off = _wrist_offset(params, prob.side)
+
+
+def _wrist_offset(params: Any, side: str) -> np.ndarray | None:
+    """The params' glove-wrist -> robot-wrist offset of ``side`` (None: identity, or params without one)."""
+    if not getattr(params, "has_wrist_offset", False):
+        return None
+    return np.asarray(params.T_wrist_offset(side), dtype=np.float64)
+
+
+def prior_target(pl: _Plan, T_meas: np.ndarray) -> np.ndarray:
+    """The wrist prior's target of a frame: the measured wrist ``T_meas`` (4, 4) composed with the plan's
+    glove-wrist -> robot-wrist offset (``T_meas`` itself when there is none)."""
+    return T_meas if pl.T_off is None else T_meas @ pl.T_off
 
 
 _PLAN: list[_Plan] = []
@@ -750,7 +768,8 @@ def _solve_core(
     prior_on = wp > 0 or wr > 0
     pose_refs = []
     if prior_on:
-        pose_refs.append((T_meas[:3, 3].tolist(), (T_meas[:3, :3] @ _R_WRIST_PALM).tolist(), wp, wr))
+        T_pr = prior_target(pl, T_meas)
+        pose_refs.append((T_pr[:3, 3].tolist(), (T_pr[:3, :3] @ _R_WRIST_PALM).tolist(), wp, wr))
     if sm > 0:
         pose_refs.append((T_prev[:3, 3].tolist(), (T_prev[:3, :3] @ _R_WRIST_PALM).tolist(), sm, sm))  # type: ignore[index]
     hard = pl.hard
@@ -954,6 +973,8 @@ def solve_frame(
     if pl.tactile:
         w = inputs.pair_w if inputs.pair_w is not None else pair_weights(inputs.pair_force, prob, params)
     q0, T0, q_prev, T_prev = _warm_start(fu.kin.lower, fu.kin.upper, T_meas, warm_start, pl.hard)
+    if warm_start is None and pl.T_off is not None:
+        T0 = prior_target(pl, T_meas)  # a cold start at the offset wrist
     rel_tol = REL_TOL if warm_start is not None else REL_TOL * 1e-2  # a cold start has far to go
     q, T, values, it, conv = _solve_core(
         fu, pl, inputs.tip_pos, inputs.tip_dir, inputs.pair_pos, w, T_meas, q0, T0, q_prev, T_prev, rel_tol

@@ -8,7 +8,7 @@ Objective minimised (per frame t)::
 
     L_kin = 1/N sum_i ( lambda_pos |p_i^glove - p_i^dex(x)| + lambda_dir |d_i^glove - d_i^dex(x)| )     N = 4
     L_tac = tactile_weight * 1/M sum_j w_j |g_j - p_{NN(j)}^dex(x)|,  w_j = force_weight(F_j; k, F0) * c_j
-    L_reg = wrist_prior_pos |t - t_meas|^2 + wrist_prior_rot |rot(R R_meas^T)|^2
+    L_reg = wrist_prior_pos |t - t_prior|^2 + wrist_prior_rot |rot(R R_prior^T)|^2   T_prior = T_meas @ T_offset
           + smoothness (|q - q_{t-1}|^2 + |t - t_{t-1}|^2 + |rot(R R_{t-1}^T)|^2)
           + coupling sum_fingers (q3 - c(q2))^2                       (coupling_mode "soft")
 
@@ -320,18 +320,24 @@ class RobustRows:
 
 
 class WristPriorTerm(Term):
-    """wrist_prior_pos |t - t_meas|^2 + wrist_prior_rot |rot(R R_meas^T)|^2 (metres, radians)."""
+    """wrist_prior_pos |t - t_prior|^2 + wrist_prior_rot |rot(R R_prior^T)|^2 (metres, radians), T_prior =
+    T_meas @ T_offset (the glove-wrist -> robot-wrist offset; T_meas when None)."""
 
     name = "wrist_prior"
 
-    def __init__(self, pos: float, rot: float) -> None:
+    def __init__(self, pos: float, rot: float, T_offset: np.ndarray | None = None) -> None:
         self.pos, self.rot = float(pos), float(rot)
         self._coef = np.array([self.pos, self.rot])
+        #: glove-wrist -> robot-wrist offset: the prior's target is T_meas @ T_offset (None: T_meas)
+        self.T_offset = None if T_offset is None else np.asarray(T_offset, dtype=np.float64)
+
+    def target(self, tg: FrameTargets) -> np.ndarray:
+        return tg.T_meas if self.T_offset is None else tg.T_meas @ self.T_offset
 
     def compute(self, st: FrameState, tg: FrameTargets) -> TermResult | None:
         if self.pos <= 0 and self.rot <= 0:
             return None
-        dt, phi, Jl = pose_residual(st.T_world_wrist, tg.T_meas)
+        dt, phi, Jl = pose_residual(st.T_world_wrist, self.target(tg))
         J = np.zeros((2, 3, NX))
         J[0, :, NQ : NQ + 3] = np.eye(3)
         J[1, :, NQ + 3 :] = Jl
@@ -340,7 +346,7 @@ class WristPriorTerm(Term):
     def accumulate(self, st: FrameState, tg: FrameTargets, H: np.ndarray, g: np.ndarray) -> tuple[float, float] | None:
         if self.pos <= 0 and self.rot <= 0:
             return None
-        f = _add_pose_block(st.T_world_wrist, tg.T_meas, 2.0 * self.pos, 2.0 * self.rot, H, g)
+        f = _add_pose_block(st.T_world_wrist, self.target(tg), 2.0 * self.pos, 2.0 * self.rot, H, g)
         return f, f
 
 
@@ -415,15 +421,16 @@ class CouplingTerm(Term):
         return f, f
 
 
-def terms_from_params(params: object) -> list[Term]:
+def terms_from_params(params: object, side: str = "right") -> list[Term]:
     """The objective's terms for a :class:`~robopaint_studio.retarget.params.RetargetParams` (any object with
-    its field names)."""
+    its field names) and hand ``side`` (which way the wrist offset is mirrored)."""
     p = params
+    T_off = p.T_wrist_offset(side) if getattr(p, "has_wrist_offset", False) else None  # type: ignore[attr-defined]
     terms: list[Term] = [
         TipPositionTerm(p.lambda_pos),  # type: ignore[attr-defined]
         TipDirectionTerm(p.lambda_dir),  # type: ignore[attr-defined]
         TactileTerm(p.tactile_weight),  # type: ignore[attr-defined]
-        WristPriorTerm(p.wrist_prior_pos, p.wrist_prior_rot),  # type: ignore[attr-defined]
+        WristPriorTerm(p.wrist_prior_pos, p.wrist_prior_rot, T_off),  # type: ignore[attr-defined]
         SmoothnessTerm(p.smoothness),  # type: ignore[attr-defined]
     ]
     if getattr(p, "coupling_mode", "off") == "soft":
