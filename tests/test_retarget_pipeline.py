@@ -345,3 +345,30 @@ def test_background_solve_cancel_and_supersede(session):
     again = session.start_episode_solve(RetargetParams(smoothness=0.011))
     assert again.wait(5) and time.perf_counter() - t0 < 0.5
     assert again.result["right"] is second.result["right"]
+
+
+def test_reresolve_after_an_edit_is_batched_and_as_good(episode, monkeypatch):
+    """A parameter edit re-solves warm from the last full solution with the batched solver; its fingertips are
+    as close to the glove targets as a fresh frame-by-frame solve's."""
+    import robopaint_studio.retarget.jobs as jobs_mod
+    from robopaint_studio.retarget.params import RetargetParams
+    from robopaint_studio.retarget.solver import solve_episode
+
+    calls = []
+    real = jobs_mod.solve_episode_batched
+    monkeypatch.setattr(jobs_mod, "solve_episode_batched", lambda *a, **k: calls.append(1) or real(*a, **k))
+    session = RetargetSession(episode, sides=["right"])
+    first = session.solve_episode(RetargetParams())
+    edited = RetargetParams(lambda_dir=0.02, tactile_weight=4.0)
+    again = session.solve_episode(edited)
+    assert calls == [1] and not again["right"].cancelled and first["right"].params_hash != again["right"].params_hash
+    inputs = session.inputs["right"]
+    fresh = solve_episode(inputs, edited, cache=None)
+    kin = session.problems["right"].kin
+
+    def tip_error(sol) -> float:
+        return float(np.linalg.norm(kin.batch_forward(sol.q, sol.T_world_wrist)["tip_pos"] - inputs.tip_pos,
+                                    axis=-1).mean())
+
+    assert tip_error(again["right"]) <= 1.1 * tip_error(fresh) + 1e-4
+    assert np.nansum(again["right"].losses["total"]) <= 1.05 * np.nansum(fresh.losses["total"])
