@@ -101,9 +101,10 @@ def _cmd_retarget(args: argparse.Namespace) -> int:
         raise UsageError(f"{out}: the output would overwrite the input episode; choose another -o")
     if out.suffix not in (".hdf5", ".h5"):
         raise UsageError(f"{out}: the output should be an .hdf5 file (e.g. …_dh13.hdf5)")
-    for label, path in (("--hand-urdf", args.hand_urdf), ("--glove-urdf", args.glove_urdf)):
-        if path is not None and not Path(path).is_file():
-            raise UsageError(f"{label} {path}: no such file")
+    for label, paths in (("--hand-urdf", args.hand_urdf), ("--glove-urdf", args.glove_urdf)):
+        for path in paths or ():
+            if not Path(path).is_file():
+                raise UsageError(f"{label} {path}: no such file")
     bar = ProgressBar()
     with open_episode(src) as episode:
         try:
@@ -162,8 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default=None,
                    help="parameter preset (default: the one named like the episode's object, else 'default')")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one parameter (repeatable)")
-    p.add_argument("--hand-urdf", type=Path, default=None, help="another DexH13 URDF (e.g. the vendor's)")
-    p.add_argument("--glove-urdf", type=Path, default=None, help="another glove URDF")
+    p.add_argument("--hand-urdf", type=Path, action="append", default=None,
+                   help="another DexH13 URDF (e.g. the vendor's); repeat for both hands: each serves the hand it "
+                        "describes, the other keeps ours")
+    p.add_argument("--glove-urdf", type=Path, action="append", default=None,
+                   help="another glove URDF (repeatable, as --hand-urdf)")
     p.add_argument("--link-cameras", action="store_true",
                    help="store the cameras as HDF5 external links to the input instead of copying them")
     p.set_defaults(func=_cmd_retarget)

@@ -372,3 +372,39 @@ def test_reresolve_after_an_edit_is_batched_and_as_good(episode, monkeypatch):
 
     assert tip_error(again["right"]) <= 1.1 * tip_error(fresh) + 1e-4
     assert np.nansum(again["right"].losses["total"]) <= 1.05 * np.nansum(fresh.losses["total"])
+
+
+def test_urdfs_are_assigned_to_the_hand_they_describe(tmp_path):
+    from robopaint_studio.models.kinematic_model import urdf_side, urdfs_by_side
+    from robopaint_studio.paths import ASSETS_DIR
+
+    right, left = ASSETS_DIR / "dexh13" / "dexh13_right.urdf", ASSETS_DIR / "dexh13" / "dexh13_left.urdf"
+    glove_left = ASSETS_DIR / "glove" / "exoskeleton_glove_left.urdf"
+    assert (urdf_side(right), urdf_side(left), urdf_side(glove_left)) == ("right", "left", "left")
+    assert urdfs_by_side([left, right]) == {"left": left, "right": right}
+    with pytest.raises(ValueError, match="both describe the right hand"):
+        urdfs_by_side([right, right])
+    anonymous = tmp_path / "hand.urdf"
+    anonymous.write_text('<robot name="hand"><link name="base"/></robot>')
+    assert urdfs_by_side(anonymous) == {"right": anonymous, "left": anonymous}
+
+
+def test_cli_retarget_with_the_vendor_urdfs(short_sample, tmp_path, capsys):
+    """The vendor's DexH13 URDFs (both hands) and right glove URDF by path; the left glove keeps ours."""
+    from .vendor_data import vendor_path
+
+    dex = [vendor_path("urdfs", f"dexh13_hand_{s}_description", "urdf", f"dexh13_hand_{s}_description.urdf")
+           for s in ("right", "left")]
+    glove = vendor_path("urdfs", "exoskeleton_hand_right_description", "urdf",
+                        "exoskeleton_hand_right_description.urdf")
+    out = tmp_path / "vendor_dh13.hdf5"
+    args = ["retarget", str(short_sample), "-o", str(out), "--hand-urdf", str(dex[0]), "--hand-urdf", str(dex[1]),
+            "--glove-urdf", str(glove), "--link-cameras"]
+    assert cli_main(args) == 0, capsys.readouterr().err
+    with open_episode(out) as ep, h5py.File(out, "r") as f:
+        assert f"right={dex[0]}" in f["dataset"].attrs["retarget_hand_urdf"]
+        assert f"left={dex[1]}" in f["dataset"].attrs["retarget_hand_urdf"]
+        assert "left" not in f["dataset"].attrs["retarget_glove_urdf"]
+        for side in ("right", "left"):
+            q = ep.hands[side].joints_by_name(list(DEXH13_JOINT_NAMES(side)))
+            assert q.shape == (ep.n_frames, 16) and np.isfinite(q).all()

@@ -329,3 +329,38 @@ class KinematicModel:
     def geometry(self) -> list[GeomPrimitive]:
         """The URDF's visuals (our models: primitives only), each with ``T_link_geom``, for renderers."""
         return list(self._visuals)
+
+
+def urdf_side(path: str | Path) -> str | None:
+    """``"right"`` / ``"left"`` for a hand URDF, from its joint names (``right_index_joint_0``) or, failing that,
+    its robot name (``exoskeleton_hand_left_description``); ``None`` when neither says."""
+    root = ET.parse(path).getroot()
+    sides = {j.get("name", "").split("_", 1)[0] for j in root.findall("joint")} & {"right", "left"}
+    if len(sides) == 1:
+        return sides.pop()
+    name = root.get("name", "").lower()
+    found = [s for s in ("right", "left") if s in name]
+    return found[0] if len(found) == 1 else None
+
+
+def urdfs_by_side(paths: str | Path | Sequence[str | Path] | Mapping[str, str | Path] | None) -> dict[str, Path]:
+    """Hand URDFs given by a user, assigned to the hand each describes (see :func:`urdf_side`).
+
+    A mapping is taken as ``{side: path}``; a single URDF whose side cannot be told serves both hands. Raises
+    ``ValueError`` when two URDFs describe the same hand or a side cannot be told among several."""
+    if paths is None:
+        return {}
+    if isinstance(paths, Mapping):
+        return {side: Path(p) for side, p in paths.items()}
+    items = [Path(paths)] if isinstance(paths, str | Path) else [Path(p) for p in paths]
+    out: dict[str, Path] = {}
+    for p in items:
+        side = urdf_side(p)
+        if side is None:
+            if len(items) > 1:
+                raise ValueError(f"{p}: cannot tell whether this URDF is a right or a left hand")
+            return {"right": p, "left": p}
+        if side in out:
+            raise ValueError(f"{out[side]} and {p} both describe the {side} hand")
+        out[side] = p
+    return out

@@ -26,11 +26,12 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from robopaint_studio.models.kinematic_model import urdfs_by_side
 from robopaint_studio.retarget.batch import solve_episode_batched
 from robopaint_studio.retarget.params import RetargetParams
 from robopaint_studio.retarget.solver import (
@@ -100,12 +101,25 @@ class SolveHandle:
         return self._finished.wait(timeout)
 
 
+UrdfPaths = str | Path | Sequence[str | Path] | Mapping[str, str | Path] | None
+
+
+def _describe(urdfs: dict[str, Path], sides: list[str]) -> str | None:
+    """One provenance string for the URDFs in use (``None``: the project's own for every hand)."""
+    used = {s: str(urdfs[s]) for s in sides if s in urdfs}
+    if not used:
+        return None
+    return ", ".join(f"{s}={p}" for s, p in used.items())
+
+
 class RetargetSession:
     """Per-episode retargeting state: one :class:`RetargetProblem` and its :class:`EpisodeInputs` per hand.
 
     ``episode``: an open :class:`~robopaint_studio.episode.Episode` (kept open by the caller while the session
     is used). ``sides``: the hands to retarget (default: every hand with joints and wrist poses).
-    ``hand_urdf`` / ``glove_urdf``: other DexH13 / glove URDFs (default: the project's). ``cache``: where
+    ``hand_urdf`` / ``glove_urdf``: other DexH13 / glove URDFs (default: the project's): one path, several,
+    or ``{side: path}``; each URDF serves the hand it describes (see ``urdfs_by_side`` in
+    :mod:`~robopaint_studio.models.kinematic_model`), the other hand keeps the project's model. ``cache``: where
     complete solutions go (default: a cache of this session's own).
     """
 
@@ -114,8 +128,8 @@ class RetargetSession:
         episode: Any,
         *,
         sides: Iterable[str] | None = None,
-        hand_urdf: str | Path | None = None,
-        glove_urdf: str | Path | None = None,
+        hand_urdf: UrdfPaths = None,
+        glove_urdf: UrdfPaths = None,
         cache: SolutionCache | None = None,
         key: str | None = None,
     ) -> None:
@@ -124,8 +138,12 @@ class RetargetSession:
         self.sides = list(sides) if sides is not None else usable_sides(episode)
         if not self.sides:
             raise ValueError(f"{getattr(episode, 'path', 'episode')}: no hand with joints and wrist poses")
-        self.hand_urdf = None if hand_urdf is None else str(hand_urdf)
-        self.glove_urdf = None if glove_urdf is None else str(glove_urdf)
+        hands, gloves = urdfs_by_side(hand_urdf), urdfs_by_side(glove_urdf)
+        #: The URDF each hand uses ("bundled" for the project's own), as recorded in DF-2R provenance.
+        self.hand_urdfs = {s: str(hands[s]) if s in hands else "bundled" for s in self.sides}
+        self.glove_urdfs = {s: str(gloves[s]) if s in gloves else "bundled" for s in self.sides}
+        self.hand_urdf = _describe(hands, self.sides)
+        self.glove_urdf = _describe(gloves, self.sides)
         path = getattr(episode, "path", None)
         base = key if key is not None else (str(Path(path).resolve()) if path is not None else f"episode-{id(episode)}")
         self.key = f"{base}|hand={self.hand_urdf or 'bundled'}|glove={self.glove_urdf or 'bundled'}"
@@ -133,7 +151,7 @@ class RetargetSession:
         self.problems: dict[str, RetargetProblem] = {}
         self.inputs: dict[str, EpisodeInputs] = {}
         for side in self.sides:
-            problem = RetargetProblem.load(side, hand_urdf=self.hand_urdf, glove_urdf=self.glove_urdf)
+            problem = RetargetProblem.load(side, hand_urdf=hands.get(side), glove_urdf=gloves.get(side))
             self.problems[side] = problem
             self.inputs[side] = EpisodeInputs.from_episode(episode, problem, key=f"{self.key}:{side}")
         # A second set of kinematics (own pinocchio Data) for the background worker; arrays are shared.

@@ -40,7 +40,7 @@ from robopaint_studio.episode.errors import EpisodeError
 from robopaint_studio.episode.tactile import TactileLayout, encode_pads
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES
 from robopaint_studio.models.frames import T_WRIST_BASE
-from robopaint_studio.retarget.jobs import RetargetSession
+from robopaint_studio.retarget.jobs import RetargetSession, UrdfPaths
 from robopaint_studio.retarget.metrics import (
     EpisodeMetrics,
     coupling_violation,
@@ -240,8 +240,8 @@ def retarget_episode(
     *,
     params: RetargetParams | None = None,
     preset: str | None = None,
-    hand_urdf: str | Path | None = None,
-    glove_urdf: str | Path | None = None,
+    hand_urdf: UrdfPaths = None,
+    glove_urdf: UrdfPaths = None,
     progress: StageProgress | None = None,
     cancel: threading.Event | Callable[[], bool] | None = None,
     session: RetargetSession | None = None,
@@ -302,7 +302,7 @@ def retarget_episode(
     )
 
 
-def _make_session(episode: Any, hand_urdf: str | Path | None, glove_urdf: str | Path | None) -> RetargetSession:
+def _make_session(episode: Any, hand_urdf: UrdfPaths, glove_urdf: UrdfPaths) -> RetargetSession:
     """A session, with the ways it can fail on bad input turned into one-line errors."""
     from robopaint_studio.retarget.jobs import usable_sides
 
