@@ -36,8 +36,8 @@ def test_params_defaults_and_docs():
     p = RetargetParams()
     assert (p.lambda_pos, p.lambda_dir, p.force_k, p.force_f0) == (1.0, 0.01, 20.0, 0.5)
     assert p.hand_scale == 1.0 and p.coupling_mode == "off" and not p.coupling_active
-    # tuned on the sample with the glove-wrist -> robot-wrist offset (see params.py)
-    assert (p.tactile_weight, p.wrist_prior_pos, p.wrist_prior_rot) == (5.0, 0.01, 0.01)
+    # tuned on the sample with the model-only glove-wrist -> robot-wrist offset (see params.py)
+    assert (p.tactile_weight, p.wrist_prior_pos, p.wrist_prior_rot) == (10.0, 0.01, 0.01)
     assert (p.wrist_offset_x, p.wrist_offset_y, p.wrist_offset_z) == (0.0408, 0.0226, 0.0032)
     assert (p.wrist_offset_roll, p.wrist_offset_pitch, p.wrist_offset_yaw) == (0.0, 0.0, 0.0)
     info = {i.name: i for i in describe()}
@@ -159,15 +159,43 @@ def test_toml_writer_round_trips_values():
     assert tomllib.loads(text)["t"] == {"a": 1.0, "b": 1e-12, "c": 3, "d": True, "e": 'q"\\\n', "f": 2.5e20}
 
 
-def test_estimate_wrist_offset_reproduces_the_default():
+def test_estimate_grasp_wrist_offset_fits_a_grasp():
+    """Calibrating the offset to a grasp closure (the sample's designed bottle grasp) gives a rigid transform in
+    the parameters' convention, and the left models' estimate mirrors the right one (to 1 cm / 3 deg)."""
+    from robopaint_studio.models.dexh13 import DexH13Model
+    from robopaint_studio.models.glove import GloveModel
+    from robopaint_studio.retarget.keypoints import GRASP_CLOSURE, estimate_grasp_wrist_offset, offset_xyz_rpy
+    from robopaint_studio.retarget.params import wrist_offset_matrix
+    from robopaint_studio.sample.script import design_grasp
+
+    def estimate(side: str) -> np.ndarray:
+        q_open, q_grasp, _ = design_grasp(side)
+        poses = np.stack([q_open + f * (q_grasp - q_open) for f in GRASP_CLOSURE])
+        return estimate_grasp_wrist_offset(GloveModel.load(side=side), DexH13Model.load(side=side), glove_poses=poses)
+
+    right = estimate("right")
+    np.testing.assert_allclose(right[:3, :3] @ right[:3, :3].T, np.eye(3), atol=1e-9)
+    xyz, rpy = offset_xyz_rpy(right)
+    np.testing.assert_allclose(wrist_offset_matrix(xyz, rpy), right, atol=1e-12)  # same convention
+    np.testing.assert_allclose(xyz, [-0.0042, -0.0483, 0.0339], atol=2e-3)  # as measured when it was written
+    mirror = RetargetParams(**dict(zip(("wrist_offset_x", "wrist_offset_y", "wrist_offset_z"), xyz, strict=True)),
+                            **dict(zip(("wrist_offset_roll", "wrist_offset_pitch", "wrist_offset_yaw"), rpy,
+                                       strict=True))).T_wrist_offset("left")
+    left = estimate("left")
+    np.testing.assert_allclose(left[:3, 3], mirror[:3, 3], atol=1e-2)
+    R_rel = left[:3, :3].T @ mirror[:3, :3]
+    assert np.degrees(np.arccos(np.clip((np.trace(R_rel) - 1) / 2, -1, 1))) < 3.0
+
+
+def test_estimate_wrist_offset_straight_fingers():
     from robopaint_studio.models.dexh13 import DexH13Model
     from robopaint_studio.models.glove import GloveModel
     from robopaint_studio.retarget.keypoints import estimate_wrist_offset
 
-    p = RetargetParams()
-    default = np.array([p.wrist_offset_x, p.wrist_offset_y, p.wrist_offset_z])
+    # the straight-finger (index/middle/ring) offset: the default, and the grasp estimate's starting point
     right = estimate_wrist_offset(GloveModel.load(side="right"), DexH13Model.load(side="right"))
-    np.testing.assert_allclose(np.round(right, 4), default, atol=1e-12)  # the default is it rounded to 0.1 mm
-    # the left models mirror the right ones (to a few mm): the default's mirror image is the left estimate
+    p = RetargetParams()
+    np.testing.assert_allclose(np.round(right, 4), [p.wrist_offset_x, p.wrist_offset_y, p.wrist_offset_z],
+                               atol=1e-12)
     left = estimate_wrist_offset(GloveModel.load(side="left"), DexH13Model.load(side="left"))
-    np.testing.assert_allclose(left, p.T_wrist_offset("left")[:3, 3], atol=5e-3)
+    np.testing.assert_allclose(left, [0.0408, -0.0226, 0.0032], atol=5e-3)

@@ -252,7 +252,8 @@ def test_wrist_offset_prior_target_on_reachable_targets(
     params = RetargetParams(wrist_offset_roll=rpy[0], wrist_offset_pitch=rpy[1], wrist_offset_yaw=rpy[2],
                             wrist_prior_pos=30.0, wrist_prior_rot=0.3)
     assert params.has_wrist_offset and not RetargetParams(
-        wrist_offset_x=0.0, wrist_offset_y=0.0, wrist_offset_z=0.0
+        wrist_offset_x=0.0, wrist_offset_y=0.0, wrist_offset_z=0.0,
+        wrist_offset_roll=0.0, wrist_offset_pitch=0.0, wrist_offset_yaw=0.0,
     ).has_wrist_offset
     Q, T = smooth_trajectory(dex, 40, seed=11)
     inputs, fk = reachable_inputs(problem, Q, T, key=f"offset{rpy}", params=params)

@@ -25,7 +25,16 @@ import pinocchio as pin
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GloveModel
 
-__all__ = ["GLOVE_TIP_PADS", "GloveFrames", "GloveKeypointModel", "estimate_wrist_offset", "glove_frames"]
+__all__ = [
+    "GRASP_CLOSURE",
+    "GLOVE_TIP_PADS",
+    "GloveFrames",
+    "GloveKeypointModel",
+    "estimate_grasp_wrist_offset",
+    "estimate_wrist_offset",
+    "glove_frames",
+    "offset_xyz_rpy",
+]
 
 #: glove distal pads matched to the DexH13 tips (index, middle, ring, thumb)
 GLOVE_TIP_PADS: tuple[str, ...] = ("S6L", "Z6L", "W6L", "M6L")
@@ -123,8 +132,10 @@ def estimate_wrist_offset(glove: GloveModel, dex: object, *, fingers: tuple[int,
 
     The thumb is left out: the two thumbs' rest poses differ in opposition (a joint-space difference, not
     a wrist offset). Both models put the fingers' straight pointing directions within 0.5 deg of each other,
-    so no rotation is estimated. This is the default of ``RetargetParams.wrist_offset_*`` (right hand, rounded
-    to 0.1 mm); ``dex`` is a :class:`~robopaint_studio.models.dexh13.DexH13Model` of the same side.
+    so no rotation is estimated. Right models: (40.8, 22.6, 3.2) mm. It was the default of
+    ``RetargetParams.wrist_offset_*`` until :func:`estimate_grasp_wrist_offset` (thumb included) replaced it,
+    and is that one's starting point; ``dex`` is a :class:`~robopaint_studio.models.dexh13.DexH13Model` of
+    the same side.
     """
     from robopaint_studio.retarget.frame_state import HandKinematics
 
@@ -133,3 +144,88 @@ def estimate_wrist_offset(glove: GloveModel, dex: object, *, fingers: tuple[int,
     d_tips = HandKinematics(dex).forward(np.zeros(16), np.eye(4))["tip_pos"]  # type: ignore[arg-type]
     idx = list(fingers)
     return (g_tips[idx] - d_tips[idx]).mean(axis=0)
+
+
+#: Closure fractions of the designed grasp (q_open + f (q_grasp - q_open)) over which
+#: :func:`estimate_grasp_wrist_offset` fits the offset: open hand, half closed, full grasp.
+GRASP_CLOSURE: tuple[float, ...] = (0.0, 0.5, 1.0)
+
+
+def offset_xyz_rpy(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(xyz (3,) m, rpy (3,) rad)`` of a (4, 4) offset in the convention of ``RetargetParams.wrist_offset_*``
+    (R = Rz(yaw) Ry(pitch) Rx(roll)); the inverse of :func:`~robopaint_studio.retarget.params.wrist_offset_matrix`."""
+    from scipy.spatial.transform import Rotation
+
+    T = np.asarray(T, dtype=np.float64)
+    yaw, pitch, roll = Rotation.from_matrix(T[:3, :3]).as_euler("ZYX")
+    return T[:3, 3].copy(), np.array([roll, pitch, yaw])
+
+
+def estimate_grasp_wrist_offset(
+    glove: GloveModel,
+    dex: object,
+    *,
+    glove_poses: np.ndarray,
+    lambda_dir: float = 0.01,
+    contact_weight: float = 5.0,
+    correspondence: object | None = None,
+) -> np.ndarray:
+    """The glove-wrist -> robot-wrist offset ``T_gloveWrist_robotWrist`` (4, 4) (translation AND rotation, in
+    ``glove``'s side's wrist frame) from which the DexH13 best reproduces a grasp closure of the glove.
+
+    Unknowns: the offset (6-DoF) and one DexH13 configuration per glove pose (16 joints each, within the
+    limits). Least squares over, per pose, all four fingertips (thumb included): position difference (m) and,
+    scaled by ``sqrt(lambda_dir)``, pointing-direction difference (unit vectors); at the last pose (the full
+    grasp) also every correspondence pair's glove-taxel -> DexH13-taxel distance, scaled by
+    ``sqrt(contact_weight / M)`` (M glove taxels): the retargeting objective's L_kin + L_tac with every pad
+    in contact, solved jointly over the poses with one wrist offset. Unlike :func:`estimate_wrist_offset`
+    (straight fingers, thumb left out) this puts the prior's target where the opposed thumb is reachable.
+
+    ``glove_poses`` (K, 29): glove configurations of a grasp closure, e.g. a recorded grasp's open, half and
+    closed frames (the last is taken as the full grasp). ``correspondence``: default
+    :func:`~robopaint_studio.retarget.correspondence.build_default_correspondence`. Deterministic (fixed start:
+    the straight-finger offset, mid-range joints). A per-object calibration tool: the defaults of
+    ``RetargetParams.wrist_offset_*`` stay the model-only :func:`estimate_wrist_offset`, because an offset fitted
+    to one grasp favours that grasp (on the sample's own grasp it traded 1.4 mm of contact error for +8 deg of
+    direction error; see the table in :mod:`~robopaint_studio.retarget.params`). ``dex``: a
+    :class:`~robopaint_studio.models.dexh13.DexH13Model` of the same side.
+    """
+    from scipy.optimize import least_squares
+    from scipy.spatial.transform import Rotation
+
+    from robopaint_studio.retarget.correspondence import build_default_correspondence
+    from robopaint_studio.retarget.frame_state import HandKinematics
+
+    Qg = np.atleast_2d(np.asarray(glove_poses, dtype=np.float64))
+    n_poses = len(Qg)
+    gk = GloveKeypointModel(glove).frames(Qg, np.repeat(np.eye(4)[None], n_poses, axis=0), taxels=contact_weight > 0)
+    kin = HandKinematics(dex)  # type: ignore[arg-type]
+    corr = correspondence if correspondence is not None else build_default_correspondence(glove, dex)
+    g_flat = np.asarray(corr.glove_flat, dtype=np.intp)  # type: ignore[attr-defined]
+    d_flat = np.asarray(corr.dex_flat, dtype=np.intp)  # type: ignore[attr-defined]
+    w_dir = float(np.sqrt(lambda_dir))
+    w_tac = float(np.sqrt(contact_weight / max(len(np.unique(g_flat)), 1))) if len(g_flat) else 0.0
+    nq = len(kin.lower)
+
+    def offset(x: np.ndarray) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_rotvec(x[3:6]).as_matrix()
+        T[:3, 3] = x[:3]
+        return T
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        T = offset(x)
+        out = []
+        for k in range(n_poses):
+            fk = kin.forward(x[6 + nq * k : 6 + nq * (k + 1)], T)
+            out.append((fk["tip_pos"] - gk.tip_pos[k]).ravel())
+            out.append(w_dir * (fk["tip_dir"] - gk.tip_dir[k]).ravel())
+            if k == n_poses - 1 and w_tac > 0.0:
+                out.append(w_tac * (fk["taxels"][d_flat] - gk.taxels[k][g_flat]).ravel())
+        return np.concatenate(out)
+
+    x0 = np.r_[estimate_wrist_offset(glove, dex), np.zeros(3), np.tile((kin.lower + kin.upper) / 2, n_poses)]
+    lo = np.r_[np.full(3, -0.2), np.full(3, -np.pi), np.tile(kin.lower, n_poses)]
+    hi = np.r_[np.full(3, 0.2), np.full(3, np.pi), np.tile(kin.upper, n_poses)]
+    sol = least_squares(residual, x0, bounds=(lo, hi))
+    return offset(sol.x)

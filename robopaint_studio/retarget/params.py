@@ -27,26 +27,41 @@ Choices made here (documented again on the fields):
   20 per cm it is 2 per mm, a 10-90 % transition of 2.2 mm around ``beta``. Default ``alpha = 2.0`` /mm,
   ``beta = 5.0`` mm (the lower end of the paper's 5-10 mm: the robot signal is kept only where the
   alignment is good).
-- Wrist: the glove's wrist is not the DexH13's. With straight fingers our glove's index/middle/ring tips sit
-  (40.8, 22.6, 3.2) mm from the DexH13's in the wrist frame (right hand; ``estimate_wrist_offset`` in
-  :mod:`~robopaint_studio.retarget.keypoints`), so the wrist prior pulls the robot wrist to
-  ``T_world_wrist_measured @ T_offset`` (``wrist_offset_*``), not to the measured wrist. Tuned on the
-  sample episode (5 s, right hand; tip / direction / contact error, robot wrist vs prior target)::
+- Wrist: the glove's wrist is not the DexH13's, so the wrist prior pulls the robot wrist to
+  ``T_world_wrist_measured @ T_offset`` (``wrist_offset_*``), not to the measured wrist. The default offset is
+  model-only: ``estimate_wrist_offset(glove, dex)`` (:mod:`~robopaint_studio.retarget.keypoints`), the
+  straight-finger index/middle/ring tip offset between our glove and DexH13, right hand (40.8, 22.6, 3.2) mm,
+  no rotation. ``estimate_grasp_wrist_offset`` fits a rigid offset (translation and rotation) to a given
+  grasp closure instead (all four fingertips, thumb included, plus the contact pairs): right hand on the
+  sample's own cylindrical grasp (-4.2, -48.3, 33.9) mm, roll/pitch/yaw (-25.5, 4.4, -11.7) deg. It reaches
+  the opposed thumb (with a firm prior the thumb tip is 17 mm off there, ~64 mm at the straight offset), but
+  it is fitted to that one grasp, and on the sample it traded contact error for direction error, so it is a
+  per-object calibration tool, not the default. Tuned on the sample episode (5 s, right hand; fingertip
+  position mean (p50) / direction mean / tactile contact error mean, robot wrist vs the prior target, mean
+  distance / angle)::
 
-      vendor weights, no offset (previous defaults)     3.67 mm  28.4 deg  16.6 mm   69.7 mm / 23.3 deg
-      offset, prior 0.01 / 0.01, tactile 1              3.62     28.4      16.6      98.1 mm / 23.4 deg
-      offset, prior 10 / 0.1, tactile 1                16.2      19.2      13.6       7.9 mm /  1.5 deg
-      offset, prior 30 / 0.3, tactile 1                17.1      19.1      13.3       3.3 mm /  1.6 deg
-      offset, prior 30 / 0.3, tactile 5                18.4      19.6      10.8       3.9 mm /  0.9 deg
-      offset, prior 30 / 0.3, tactile 10               19.5      20.5       9.8       4.6 mm /  0.9 deg
-      offset, prior 0.3 / 0.03, tactile 5              10.2      25.5      11.3
-      offset, prior 0.01 / 0.01, tactile 5 (defaults)   6.1      27.2      12.1      (p50 tip 3.0 mm)
+      setting                                        tip mm        dir deg  contact mm  wrist mm / deg
+      vendor weights, no offset, tactile 1            3.67         28.4     16.6        69.7 / 23.3  (original)
+      straight offset, prior 0.01/0.01, tactile 5     6.05 (2.95)  27.2     12.07       99.0 / 24.9
+      straight offset, prior 0.01/0.01, tactile 10    7.89 (5.99)  27.5     10.83       96.3 / 24.6  (defaults)
+      straight offset, prior 0.01/0.01, tactile 15    9.13 (7.94)  28.6     10.31       94.3 / 23.7
+      straight offset, prior 30/0.3, tactile 5       18.4          19.6     10.8         3.9 /  0.9  (earlier run)
+      straight offset, prior 10/0.1, tactile 10      18.68 (7.25)  20.8      9.72        8.8 /  1.9
+      grasp offset, prior 0.01/0.01, tactile 5        3.90 (0.99)  35.0     12.95       50.3 / 10.8
+      grasp offset, prior 0.01/0.01, tactile 10       5.71 (2.58)  34.9     11.81       55.3 / 13.1
+      grasp offset, prior 0.01/0.01, tactile 15       6.65 (2.80)  35.6     10.67       57.9 / 15.8
+      grasp offset, prior 0.01/0.01, tactile 20       7.59 (3.00)  36.1     10.27       60.6 / 17.3
+      grasp offset, 0.01/0.01, tactile 15, dir 0.02   9.75 (7.83)  25.2     10.58       42.3 / 17.8
+      grasp offset, prior 1/0.03, tactile 15          8.41 (5.34)  30.9     11.63       28.1 /  4.4
+      grasp offset, prior 30/0.3, tactile 5          10.69 (3.29)  20.6     13.03        5.6 /  2.0
+      grasp offset, prior 30/0.3, tactile 10         11.47 (3.63)  21.4     12.09        6.8 /  2.5
 
-  With a firm prior at the offset wrist the index/middle/ring tips are within 2-4 mm but the thumb is ~64 mm
-  off (the sample's opposed glove thumb is out of the DexH13 thumb's reach from there, joint_0 and joint_3 at
-  their limits). The defaults therefore keep the vendor's weak wrist prior (0.01), which lets the wrist move
-  to where all four fingertips can be matched, with the offset as its target and tactile weight 5 (contact
-  error 16.6 -> 12.1 mm for +2.4 mm mean tip error). A thumb-aware offset is the next step.
+  Defaults: the straight, model-only offset with the vendor's weak wrist prior (0.01), which lets the wrist
+  move to where all four fingertips can be matched, and tactile weight 10: contact error 16.6 (vendor
+  weights) -> 10.8 mm for +4.2 mm mean fingertip error, direction error unchanged. The contact error's floor
+  here is geometric: most in-contact glove taxels sit on the proximal pads (S22L/Z22L/W22L, ~11-12 mm each),
+  whose phalanges differ in length between the two hands. The numbers are one 5 s episode with the solver of
+  2026-12.
 - ``force_full_scale = 1.0`` N: the per-taxel normal force mapped to F = 1. The sample episodes' taxels reach
   ~1.0-1.2 N in firm contact (sample stiffness 400 N/m, ~2.5 mm penetration), noise is ~0.004 N; with
   ``force_f0 = 0.5`` the force weight is 0.5 at 0.5 N and below 1e-4 for the noise floor.
@@ -88,11 +103,12 @@ class RetargetParams:
     )
     # -- tactile term -------------------------------------------------------------------------------------
     tactile_weight: float = _f(
-        5.0,
+        10.0,
         "1/m",
         "Weight of L_tac (force-weighted glove-taxel to DexH13-taxel distance, metres). Vendor "
-        "anchor_position_cost 1.0 (its anchors are the taxels); 5.0 tuned on the sample with the wrist held "
-        "at the offset prior: contact error 13.3 -> 10.8 mm for +1.2 mm mean fingertip error.",
+        "anchor_position_cost 1.0 (its anchors are the taxels); 10 tuned on the sample with the straight wrist "
+        "offset and the weak wrist prior: contact error 12.1 -> 10.8 mm for +1.8 mm mean fingertip error "
+        "against 5 (see the table in the module docstring).",
         0.0,
     )
     force_k: float = _f(20.0, "1 (per unit normalised force)", "Steepness k of the force weight. Paper: 20.", 0.0)
@@ -125,29 +141,32 @@ class RetargetParams:
         0.01,
         "1/m",
         "Keeps the robot wrist near the prior target T_world_wrist_measured @ T_offset (squared distance, "
-        "metres). Vendor wrist_cost 0.01 (no offset: the wrist floats ~70 mm / 23 deg off the measured one on "
-        "the sample). 30 holds it within ~4 mm of the target, but then the thumb cannot reach (see the table above).",
+        "metres). Vendor wrist_cost 0.01: weak, the fingertips and contacts place the wrist (~58 mm / 16 deg "
+        "from the grasp-offset target on the sample). 30 holds it within ~6 mm of the target, where every "
+        "fingertip is reachable but the direction-poor fit costs tip and contact error (see the table above).",
         0.0,
     )
     wrist_prior_rot: float = _f(
         0.01,
         "1/rad",
         "Keeps the robot wrist near the prior target's orientation (squared angle, radians). Vendor wrist_cost "
-        "0.01 (the default); 0.3 holds it within ~1 deg of the target on the sample.",
+        "0.01 (the default); 0.3 holds it within ~2 deg of the target on the sample.",
         0.0,
     )
     # glove wrist -> robot wrist offset T_gloveWrist_robotWrist: the wrist prior's target is
     # T_world_wrist_measured @ T_offset. Right-hand wrist frame; the left hand uses its mirror image (see
-    # :meth:`RetargetParams.T_wrist_offset`). Defaults: ``estimate_wrist_offset(glove, dex)`` of our right glove
-    # and DexH13 models (keypoints.py), rounded to 0.1 mm: (40.8, 22.6, 3.2) mm, no rotation (the straight
-    # fingers' pointing directions agree within 0.5 deg). Left models: (41.6, 22.8 mirrored, 7.4) mm.
+    # :meth:`RetargetParams.T_wrist_offset`). Defaults: ``estimate_grasp_wrist_offset(glove, dex)`` of our right
+    # glove and DexH13 models (keypoints.py; ``offset_xyz_rpy`` of it), rounded to 0.1 mm / 0.001 rad:
+    # (-4.2, -48.3, 33.9) mm, roll/pitch/yaw (-0.445, 0.077, -0.204) rad. Left models: (4.0, 50.4, 36.4) mm,
+    # (0.447, 0.059, 0.161) rad, the mirror image within 8 mm / 3 deg. The straight-finger estimate
+    # (``estimate_wrist_offset``, thumb left out) was (40.8, 22.6, 3.2) mm, no rotation.
     wrist_offset_x: float = _f(
         0.0408,
         "m",
         "x of the fixed glove-wrist -> robot-wrist offset, in the measured wrist frame (right hand; the left "
-        "hand mirrors y, roll, yaw). The wrist prior pulls the robot wrist to T_world_wrist @ T_offset, so "
-        "that the DexH13's straight fingertips land on the glove's. Default: estimate_wrist_offset (our "
-        "models' straight index/middle/ring fingertips, mean difference).",
+        "hand mirrors y, roll, yaw). The wrist prior pulls the robot wrist to T_world_wrist @ T_offset. "
+        "Default: estimate_wrist_offset of our models (straight fingers, index/middle/ring), rounded to "
+        "0.1 mm; estimate_grasp_wrist_offset calibrates one to a recorded grasp.",
     )
     wrist_offset_y: float = _f(
         0.0226, "m", "y of the glove-wrist -> robot-wrist offset (wrist frame, right hand). See wrist_offset_x."
@@ -158,8 +177,8 @@ class RetargetParams:
     wrist_offset_roll: float = _f(
         0.0,
         "rad",
-        "Rotation of the offset about the wrist x axis (R = Rz(yaw) Ry(pitch) Rx(roll)); 0: the straight "
-        "fingers of both models point the same way.",
+        "Rotation of the offset about the wrist x axis (R = Rz(yaw) Ry(pitch) Rx(roll)). Default 0: the straight "
+        "fingers of our two models point within 0.5 deg of each other. See wrist_offset_x.",
     )
     wrist_offset_pitch: float = _f(0.0, "rad", "Rotation of the offset about the wrist y axis. See wrist_offset_roll.")
     wrist_offset_yaw: float = _f(0.0, "rad", "Rotation of the offset about the wrist z axis. See wrist_offset_roll.")
