@@ -42,7 +42,9 @@ def params(**kw) -> RetargetParams:
     problem well posed (the default vendor-weak prior leaves a near-flat wrist/finger trade-off, where two
     solvers may stop at different points of the same valley)."""
     zero = {k: 0.0 for k in _OFFSETS if k in RetargetParams.field_names()}
-    return RetargetParams(**{"wrist_prior_pos": 30.0, "wrist_prior_rot": 0.3, **zero, **kw})
+    # pinned rather than the defaults (which are tuned for real data): the comparison needs a fixed problem
+    base = {"wrist_prior_pos": 30.0, "wrist_prior_rot": 0.3, "tactile_weight": 5.0}
+    return RetargetParams(**{**base, **zero, **kw})
 
 
 @pytest.fixture(scope="module")

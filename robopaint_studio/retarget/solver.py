@@ -424,14 +424,20 @@ class _Rows:
     bodies those rows sit on and sorted by body: ``perm`` (n,) the canonical row of each sorted row,
     ``group`` (n,) its term (0 tips, 1 directions, 2 tactile), ``refs`` / ``mask4`` of the used bodies,
     ``local_h`` (n, 4) homogeneous local coordinates, ``flat`` gather indices of each row's rho in
-    ``(local_h @ Hb.reshape(4 B, 4).T)``, ``starts`` the first row of each body, ``eps`` / ``eps2``."""
+    ``(local_h @ Hb.reshape(4 B, 4).T)`` (``flat_r`` raveled), ``starts`` the first row of each body, ``eps`` /
+    ``eps2``, ``src`` the canonical row of each sorted row, ``ybuf`` / ``ybuf_t`` the moments' scatter buffer."""
 
-    __slots__ = ("n", "B", "perm", "group", "refs", "mask4", "local_h", "ispt", "flat", "starts", "eps", "eps2")
+    __slots__ = (
+        "n", "B", "perm", "group", "refs", "mask4", "local_h", "ispt", "flat", "starts", "eps", "eps2", "flat_r",
+        "ybuf", "ybuf_t", "src",
+    )  # fmt: skip
 
     def __init__(self, fu: _Fused, rows: np.ndarray) -> None:
         perm = np.argsort(fu.body[rows], kind="stable")
         self.perm = perm
         rows = rows[perm]
+        #: the canonical row (0..7 tips and directions, 8 + pair) of each sorted row
+        self.src = rows
         body = fu.body[rows]
         used, inv = np.unique(body, return_inverse=True)
         n = len(body)
@@ -446,6 +452,13 @@ class _Rows:
         self.starts = np.searchsorted(inv, np.arange(B))
         self.eps = fu.eps[rows]
         self.eps2 = self.eps * self.eps
+        self.flat_r = self.flat.ravel()
+        #: scatter buffer of the per-body moments: row i holds omega_i rho_i in its body's 4 columns, zeros
+        #: elsewhere (only those entries are ever written), so that ``ybuf_t @ [rho, r]`` is every body's moment
+        #: matrix at once. One per row set: a problem (and so its row sets) is used by one thread at a time
+        #: (pinocchio's data in ``_Fused`` is shared as well).
+        self.ybuf = np.zeros(n * 4 * B)
+        self.ybuf_t = self.ybuf.reshape(n, 4 * B).T
 
 
 class _Fused:
@@ -480,12 +493,15 @@ class _Fused:
         local_h[:N_TIPS, 3] = 1.0
         local_h[2 * N_TIPS :, 3] = 1.0
         self.local_h = local_h
+        self.is_point = np.ascontiguousarray(local_h[:, 3])
         eps = np.full(n_all, EPS_POS)
         eps[N_TIPS : 2 * N_TIPS] = EPS_DIR
         self.eps = eps
         self.mask4 = kin._body_mask[:, None, None, :]  # noqa: SLF001  (B, 1, 1, 22)
         self.q_idx, self.v_idx = kin._q_idx, kin._v_idx  # noqa: SLF001
         self.qp = np.zeros(kin.model.nq)
+        self.lo, self.hi = kin.lower, kin.upper
+        self.lo_e, self.hi_e = kin.lower + 1e-12, kin.upper - 1e-12  # "at a bound" tests of the active set
         self.base_rows = _Rows(self, np.arange(2 * N_TIPS))
         self._rows: OrderedDict[bytes, _Rows] = OrderedDict()
 
@@ -744,22 +760,27 @@ def _solve_core(
         active = np.flatnonzero(w > MIN_PAIR_WEIGHT)
         if not len(active):
             active = None
+    # targets as homogeneous rows [target, is_point] (the canonical row order), gathered in the sorted order
     if active is None:
         R = fu.base_rows
-        target = np.concatenate([tip_pos, tip_dir])
-        coef = pl.coef8
+        src = np.empty((2 * N_TIPS, 4))
+        coef = pl.coef8.take(R.perm)
     else:
         R = fu.rows(active)
-        tac = pair_pos[active]  # type: ignore[index]
+        src = np.empty((2 * N_TIPS + len(pair_pos), 4))  # type: ignore[arg-type]
+        src[2 * N_TIPS :, :3] = pair_pos
         if s != 1.0:
-            tac = c + s * (tac - c)
-        target = np.concatenate([tip_pos, tip_dir, tac])
-        coef = np.concatenate([pl.coef8, w[active] * pl.tac_scale])  # type: ignore[index]
-    perm = R.perm
-    target = target[perm]
-    coef = coef[perm]
-    n, B = R.n, R.B
-    refs, mask4, local_h, ispt, flat, starts, eps2 = R.refs, R.mask4, R.local_h, R.ispt, R.flat, R.starts, R.eps2
+            src[2 * N_TIPS :, :3] -= c
+            src[2 * N_TIPS :, :3] *= s
+            src[2 * N_TIPS :, :3] += c
+        coef = np.concatenate([pl.coef8, w * pl.tac_scale]).take(R.src)  # type: ignore[operator]
+    src[:N_TIPS, :3] = tip_pos
+    src[N_TIPS : 2 * N_TIPS, :3] = tip_dir
+    src[:, 3] = fu.is_point[: len(src)]
+    tgt_h = src.take(R.src, axis=0)
+    B = R.B
+    refs, mask4, local_h, flat, eps2 = R.refs, R.mask4, R.local_h, R.flat, R.eps2
+    flat_r, ybuf, ybuf_t = R.flat_r, R.ybuf, R.ybuf_t
     coef_eps = float(coef @ R.eps)
     # -- regularisers: constant diagonal of H, pose references (palm poses)
     sm = pl.smooth if q_prev is not None and T_prev is not None else 0.0
@@ -794,8 +815,17 @@ def _solve_core(
             cJJ(model, data, qp)
         Hb = np.array([r.homogeneous for r in refs])  # palm-frame body placements
         rho = (local_h @ Hb.reshape(4 * B, 4).T).take(flat)  # (n, 4): [p_i (palm frame), is_point]
-        Rp = Tp[:3, :3]
-        r = rho[:, :3] - (target @ Rp - ispt * (Tp[:3, 3] @ Rp))  # R_p^T (P_world - target)
+        # [target, is_point] @ A = R_p^T (target - is_point t_p), as rows: A = [R_p; -t_p^T R_p] (scalar code)
+        (a0, a1, a2, t0), (a3, a4, a5, t1), (a6, a7, a8, t2) = Tp[:3].tolist()
+        A = np.array(
+            [
+                (a0, a1, a2),
+                (a3, a4, a5),
+                (a6, a7, a8),
+                (-t0 * a0 - t1 * a3 - t2 * a6, -t0 * a1 - t1 * a4 - t2 * a7, -t0 * a2 - t1 * a5 - t2 * a8),
+            ]
+        )
+        r = rho[:, :3] - tgt_h @ A  # R_p^T (P_world - target)
         rr = (r * r) @ _ONES3
         sq = np.sqrt(rr + eps2)
         f = float(coef @ sq) - coef_eps
@@ -816,8 +846,8 @@ def _solve_core(
         _, rho, r, _, sq, slope_h, reg, _ = state
         J6 = data.J if identity else data.J[:, fu.v_idx]
         Z = np.concatenate([rho, r], axis=1)
-        X = ((rho * (coef / sq)[:, None])[:, :, None] * Z[:, None, :]).reshape(n, 28)
-        M = (X if n == B else np.add.reduceat(X, starts, axis=0)).reshape(B, 4, 7)
+        ybuf[flat_r] = (rho * (coef / sq)[:, None]).ravel()
+        M = (ybuf_t @ Z).reshape(B, 4, 7)  # per body: sum_i omega_i rho_i [rho_i, r_i]^T
         base = _BASE_P.copy()
         base[:3, :, :NQ] = (EPS9 @ J6[3:]).reshape(3, 3, NQ)
         base[3, :, :NQ] = J6[:3]
@@ -833,14 +863,11 @@ def _solve_core(
         H.flat[_REG_H] += reg[1]
         return H, g
 
-    lo, hi = fu.kin.lower, fu.kin.upper
-    lo_e, hi_e = lo + 1e-12, hi - 1e-12
+    lo, hi, lo_e, hi_e = fu.lo, fu.hi, fu.lo_e, fu.hi_e
     Tp = T @ T_WRIST_PALM
     st = objective(q, Tp)
     f = st[0]
     H, g = normal_equations(st)
-    if probe:  # tests: the smoothed objective, normal equations (palm twist), the state, the evaluators
-        return f, H, g, st, objective, normal_equations
     if probe:  # tests: the smoothed objective, normal equations (palm twist), the state, the evaluators
         return f, H, g, st, objective, normal_equations
     mu = pl.mu0
@@ -920,7 +947,7 @@ def _warm_start(
     if warm is not None:
         q_prev = np.asarray(warm.q, dtype=np.float64)
         q = q_prev + warm.q_step if (warm.q_step is not None and EXTRAPOLATE) else q_prev
-        q = np.clip(q, lo, hi)
+        q = np.minimum(np.maximum(q, lo), hi)  # np.clip's Python wrapper costs more than the two ufuncs
         T_prev = np.asarray(warm.T_world_wrist, dtype=np.float64)
         T = _carry_wrist(T_prev, warm.T_measured, T_meas)
     else:
@@ -938,11 +965,11 @@ def _carry_wrist(T_prev: np.ndarray, Tm_prev: np.ndarray | None, T_meas: np.ndar
     """The previous frame's wrist correction ``T_meas_prev^-1 T_prev`` carried over to this measurement."""
     if Tm_prev is None:
         return T_prev.copy()
-    Rm = Tm_prev[:3, :3]
+    Y = T_prev[:3].copy()  # [R_prev | t_prev - t_meas_prev]
+    Y[:, 3] -= Tm_prev[:3, 3]
     T = np.empty((4, 4))
-    Rn = T_meas[:3, :3]
-    T[:3, :3] = Rn @ (Rm.T @ T_prev[:3, :3])
-    T[:3, 3] = Rn @ (Rm.T @ (T_prev[:3, 3] - Tm_prev[:3, 3])) + T_meas[:3, 3]
+    np.matmul(T_meas[:3, :3], Tm_prev[:3, :3].T @ Y, out=T[:3])  # R_meas R_meas_prev^T [R_prev | dt]
+    T[:3, 3] += T_meas[:3, 3]
     T[3] = (0.0, 0.0, 0.0, 1.0)
     return T
 
