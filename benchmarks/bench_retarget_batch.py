@@ -22,20 +22,7 @@ import time  # noqa: E402
 from types import SimpleNamespace  # noqa: E402
 
 import numpy as np  # noqa: E402
-from scipy.spatial.transform import Rotation  # noqa: E402
-
-
-def smooth_trajectory(lower: np.ndarray, upper: np.ndarray, n: int, fps: float, seed: int = 0):
-    """As in ``bench_retarget.py``: (n, 16) joints inside the limits, (n, 4, 4) wrists, smooth at ``fps``."""
-    rng = np.random.default_rng(seed)
-    t = (np.arange(n) / fps)[:, None]
-    ph, fr = rng.uniform(0, 2 * np.pi, 16), rng.uniform(0.2, 0.6, 16)
-    Q = lower + (upper - lower) * (0.5 + 0.4 * np.sin(2 * np.pi * fr * t + ph))
-    T = np.tile(np.eye(4), (n, 1, 1))
-    w = 2 * np.pi * 0.2 * t
-    T[:, :3, 3] = np.concatenate([0.3 + 0.05 * np.sin(w), 0.1 * np.cos(w), 0.2 + 0.02 * np.sin(2 * w)], 1)
-    T[:, :3, :3] = Rotation.from_rotvec(np.concatenate([0.3 * np.sin(w), 0.2 * np.cos(w), 0.1 + 0 * t], 1)).as_matrix()
-    return Q, T
+from bench_retarget import smooth_trajectory  # noqa: E402  (this folder is on sys.path when run as a script)
 
 
 def best_of(k: int, fn):
