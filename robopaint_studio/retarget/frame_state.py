@@ -113,22 +113,27 @@ def coupling_value_and_slope(q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # SO(3) helpers (3x3 on Python floats: faster than SciPy for one rotation)
 
 
-def exp_so3(w: np.ndarray) -> np.ndarray:
-    """Rodrigues: the rotation matrix of rotation vector w (3,)."""
-    wx, wy, wz = float(w[0]), float(w[1]), float(w[2])
+def exp_so3_rows(wx: float, wy: float, wz: float) -> tuple[tuple[float, float, float], ...]:
+    """Rodrigues on Python floats: the three rows of Exp(w) for the rotation vector (wx, wy, wz).
+
+    The one implementation behind :func:`exp_so3`, :func:`retract_wrist` and the solver's palm retraction,
+    which run once per solver iteration, where numpy's per-call overhead would dominate."""
     th2 = wx * wx + wy * wy + wz * wz
     if th2 < 1e-16:
         a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
     else:
         th = math.sqrt(th2)
         a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
-    return np.array(
-        [
-            [1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy],
-            [b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx],
-            [b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)],
-        ]
+    return (
+        (1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy),
+        (b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx),
+        (b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)),
     )
+
+
+def exp_so3(w: np.ndarray) -> np.ndarray:
+    """Rodrigues: the rotation matrix of rotation vector w (3,)."""
+    return np.array(exp_so3_rows(float(w[0]), float(w[1]), float(w[2])))
 
 
 def pose_residual(T: np.ndarray, T_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -149,17 +154,7 @@ def retract_wrist(T: np.ndarray, dv: np.ndarray, dw: np.ndarray) -> np.ndarray:
     Scalar code (Rodrigues and the 3 x 3 product on Python floats, one array built at the end): this runs once
     per solver iteration, where numpy's per-call overhead would dominate."""
     wx, wy, wz = dw.tolist() if isinstance(dw, np.ndarray) else [float(x) for x in dw]
-    th2 = wx * wx + wy * wy + wz * wz
-    if th2 < 1e-16:
-        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
-    else:
-        th = math.sqrt(th2)
-        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
-    e = (
-        (1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy),
-        (b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx),
-        (b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)),
-    )
+    e = exp_so3_rows(wx, wy, wz)
     (r0, r1, r2, t0), (r3, r4, r5, t1), (r6, r7, r8, t2) = T[:3].tolist()
     v0, v1, v2 = dv.tolist() if isinstance(dv, np.ndarray) else [float(x) for x in dv]
     out = []

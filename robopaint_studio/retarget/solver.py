@@ -33,7 +33,6 @@ the solution, are those of :mod:`~robopaint_studio.retarget.terms` (a test compa
 
 from __future__ import annotations
 
-import math
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -59,6 +58,7 @@ from robopaint_studio.retarget.frame_state import (
     PointLayout,
     coupling_scalar,
     coupling_value_and_slope,
+    exp_so3_rows,
 )
 from robopaint_studio.retarget.keypoints import GloveFrames, GloveKeypointModel
 from robopaint_studio.retarget.terms import (
@@ -708,15 +708,7 @@ def _joint_reg(
 def _retract_palm(Tp: np.ndarray, step: np.ndarray) -> np.ndarray:
     """The palm pose moved by the palm-frame twist ``step[16:22]`` = (v, w): ``R_p Exp(w)``, ``t + R_p v``."""
     v0, v1, v2, wx, wy, wz = step[NQ:].tolist()
-    th2 = wx * wx + wy * wy + wz * wz
-    if th2 < 1e-16:
-        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
-    else:
-        th = math.sqrt(th2)
-        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
-    e00, e01, e02 = 1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy
-    e10, e11, e12 = b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx
-    e20, e21, e22 = b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)
+    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = exp_so3_rows(wx, wy, wz)
     out = []
     for r0, r1, r2, t in Tp[:3].tolist():
         out.append(
