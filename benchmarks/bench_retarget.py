@@ -42,6 +42,26 @@ def smooth_trajectory(lower: np.ndarray, upper: np.ndarray, n: int, fps: float, 
     return Q, T
 
 
+def synthetic_inputs(n: int, fps: float, params, *, key: str):
+    """Reachable targets for the right DexH13: ``(problem, inputs, fk, Q, T)``. Every third taxel is a tactile
+    pair, the first third of those in full contact; targets are DexH13 FK of a smooth trajectory ``(Q, T)``,
+    and the glove (measured) wrist is the robot wrist less ``params``' glove-wrist -> robot-wrist offset, so
+    the wrist prior agrees with the targets."""
+    from robopaint_studio.models.dexh13 import DexH13Model
+    from robopaint_studio.retarget.solver import EpisodeInputs, RetargetProblem
+
+    dex = DexH13Model.load(side="right")
+    sel = np.arange(0, dex.taxel_positions(np.zeros(16)).shape[0], 3)
+    problem = RetargetProblem(dex, SimpleNamespace(glove_flat=sel, dex_flat=sel, weight=np.ones(len(sel))))
+    Q, T = smooth_trajectory(dex.lower, dex.upper, n, fps)
+    fk = problem.kin.batch_forward(Q, T)
+    force = np.zeros((n, len(sel)))
+    force[:, : len(sel) // 3] = 1.0
+    T_meas = T @ np.linalg.inv(params.T_wrist_offset("right"))
+    inputs = EpisodeInputs(problem, key, fk["tip_pos"], fk["tip_dir"], fk["taxels"][:, sel], force, T_meas)
+    return problem, inputs, fk, Q, T
+
+
 def timed_solve(inputs, params, solve_frame):
     """Solve every frame in order (warm started) timing each: (per-frame seconds, solutions)."""
     from robopaint_studio.retarget.solver import pair_weights
@@ -67,24 +87,15 @@ def main() -> int:
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
 
-    from robopaint_studio.models.dexh13 import DexH13Model
     from robopaint_studio.retarget.params import RetargetParams
-    from robopaint_studio.retarget.solver import EpisodeInputs, RetargetProblem, solve_episode, solve_frame
+    from robopaint_studio.retarget.solver import solve_episode, solve_frame
 
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (timings are wall clock, one thread)")
-    dex = DexH13Model.load(side="right")
-    sel = np.arange(0, dex.taxel_positions(np.zeros(16)).shape[0], 3)
-    problem = RetargetProblem(dex, SimpleNamespace(glove_flat=sel, dex_flat=sel, weight=np.ones(len(sel))))
     n = args.frames
-    Q, T = smooth_trajectory(dex.lower, dex.upper, n, args.fps)
-    fk = problem.kin.batch_forward(Q, T)
-    force = np.zeros((n, len(sel)))
-    force[:, : len(sel) // 3] = 1.0
     params = RetargetParams(coupling_mode="soft", coupling=0.01)
-    # the glove (measured) wrist is the robot wrist less the glove-wrist -> robot-wrist offset
-    T_meas = T @ np.linalg.inv(params.T_wrist_offset("right"))
-    tax = fk["taxels"][:, sel]
-    inputs = EpisodeInputs(problem, "bench-synthetic", fk["tip_pos"], fk["tip_dir"], tax, force, T_meas)
+    problem, inputs, fk, Q, T = synthetic_inputs(n, args.fps, params, key="bench-synthetic")
+    force = inputs.pair_force
+    sel = problem.correspondence.dex_flat
     active = int((force[0] > 0).sum())
     print(f"\nsynthetic reachable targets: {n} frames at {args.fps:g} fps, {active} tactile pairs active, all terms on")
 

@@ -19,10 +19,9 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import time  # noqa: E402
-from types import SimpleNamespace  # noqa: E402
 
 import numpy as np  # noqa: E402
-from bench_retarget import smooth_trajectory  # noqa: E402  (this folder is on sys.path when run as a script)
+from bench_retarget import synthetic_inputs  # noqa: E402  (this folder is on sys.path when run as a script)
 
 
 def best_of(k: int, fn):
@@ -44,22 +43,14 @@ def main() -> int:
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
 
-    from robopaint_studio.models.dexh13 import DexH13Model
     from robopaint_studio.retarget.batch import solve_episode_batched
     from robopaint_studio.retarget.params import RetargetParams
-    from robopaint_studio.retarget.solver import EpisodeInputs, RetargetProblem, solve_episode
+    from robopaint_studio.retarget.solver import solve_episode
 
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (wall clock, one thread)")
-    dex = DexH13Model.load(side="right")
-    sel = np.arange(0, dex.taxel_positions(np.zeros(16)).shape[0], 3)
-    problem = RetargetProblem(dex, SimpleNamespace(glove_flat=sel, dex_flat=sel, weight=np.ones(len(sel))))
     n = args.frames
-    Q, T = smooth_trajectory(dex.lower, dex.upper, n, args.fps)
-    fk = problem.kin.batch_forward(Q, T)
-    force = np.zeros((n, len(sel)))
-    force[:, : len(sel) // 3] = 1.0
-    inputs = EpisodeInputs(problem, "bench-batch", fk["tip_pos"], fk["tip_dir"], fk["taxels"][:, sel], force, T)
     params = RetargetParams(coupling_mode="soft", coupling=0.01)
+    problem, inputs, fk, Q, T = synthetic_inputs(n, args.fps, params, key="bench-batch")
     slider = params.replace(lambda_dir=params.lambda_dir * 1.2, smoothness=params.smoothness * 1.5)
     print(f"\n{n} frames, all terms on; slider change: lambda_dir x1.2, smoothness x1.5")
 
@@ -105,12 +96,10 @@ def main() -> int:
     # path-dependent slack, so only converged solutions can be compared point by point
     import robopaint_studio.retarget.solver as solver_mod
 
-    # (with the wrist offset off: the synthetic targets are made at the measured wrist, and the default offset's
-    # prior pulls against them, which leaves a valley too flat to converge in reasonable time)
+    # (the synthetic glove wrist is the robot wrist less the default offset, so the prior agrees with the targets)
     rel = 1e-5
-    zero = {k: 0.0 for k in RetargetParams.field_names() if k.startswith("wrist_offset_")}
-    base0, slider0 = params.replace(**zero), slider.replace(**zero)
-    warm0 = solve_episode(inputs, base0, cache=None)
+    slider0 = slider
+    warm0 = solve_episode(inputs, params, cache=None)
     default_rel = solver_mod.REL_TOL
     solver_mod.REL_TOL = rel
     try:
@@ -118,7 +107,7 @@ def main() -> int:
     finally:
         solver_mod.REL_TOL = default_rel
     t_bt, bat_t = best_of(1, lambda: solve_episode_batched(inputs, slider0, warm=warm0, rel_tol=rel, sweep_tol=1e-6))
-    print(f"\nconverged (relative tolerance {rel:g} in both), slider params, no wrist offset:")
+    print(f"\nconverged (relative tolerance {rel:g} in both), slider params:")
     row("sequential", t_st, seq_t)
     row("batched, warm from previous params", t_bt, bat_t)
     print("  batched vs sequential: " + diff(seq_t, bat_t))
