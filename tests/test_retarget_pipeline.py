@@ -38,8 +38,10 @@ SIDES = ("right", "left")
 @pytest.fixture(scope="session")
 def short_sample(tmp_path_factory) -> Path:
     """A 1.5 s sample episode (45 frames), generated once per session."""
-    return generate_sample(tmp_path_factory.mktemp("retarget") / "episode_000000_000000_R3_S01_glove.hdf5",
-                           SampleOptions(seed=0, duration_s=1.5))
+    return generate_sample(
+        tmp_path_factory.mktemp("retarget") / "episode_000000_000000_R3_S01_glove.hdf5",
+        SampleOptions(seed=0, duration_s=1.5),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -166,9 +168,14 @@ def test_df2r_by_documented_paths(df2r, result, short_sample):
             np.testing.assert_array_equal(a["handpose/data"][:-1], pose[1:])
             assert a.attrs["description"] == g.attrs["description"]
         # carried over unchanged: clock, objects, audio, meta, cameras (payload bytes identical)
-        for path in ("observation/aligned_timestamp", "observation/obj0/data", "observation/audio",
-                     "observation/image/RGB_Camera0/data", "observation/image/RGBD_0/color/data",
-                     "observation/image/RGBD_0/aligned_depth"):
+        for path in (
+            "observation/aligned_timestamp",
+            "observation/obj0/data",
+            "observation/audio",
+            "observation/image/RGB_Camera0/data",
+            "observation/image/RGBD_0/color/data",
+            "observation/image/RGBD_0/aligned_depth",
+        ):
             np.testing.assert_array_equal(root[path][()], src["dataset"][path][()])
         assert root["observation/obj0/data"].attrs["obj_name"] == src["dataset/observation/obj0/data"].attrs["obj_name"]
         assert dict(root["meta"].attrs).keys() == dict(src["dataset/meta"].attrs).keys()
@@ -220,13 +227,13 @@ def test_object_copy_memory_is_bounded(tmp_path):
 import resource, h5py, numpy as np
 from robopaint_studio.episode.writer import copy_item
 size = 256 << 20
-with h5py.File({str(tmp_path / 'big.h5')!r}, 'w') as f:
+with h5py.File({str(tmp_path / "big.h5")!r}, 'w') as f:
     ds = f.create_dataset('cam/data', shape=(size,), dtype=np.uint8)
     block = np.arange(1 << 22, dtype=np.uint8)
     for o in range(0, size, 1 << 22):
         ds[o:o + (1 << 22)] = block
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-with h5py.File({str(tmp_path / 'big.h5')!r}, 'r') as s, h5py.File({str(tmp_path / 'out.h5')!r}, 'w') as d:
+with h5py.File({str(tmp_path / "big.h5")!r}, 'r') as s, h5py.File({str(tmp_path / "out.h5")!r}, 'w') as d:
     copy_item(s['cam'], d.create_group('image'))
     assert d['image/cam/data'].shape == (size,)
 print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) // 1024)
@@ -278,8 +285,22 @@ def test_cli_bad_inputs(short_sample, tmp_path, capsys):
 
 def test_cli_retarget_writes_and_summarises(short_sample, tmp_path, capsys):
     out = tmp_path / "o_dh13.hdf5"
-    assert cli_main(["retarget", str(short_sample), "-o", str(out), "--preset", "cup", "--set", "smoothness=0.02",
-                     "--link-cameras"]) == 0
+    assert (
+        cli_main(
+            [
+                "retarget",
+                str(short_sample),
+                "-o",
+                str(out),
+                "--preset",
+                "cup",
+                "--set",
+                "smoothness=0.02",
+                "--link-cameras",
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
     assert "fingertip position error" in captured.out and "tactile contact error" in captured.out
     assert "\r" in captured.err and "100%" in captured.err
@@ -322,13 +343,15 @@ def test_background_solve_cancel_and_supersede(session):
     slow = RetargetParams(iterations=200, tolerance=0.0, damping=0.5, smoothness=0.013)  # a distinct hash
     started = threading.Event()
     first_done = threading.Event()
-    first = session.start_episode_solve(slow, on_progress=lambda i, n: started.set(),
-                                        on_done=lambda h: first_done.set())
+    first = session.start_episode_solve(
+        slow, on_progress=lambda i, n: started.set(), on_done=lambda h: first_done.set()
+    )
     assert started.wait(10)
     second_progress: list[tuple[int, int]] = []
     t0 = time.perf_counter()
-    second = session.start_episode_solve(RetargetParams(smoothness=0.011),
-                                         on_progress=lambda i, n: second_progress.append((i, n)))
+    second = session.start_episode_solve(
+        RetargetParams(smoothness=0.011), on_progress=lambda i, n: second_progress.append((i, n))
+    )
     assert first.wait(2.0) and first_done.is_set()
     assert time.perf_counter() - t0 < 1.0  # the old solve stopped promptly
     assert first.cancelled and first.error is None
@@ -345,33 +368,6 @@ def test_background_solve_cancel_and_supersede(session):
     again = session.start_episode_solve(RetargetParams(smoothness=0.011))
     assert again.wait(5) and time.perf_counter() - t0 < 0.5
     assert again.result["right"] is second.result["right"]
-
-
-def test_reresolve_after_an_edit_is_batched_and_as_good(episode, monkeypatch):
-    """A parameter edit re-solves warm from the last full solution with the batched solver; its fingertips are
-    as close to the glove targets as a fresh frame-by-frame solve's."""
-    import robopaint_studio.retarget.jobs as jobs_mod
-    from robopaint_studio.retarget.params import RetargetParams
-    from robopaint_studio.retarget.solver import solve_episode
-
-    calls = []
-    real = jobs_mod.solve_episode_batched
-    monkeypatch.setattr(jobs_mod, "solve_episode_batched", lambda *a, **k: calls.append(1) or real(*a, **k))
-    session = RetargetSession(episode, sides=["right"])
-    first = session.solve_episode(RetargetParams())
-    edited = RetargetParams(lambda_dir=0.02, tactile_weight=4.0)
-    again = session.solve_episode(edited)
-    assert calls == [1] and not again["right"].cancelled and first["right"].params_hash != again["right"].params_hash
-    inputs = session.inputs["right"]
-    fresh = solve_episode(inputs, edited, cache=None)
-    kin = session.problems["right"].kin
-
-    def tip_error(sol) -> float:
-        return float(np.linalg.norm(kin.batch_forward(sol.q, sol.T_world_wrist)["tip_pos"] - inputs.tip_pos,
-                                    axis=-1).mean())
-
-    assert tip_error(again["right"]) <= 1.1 * tip_error(fresh) + 1e-4
-    assert np.nansum(again["right"].losses["total"]) <= 1.05 * np.nansum(fresh.losses["total"])
 
 
 def test_urdfs_are_assigned_to_the_hand_they_describe(tmp_path):
@@ -393,13 +389,27 @@ def test_cli_retarget_with_the_vendor_urdfs(short_sample, tmp_path, capsys):
     """The vendor's DexH13 URDFs (both hands) and right glove URDF by path; the left glove keeps ours."""
     from .vendor_data import vendor_path
 
-    dex = [vendor_path("urdfs", f"dexh13_hand_{s}_description", "urdf", f"dexh13_hand_{s}_description.urdf")
-           for s in ("right", "left")]
-    glove = vendor_path("urdfs", "exoskeleton_hand_right_description", "urdf",
-                        "exoskeleton_hand_right_description.urdf")
+    dex = [
+        vendor_path("urdfs", f"dexh13_hand_{s}_description", "urdf", f"dexh13_hand_{s}_description.urdf")
+        for s in ("right", "left")
+    ]
+    glove = vendor_path(
+        "urdfs", "exoskeleton_hand_right_description", "urdf", "exoskeleton_hand_right_description.urdf"
+    )
     out = tmp_path / "vendor_dh13.hdf5"
-    args = ["retarget", str(short_sample), "-o", str(out), "--hand-urdf", str(dex[0]), "--hand-urdf", str(dex[1]),
-            "--glove-urdf", str(glove), "--link-cameras"]
+    args = [
+        "retarget",
+        str(short_sample),
+        "-o",
+        str(out),
+        "--hand-urdf",
+        str(dex[0]),
+        "--hand-urdf",
+        str(dex[1]),
+        "--glove-urdf",
+        str(glove),
+        "--link-cameras",
+    ]
     assert cli_main(args) == 0, capsys.readouterr().err
     with open_episode(out) as ep, h5py.File(out, "r") as f:
         assert f"right={dex[0]}" in f["dataset"].attrs["retarget_hand_urdf"]

@@ -249,12 +249,24 @@ def test_wrist_offset_prior_target_on_reachable_targets(
 ) -> None:
     # targets generated with the offset: the robot wrist at T, the glove wrist at T @ T_offset^-1
     # a firm wrist prior: the test is about where the prior's target is
-    params = RetargetParams(wrist_offset_roll=rpy[0], wrist_offset_pitch=rpy[1], wrist_offset_yaw=rpy[2],
-                            wrist_prior_pos=30.0, wrist_prior_rot=0.3)
-    assert params.has_wrist_offset and not RetargetParams(
-        wrist_offset_x=0.0, wrist_offset_y=0.0, wrist_offset_z=0.0,
-        wrist_offset_roll=0.0, wrist_offset_pitch=0.0, wrist_offset_yaw=0.0,
-    ).has_wrist_offset
+    params = RetargetParams(
+        wrist_offset_roll=rpy[0],
+        wrist_offset_pitch=rpy[1],
+        wrist_offset_yaw=rpy[2],
+        wrist_prior_pos=30.0,
+        wrist_prior_rot=0.3,
+    )
+    assert (
+        params.has_wrist_offset
+        and not RetargetParams(
+            wrist_offset_x=0.0,
+            wrist_offset_y=0.0,
+            wrist_offset_z=0.0,
+            wrist_offset_roll=0.0,
+            wrist_offset_pitch=0.0,
+            wrist_offset_yaw=0.0,
+        ).has_wrist_offset
+    )
     Q, T = smooth_trajectory(dex, 40, seed=11)
     inputs, fk = reachable_inputs(problem, Q, T, key=f"offset{rpy}", params=params)
     sol = solve_episode(inputs, params, cache=None)
@@ -422,7 +434,7 @@ def test_fused_evaluation_matches_terms(kin: HandKinematics, problem: RetargetPr
     pair_pos = rng.normal(scale=0.2, size=(P, 3))
     T_meas, T_prev, q_prev = random_pose(rng), random_pose(rng), rng.uniform(kin.lower, kin.upper)
     q, T = rng.uniform(kin.lower + 0.05, kin.upper - 0.05), random_pose(rng)
-    f, H, g, _, _, _ = _solve_core(
+    f, H, g = _solve_core(
         _Fused.of(problem), _plan(params, problem), tip_pos, tip_dir, pair_pos, w, T_meas, q, T, q_prev, T_prev,
         1e-2, probe=True,
     )  # fmt: skip

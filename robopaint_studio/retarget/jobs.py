@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 from robopaint_studio.models.kinematic_model import urdfs_by_side
-from robopaint_studio.retarget.batch import solve_episode_batched
 from robopaint_studio.retarget.params import RetargetParams
 from robopaint_studio.retarget.solver import (
     EpisodeInputs,
@@ -247,13 +246,7 @@ class RetargetSession:
                 if progress_per_side is not None:
                     progress_per_side(_side, i, n)
 
-            latest = self._latest.get(side)
-            if latest is not None and latest.n_solved == len(inp) and latest.key == inp.key:
-                # A re-solve after a parameter edit: the batched solver, warm from the last full solution,
-                # is ~4x faster than solving frame after frame (benchmarks/bench_retarget_batch.py).
-                sol = solve_episode_batched(inp, params, progress=cb, cancel=cancel, warm=latest, cache=self.cache)
-            else:
-                sol = solve_episode(inp, params, progress=cb, cancel=cancel, cache=self.cache)
+            sol = solve_episode(inp, params, progress=cb, cancel=cancel, cache=self.cache)
             out[side] = sol
             self._remember(side, sol)
             offset += len(inp)

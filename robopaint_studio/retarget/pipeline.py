@@ -307,13 +307,20 @@ def _make_session(episode: Any, hand_urdf: UrdfPaths, glove_urdf: UrdfPaths) -> 
     from robopaint_studio.retarget.jobs import usable_sides
 
     if not usable_sides(episode):
-        raise EpisodeError(episode.label, episode.layout.observation + "/{righthand,lefthand}",
-                           "a hand with joints/data and handpose/data")
+        raise EpisodeError(
+            episode.label,
+            episode.layout.observation + "/{righthand,lefthand}",
+            "a hand with joints/data and handpose/data",
+        )
     try:
         return RetargetSession(episode, hand_urdf=hand_urdf, glove_urdf=glove_urdf)
     except KeyError as exc:  # glove joints missing by name
-        raise EpisodeError(episode.label, episode.layout.observation + "/*hand/joints/data",
-                           "the glove's joints by name", found=str(exc.args[0]) if exc.args else str(exc)) from None
+        raise EpisodeError(
+            episode.label,
+            episode.layout.observation + "/*hand/joints/data",
+            "the glove's joints by name",
+            found=str(exc.args[0]) if exc.args else str(exc),
+        ) from None
     except (ValueError, RuntimeError, OSError, SyntaxError) as exc:
         if hand_urdf is None and glove_urdf is None:
             raise
@@ -404,15 +411,20 @@ def evaluate_hand(
         try:
             dex_tac = synthesize_dex_tactile(per_pad, corr, delta, dex, params)
         except ValueError as exc:
-            raise EpisodeError(episode.label, hand.paths.tactile or hand.paths.group,
-                               "glove pads of the glove model's sizes", found=str(exc)) from None
+            raise EpisodeError(
+                episode.label,
+                hand.paths.tactile or hand.paths.group,
+                "glove pads of the glove model's sizes",
+                found=str(exc),
+            ) from None
     else:
         counts = dex.taxel_counts()
         dex_tac = {link: np.zeros((n, counts[link], 3)) for link in dex.pad_names}
     tactile = encode_pads(layout, dex_tactile_pads(dex_tac), n)
 
-    pen, pen_objects, pen_how = _penetration(fk["taxels"], objects if objects is not None else [],
-                                             sdfs if sdfs is not None else {})
+    pen, pen_objects, pen_how = _penetration(
+        fk["taxels"], objects if objects is not None else [], sdfs if sdfs is not None else {}
+    )
     q = sol.q
     at_limits = joints_at_limits(q, dex.lower, dex.upper)
     coupling = coupling_violation(q)

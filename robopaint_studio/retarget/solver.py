@@ -23,12 +23,12 @@ wrist composed with the params' glove-wrist -> robot-wrist offset (:func:`prior_
 Stops when the update's norm falls below ``tolerance`` or the objective's relative decrease does, or when the
 next decrease extrapolated from the last two (IRLS converges linearly) does, or after ``iterations``.
 
-Evaluation (``_Fused``): one pinocchio ``computeJointJacobians`` per trial point, every fingertip, direction
-and tactile row in one product, residuals in the palm frame (the wrist columns of every row Jacobian are then
-constant), the normal equations from per-body moments of the weighted rows, and the regularisers added to
-(H, g) analytically in scalar code. Trial points only get the objective; the normal equations are built at
-accepted points the solve continues from. Internally the wrist twist is in palm axes; the objective, and so
-the solution, are those of :mod:`~robopaint_studio.retarget.terms` (a test compares both evaluations).
+Evaluation: one pinocchio ``computeJointJacobians`` per trial point (pinocchio stays the kinematics: ours or
+a vendor URDF), then the compiled kernels of :mod:`~robopaint_studio.retarget.kernels` build every fingertip,
+direction and tactile row's residual in the palm frame (where the wrist columns of every row Jacobian are
+simple), the objective, the IRLS normal equations and the regularisers in one pass, and take each damped,
+bounded step. Internally the wrist twist is in palm axes; the objective, and so the solution, are those of
+:mod:`~robopaint_studio.retarget.terms` (a test compares both evaluations).
 """
 
 from __future__ import annotations
@@ -41,14 +41,13 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import get_lapack_funcs
 
 from robopaint_studio.models.dexh13 import T_WRIST_PALM, DexH13Model
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GloveModel
+from robopaint_studio.retarget import kernels
 from robopaint_studio.retarget.frame_state import (
     _PALM_AT_WRIST,
     _R_WRIST_PALM,
-    EPS9,
     J2_IDX,
     J3_IDX,
     NQ,
@@ -56,9 +55,7 @@ from robopaint_studio.retarget.frame_state import (
     FrameState,
     HandKinematics,
     PointLayout,
-    coupling_scalar,
     coupling_value_and_slope,
-    exp_so3_rows,
 )
 from robopaint_studio.retarget.keypoints import GloveFrames, GloveKeypointModel
 from robopaint_studio.retarget.terms import (
@@ -403,81 +400,43 @@ REL_TOL = 1e-2
 ABS_TOL = 1e-8
 #: warm start at q_{t-1} + (q_{t-1} - q_{t-2}) (constant joint velocity) rather than q_{t-1}
 EXTRAPOLATE = True
-_TRUE6 = np.ones(6, dtype=bool)
-_ONES3 = np.ones(3)
-_posv = get_lapack_funcs("posv", (np.zeros((2, 2)),))
-
-
-def _spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve the damped normal equations (SPD) by Cholesky (LAPACK posv); least squares if not SPD."""
-    _, x, info = _posv(A, b, lower=False, overwrite_a=True, overwrite_b=False)
-    if info != 0:
-        return np.linalg.lstsq(A, b, rcond=None)[0]
-    return x
 
 
 _TERM_NAMES = ["tip_position", "tip_direction", "tactile", "wrist_prior", "smoothness", "coupling"]
 
 
 class _Rows:
-    """The evaluation arrays of one row set (4 tips, 4 directions, then the active pairs), restricted to the
-    bodies those rows sit on and sorted by body: ``perm`` (n,) the canonical row of each sorted row,
-    ``group`` (n,) its term (0 tips, 1 directions, 2 tactile), ``refs`` / ``mask4`` of the used bodies,
-    ``local_h`` (n, 4) homogeneous local coordinates, ``flat`` gather indices of each row's rho in
-    ``(local_h @ Hb.reshape(4 B, 4).T)`` (``flat_r`` raveled), ``starts`` the first row of each body, ``eps`` /
-    ``eps2``, ``src`` the canonical row of each sorted row, ``ybuf`` / ``ybuf_t`` the moments' scatter buffer."""
+    """The kernel arrays of one row set (4 tips, 4 directions, then the active pairs), restricted to the
+    bodies those rows sit on and sorted by body: ``perm`` (n,) the canonical row of each sorted row among the
+    8 tip rows, ``src`` the canonical row (0..7 tips and directions, 8 + pair) of each sorted row, ``group``
+    (n,) its term (0 tips, 1 directions, 2 tactile), ``refs`` pinocchio's placements of the used bodies,
+    ``row_body`` (n,) each row's used body, ``anc`` (B, 4) the ancestor joint columns of each used body (-1
+    padded), ``local_h`` (n, 4) homogeneous local coordinates, ``eps2`` (n,) the smoothing of each norm."""
 
-    __slots__ = (
-        "n", "B", "perm", "group", "refs", "mask4", "local_h", "ispt", "flat", "starts", "eps", "eps2", "flat_r",
-        "ybuf", "ybuf_t", "src",
-    )  # fmt: skip
+    __slots__ = ("n", "B", "perm", "src", "group", "refs", "row_body", "anc", "local_h", "eps2")
 
     def __init__(self, fu: _Fused, rows: np.ndarray) -> None:
         perm = np.argsort(fu.body[rows], kind="stable")
         self.perm = perm
         rows = rows[perm]
-        #: the canonical row (0..7 tips and directions, 8 + pair) of each sorted row
         self.src = rows
-        body = fu.body[rows]
-        used, inv = np.unique(body, return_inverse=True)
-        n = len(body)
-        B = len(used)
-        self.n, self.B = n, B
-        self.group = np.minimum(rows // N_TIPS, 2)
+        used, inv = np.unique(fu.body[rows], return_inverse=True)
+        self.n, self.B = len(rows), len(used)
+        self.group = np.minimum(rows // N_TIPS, 2).astype(np.int64)
         self.refs = [fu.refs[int(b)] for b in used]
-        self.mask4 = np.ascontiguousarray(fu.mask4[used])
-        self.local_h = fu.local_h[rows]
-        self.ispt = np.ascontiguousarray(self.local_h[:, 3:])
-        self.flat = inv[:, None] * 4 + np.arange(4) + (np.arange(n) * 4 * B)[:, None]
-        self.starts = np.searchsorted(inv, np.arange(B))
-        self.eps = fu.eps[rows]
-        self.eps2 = self.eps * self.eps
-        self.flat_r = self.flat.ravel()
-        #: scatter buffer of the per-body moments: row i holds omega_i rho_i in its body's 4 columns, zeros
-        #: elsewhere (only those entries are ever written), so that ``ybuf_t @ [rho, r]`` is every body's moment
-        #: matrix at once. One per row set: a problem (and so its row sets) is used by one thread at a time
-        #: (pinocchio's data in ``_Fused`` is shared as well).
-        self.ybuf = np.zeros(n * 4 * B)
-        self.ybuf_t = self.ybuf.reshape(n, 4 * B).T
+        self.row_body = inv.astype(np.int64)
+        self.anc = fu.anc[used]
+        self.local_h = np.ascontiguousarray(fu.local_h[rows])
+        self.eps2 = fu.eps[rows] ** 2
 
 
 class _Fused:
-    """Per-problem constants of the fused per-frame evaluation: every candidate row (the 4 fingertips, their 4
+    """Per-problem constants of the per-frame evaluation: every candidate row (the 4 fingertips, their 4
     pointing directions, then every correspondence pair's DexH13 taxel) with its body and homogeneous local
-    coordinates (w = 1 points, 0 directions), and references to pinocchio's joint placements (read after each
-    ``computeJointJacobians``, never looked up again). Row sets are cached by their active pairs (contacts
-    persist over many frames).
-
-    One evaluation computes the smoothed objective, IRLS normal equations and exact term values of the terms
-    of :mod:`~robopaint_studio.retarget.terms` (a test compares it with :func:`_evaluate`) in about 35 array
-    operations: FK + Jacobian once, every row in one product, residuals in the palm frame (where the wrist
-    columns of every row Jacobian are constant and the joint columns are pinocchio's as they come), per-body
-    moments of the weighted rows and the 22 x 22 normal equations from those; the small regularisers (wrist
-    prior, smoothness, coupling) are added to (H, g) analytically in scalar code, without row blocks.
-
-    Internally the wrist unknowns are a twist of the palm in palm axes (``R_p <- R_p Exp(w)``, ``t <- t + R_p
-    v``); the objective and its minimiser are the same as with the world-aligned twist of
-    :mod:`~robopaint_studio.retarget.frame_state`."""
+    coordinates (w = 1 points, 0 directions), each body's ancestor joints, and references to pinocchio's joint
+    placements (read after each ``computeJointJacobians``, never looked up again). Row sets are cached by their
+    active pairs (contacts persist over many frames). One problem (its pinocchio data) serves one thread at a
+    time."""
 
     def __init__(self, prob: RetargetProblem) -> None:
         kin = prob.kin
@@ -497,7 +456,13 @@ class _Fused:
         eps = np.full(n_all, EPS_POS)
         eps[N_TIPS : 2 * N_TIPS] = EPS_DIR
         self.eps = eps
-        self.mask4 = kin._body_mask[:, None, None, :]  # noqa: SLF001  (B, 1, 1, 22)
+        #: (B, 4) the ancestor joint columns of every body, -1 padded (a finger chain has at most 4)
+        self.anc = np.full((len(kin._body_list), 4), -1, dtype=np.int64)  # noqa: SLF001
+        for b, m in enumerate(kin._body_mask[:, :NQ]):  # noqa: SLF001
+            cols = np.flatnonzero(m)
+            if len(cols) > 4:
+                raise ValueError("the solver's kernels take at most 4 joints between the palm and a tactile link")
+            self.anc[b, : len(cols)] = cols
         self.q_idx, self.v_idx = kin._q_idx, kin._v_idx  # noqa: SLF001
         self.qp = np.zeros(kin.model.nq)
         self.lo, self.hi = kin.lower, kin.upper
@@ -584,143 +549,7 @@ def _plan(params: Any, prob: RetargetProblem) -> _Plan:
 if not _PALM_AT_WRIST:  # pragma: no cover - the DexH13 palm frame is the wrist frame rotated
     raise ImportError("the fused solver assumes the palm origin is the wrist origin (T_WRIST_PALM translation 0)")
 _T_PALM_WRIST = np.linalg.inv(T_WRIST_PALM)
-_DIAG22 = np.arange(NX) * (NX + 1)
-#: H.flat indices of the regularisers' entries: the joint diagonal, the wrist block (6 x 6, row-major), the
-#: coupling's (j2, j3), (j3, j2) per finger (all distinct, so that one fancy ``+=`` adds them)
-_REG_H = np.concatenate(
-    [
-        np.arange(NQ) * (NX + 1),
-        [(NQ + i) * NX + NQ + j for i in range(6) for j in range(6)],
-        [x for j in (2, 6, 10, 14) for x in (j * NX + j + 1, (j + 1) * NX + j)],
-    ]
-)
-#: the palm-frame base of the row Jacobians' factored form (see FrameState): wrist columns constant
-_BASE_P = np.zeros((4, 3, NX))
-_BASE_P[:3, :, NQ + 3 :] = (EPS9 @ np.eye(3)).reshape(3, 3, 3)
-_BASE_P[3, :, NQ : NQ + 3] = np.eye(3)
-
-
-def _pose_reg(Tp: np.ndarray, refs: list[tuple[list, list, float, float]]) -> tuple[list[float], list[float]]:
-    """Squared pose regularisers ``wt |t - t_ref|^2 + wr |rot(R R_ref^T)|^2`` of the palm pose ``Tp`` over
-    ``refs`` = [(t_ref, R_ref rows, wt, wr), ...] (palm poses; the palm origin is the wrist origin and
-    rot(R_p R_pref^T) = rot(R_w R_wref^T)), in scalar code: (values per ref, then g (6) and H (36, row-major)
-    of the wrist block w.r.t. the palm-frame twist (v, w): world-axes Gauss-Newton blocks rotated by R_p)."""
-    (a00, a01, a02, t0), (a10, a11, a12, t1), (a20, a21, a22, t2) = Tp[:3].tolist()
-    vals = []
-    gv0 = gv1 = gv2 = gw0 = gw1 = gw2 = 0.0
-    ht = 0.0
-    h00 = h01 = h02 = h11 = h12 = h22 = 0.0
-    for tr_, Rr, wt, wr in refs:
-        d0, d1, d2 = t0 - tr_[0], t1 - tr_[1], t2 - tr_[2]
-        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = Rr
-        m00 = a00 * b00 + a01 * b01 + a02 * b02  # M = R R_ref^T
-        m01 = a00 * b10 + a01 * b11 + a02 * b12
-        m02 = a00 * b20 + a01 * b21 + a02 * b22
-        m10 = a10 * b00 + a11 * b01 + a12 * b02
-        m11 = a10 * b10 + a11 * b11 + a12 * b12
-        m12 = a10 * b20 + a11 * b21 + a12 * b22
-        m20 = a20 * b00 + a21 * b01 + a22 * b02
-        m21 = a20 * b10 + a21 * b11 + a22 * b12
-        m22 = a20 * b20 + a21 * b21 + a22 * b22
-        r0, r1, r2 = 0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)
-        vals.append(wt * (d0 * d0 + d1 * d1 + d2 * d2) + wr * (r0 * r0 + r1 * r1 + r2 * r2))
-        w2t, w2r = 2.0 * wt, 2.0 * wr
-        gv0 += w2t * d0
-        gv1 += w2t * d1
-        gv2 += w2t * d2
-        ht += w2t
-        if wr == 0.0:
-            continue
-        h = 0.5 * (m00 + m11 + m22)
-        # Jr = h I - M / 2 (d r / d world angular velocity); its columns c0, c1, c2
-        c00, c01, c02 = h - 0.5 * m00, -0.5 * m10, -0.5 * m20
-        c10, c11, c12 = -0.5 * m01, h - 0.5 * m11, -0.5 * m21
-        c20, c21, c22 = -0.5 * m02, -0.5 * m12, h - 0.5 * m22
-        gw0 += w2r * (c00 * r0 + c01 * r1 + c02 * r2)
-        gw1 += w2r * (c10 * r0 + c11 * r1 + c12 * r2)
-        gw2 += w2r * (c20 * r0 + c21 * r1 + c22 * r2)
-        h00 += w2r * (c00 * c00 + c01 * c01 + c02 * c02)
-        h01 += w2r * (c00 * c10 + c01 * c11 + c02 * c12)
-        h02 += w2r * (c00 * c20 + c01 * c21 + c02 * c22)
-        h11 += w2r * (c10 * c10 + c11 * c11 + c12 * c12)
-        h12 += w2r * (c10 * c20 + c11 * c21 + c12 * c22)
-        h22 += w2r * (c20 * c20 + c21 * c21 + c22 * c22)
-    # to the palm twist: d/dv = R_p^T d/dt, d/dw = R_p^T d/dw_world; H_ww -> R_p^T H R_p (H_vv = ht I unchanged)
-    A = ((a00, a10, a20), (a01, a11, a21), (a02, a12, a22))  # columns of R_p
-    g = [a[0] * gv0 + a[1] * gv1 + a[2] * gv2 for a in A]
-    g += [a[0] * gw0 + a[1] * gw1 + a[2] * gw2 for a in A]
-    HA = [
-        (
-            h00 * a[0] + h01 * a[1] + h02 * a[2],
-            h01 * a[0] + h11 * a[1] + h12 * a[2],
-            h02 * a[0] + h12 * a[1] + h22 * a[2],
-        )
-        for a in A
-    ]  # HA[j] = H @ column j
-    Hw = [[a[0] * b[0] + a[1] * b[1] + a[2] * b[2] for b in HA] for a in A]
-    z = 0.0
-    hb = [
-        ht, z, z, z, z, z,
-        z, ht, z, z, z, z,
-        z, z, ht, z, z, z,
-        z, z, z, *Hw[0],
-        z, z, z, *Hw[1],
-        z, z, z, *Hw[2],
-    ]  # fmt: skip
-    return vals, g + hb
-
-
-def _joint_reg(
-    q: np.ndarray, q_prev: list[float] | None, sm: float, wc: float
-) -> tuple[float, float, list[float], list[float], list[float]]:
-    """Joint smoothness ``sm |q - q_prev|^2`` and soft coupling ``wc sum_fingers (q3 - c(q2))^2`` in scalar code:
-    (smoothness value, coupling value, g (16), H diagonal (16, plus 1e-12 so that a joint no term moves stays
-    solvable), H off-diagonal (8: (j2, j3), (j3, j2) per finger))."""
-    ql = q.tolist()
-    if q_prev is not None and sm > 0:
-        dq = [a - b for a, b in zip(ql, q_prev, strict=True)]
-        v_s = sm * sum(d * d for d in dq)
-        w2 = 2.0 * sm
-        g = [w2 * d for d in dq]
-        hd = [w2 + 1e-12] * NQ
-    else:
-        v_s = 0.0
-        g = [0.0] * NQ
-        hd = [1e-12] * NQ
-    off = [0.0] * 8
-    v_c = 0.0
-    if wc > 0:
-        w2 = 2.0 * wc
-        for k, j in enumerate((2, 6, 10, 14)):
-            c3, d = coupling_scalar(ql[j])
-            r = ql[j + 1] - c3
-            v_c += r * r
-            # J row: -d at joint_2, +1 at joint_3
-            g[j] -= w2 * d * r
-            g[j + 1] += w2 * r
-            hd[j] += w2 * d * d
-            hd[j + 1] += w2
-            off[2 * k] = off[2 * k + 1] = -w2 * d
-        v_c *= wc
-    return v_s, v_c, g, hd, off
-
-
-def _retract_palm(Tp: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """The palm pose moved by the palm-frame twist ``step[16:22]`` = (v, w): ``R_p Exp(w)``, ``t + R_p v``."""
-    v0, v1, v2, wx, wy, wz = step[NQ:].tolist()
-    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = exp_so3_rows(wx, wy, wz)
-    out = []
-    for r0, r1, r2, t in Tp[:3].tolist():
-        out.append(
-            (
-                r0 * e00 + r1 * e10 + r2 * e20,
-                r0 * e01 + r1 * e11 + r2 * e21,
-                r0 * e02 + r1 * e12 + r2 * e22,
-                t + r0 * v0 + r1 * v1 + r2 * v2,
-            )
-        )
-    out.append((0.0, 0.0, 0.0, 1.0))
-    return np.array(out)
+_NO_SLOPE = np.zeros(4)
 
 
 def _solve_core(
@@ -737,11 +566,11 @@ def _solve_core(
     T_prev: np.ndarray | None,
     rel_tol: float,
     probe: bool = False,
-) -> tuple[np.ndarray, np.ndarray, list[float], int, bool] | tuple:
+) -> tuple:
     """Levenberg-Marquardt on one frame from (q, T_world_wrist); returns (q, T_world_wrist, exact term values
-    in ``_TERM_NAMES`` order, iterations, converged). The method of the module docstring; each evaluation is
-    split in the objective (FK, residuals, value: every trial point) and the normal equations (only at
-    accepted points the solve goes on from)."""
+    in ``_TERM_NAMES`` order, iterations, converged). The method of the module docstring: pinocchio's FK and
+    Jacobians per trial point, the objective and normal equations in :func:`kernels.evaluate`, each step in
+    :func:`kernels.lm_step`. ``probe`` (tests): return (f, H, g) at the start point (palm twist)."""
     s = pl.scale
     c = T_meas[:3, 3]
     if s != 1.0:
@@ -752,184 +581,108 @@ def _solve_core(
         active = np.flatnonzero(w > MIN_PAIR_WEIGHT)
         if not len(active):
             active = None
-    # targets as homogeneous rows [target, is_point] (the canonical row order), gathered in the sorted order
     if active is None:
         R = fu.base_rows
-        src = np.empty((2 * N_TIPS, 4))
+        src = np.empty((2 * N_TIPS, 3))
         coef = pl.coef8.take(R.perm)
     else:
         R = fu.rows(active)
-        src = np.empty((2 * N_TIPS + len(pair_pos), 4))  # type: ignore[arg-type]
-        src[2 * N_TIPS :, :3] = pair_pos
+        src = np.empty((2 * N_TIPS + len(pair_pos), 3))  # type: ignore[arg-type]
+        src[2 * N_TIPS :] = pair_pos
         if s != 1.0:
-            src[2 * N_TIPS :, :3] -= c
-            src[2 * N_TIPS :, :3] *= s
-            src[2 * N_TIPS :, :3] += c
+            src[2 * N_TIPS :] -= c
+            src[2 * N_TIPS :] *= s
+            src[2 * N_TIPS :] += c
         coef = np.concatenate([pl.coef8, w * pl.tac_scale]).take(R.src)  # type: ignore[operator]
-    src[:N_TIPS, :3] = tip_pos
-    src[N_TIPS : 2 * N_TIPS, :3] = tip_dir
-    src[:, 3] = fu.is_point[: len(src)]
-    tgt_h = src.take(R.src, axis=0)
-    B = R.B
-    refs, mask4, local_h, flat, eps2 = R.refs, R.mask4, R.local_h, R.flat, R.eps2
-    flat_r, ybuf, ybuf_t = R.flat_r, R.ybuf, R.ybuf_t
-    coef_eps = float(coef @ R.eps)
-    # -- regularisers: constant diagonal of H, pose references (palm poses)
+    src[:N_TIPS] = tip_pos
+    src[N_TIPS : 2 * N_TIPS] = tip_dir
+    tgt = src.take(R.src, axis=0)
+    # -- regularisers: [wrist prior, wrist smoothness] palm-pose references (weight 0: off)
     sm = pl.smooth if q_prev is not None and T_prev is not None else 0.0
-    wp, wr, wc = pl.wp, pl.wr, pl.wc
-    q_prev_l = q_prev.tolist() if sm > 0 else None  # type: ignore[union-attr]
-    prior_on = wp > 0 or wr > 0
-    pose_refs = []
-    if prior_on:
-        T_pr = prior_target(pl, T_meas)
-        pose_refs.append((T_pr[:3, 3].tolist(), (T_pr[:3, :3] @ _R_WRIST_PALM).tolist(), wp, wr))
+    reg_t = np.zeros((2, 3))
+    reg_R = np.empty((2, 3, 3))
+    reg_w = np.zeros((2, 2))
+    T_pr = prior_target(pl, T_meas)
+    reg_t[0] = T_pr[:3, 3]
+    reg_R[0] = T_pr[:3, :3] @ _R_WRIST_PALM
+    reg_w[0] = pl.wp, pl.wr
     if sm > 0:
-        pose_refs.append((T_prev[:3, 3].tolist(), (T_prev[:3, :3] @ _R_WRIST_PALM).tolist(), sm, sm))  # type: ignore[index]
-    hard = pl.hard
-    model, data, identity = fu.model, fu.data, fu.identity
+        reg_t[1] = T_prev[:3, 3]  # type: ignore[index]
+        reg_R[1] = T_prev[:3, :3] @ _R_WRIST_PALM  # type: ignore[index]
+        reg_w[1] = sm, sm
+    else:
+        reg_R[1] = reg_R[0]
+    q_ref = q_prev if sm > 0 else q
+    hard, wc = pl.hard, pl.wc
+    model, data, identity, refs = fu.model, fu.data, fu.identity, R.refs
     cJJ = pin.computeJointJacobians
-    no_reg = [0.0] * 42
+    evaluate = kernels.evaluate
+    rows = (R.row_body, R.local_h, coef, R.eps2, tgt, R.group, R.anc)
 
-    def objective(q: np.ndarray, Tp: np.ndarray) -> tuple:
-        """FK at (q, palm pose Tp), palm-frame residuals, the smoothed objective and the regularisers'
-        values and normal-equation entries: the state :func:`normal_equations` needs."""
+    def objective(q: np.ndarray, Tp: np.ndarray, H: np.ndarray, g: np.ndarray, vals: np.ndarray) -> float:
+        """FK at (q, palm pose Tp) and the kernel's objective, normal equations and term values."""
         if hard:
             q_eff = q.copy()
-            c3h, slope_h = coupling_value_and_slope(q[J2_IDX])
-            q_eff[J3_IDX] = c3h
+            slope = np.empty(4)
+            kernels.apply_coupling(q, q_eff, slope)
         else:
-            q_eff, slope_h = q, None
+            q_eff, slope = q, _NO_SLOPE
         if identity:
             cJJ(model, data, q_eff)
+            J6 = data.J
         else:
             qp = fu.qp
             qp[fu.q_idx] = q_eff
             cJJ(model, data, qp)
+            J6 = data.J[:, fu.v_idx]
         Hb = np.array([r.homogeneous for r in refs])  # palm-frame body placements
-        rho = (local_h @ Hb.reshape(4 * B, 4).T).take(flat)  # (n, 4): [p_i (palm frame), is_point]
-        # [target, is_point] @ A = R_p^T (target - is_point t_p), as rows: A = [R_p; -t_p^T R_p] (scalar code)
-        (a0, a1, a2, t0), (a3, a4, a5, t1), (a6, a7, a8, t2) = Tp[:3].tolist()
-        A = np.array(
-            [
-                (a0, a1, a2),
-                (a3, a4, a5),
-                (a6, a7, a8),
-                (-t0 * a0 - t1 * a3 - t2 * a6, -t0 * a1 - t1 * a4 - t2 * a7, -t0 * a2 - t1 * a5 - t2 * a8),
-            ]
-        )
-        r = rho[:, :3] - tgt_h @ A  # R_p^T (P_world - target)
-        rr = (r * r) @ _ONES3
-        sq = np.sqrt(rr + eps2)
-        f = float(coef @ sq) - coef_eps
-        if pose_refs:
-            vals, reg = _pose_reg(Tp, pose_refs)
-        else:
-            vals, reg = [], no_reg
-        v_prior = vals[0] if prior_on else 0.0
-        v_smooth, v_coup, gq, hd, off = _joint_reg(q, q_prev_l, sm, wc)
-        if sm > 0:
-            v_smooth += vals[-1]
-        reg = (gq + reg[:6], hd + reg[6:] + off)
-        f += v_prior + v_smooth + v_coup
-        return f, rho, r, rr, sq, slope_h, reg, (v_prior, v_smooth, v_coup)
+        return evaluate(Hb, J6, *rows, Tp, q, slope, hard, reg_t, reg_R, reg_w, q_ref, sm, wc, H, g, vals)
 
-    def normal_equations(state: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """IRLS / Gauss-Newton (H, g) at an evaluated state (pinocchio's data still holds its FK)."""
-        _, rho, r, _, sq, slope_h, reg, _ = state
-        J6 = data.J if identity else data.J[:, fu.v_idx]
-        Z = np.concatenate([rho, r], axis=1)
-        ybuf[flat_r] = (rho * (coef / sq)[:, None]).ravel()
-        M = (ybuf_t @ Z).reshape(B, 4, 7)  # per body: sum_i omega_i rho_i [rho_i, r_i]^T
-        base = _BASE_P.copy()
-        base[:3, :, :NQ] = (EPS9 @ J6[3:]).reshape(3, 3, NQ)
-        base[3, :, :NQ] = J6[:3]
-        G = base * mask4
-        if hard:
-            G[..., J2_IDX] += G[..., J3_IDX] * slope_h
-            G[..., J3_IDX] = 0.0
-        Gf = G.reshape(B * 12, NX)
-        H = Gf.T @ np.matmul(M[:, :, :4], G.reshape(B, 4, 3 * NX)).reshape(B * 12, NX)
-        g = Gf.T @ M[:, :, 4:].reshape(-1)
-        # regularisers (squared norms, Gauss-Newton: H += 2 w J^T J, g += 2 w J^T r)
-        g += reg[0]
-        H.flat[_REG_H] += reg[1]
-        return H, g
-
-    lo, hi, lo_e, hi_e = fu.lo, fu.hi, fu.lo_e, fu.hi_e
+    q = q.copy()
     Tp = T @ T_WRIST_PALM
-    st = objective(q, Tp)
-    f = st[0]
-    H, g = normal_equations(st)
-    if probe:  # tests: the smoothed objective, normal equations (palm twist), the state, the evaluators
-        return f, H, g, st, objective, normal_equations
+    H, g, vals = np.empty((NX, NX)), np.empty(NX), np.empty(6)
+    f = objective(q, Tp, H, g, vals)
+    if probe:
+        return f, H, g
+    H2, g2, vals2 = np.empty((NX, NX)), np.empty(NX), np.empty(6)
+    q_new, Tp_new = np.empty(NQ), np.empty((4, 4))
+    lo, hi = fu.lo, fu.hi
     mu = pl.mu0
     tol2 = pl.tol * pl.tol
     max_it = pl.max_it
+    step_ = kernels.lm_step
     converged = False
     it = 0
     last_dec = 0.0
     while it < max_it:
         it += 1
-        # projected-Newton active set on the joint box (joints at a bound whose gradient pushes outward)
-        fixed = None
-        if hard or (q <= lo_e).any() or (q >= hi_e).any():
-            gq = g[:NQ]
-            fixed = ((q <= lo_e) & (gq > 0.0)) | ((q >= hi_e) & (gq < 0.0))
-            if hard:
-                fixed[J3_IDX] = True
-            if not fixed.any():
-                fixed = None
-        if fixed is not None:
-            free = np.flatnonzero(np.concatenate([~fixed, _TRUE6]))
-            Hu = H[np.ix_(free, free)]
-            gf = g[free]
-        else:
-            free = None
-            Hu, gf = H, g
-        Hf = Hu.copy()
-        Hf.flat[:: len(gf) + 1] *= 1.0 + mu
-        step_f = _spd_solve(Hf, gf)
-        # predicted decrease of the (undamped) model; too small: converged without evaluating the step
-        pred = float(gf @ step_f) - 0.5 * float(step_f @ (Hu @ step_f))
+        pred, ssq = step_(H, g, mu, q, Tp, lo, hi, hard, q_new, Tp_new)
+        # predicted decrease of the (undamped) model too small: converged without evaluating the step
         if pred <= rel_tol * f + ABS_TOL:
             converged = True
             break
-        if free is None:
-            step = -step_f
-        else:
-            step = np.zeros(NX)
-            step[free] = -step_f
-        q_new = np.minimum(np.maximum(q + step[:NQ], lo), hi)
-        if hard:
-            q_new[J3_IDX] = q[J3_IDX]
-        Tp_new = _retract_palm(Tp, step)
-        st_new = objective(q_new, Tp_new)
-        f_new = st_new[0]
+        f_new = objective(q_new, Tp_new, H2, g2, vals2)
         if f_new <= f:
             decrease = f - f_new
-            q, Tp, f, st = q_new, Tp_new, f_new, st_new
+            q, q_new, Tp, Tp_new, H, H2, g, g2, vals, vals2 = q_new, q, Tp_new, Tp, H2, H, g2, g, vals2, vals
+            f = f_new
             tol_f = rel_tol * f + ABS_TOL
             # converged: a tiny step or decrease, or (IRLS converges linearly) the next decrease extrapolated
-            # from the last two, dec_k^2 / dec_(k-1), below the tolerance: skips the normal equations of a step
-            # the predicted-decrease test would have refused
-            if float(step @ step) < tol2 or decrease <= tol_f or decrease * decrease <= tol_f * last_dec:
+            # from the last two, dec_k^2 / dec_(k-1), below the tolerance: skips a step the predicted-decrease
+            # test would have refused
+            if ssq < tol2 or decrease <= tol_f or decrease * decrease <= tol_f * last_dec:
                 converged = True
                 break
             last_dec = decrease
             mu = max(mu * (1.0 / 3.0), 1e-12)
-            H, g = normal_equations(st)
         else:
             mu = max(mu, 1e-6) * 8.0
             if mu > 1e8:  # no descent left: stationary to working precision
                 converged = True
                 break
-    cn = coef * np.sqrt(st[3])
-    tv = np.bincount(R.group, cn, minlength=3)
-    values = [float(tv[0]), float(tv[1]), float(tv[2]), *st[7]]
     if hard:
-        q = q.copy()
         q[J3_IDX] = coupling_value_and_slope(q[J2_IDX])[0]
-    return q, Tp @ _T_PALM_WRIST, values, it, converged
+    return q, Tp @ _T_PALM_WRIST, vals.tolist(), it, converged
 
 
 def _warm_start(

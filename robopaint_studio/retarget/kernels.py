@@ -1,0 +1,381 @@
+"""Compiled (numba) inner loops of the per-frame solver: one objective + normal-equations evaluation, and one
+Levenberg-Marquardt step with the joint-limit active set.
+
+Why compiled: a frame takes ~5 evaluations of ~130 rows; as numpy that is ~40 small array operations per
+evaluation, whose per-call overhead (not the arithmetic) set the frame time at ~0.7 ms. Pinocchio still does
+the kinematics: the caller runs ``computeJointJacobians`` and hands these kernels the body placements and the
+spatial Jacobian, so the model (ours or a vendor URDF) stays pinocchio's.
+
+Conventions (those of :mod:`robopaint_studio.retarget.solver`): unknowns ``x = [q (16), v (3), w (3)]`` with
+``(v, w)`` a twist of the palm in palm axes (``R_p <- R_p Exp(w)``, ``t_p <- t_p + R_p v``); pinocchio's model
+is rooted at the palm, so its placements ``Hb`` (B, 4, 4) and Jacobian ``J6`` (6, 16; linear rows first,
+velocity at the palm origin) are palm-frame. A row i (a fingertip, a tip direction or a taxel pair) is the
+homogeneous local point ``local_h[i]`` (w = 1 point, 0 direction) on body ``row_body[i]``, its residual in palm
+axes ``r_i = Hb p_local - R_p^T (target_i - w t_p)``, its cost ``coef_i sqrt(|r_i|^2 + eps_i^2)`` (IRLS:
+weight ``coef_i / sqrt(..)`` on ``J_i^T J_i``). Row Jacobians (world-residual Gauss-Newton, as the terms
+module): ``dr/dq_k = w Jv_k + Jw_k x p`` for the ancestor joints k of the body, ``dr/dv = w I``,
+``dr/dw_j = e_j x p``. Regularisers are squared norms with Gauss-Newton blocks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from robopaint_studio.retarget.frame_state import _PCHIP_C, _PCHIP_X
+
+NQ = 16
+NX = 22
+#: joint_2 of every finger (``DEXH13_JOINT_NAMES`` order); joint_3 is the next column
+_J2 = (2, 6, 10, 14)
+
+_PX = np.ascontiguousarray(_PCHIP_X, dtype=np.float64)
+_PC = np.ascontiguousarray(_PCHIP_C.T, dtype=np.float64)  # (nseg, 4): c0 dx^3 + c1 dx^2 + c2 dx + c3
+
+
+@njit(cache=True, nogil=True)
+def coupling(q2: float, px: np.ndarray, pc: np.ndarray) -> tuple[float, float]:
+    """The vendor linkage joint_3 = c(joint_2) (PCHIP pieces ``px``, ``pc``): (value, slope; 0 outside)."""
+    lo = px[0]
+    hi = px[px.shape[0] - 1]
+    inside = lo <= q2 <= hi
+    x = min(max(q2, lo), hi)
+    i = np.searchsorted(px, x, side="right") - 1
+    i = min(max(i, 0), pc.shape[0] - 1)
+    c0, c1, c2, c3 = pc[i, 0], pc[i, 1], pc[i, 2], pc[i, 3]
+    dx = x - px[i]
+    val = ((c0 * dx + c1) * dx + c2) * dx + c3
+    slope = ((3.0 * c0 * dx + 2.0 * c1) * dx + c2) if inside else 0.0
+    return val, slope
+
+
+@njit(cache=True, nogil=True)
+def evaluate(
+    Hb: np.ndarray,
+    J6: np.ndarray,
+    row_body: np.ndarray,
+    local_h: np.ndarray,
+    coef: np.ndarray,
+    eps2: np.ndarray,
+    tgt: np.ndarray,
+    group: np.ndarray,
+    anc: np.ndarray,
+    Tp: np.ndarray,
+    q: np.ndarray,
+    slope: np.ndarray,
+    hard: bool,
+    reg_t: np.ndarray,
+    reg_R: np.ndarray,
+    reg_w: np.ndarray,
+    q_prev: np.ndarray,
+    sm: float,
+    wc: float,
+    H: np.ndarray,
+    g: np.ndarray,
+    values: np.ndarray,
+) -> float:
+    """The smoothed objective at (q, palm pose ``Tp``); fills the IRLS normal equations ``H`` (22, 22), the
+    gradient ``g`` (22,) and ``values`` (6,): the exact term values (tips, directions, tactile: norms without
+    eps; wrist prior, smoothness, coupling). ``anc`` (B, 4): ancestor joint columns of each body (-1 padded);
+    ``slope`` (4,): d joint_3 / d joint_2 per finger when ``hard`` (joint_3 follows joint_2: its column is
+    folded into joint_2's). Palm-pose references ``reg_t`` (2, 3), ``reg_R`` (2, 3, 3) with weights ``reg_w``
+    (2, 2) (position, rotation; 0: off): the wrist prior (values[3]) and the wrist's smoothness to t-1
+    (values[4]). ``sm``: joint smoothness weight to ``q_prev`` (0: off), ``wc``: soft coupling weight."""
+    H[:, :] = 0.0
+    g[:] = 0.0
+    values[:] = 0.0
+    a00, a01, a02, t0 = Tp[0, 0], Tp[0, 1], Tp[0, 2], Tp[0, 3]
+    a10, a11, a12, t1 = Tp[1, 0], Tp[1, 1], Tp[1, 2], Tp[1, 3]
+    a20, a21, a22, t2 = Tp[2, 0], Tp[2, 1], Tp[2, 2], Tp[2, 3]
+    f = 0.0
+    cols = np.empty(10, dtype=np.int64)
+    C = np.empty((10, 3))
+    n = row_body.shape[0]
+    for i in range(n):
+        b = row_body[i]
+        lx, ly, lz, w = local_h[i, 0], local_h[i, 1], local_h[i, 2], local_h[i, 3]
+        px = Hb[b, 0, 0] * lx + Hb[b, 0, 1] * ly + Hb[b, 0, 2] * lz + Hb[b, 0, 3] * w
+        py = Hb[b, 1, 0] * lx + Hb[b, 1, 1] * ly + Hb[b, 1, 2] * lz + Hb[b, 1, 3] * w
+        pz = Hb[b, 2, 0] * lx + Hb[b, 2, 1] * ly + Hb[b, 2, 2] * lz + Hb[b, 2, 3] * w
+        dx, dy, dz = tgt[i, 0] - w * t0, tgt[i, 1] - w * t1, tgt[i, 2] - w * t2
+        rx = px - (a00 * dx + a10 * dy + a20 * dz)
+        ry = py - (a01 * dx + a11 * dy + a21 * dz)
+        rz = pz - (a02 * dx + a12 * dy + a22 * dz)
+        rr = rx * rx + ry * ry + rz * rz
+        s = math.sqrt(rr + eps2[i])
+        c = coef[i]
+        f += c * (s - math.sqrt(eps2[i]))
+        values[group[i]] += c * math.sqrt(rr)
+        om = c / s
+        # the row's Jacobian columns: ancestor joints, then v (3), w (3)
+        m = 0
+        for k in range(4):
+            j = anc[b, k]
+            if j < 0:
+                break
+            jwx, jwy, jwz = J6[3, j], J6[4, j], J6[5, j]
+            C[m, 0] = w * J6[0, j] + jwy * pz - jwz * py
+            C[m, 1] = w * J6[1, j] + jwz * px - jwx * pz
+            C[m, 2] = w * J6[2, j] + jwx * py - jwy * px
+            cols[m] = j
+            m += 1
+        if hard:  # joint_3 = c(joint_2): fold joint_3's column into joint_2's (a chain: joint_2 precedes it)
+            mm = 0
+            for k in range(m):
+                j = cols[k]
+                if j % 4 == 3:
+                    sl = slope[j // 4]
+                    for kk in range(m):
+                        if cols[kk] == j - 1:
+                            C[kk, 0] += sl * C[k, 0]
+                            C[kk, 1] += sl * C[k, 1]
+                            C[kk, 2] += sl * C[k, 2]
+                else:
+                    cols[mm] = j
+                    C[mm, 0], C[mm, 1], C[mm, 2] = C[k, 0], C[k, 1], C[k, 2]
+                    mm += 1
+            m = mm
+        for k in range(3):
+            cols[m + k] = NQ + k
+            C[m + k, 0] = 0.0
+            C[m + k, 1] = 0.0
+            C[m + k, 2] = 0.0
+            C[m + k, k] = w
+        # e_j x p
+        cols[m + 3], C[m + 3, 0], C[m + 3, 1], C[m + 3, 2] = NQ + 3, 0.0, -pz, py
+        cols[m + 4], C[m + 4, 0], C[m + 4, 1], C[m + 4, 2] = NQ + 4, pz, 0.0, -px
+        cols[m + 5], C[m + 5, 0], C[m + 5, 1], C[m + 5, 2] = NQ + 5, -py, px, 0.0
+        m += 6
+        for a in range(m):
+            ca0, ca1, ca2 = om * C[a, 0], om * C[a, 1], om * C[a, 2]
+            ia = cols[a]
+            g[ia] += ca0 * rx + ca1 * ry + ca2 * rz
+            for bb in range(a, m):
+                v = ca0 * C[bb, 0] + ca1 * C[bb, 1] + ca2 * C[bb, 2]
+                H[ia, cols[bb]] += v
+    # the rows filled the upper triangle (their columns ascend): mirror it
+    for a in range(NX):
+        for bb in range(a + 1, NX):
+            v = H[a, bb] + H[bb, a]
+            H[a, bb] = v
+            H[bb, a] = v
+    f += _pose_reg(Tp, reg_t, reg_R, reg_w, H, g, values)
+    f += _joint_reg(q, q_prev, sm, wc, H, g, values)
+    return f
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _pose_reg(
+    Tp: np.ndarray, reg_t: np.ndarray, reg_R: np.ndarray, reg_w: np.ndarray, H: np.ndarray, g: np.ndarray, values
+) -> float:
+    """``sum_k wt_k |t - t_k|^2 + wr_k |rot(R R_k^T)|^2`` over the palm-pose references (rot(M) = vee of M's
+    skew part, sin(angle) axis): adds its Gauss-Newton blocks w.r.t. the palm twist to (H, g) and its values
+    (ref 0 -> values[3], ref 1 -> values[4]); returns the sum."""
+    total = 0.0
+    gv = np.zeros(3)
+    gw = np.zeros(3)
+    Hww = np.zeros((3, 3))
+    ht = 0.0
+    M = np.empty((3, 3))
+    for k in range(reg_t.shape[0]):
+        wt, wr = reg_w[k, 0], reg_w[k, 1]
+        d0, d1, d2 = Tp[0, 3] - reg_t[k, 0], Tp[1, 3] - reg_t[k, 1], Tp[2, 3] - reg_t[k, 2]
+        for a in range(3):
+            for b in range(3):
+                M[a, b] = Tp[a, 0] * reg_R[k, b, 0] + Tp[a, 1] * reg_R[k, b, 1] + Tp[a, 2] * reg_R[k, b, 2]
+        r0, r1, r2 = 0.5 * (M[2, 1] - M[1, 2]), 0.5 * (M[0, 2] - M[2, 0]), 0.5 * (M[1, 0] - M[0, 1])
+        v = wt * (d0 * d0 + d1 * d1 + d2 * d2) + wr * (r0 * r0 + r1 * r1 + r2 * r2)
+        values[3 if k == 0 else 4] += v
+        total += v
+        gv[0] += 2.0 * wt * d0
+        gv[1] += 2.0 * wt * d1
+        gv[2] += 2.0 * wt * d2
+        ht += 2.0 * wt
+        if wr == 0.0:
+            continue
+        h = 0.5 * (M[0, 0] + M[1, 1] + M[2, 2])
+        # Jr = h I - M / 2: d r / d (world angular velocity)
+        for a in range(3):
+            ja0 = (h if a == 0 else 0.0) - 0.5 * M[0, a]
+            ja1 = (h if a == 1 else 0.0) - 0.5 * M[1, a]
+            ja2 = (h if a == 2 else 0.0) - 0.5 * M[2, a]
+            gw[a] += 2.0 * wr * (ja0 * r0 + ja1 * r1 + ja2 * r2)
+            for b in range(3):
+                jb0 = (h if b == 0 else 0.0) - 0.5 * M[0, b]
+                jb1 = (h if b == 1 else 0.0) - 0.5 * M[1, b]
+                jb2 = (h if b == 2 else 0.0) - 0.5 * M[2, b]
+                Hww[a, b] += 2.0 * wr * (ja0 * jb0 + ja1 * jb1 + ja2 * jb2)
+    # world axes -> palm twist: d/dv = R_p^T d/dt, d/dw = R_p^T d/dw_world, H_ww -> R_p^T H R_p
+    for a in range(3):
+        g[NQ + a] += Tp[0, a] * gv[0] + Tp[1, a] * gv[1] + Tp[2, a] * gv[2]
+        g[NQ + 3 + a] += Tp[0, a] * gw[0] + Tp[1, a] * gw[1] + Tp[2, a] * gw[2]
+        H[NQ + a, NQ + a] += ht
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for i in range(3):
+                for j in range(3):
+                    s += Tp[i, a] * Hww[i, j] * Tp[j, b]
+            H[NQ + 3 + a, NQ + 3 + b] += s
+    return total
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _joint_reg(q: np.ndarray, q_prev: np.ndarray, sm: float, wc: float, H: np.ndarray, g: np.ndarray, values) -> float:
+    """Joint smoothness ``sm |q - q_prev|^2`` (values[4]) and soft coupling ``wc sum (q3 - c(q2))^2``
+    (values[5]); 1e-12 on the joint diagonal keeps a joint no term moves solvable."""
+    total = 0.0
+    for j in range(NQ):
+        H[j, j] += 1e-12
+    if sm > 0.0:
+        v = 0.0
+        for j in range(NQ):
+            d = q[j] - q_prev[j]
+            v += d * d
+            g[j] += 2.0 * sm * d
+            H[j, j] += 2.0 * sm
+        values[4] += sm * v
+        total += sm * v
+    if wc > 0.0:
+        v = 0.0
+        for j in _J2:
+            c3, d = coupling(q[j], _PX, _PC)
+            r = q[j + 1] - c3
+            v += r * r
+            g[j] -= 2.0 * wc * d * r
+            g[j + 1] += 2.0 * wc * r
+            H[j, j] += 2.0 * wc * d * d
+            H[j + 1, j + 1] += 2.0 * wc
+            H[j, j + 1] -= 2.0 * wc * d
+            H[j + 1, j] -= 2.0 * wc * d
+        values[5] += wc * v
+        total += wc * v
+    return total
+
+
+@njit(cache=True, nogil=True)
+def lm_step(
+    H: np.ndarray,
+    g: np.ndarray,
+    mu: float,
+    q: np.ndarray,
+    Tp: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    hard: bool,
+    q_new: np.ndarray,
+    Tp_new: np.ndarray,
+) -> tuple[float, float]:
+    """One damped Gauss-Newton step from (q, Tp): the projected-Newton active set on the joint box (a joint at
+    a bound whose gradient pushes outward is held there; every joint_3 when ``hard``), Marquardt damping
+    ``mu diag(H)``, a Cholesky solve (least squares if the system is not positive definite), the step clipped
+    to the box. Fills ``q_new`` (16,) and ``Tp_new`` (4, 4); returns (the undamped model's predicted
+    decrease, |step|^2)."""
+    free = np.empty(NX, dtype=np.int64)
+    nf = 0
+    for j in range(NQ):
+        at_lo = q[j] <= lo[j] + 1e-12
+        at_hi = q[j] >= hi[j] - 1e-12
+        fixed = (at_lo and g[j] > 0.0) or (at_hi and g[j] < 0.0) or (hard and j % 4 == 3)
+        if not fixed:
+            free[nf] = j
+            nf += 1
+    for j in range(NQ, NX):
+        free[nf] = j
+        nf += 1
+    A = np.empty((nf, nf))
+    b = np.empty(nf)
+    for a in range(nf):
+        b[a] = g[free[a]]
+        for c in range(nf):
+            A[a, c] = H[free[a], free[c]]
+        A[a, a] *= 1.0 + mu
+    s = _spd_solve(A, b)
+    pred = 0.0
+    for a in range(nf):
+        hs = 0.0
+        for c in range(nf):
+            hs += H[free[a], free[c]] * s[c]
+        pred += b[a] * s[a] - 0.5 * s[a] * hs
+    step = np.zeros(NX)
+    ssq = 0.0
+    for a in range(nf):
+        step[free[a]] = -s[a]
+        ssq += s[a] * s[a]
+    for j in range(NQ):
+        q_new[j] = min(max(q[j] + step[j], lo[j]), hi[j])
+        if hard and j % 4 == 3:
+            q_new[j] = q[j]
+    _retract_palm(Tp, step, Tp_new)
+    return pred, ssq
+
+
+@njit(cache=True, nogil=True)
+def _spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve A x = b for a symmetric A by Cholesky (in place in A); least squares when A is not SPD."""
+    n = A.shape[0]
+    L = A.copy()
+    ok = True
+    for j in range(n):
+        d = L[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            ok = False
+            break
+        d = math.sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            v = L[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / d
+    if not ok:
+        return np.linalg.lstsq(A, b)[0]
+    y = np.empty(n)
+    for i in range(n):
+        v = b[i]
+        for k in range(i):
+            v -= L[i, k] * y[k]
+        y[i] = v / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        v = y[i]
+        for k in range(i + 1, n):
+            v -= L[k, i] * x[k]
+        x[i] = v / L[i, i]
+    return x
+
+
+@njit(cache=True, nogil=True)
+def _retract_palm(Tp: np.ndarray, step: np.ndarray, out: np.ndarray) -> None:
+    """``out`` = the palm pose moved by the palm-frame twist ``step[16:22]`` = (v, w): R_p Exp(w), t + R_p v."""
+    v0, v1, v2 = step[NQ], step[NQ + 1], step[NQ + 2]
+    wx, wy, wz = step[NQ + 3], step[NQ + 4], step[NQ + 5]
+    th2 = wx * wx + wy * wy + wz * wz
+    if th2 < 1e-16:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    E = np.empty((3, 3))
+    E[0, 0], E[0, 1], E[0, 2] = 1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy
+    E[1, 0], E[1, 1], E[1, 2] = b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx
+    E[2, 0], E[2, 1], E[2, 2] = b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = Tp[r, 0] * E[0, c] + Tp[r, 1] * E[1, c] + Tp[r, 2] * E[2, c]
+        out[r, 3] = Tp[r, 3] + Tp[r, 0] * v0 + Tp[r, 1] * v1 + Tp[r, 2] * v2
+    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@njit(cache=True, nogil=True)
+def apply_coupling(q: np.ndarray, q_eff: np.ndarray, slope: np.ndarray) -> None:
+    """Hard coupling: ``q_eff`` = q with every joint_3 set to c(joint_2); ``slope`` (4,) the derivatives."""
+    for k in range(4):
+        j = _J2[k]
+        v, d = coupling(q[j], _PX, _PC)
+        q_eff[j + 1] = v
+        slope[k] = d
