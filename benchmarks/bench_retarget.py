@@ -9,7 +9,8 @@ coupling). Prints: median / p95 ms per frame (budget <= 0.5 ms median), the warm
 (budget <= 0.5 s for 900 frames), and the mean fingertip error on the reachable targets (budget <= 1 mm).
 With ``--episode`` (a DF-2 file), also the right hand of that recording: precompute time, ms/frame, mean
 fingertip error and the tactile contact error (mm) between in-contact glove taxels and their DexH13
-counterparts. dex-retargeting (never a dependency) runs side by side when it is importable.
+counterparts. dex-retargeting (never a dependency) runs side by side when it is importable: its position
+optimiser on the vendor's DexH13 URDF, on the same fingertip targets in the palm frame of the true wrist.
 """
 
 from __future__ import annotations
@@ -21,12 +22,21 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_v] = "1"
 
 import argparse  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+import xml.etree.ElementTree as ET  # noqa: E402
 from pathlib import Path  # noqa: E402
 from types import SimpleNamespace  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
+
+if TYPE_CHECKING:
+    from robopaint_studio.retarget.solver import RetargetProblem
+
+#: The vendor's reference data (never part of the repository), beside the repository like the tests' VENDOR.
+VENDOR_URDFS = Path(__file__).resolve().parents[2] / "shared" / "vendor" / "px_omnisharing" / "urdfs"
 
 
 def smooth_trajectory(lower: np.ndarray, upper: np.ndarray, n: int, fps: float, seed: int = 0):
@@ -75,6 +85,87 @@ def timed_solve(inputs, params, solve_frame):
         times.append(time.perf_counter() - t0)
         sols.append(prev)
     return np.array(times), sols
+
+
+def urdf_with_tip_sites(vendor_urdf: Path, ours: Path, tips: tuple[str, ...], out: Path) -> Path:
+    """Write to ``out`` the vendor's URDF for kinematics only (visuals and collisions dropped, so no mesh path
+    matters) plus our fingertip-site links ``tips`` and their fixed joints, taken from our URDF (each on the
+    distal link of the same name in both)."""
+    root, our_root = ET.parse(vendor_urdf).getroot(), ET.parse(ours).getroot()
+    for link in root.findall("link"):
+        for geom in link.findall("visual") + link.findall("collision"):
+            link.remove(geom)
+    for tip in tips:
+        root.append(next(e for e in our_root.findall("link") if e.get("name") == tip))
+        root.append(next(j for j in our_root.findall("joint") if j.find("child").get("link") == tip))
+    ET.ElementTree(root).write(out)
+    return out
+
+
+def dex_retargeting_side_by_side(
+    problem: RetargetProblem, tip_pos: np.ndarray, T_world_wrist: np.ndarray, *, ours_ms: float, ours_mm: float
+) -> None:
+    """dex-retargeting's position optimiser on the vendor's right DexH13 URDF, on the same fingertip targets
+    ``tip_pos`` (n, 4, 3, world): fixed root, so the targets are given in the palm frame of the TRUE wrist
+    ``T_world_wrist`` (n, 4, 4). Prints its median ms/frame and mean fingertip error beside ours and the ratios."""
+    from importlib.metadata import version
+
+    import dex_retargeting
+    import torch
+    from dex_retargeting.retargeting_config import RetargetingConfig
+
+    from robopaint_studio.models.dexh13 import DEXH13_ASSETS, DEXH13_JOINT_NAMES, DEXH13_TIP_NAMES, T_WRIST_PALM
+
+    torch.set_num_threads(1)
+    vendor = VENDOR_URDFS / "dexh13_hand_right_description" / "urdf" / "dexh13_hand_right_description.urdf"
+    print(f"\ndex_retargeting {version('dex_retargeting')} ({Path(dex_retargeting.__file__).parent}), side by side")
+    if not vendor.exists():
+        print(f"  skipped: the vendor DexH13 URDF is not at {vendor}")
+        return
+    tips = DEXH13_TIP_NAMES("right")
+    with tempfile.TemporaryDirectory(prefix="bench-dexretarget-") as tmp:
+        urdf = urdf_with_tip_sites(vendor, DEXH13_ASSETS / "dexh13_right.urdf", tips, Path(tmp) / vendor.name)
+        # position optimiser, its defaults (huber 2 cm, norm_delta 4e-3, SLSQP ftol 1e-5, joint limits on), fixed
+        # root (no dummy free joint); low_pass_alpha 1 (no output filter) as in its shipped position configs
+        config = RetargetingConfig(
+            type="position",
+            urdf_path=str(urdf),
+            target_link_names=list(tips),
+            target_link_human_indices=np.arange(len(tips)),
+            add_dummy_free_joint=False,
+            low_pass_alpha=1.0,
+        )
+        retargeting = config.build()
+    # explicit joint mapping: its output is in pinocchio's dof order of the vendor URDF; ours by name
+    to_ours = np.array([retargeting.joint_names.index(name) for name in DEXH13_JOINT_NAMES("right")])
+    T_palm_world = np.linalg.inv(T_world_wrist @ T_WRIST_PALM)
+    targets = np.einsum("nij,nkj->nki", T_palm_world[:, :3, :3], tip_pos) + T_palm_world[:, None, :3, 3]
+    for ref in targets[:30]:  # warm-up (torch, nlopt), then back to its initial guess (mid joint limits)
+        retargeting.retarget(ref)
+    retargeting.reset()
+    times, Q = np.empty(len(targets)), np.empty((len(targets), 16))
+    for i, ref in enumerate(targets):  # warm started from its previous solution (SeqRetargeting's default)
+        t0 = time.perf_counter()
+        qpos = retargeting.retarget(ref)
+        times[i] = time.perf_counter() - t0
+        Q[i] = qpos[to_ours]
+    ms = times[1:] * 1e3  # frame 0 is a cold start
+    err = np.linalg.norm(problem.kin.batch_forward(Q, T_world_wrist)["tip_pos"] - tip_pos, axis=-1) * 1000
+    print(
+        "  targets: the same fingertip positions, in the palm frame of the TRUE robot wrist (its position"
+        " optimiser solves the 16 joints for a fixed root; ours solves the wrist too, from the glove wrist)"
+    )
+    print(
+        f"  per frame: median {np.median(ms):.3f} ms, p95 {np.percentile(ms, 95):.3f} ms, mean {ms.mean():.3f} ms;"
+        f" fingertip error: mean {err.mean():.4f} mm, max {err.max():.4f} mm"
+        f" (index/middle/ring/thumb {' / '.join(f'{v:.2f}' for v in err.mean(axis=0))} mm)"
+    )
+    print(f"  ours:            median {ours_ms:.3f} ms/frame, mean fingertip error {ours_mm:.4f} mm")
+    print(f"  dex_retargeting: median {np.median(ms):.3f} ms/frame, mean fingertip error {err.mean():.4f} mm")
+    print(
+        f"  ratio dex_retargeting / ours: time {np.median(ms) / ours_ms:.1f}x, error {err.mean() / ours_mm:.1f}x"
+        " (reference: 0.5 on the vendor URDF measures 7.5 ms/frame, 6.7 mm)"
+    )
 
 
 def main() -> int:
@@ -131,11 +222,8 @@ def main() -> int:
             "\ndex_retargeting: not installed (optional; reference: 0.5 position optimiser on the vendor URDF"
             " measures 7.5 ms/frame, 6.7 mm on such targets)"
         )
-    else:  # pragma: no cover - not installed here
-        print(
-            "\ndex_retargeting is importable but its side-by-side run needs the vendor DexH13 URDF config;"
-            " not wired in this benchmark yet"
-        )
+    else:  # pragma: no cover - never a dependency
+        dex_retargeting_side_by_side(problem, fk["tip_pos"], T, ours_ms=float(np.median(ms)), ours_mm=tip_mm.mean())
 
     if args.episode is not None:
         episode_report(args.episode, params=RetargetParams())
