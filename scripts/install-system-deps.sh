@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Debian packages robopaint_studio needs beyond Python wheels:
-#   Mesa EGL/GL for headless MuJoCo rendering (MUJOCO_GL=egl).
+#   Mesa EGL/GL for headless MuJoCo rendering (MUJOCO_GL=egl);
+#   Chromium (+ a font) for the headless-browser GUI tests (tests/browser.py): playwright drives
+#   /usr/bin/chromium, so nothing downloads a browser build at run time.
 # Installs only what is missing; a machine that has them all is left untouched.
 set -euo pipefail
-packages=(libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgles2)
+packages=(libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgles2 chromium fonts-liberation)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

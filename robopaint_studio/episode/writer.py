@@ -17,6 +17,7 @@ from typing import Any, BinaryIO
 import h5py
 import numpy as np
 
+from ..atomic import atomic_path
 from .layout import HANDPOSE_ORDER
 
 STR = h5py.string_dtype("utf-8")
@@ -25,17 +26,9 @@ PAYLOAD_CHUNK = 1 << 20
 
 @contextmanager
 def atomic_h5(path: str | Path) -> Iterator[h5py.File]:
-    """Open ``path.tmp-<pid>`` for writing; on success rename it to ``path``, on failure delete it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with h5py.File(tmp, "w") as f:
-            yield f
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    """An HDF5 file open for writing under a temporary name; renamed to ``path`` on success, deleted on failure."""
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        yield f
 
 
 def names_attr(names: Sequence[str]) -> np.ndarray:
@@ -76,18 +69,25 @@ def write_hand(
     ds.attrs["detail"] = handpose_detail
     ds.attrs["source_camera"] = source_camera
     if tactile is not None:
-        ds = group.create_dataset("tactile/data", data=np.asarray(tactile, dtype=np.float32), chunks=True,
-                                  compression="gzip", compression_opts=1)
+        ds = group.create_dataset(
+            "tactile/data",
+            data=np.asarray(tactile, dtype=np.float32),
+            chunks=True,
+            compression="gzip",
+            compression_opts=1,
+        )
         ds.attrs["sensor_names"] = names_attr(sensor_names)
         ds.attrs["sensor_lengths"] = np.asarray(sensor_lengths, dtype=np.int64)
 
 
-def write_object(group: h5py.Group, *, index: int, name: str, object_id: str, T_world_obj: np.ndarray,
-                 valid: np.ndarray) -> None:
+def write_object(
+    group: h5py.Group, *, index: int, name: str, object_id: str, T_world_obj: np.ndarray, valid: np.ndarray
+) -> None:
     """``obj{index}/data`` (n, 17): row-major 4x4 ``T_world_obj`` then a validity flag (1 valid, 0 not)."""
     n = T_world_obj.shape[0]
-    rows = np.concatenate([np.asarray(T_world_obj).reshape(n, 16), np.asarray(valid, dtype=np.float64)[:, None]],
-                          axis=1)
+    rows = np.concatenate(
+        [np.asarray(T_world_obj).reshape(n, 16), np.asarray(valid, dtype=np.float64)[:, None]], axis=1
+    )
     ds = group.create_dataset(f"obj{index}/data", data=rows.astype(np.float32))
     ds.attrs["obj_name"] = name
     ds.attrs["obj_id"] = object_id
@@ -128,8 +128,9 @@ def write_extrinsics(group: h5py.Group, *, extrinsics: np.ndarray, relative_to: 
     ds.attrs["relative_to_who"] = relative_to
 
 
-def write_inner_extrinsic(group: h5py.Group, transforms: dict[str, np.ndarray], *, name: str = "inner_extrinsic"
-                          ) -> None:
+def write_inner_extrinsic(
+    group: h5py.Group, transforms: dict[str, np.ndarray], *, name: str = "inner_extrinsic"
+) -> None:
     """RGB-D eye extrinsics as JSON bytes, e.g. ``{"left_to_color": 4x4}`` in metres."""
     text = json.dumps({k: np.asarray(v, dtype=float).tolist() for k, v in transforms.items()})
     group.create_dataset(name, data=np.array([text.encode("utf-8")], dtype=object), dtype=h5py.string_dtype("utf-8"))

@@ -15,15 +15,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import tempfile
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from robopaint_studio.atomic import atomic_write_text
 from robopaint_studio.paths import config_dir
 from robopaint_studio.retarget.params import RetargetParams
 
@@ -142,16 +141,7 @@ def save_preset(name: str, params: RetargetParams, *, description: str = "") -> 
     folder = user_preset_dir()
     path = folder / f"{name}.toml"
     text = dumps_preset(params, description=description)
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, text)
     return path
 
 

@@ -21,7 +21,6 @@ import contextlib
 import hashlib
 import json
 import os
-import tempfile
 import threading
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -31,6 +30,7 @@ from typing import Any, BinaryIO
 import av
 import numpy as np
 
+from ..atomic import atomic_open
 from . import _nal
 from .errors import VideoError
 
@@ -306,19 +306,13 @@ def _save(index: FrameIndex, path: Path) -> None:
         "time_base": None if index.time_base is None else [index.time_base.numerator, index.time_base.denominator],
     }
     arrays = {name: getattr(index, name) for name in _ARRAYS}
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(
-                f,
-                meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
-                header=np.frombuffer(index.header, np.uint8),
-                **arrays,
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as f:
+        np.savez(
+            f,
+            meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
+            header=np.frombuffer(index.header, np.uint8),
+            **arrays,
+        )
 
 
 def _load(path: Path) -> FrameIndex:

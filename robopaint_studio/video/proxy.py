@@ -7,8 +7,6 @@ Frames served from the proxy are the right frames (numbered by a full sequential
 
 from __future__ import annotations
 
-import os
-import tempfile
 import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import cv2
 import numpy as np
 
+from ..atomic import atomic_open
 from .index import payload_digest
 
 if TYPE_CHECKING:
@@ -92,10 +91,9 @@ class ProxyBuilder:
 
         s, n = self._s, self._s.num_frames
         offsets = np.full(n + 1, -1, dtype=np.int64)
-        fd, tmp = tempfile.mkstemp(prefix=data.name, suffix=".tmp", dir=data.parent)
         cur = _Cursor(s, 0, False)
         try:
-            with os.fdopen(fd, "wb") as f:
+            with atomic_open(data, "wb") as f:
                 pos = 0
                 for d, vf in cur.frames or ():
                     if self._stop.is_set():
@@ -116,16 +114,10 @@ class ProxyBuilder:
             for i in range(n - 1, -1, -1):
                 if offsets[i] < 0:
                     offsets[i] = offsets[i + 1]
-            os.replace(tmp, data)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
         finally:
             cur.close()
-        fd, tmpm = tempfile.mkstemp(prefix=meta.name, suffix=".tmp", dir=meta.parent)
-        with os.fdopen(fd, "wb") as f:
+        with atomic_open(meta, "wb") as f:
             np.savez(f, offsets=offsets)
-        os.replace(tmpm, meta)
 
     # -- serving ----------------------------------------------------------------------------------------
     def wait(self, timeout: float | None = None) -> None:

@@ -1,0 +1,565 @@
+"""Review decisions for the episodes of one folder, saved as they are made: ``<folder>/.robopaint/review.sqlite``.
+
+Per episode (keyed by its path relative to the folder, POSIX style): a status, tags, notes and per-frame flags
+(one flag per frame: a label and a note). Every change is one committed SQLite transaction that updates the
+current-state tables and appends a row to ``history`` (who, when in UTC ISO 8601 and epoch seconds, the
+retargeting parameter hash, the value before and after); ``history`` is append-only (triggers refuse UPDATE and
+DELETE). Each episode has a ``revision`` (its number of changes) and the store a global change counter
+(:meth:`ReviewStore.store_revision`, the last history id) that GUI clients poll to see that something changed.
+
+Concurrency: WAL journal, ``synchronous=FULL`` (a commit is on disk when the call returns), a busy timeout,
+and ``BEGIN IMMEDIATE`` for every write, so several processes can write at once; within a process one
+connection is shared under a lock, so any thread (viser callbacks) may call any method. WAL needs a local
+file system (not NFS/SMB).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import operator
+import sqlite3
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path, PurePath, PurePosixPath
+from typing import Any, Literal, get_args
+
+Status = Literal["unreviewed", "approved", "rejected", "needs_work"]
+STATUSES: tuple[str, ...] = get_args(Status)
+Action = Literal["status", "tag_add", "tag_remove", "notes", "flag_set", "flag_clear"]
+
+#: ``PRAGMA user_version`` of the schema below.
+SCHEMA_VERSION = 1
+STORE_DIR = ".robopaint"
+STORE_NAME = "review.sqlite"
+BUSY_TIMEOUT_MS = 15_000
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_SCHEMA = f"""
+CREATE TABLE episodes (
+    episode TEXT PRIMARY KEY,
+    status TEXT NOT NULL DEFAULT 'unreviewed' CHECK (status IN ({", ".join(repr(s) for s in STATUSES)})),
+    notes TEXT NOT NULL DEFAULT '',
+    revision INTEGER NOT NULL DEFAULT 0,
+    updated_by TEXT,
+    updated_at TEXT,
+    updated_epoch REAL,
+    params_hash TEXT,
+    status_params_hash TEXT
+);
+CREATE TABLE tags (
+    episode TEXT NOT NULL REFERENCES episodes(episode),
+    tag TEXT NOT NULL,
+    PRIMARY KEY (episode, tag)
+);
+CREATE TABLE flags (
+    episode TEXT NOT NULL REFERENCES episodes(episode),
+    frame INTEGER NOT NULL CHECK (frame >= 0),
+    label TEXT NOT NULL,
+    note TEXT NOT NULL DEFAULT '',
+    PRIMARY KEY (episode, frame)
+);
+CREATE TABLE history (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    episode TEXT NOT NULL,
+    revision INTEGER NOT NULL,
+    action TEXT NOT NULL,
+    frame INTEGER,
+    before TEXT,
+    after TEXT,
+    user TEXT NOT NULL,
+    at TEXT NOT NULL,
+    epoch REAL NOT NULL,
+    params_hash TEXT
+);
+CREATE INDEX history_by_episode ON history (episode, id);
+CREATE TRIGGER history_no_update BEFORE UPDATE ON history BEGIN SELECT RAISE(ABORT, 'history is append-only'); END;
+CREATE TRIGGER history_no_delete BEFORE DELETE ON history BEGIN SELECT RAISE(ABORT, 'history is append-only'); END;
+"""
+_TABLES = {"episodes", "tags", "flags", "history"}
+
+
+class ReviewStoreError(Exception):
+    """The review store file cannot be used (not SQLite, damaged, newer schema); the message names the file."""
+
+
+@dataclass(frozen=True)
+class Flag:
+    """A flag on one observation frame (0-based index into the reference clock)."""
+
+    frame: int
+    label: str
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class EpisodeReview:
+    """The current review state of one episode.
+
+    ``revision``: number of changes so far (0: never touched). ``updated_*``: the last change of any kind
+    (``updated_at`` UTC ISO 8601, ``updated_epoch`` seconds). ``params_hash``: the retargeting parameter hash
+    recorded with the last change; ``status_params_hash``: the one recorded with the last status change (what
+    an approval was decided under).
+    """
+
+    episode: str
+    status: Status = "unreviewed"
+    tags: frozenset[str] = frozenset()
+    notes: str = ""
+    flags: tuple[Flag, ...] = ()
+    revision: int = 0
+    updated_by: str | None = None
+    updated_at: str | None = None
+    updated_epoch: float | None = None
+    params_hash: str | None = None
+    status_params_hash: str | None = None
+
+    def flag(self, frame: int) -> Flag | None:
+        return next((f for f in self.flags if f.frame == frame), None)
+
+
+@dataclass(frozen=True)
+class Change:
+    """One row of the audit history. ``before`` / ``after``: the value changed (a status, a tag, the notes,
+    or a flag as ``{"label", "note"}``; ``None`` where there was none). ``id`` increases across the store."""
+
+    id: int
+    episode: str
+    revision: int
+    action: Action
+    frame: int | None
+    before: Any
+    after: Any
+    user: str
+    at: str
+    epoch: float
+    params_hash: str | None
+
+
+def store_path(folder: str | Path) -> Path:
+    """``<folder>/.robopaint/review.sqlite``."""
+    return Path(folder) / STORE_DIR / STORE_NAME
+
+
+def episode_key(episode: str | PurePath) -> str:
+    """The store's key of an episode: its path relative to the folder, POSIX style (``a/b.hdf5``).
+
+    Raises ``ValueError`` for an empty, absolute or ``..`` path.
+    """
+    text = episode.as_posix() if isinstance(episode, PurePath) else str(episode)
+    path = PurePosixPath(text)
+    if not text or path.is_absolute() or ".." in path.parts or str(path) == ".":
+        raise ValueError(f"episode {str(episode)!r}: expected a path relative to the review folder, e.g. 'a/b.hdf5'")
+    return str(path)
+
+
+def _now() -> tuple[str, float]:
+    epoch = time.time()
+    return datetime.fromtimestamp(epoch, UTC).isoformat(timespec="milliseconds"), epoch
+
+
+def _check_user(user: str) -> str:
+    if not isinstance(user, str) or not user.strip():
+        raise ValueError(f"user: expected a non-empty user name, got {user!r}")
+    return user
+
+
+def _check_header(path: Path) -> None:
+    """Refuse (and never touch) a file that is not a SQLite database."""
+    if not path.exists():
+        return
+    if not path.is_file():
+        raise ReviewStoreError(
+            f"{path}: expected a SQLite review store file, found a {'folder' if path.is_dir() else 'non-file'}"
+        )
+    with open(path, "rb") as f:
+        head = f.read(len(SQLITE_MAGIC))
+    if head and head != SQLITE_MAGIC:
+        raise ReviewStoreError(
+            f"{path}: not a SQLite database (the review store); it was left untouched - "
+            "move it aside to start a new store"
+        )
+
+
+class ReviewStore:
+    """The review decisions of one folder. Open with :meth:`open`; thread-safe; close with :meth:`close`.
+
+    Every mutator commits before returning and returns the :class:`Change` it recorded, or ``None`` when the
+    call changed nothing (tag already there, notes identical, ...). Mutator arguments after ``episode`` (and
+    ``frame``) are keyword-only.
+    """
+
+    def __init__(self, folder: Path, path: Path, connection: sqlite3.Connection) -> None:
+        self.folder = folder
+        self.path = path
+        self._db: sqlite3.Connection | None = connection
+        self._lock = threading.RLock()
+
+    # -- opening ---------------------------------------------------------------------------------------------
+    @classmethod
+    def open(cls, folder: str | Path) -> ReviewStore:
+        """Open (creating if needed) the store of ``folder``. Raises :class:`ReviewStoreError` naming the file
+        when it is not a usable review store; ``NotADirectoryError`` when ``folder`` is not a folder."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise NotADirectoryError(f"{folder}: not a folder (the review store lives in <folder>/{STORE_DIR}/)")
+        path = store_path(folder)
+        if path.parent.exists() and not path.parent.is_dir():
+            raise ReviewStoreError(f"{path.parent}: expected the folder of the review store, found a file")
+        path.parent.mkdir(exist_ok=True)
+        _check_header(path)
+        try:
+            db = sqlite3.connect(path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False)
+        except sqlite3.Error as exc:
+            raise ReviewStoreError(f"{path}: cannot open the review store ({exc})") from exc
+        try:
+            _prepare(db, path)
+        except sqlite3.DatabaseError as exc:
+            db.close()
+            raise ReviewStoreError(f"{path}: not a usable review store ({exc}); it was left untouched") from exc
+        except BaseException:
+            db.close()
+            raise
+        return cls(folder, path, db)
+
+    def close(self) -> None:
+        """Close the connection (idempotent); later calls raise ``ReviewStoreError``."""
+        with self._lock:
+            if self._db is not None:
+                self._db.close()
+                self._db = None
+
+    def __enter__(self) -> ReviewStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- reading ---------------------------------------------------------------------------------------------
+    def get(self, episode: str | PurePath) -> EpisodeReview:
+        """The current state of ``episode`` (an ``unreviewed`` default when it has none)."""
+        key = episode_key(episode)
+        with self._read() as db:
+            return self._load(db, key)
+
+    def all(self) -> dict[str, EpisodeReview]:
+        """Every episode with a recorded state, by key (episodes not in it are ``unreviewed``)."""
+        with self._read() as db:
+            rows = db.execute("SELECT * FROM episodes ORDER BY episode").fetchall()
+            tags: dict[str, set[str]] = {}
+            for ep, tag in db.execute("SELECT episode, tag FROM tags"):
+                tags.setdefault(ep, set()).add(tag)
+            flags: dict[str, list[Flag]] = {}
+            for ep, frame, label, note in db.execute("SELECT episode, frame, label, note FROM flags ORDER BY frame"):
+                flags.setdefault(ep, []).append(Flag(frame, label, note))
+        return {r["episode"]: _review(r, tags.get(r["episode"], set()), flags.get(r["episode"], [])) for r in rows}
+
+    def revision(self, episode: str | PurePath) -> int:
+        """How many changes ``episode`` has had (0: none); increases by one with each change."""
+        key = episode_key(episode)
+        with self._read() as db:
+            row = db.execute("SELECT revision FROM episodes WHERE episode = ?", (key,)).fetchone()
+        return int(row[0]) if row else 0
+
+    def store_revision(self) -> int:
+        """The id of the last change in the whole store (0: none): a cheap poll for "anything changed"."""
+        with self._read() as db:
+            row = db.execute("SELECT MAX(id) FROM history").fetchone()
+        return int(row[0] or 0)
+
+    def history(self, episode: str | PurePath) -> list[Change]:
+        """Every change of ``episode``, oldest first."""
+        key = episode_key(episode)
+        with self._read() as db:
+            rows = db.execute("SELECT * FROM history WHERE episode = ? ORDER BY id", (key,)).fetchall()
+        return [_change(r) for r in rows]
+
+    def changes_since(self, change_id: int) -> list[Change]:
+        """Every change in the store with an id above ``change_id`` (see :meth:`store_revision`), oldest first."""
+        with self._read() as db:
+            rows = db.execute("SELECT * FROM history WHERE id > ? ORDER BY id", (int(change_id),)).fetchall()
+        return [_change(r) for r in rows]
+
+    # -- writing ---------------------------------------------------------------------------------------------
+    def set_status(
+        self, episode: str | PurePath, status: Status, *, user: str, params_hash: str | None = None
+    ) -> Change | None:
+        """Set the status (one of :data:`STATUSES`); raises ``ValueError`` naming them for anything else.
+        Setting the same status again is recorded when ``params_hash`` differs (a re-approval)."""
+        if status not in STATUSES:
+            raise ValueError(f"status {status!r}: expected one of {', '.join(STATUSES)}")
+        with self._write(episode, user) as (db, key):
+            old, old_hash = db.execute(
+                "SELECT status, status_params_hash FROM episodes WHERE episode = ?", (key,)
+            ).fetchone()
+            if old == status and old_hash == params_hash:
+                return None
+            db.execute(
+                "UPDATE episodes SET status = ?, status_params_hash = ? WHERE episode = ?", (status, params_hash, key)
+            )
+            return self._record(db, key, "status", None, old, status, user, params_hash)
+
+    def add_tag(self, episode: str | PurePath, tag: str, *, user: str, params_hash: str | None = None) -> Change | None:
+        """Add ``tag`` (non-empty, surrounding blanks stripped); ``None`` when it was already there."""
+        tag = _check_text("tag", tag, empty=False)
+        with self._write(episode, user) as (db, key):
+            if db.execute("SELECT 1 FROM tags WHERE episode = ? AND tag = ?", (key, tag)).fetchone():
+                return None
+            db.execute("INSERT INTO tags (episode, tag) VALUES (?, ?)", (key, tag))
+            return self._record(db, key, "tag_add", None, None, tag, user, params_hash)
+
+    def remove_tag(
+        self, episode: str | PurePath, tag: str, *, user: str, params_hash: str | None = None
+    ) -> Change | None:
+        """Remove ``tag``; ``None`` when it was not there."""
+        tag = _check_text("tag", tag, empty=False)
+        with self._write(episode, user) as (db, key):
+            if db.execute("DELETE FROM tags WHERE episode = ? AND tag = ?", (key, tag)).rowcount == 0:
+                return None
+            return self._record(db, key, "tag_remove", None, tag, None, user, params_hash)
+
+    def set_notes(
+        self, episode: str | PurePath, notes: str, *, user: str, params_hash: str | None = None
+    ) -> Change | None:
+        """Replace the free-text notes; ``None`` when they are unchanged."""
+        notes = _check_text("notes", notes, empty=True, strip=False)
+        with self._write(episode, user) as (db, key):
+            (old,) = db.execute("SELECT notes FROM episodes WHERE episode = ?", (key,)).fetchone()
+            if old == notes:
+                return None
+            db.execute("UPDATE episodes SET notes = ? WHERE episode = ?", (notes, key))
+            return self._record(db, key, "notes", None, old, notes, user, params_hash)
+
+    def set_flag(
+        self,
+        episode: str | PurePath,
+        frame: int,
+        *,
+        label: str,
+        note: str = "",
+        user: str,
+        params_hash: str | None = None,
+    ) -> Change | None:
+        """Flag observation frame ``frame`` (>= 0) with ``label`` and ``note`` (replacing its flag, if any)."""
+        frame = _check_frame(frame)
+        label = _check_text("label", label, empty=False)
+        note = _check_text("note", note, empty=True, strip=False)
+        with self._write(episode, user) as (db, key):
+            row = db.execute("SELECT label, note FROM flags WHERE episode = ? AND frame = ?", (key, frame)).fetchone()
+            old = {"label": row[0], "note": row[1]} if row else None
+            new = {"label": label, "note": note}
+            if old == new:
+                return None
+            db.execute(
+                "INSERT INTO flags (episode, frame, label, note) VALUES (?, ?, ?, ?) "
+                "ON CONFLICT (episode, frame) DO UPDATE SET label = excluded.label, note = excluded.note",
+                (key, frame, label, note),
+            )
+            return self._record(db, key, "flag_set", frame, old, new, user, params_hash)
+
+    def clear_flag(
+        self, episode: str | PurePath, frame: int, *, user: str, params_hash: str | None = None
+    ) -> Change | None:
+        """Remove the flag of ``frame``; ``None`` when it had none."""
+        frame = _check_frame(frame)
+        with self._write(episode, user) as (db, key):
+            row = db.execute("SELECT label, note FROM flags WHERE episode = ? AND frame = ?", (key, frame)).fetchone()
+            if row is None:
+                return None
+            db.execute("DELETE FROM flags WHERE episode = ? AND frame = ?", (key, frame))
+            return self._record(
+                db, key, "flag_clear", frame, {"label": row[0], "note": row[1]}, None, user, params_hash
+            )
+
+    # -- internals -------------------------------------------------------------------------------------------
+    def _conn(self) -> sqlite3.Connection:
+        if self._db is None:
+            raise ReviewStoreError(f"{self.path}: the review store is closed")
+        return self._db
+
+    @contextmanager
+    def _read(self) -> Iterator[sqlite3.Connection]:
+        """One read transaction: every SELECT inside sees the same committed snapshot."""
+        with self._lock:
+            db = self._conn()
+            try:
+                db.execute("BEGIN")
+                try:
+                    yield db
+                finally:
+                    db.execute("COMMIT")
+            except sqlite3.DatabaseError as exc:
+                raise ReviewStoreError(f"{self.path}: cannot read the review store ({exc})") from exc
+
+    @contextmanager
+    def _write(self, episode: str | PurePath, user: str) -> Iterator[tuple[sqlite3.Connection, str]]:
+        """One ``BEGIN IMMEDIATE`` ... ``COMMIT`` transaction with the episode's row present; rolled back on error."""
+        key = episode_key(episode)
+        _check_user(user)
+        with self._lock:
+            db = self._conn()
+            try:
+                db.execute("BEGIN IMMEDIATE")
+            except sqlite3.DatabaseError as exc:
+                raise ReviewStoreError(f"{self.path}: cannot write the review store ({exc})") from exc
+            try:
+                db.execute("INSERT OR IGNORE INTO episodes (episode) VALUES (?)", (key,))
+                yield db, key
+            except BaseException as exc:
+                with contextlib.suppress(sqlite3.Error):
+                    db.execute("ROLLBACK")
+                if isinstance(exc, sqlite3.DatabaseError):
+                    raise ReviewStoreError(f"{self.path}: cannot write the review store ({exc})") from exc
+                raise
+            else:
+                db.execute("COMMIT")
+
+    def _record(
+        self,
+        db: sqlite3.Connection,
+        key: str,
+        action: Action,
+        frame: int | None,
+        before: Any,
+        after: Any,
+        user: str,
+        params_hash: str | None,
+    ) -> Change:
+        at, epoch = _now()
+        db.execute(
+            "UPDATE episodes SET revision = revision + 1, updated_by = ?, updated_at = ?, updated_epoch = ?, "
+            "params_hash = ? WHERE episode = ?",
+            (user, at, epoch, params_hash, key),
+        )
+        (revision,) = db.execute("SELECT revision FROM episodes WHERE episode = ?", (key,)).fetchone()
+        cur = db.execute(
+            "INSERT INTO history (episode, revision, action, frame, before, after, user, at, epoch, params_hash) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (key, revision, action, frame, json.dumps(before), json.dumps(after), user, at, epoch, params_hash),
+        )
+        return Change(cur.lastrowid or 0, key, revision, action, frame, before, after, user, at, epoch, params_hash)
+
+    def _load(self, db: sqlite3.Connection, key: str) -> EpisodeReview:
+        row = db.execute("SELECT * FROM episodes WHERE episode = ?", (key,)).fetchone()
+        if row is None:
+            return EpisodeReview(episode=key)
+        tags = {t for (t,) in db.execute("SELECT tag FROM tags WHERE episode = ?", (key,))}
+        flags = [
+            Flag(f, lab, note)
+            for f, lab, note in db.execute(
+                "SELECT frame, label, note FROM flags WHERE episode = ? ORDER BY frame", (key,)
+            )
+        ]
+        return _review(row, tags, flags)
+
+
+def _prepare(db: sqlite3.Connection, path: Path) -> None:
+    """Check the file (read only), then set WAL and create the schema if new (raises ``sqlite3.DatabaseError`` /
+    :class:`ReviewStoreError`). Nothing is written to a file that turns out not to be a review store."""
+    db.row_factory = sqlite3.Row
+    db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+    problems = [str(r[0]) for r in db.execute("PRAGMA quick_check(5)")]
+    if problems != ["ok"]:
+        found = "; ".join(" ".join(p.split()) for p in problems)
+        raise ReviewStoreError(f"{path}: the review store is damaged ({found}); it was left untouched")
+    _check_schema(db, path)
+    mode = db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+    if str(mode).lower() != "wal":
+        raise ReviewStoreError(f"{path}: cannot use a write-ahead log here (journal mode {mode}); use a local folder")
+    db.execute("PRAGMA synchronous = FULL")
+    db.execute("PRAGMA foreign_keys = ON")
+    db.execute("BEGIN IMMEDIATE")
+    try:
+        if _check_schema(db, path) == 0:  # new (checked again: another process may have created it meanwhile)
+            for statement in _statements(_SCHEMA):
+                db.execute(statement)
+            db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        db.execute("COMMIT")
+    except BaseException:
+        with contextlib.suppress(sqlite3.Error):
+            db.execute("ROLLBACK")
+        raise
+
+
+def _check_schema(db: sqlite3.Connection, path: Path) -> int:
+    """The store's schema version, 0 for an empty database; :class:`ReviewStoreError` for anything else."""
+    version = int(db.execute("PRAGMA user_version").fetchone()[0])
+    tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")} - {"sqlite_sequence"}
+    if version == 0 and not tables:
+        return 0
+    if version > SCHEMA_VERSION:
+        raise ReviewStoreError(
+            f"{path}: review store schema {version} is newer than this program's ({SCHEMA_VERSION}); update it"
+        )
+    if version != SCHEMA_VERSION or not _TABLES.issubset(tables):
+        raise ReviewStoreError(
+            f"{path}: a SQLite file that is not a review store (schema {version}, tables {sorted(tables)}); "
+            "it was left untouched"
+        )
+    return version
+
+
+def _statements(script: str) -> list[str]:
+    """Split the schema into statements (triggers hold ``;`` inside ``BEGIN ... END``)."""
+    out, buf = [], ""
+    for line in script.strip().splitlines():
+        buf += line + "\n"
+        if sqlite3.complete_statement(buf):
+            out.append(buf.strip())
+            buf = ""
+    return out
+
+
+def _check_text(name: str, value: str, *, empty: bool, strip: bool = True) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{name}: expected a str, got {type(value).__name__}")
+    text = value.strip() if strip else value
+    if not empty and not text:
+        raise ValueError(f"{name}: expected a non-empty string")
+    return text
+
+
+def _check_frame(frame: int) -> int:
+    try:
+        index = operator.index(frame)  # int or numpy integer
+    except TypeError:
+        index = -1
+    if isinstance(frame, bool) or index < 0:
+        raise ValueError(f"frame {frame!r}: expected a non-negative int (observation frame index)")
+    return index
+
+
+def _review(row: sqlite3.Row, tags: set[str], flags: list[Flag]) -> EpisodeReview:
+    return EpisodeReview(
+        episode=row["episode"],
+        status=row["status"],
+        tags=frozenset(tags),
+        notes=row["notes"],
+        flags=tuple(flags),
+        revision=row["revision"],
+        updated_by=row["updated_by"],
+        updated_at=row["updated_at"],
+        updated_epoch=row["updated_epoch"],
+        params_hash=row["params_hash"],
+        status_params_hash=row["status_params_hash"],
+    )
+
+
+def _change(row: sqlite3.Row) -> Change:
+    return Change(
+        id=row["id"],
+        episode=row["episode"],
+        revision=row["revision"],
+        action=row["action"],
+        frame=row["frame"],
+        before=json.loads(row["before"]) if row["before"] is not None else None,
+        after=json.loads(row["after"]) if row["after"] is not None else None,
+        user=row["user"],
+        at=row["at"],
+        epoch=row["epoch"],
+        params_hash=row["params_hash"],
+    )
