@@ -1,6 +1,8 @@
 """``robopaint-studio``: the command line.
 
-    robopaint-studio                      prepare the bundled sample episode and open it
+    robopaint-studio                      serve the bundled sample episode in the browser
+    robopaint-studio serve [EPISODE | FOLDER] [--host 127.0.0.1] [--port 8080] [--allow-remote]
+                                          the review workstation (viser) on a folder of episodes
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
     robopaint-studio retarget EPISODE -o OUT_dh13.hdf5 [--preset NAME] [--set key=value ...]
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -128,10 +131,27 @@ def _cmd_retarget(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .app.server import start_studio
+
+    path = args.path if args.path is not None else bundled_sample_path()
+    try:
+        running = start_studio(path, host=args.host, port=args.port, allow_remote=args.allow_remote,
+                               user=args.user, hand_urdf=args.hand_urdf, glove_urdf=args.glove_urdf)  # fmt: skip
+    except (PermissionError, FileNotFoundError, NotADirectoryError) as exc:
+        raise UsageError(str(exc)) from None
+    print(f"robopaint studio: {running.url}  (ready in {running.seconds:.1f} s; Ctrl+C stops)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    finally:
+        running.stop()
+
+
 def _cmd_default(args: argparse.Namespace) -> int:
-    args.episode = bundled_sample_path()
-    args.extrinsics, args.depth_unit, args.no_video = "auto", "mm", False
-    return _cmd_inspect(args)
+    args.path, args.host, args.port, args.allow_remote, args.user = None, "127.0.0.1", 8080, False, None
+    args.hand_urdf = args.glove_urdf = None
+    return _cmd_serve(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -156,6 +176,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--depth-unit", choices=["mm", "m", "0.1mm"], default="mm")
     p.add_argument("--no-video", action="store_true", help="skip indexing the video payloads")
     p.set_defaults(func=_cmd_inspect)
+
+    p = sub.add_parser("serve", help="open the review workstation in the browser (viser)")
+    p.add_argument("path", type=Path, nargs="?", default=None,
+                   help="a DF-2 episode (opened) or a folder of them (default: the bundled sample)")
+    p.add_argument("--host", default="127.0.0.1", help="interface to listen on (default: loopback only)")
+    p.add_argument("--port", type=int, default=8080, help="port (the next free one if taken)")
+    p.add_argument("--allow-remote", action="store_true", help="allow a --host other than loopback")
+    p.add_argument("--user", default=None, help="reviewer name recorded with every review (default: login name)")
+    p.add_argument("--hand-urdf", type=Path, action="append", default=None, help="another DexH13 URDF")
+    p.add_argument("--glove-urdf", type=Path, action="append", default=None, help="another glove URDF")
+    p.set_defaults(func=_cmd_serve)
 
     p = sub.add_parser("retarget", help="retarget an episode's hands to the DexH13 and write DF-2R")
     p.add_argument("episode", type=Path, help="a DF-2 episode (*_glove.hdf5)")

@@ -1,0 +1,114 @@
+"""Camera views and the camera panel: which cameras the grid shows, the overlays, and editing one camera's
+pose (gizmo on its frustum or numeric fields), the extrinsics convention, and new virtual views."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
+
+import numpy as np
+import viser
+from scipy.spatial.transform import Rotation
+
+from ...overlay.compose import OverlayLayers
+
+if TYPE_CHECKING:
+    from ..workstation import Workstation
+
+AUTO = "auto (probe)"
+CONVENTIONS = (AUTO, "T_world_cam", "T_cam_world")
+#: the overlays a reviewer toggles, with their labels
+LAYER_LABELS = {
+    "glove_skeleton": "Glove skeleton",
+    "glove_outline": "Glove outline",
+    "glove_taxels": "Glove taxels (force)",
+    "object_outline": "Object outline",
+    "dex_skeleton": "DexH13 skeleton",
+    "dex_outline": "DexH13 outline",
+    "dex_taxels": "DexH13 taxels",
+    "correspondence": "Correspondence lines",
+    "pad_forces": "Pad forces",
+    "wrist_axes": "Wrist axes",
+    "force_legend": "Force legend",
+}
+
+
+@dataclass
+class CameraHandles:
+    shown: dict[str, viser.GuiCheckboxHandle]
+    layers: dict[str, viser.GuiCheckboxHandle]
+    camera: viser.GuiDropdownHandle[str]
+    position: viser.GuiVector3Handle
+    rpy_deg: viser.GuiVector3Handle
+    apply: viser.GuiButtonHandle
+    gizmo: viser.GuiCheckboxHandle
+    reset: viser.GuiButtonHandle
+    convention: viser.GuiDropdownHandle[str]
+    view_name: viser.GuiTextHandle
+    new_view: viser.GuiButtonHandle
+    remove_view: viser.GuiButtonHandle
+    info: viser.GuiMarkdownHandle
+    shown_folder: viser.GuiFolderHandle
+
+
+def build_cameras(gui: viser.GuiApi, ws: Workstation) -> CameraHandles:
+    shown_folder = gui.add_folder("Shown in the grid")
+    with gui.add_folder("Overlays"):
+        defaults = OverlayLayers()
+        layers = {}
+        for name, label in LAYER_LABELS.items():
+            layers[name] = gui.add_checkbox(label, initial_value=getattr(defaults, name))
+            layers[name].on_update(lambda _: ws.set_layers(layers_from(layers)))
+    camera = gui.add_dropdown("Camera", ("(none)",), initial_value="(none)")
+    position = gui.add_vector3("Position (m)", initial_value=(0.0, 0.0, 0.0), step=0.001)
+    rpy = gui.add_vector3("Roll/pitch/yaw (deg)", initial_value=(0.0, 0.0, 0.0), step=0.1)
+    apply = gui.add_button("Apply pose")
+    gizmo = gui.add_checkbox("Gizmo on frustum", initial_value=False)
+    reset = gui.add_button("Reset camera", icon=viser.Icon.RESTORE)
+    convention = gui.add_dropdown("Extrinsics", CONVENTIONS, initial_value=AUTO)
+    view_name = gui.add_text("New view name", initial_value="view_1")
+    new_view = gui.add_button("New view from the current viewport", icon=viser.Icon.CAMERA_PLUS)
+    remove_view = gui.add_button("Remove this virtual view")
+    info = gui.add_markdown("")
+    h = CameraHandles({}, layers, camera, position, rpy, apply, gizmo, reset, convention, view_name, new_view,
+                      remove_view, info, shown_folder)  # fmt: skip
+
+    camera.on_update(lambda _: ws.select_camera(camera.value))
+    apply.on_click(lambda _: ws.set_camera_pose(camera.value, pose_from_fields(h)))
+    gizmo.on_update(lambda _: ws.show_gizmo(gizmo.value))
+    reset.on_click(lambda _: ws.reset_camera(camera.value))
+    convention.on_update(lambda _: ws.set_convention(None if convention.value == AUTO else convention.value))
+    new_view.on_click(lambda event: ws.new_view_from_viewport(view_name.value.strip(), event.client))
+    remove_view.on_click(lambda _: ws.remove_view(camera.value))
+    return h
+
+
+def layers_from(boxes: dict[str, viser.GuiCheckboxHandle]) -> OverlayLayers:
+    known = {f.name for f in fields(OverlayLayers)}
+    return OverlayLayers(**{n: bool(b.value) for n, b in boxes.items() if n in known})
+
+
+def pose_from_fields(h: CameraHandles) -> np.ndarray:
+    """``T_world_cam`` (4, 4) from the position (m) and roll/pitch/yaw (deg, extrinsic xyz) fields."""
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", np.asarray(h.rpy_deg.value), degrees=True).as_matrix()
+    T[:3, 3] = np.asarray(h.position.value)
+    return T
+
+
+def fill_pose_fields(h: CameraHandles, T_world_cam: np.ndarray) -> None:
+    h.position.value = tuple(float(v) for v in T_world_cam[:3, 3])
+    rpy = Rotation.from_matrix(T_world_cam[:3, :3]).as_euler("xyz", degrees=True)
+    h.rpy_deg.value = tuple(float(v) for v in rpy)
+
+
+def fill_shown(gui: viser.GuiApi, h: CameraHandles, ws: Workstation) -> None:
+    """One checkbox per camera of the open episode in the "Shown in the grid" folder."""
+    for box in h.shown.values():
+        box.remove()
+    h.shown.clear()
+    with h.shown_folder:
+        for cam in ws.studio.cameras():
+            box = gui.add_checkbox(cam.name, initial_value=cam.name in ws.studio.cameras_shown)
+            box.on_update(lambda _: ws.set_cameras_shown([n for n, b in h.shown.items() if b.value]))
+            h.shown[cam.name] = box

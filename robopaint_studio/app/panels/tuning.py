@@ -1,0 +1,163 @@
+"""Tuning: every retargeting parameter, presets, the background solve's progress and the per-frame plots."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+import viser.uplot
+
+from ...retarget.params import COUPLING_MODES, RetargetParams, describe
+from ...retarget.presets import list_presets
+
+if TYPE_CHECKING:
+    from ..studio import PlotSeries
+    from ..workstation import Workstation
+
+#: slider spans (min, max, step) of the parameters a reviewer tunes by eye; the others are number fields
+SLIDERS: dict[str, tuple[float, float, float]] = {
+    "lambda_pos": (0.0, 5.0, 0.01),
+    "lambda_dir": (0.0, 0.2, 0.001),
+    "tactile_weight": (0.0, 50.0, 0.5),
+    "force_k": (0.0, 50.0, 0.5),
+    "force_f0": (0.0, 1.0, 0.01),
+    "alpha": (0.1, 10.0, 0.1),
+    "beta": (0.0, 20.0, 0.5),
+    "smoothness": (0.0, 0.2, 0.001),
+    "wrist_prior_pos": (0.0, 10.0, 0.01),
+    "wrist_prior_rot": (0.0, 10.0, 0.01),
+    "coupling": (0.0, 1.0, 0.01),
+    "iterations": (1, 100, 1),
+}
+LABELS = {
+    "lambda_pos": "λ_pos",
+    "lambda_dir": "λ_dir",
+    "tactile_weight": "Tactile weight",
+    "force_k": "Force weight k",
+    "force_f0": "Force weight F0",
+    "alpha": "α (1/mm)",
+    "beta": "β (mm)",
+    "smoothness": "Smoothness",
+    "wrist_prior_pos": "Wrist prior (pos)",
+    "wrist_prior_rot": "Wrist prior (rot)",
+    "coupling": "Coupling weight",
+    "coupling_mode": "Coupling",
+    "iterations": "Iterations",
+}
+
+
+@dataclass
+class TuningHandles:
+    fields: dict[str, Any]
+    progress: viser.GuiProgressBarHandle
+    status: viser.GuiMarkdownHandle
+    preset: viser.GuiDropdownHandle[str]
+    load_preset: viser.GuiButtonHandle
+    preset_name: viser.GuiTextHandle
+    save_preset: viser.GuiButtonHandle
+    reset: viser.GuiButtonHandle
+    plot_error: viser.GuiUplotHandle
+    plot_force: viser.GuiUplotHandle
+
+
+def build_tuning(gui: viser.GuiApi, ws: Workstation) -> TuningHandles:
+    defaults = RetargetParams()
+    fields: dict[str, Any] = {}
+    advanced: list[Any] = []
+    for info in describe():
+        label = LABELS.get(info.name, info.name)
+        value = getattr(defaults, info.name)
+        hint = f"{info.doc} [{info.unit}]" if info.unit else info.doc
+        if info.name == "coupling_mode":
+            h = gui.add_dropdown(label, COUPLING_MODES, initial_value=value, hint=hint)
+        elif info.name in SLIDERS:
+            lo, hi, step = SLIDERS[info.name]
+            h = gui.add_slider(label, min=lo, max=hi, step=step, initial_value=value, hint=hint)
+        else:
+            advanced.append(info)
+            continue
+        fields[info.name] = h
+    with gui.add_folder("Advanced", expand_by_default=False):
+        for info in advanced:
+            value = getattr(defaults, info.name)
+            hint = f"{info.doc} [{info.unit}]" if info.unit else info.doc
+            step = 1 if info.type == "int" else None
+            fields[info.name] = gui.add_number(info.name, initial_value=value, step=step, hint=hint)
+    for name, h in fields.items():
+        h.on_update(lambda _, name=name: ws.on_param_edit(name))
+
+    progress = gui.add_progress_bar(0.0, animated=False)
+    status = gui.add_markdown("")
+    names = [p.name for p in list_presets()]
+    preset = gui.add_dropdown("Preset", tuple(names) or ("default",), initial_value=names[0] if names else "default")
+    load = gui.add_button("Load preset")
+    preset_name = gui.add_text("Save as", initial_value="my_object")
+    save = gui.add_button("Save preset", icon=viser.Icon.DEVICE_FLOPPY)
+    reset = gui.add_button("Reset to defaults", icon=viser.Icon.RESTORE)
+    plot_error = _plot(gui, "Fingertip and contact error (mm)", ("tip error", "contact error", "frame"))
+    plot_force = _plot(gui, "Glove pad force", ("total force", "max pad", "frame"))
+    h = TuningHandles(fields, progress, status, preset, load, preset_name, save, reset, plot_error, plot_force)
+    load.on_click(lambda _: ws.load_preset(preset.value))
+    save.on_click(lambda _: ws.save_preset(preset_name.value.strip()))
+    reset.on_click(lambda _: ws.apply_params(RetargetParams()))
+    return h
+
+
+def _plot(gui: viser.GuiApi, title: str, labels: tuple[str, str, str]) -> viser.GuiUplotHandle:
+    x = np.arange(2, dtype=np.float64)
+    series = (
+        viser.uplot.Series(label="t (s)"),
+        viser.uplot.Series(label=labels[0], stroke="#1f77b4", width=1.5),
+        viser.uplot.Series(label=labels[1], stroke="#d62728", width=1.5),
+        viser.uplot.Series(label=labels[2], stroke="#000000", width=2, points={"show": True, "size": 7}),
+    )
+    nan = np.full(2, np.nan)
+    return gui.add_uplot((x, nan, nan, nan), series, title=title, aspect=2.0)
+
+
+def params_from_fields(h: TuningHandles, base: RetargetParams) -> RetargetParams:
+    """The parameters the fields show (types as the dataclass declares them)."""
+    values = {}
+    for f in dataclasses.fields(RetargetParams):
+        handle = h.fields.get(f.name)
+        if handle is None:
+            continue
+        v = handle.value
+        values[f.name] = int(round(v)) if f.type == "int" else (str(v) if f.type == "str" else float(v))
+    return base.replace(**values)
+
+
+def fill_fields(h: TuningHandles, params: RetargetParams) -> None:
+    """Show ``params`` in the fields (slider values clipped to their span)."""
+    for name, handle in h.fields.items():
+        v = getattr(params, name)
+        if name in SLIDERS:
+            lo, hi, _ = SLIDERS[name]
+            v = type(v)(min(max(v, lo), hi))
+        if handle.value != v:
+            handle.value = v
+
+
+def fill_plots(h: TuningHandles, series: PlotSeries | None, frame: int) -> None:
+    """The per-frame error and force curves with a marker at ``frame`` (first hand with data)."""
+    if series is None or not len(series.time_s):
+        return
+    t = np.asarray(series.time_s, np.float64)
+    side = next(iter(series.tip_error_mm), None)
+    marker = np.full(len(t), np.nan)
+    i = min(max(frame, 0), len(t) - 1)
+    if side is not None:
+        tip = series.tip_error_mm[side].astype(np.float64)
+        contact = series.contact_error_mm[side].astype(np.float64)
+        marker[i] = np.nan_to_num(tip[i])
+        h.plot_error.data = (t, tip, contact, marker)
+    forces = series.pad_force.get(side or "", {})
+    if forces:
+        stack = np.stack([np.asarray(v, np.float64) for v in forces.values()])
+        total, top = stack.sum(axis=0), stack.max(axis=0)
+        fm = np.full(len(t), np.nan)
+        fm[i] = total[i]
+        h.plot_force.data = (t, total, top, fm)

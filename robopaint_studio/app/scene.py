@@ -1,0 +1,419 @@
+"""The viser 3D scene of one episode: cameras, table, gloves, objects, the retargeted DexH13, taxels, forces.
+
+Scene code only (no GUI panels). :class:`EpisodeScene` adds every node once, from the episode's static info
+and the :class:`~robopaint_studio.overlay.frame_geometry.OverlayModels`; :meth:`EpisodeScene.update` then
+moves the existing handles to one :class:`~robopaint_studio.overlay.frame_geometry.FrameGeometry` (poses
+from our FK; no URDF is parsed per frame). Node tree (``root`` = ``/episode`` by default)::
+
+    /episode/world, /episode/robot_base, /episode/table
+    /episode/<layer>/<item>     one group node per layer (its ``.visible`` is the layer toggle), e.g.
+                                /episode/glove/right, /episode/cameras/RGBD_0_color, /episode/objects/bottle
+
+Coordinates are the DF-2 world (metres; origin at the ``RGBD_0`` colour camera, OpenCV axes), so a handle's
+``.position`` is a world position. viser poses are ``wxyz`` quaternions, converted from rotation matrices
+with :func:`robopaint_studio.geometry.matrix_to_pose7_wxyz`. The scene's up direction is set to the table
+normal (``up_direction=True``), so the orbit controls treat the table as the floor.
+
+Hand links are drawn as one batched box mesh per hand model (one instance per URDF box, posed by its link's
+FK pose): one message per hand per update where a node per link would cost ~150 messages.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+import viser
+
+from ..geometry import make_transform, matrix_to_pose7_wxyz
+from ..overlay.compose import force_rgb
+from ..overlay.draw import CameraView
+from ..overlay.frame_geometry import UNIT_BOX_FACES, UNIT_BOX_VERTICES, FrameGeometry, HandGeometry, OverlayModels
+
+if TYPE_CHECKING:
+    from ..episode.reader import Camera, Episode
+
+__all__ = ["EpisodeScene", "SceneLayers", "estimate_table_pose", "frustum_fov_aspect"]
+
+GLOVE_OPACITY = 0.9
+DEX_OPACITY = 0.6
+SKELETON_COLORS = {"glove": (255, 215, 0), "dexh13": (255, 70, 200)}
+OBJECT_COLORS = ((60, 200, 110), (230, 140, 60), (90, 160, 255), (220, 90, 90))
+TABLE_COLOR = (150, 112, 75)
+VIRTUAL_COLOR = (230, 120, 20)
+
+
+@dataclass(frozen=True)
+class SceneLayers:
+    """Visibility of each layer of the 3D scene (each is a group node's ``.visible``, except
+    ``camera_images``: whether the frustums show their thumbnails)."""
+
+    world_frame: bool = True
+    robot_base: bool = True
+    table: bool = True
+    cameras: bool = True
+    camera_images: bool = True
+    glove: bool = True
+    glove_skeleton: bool = False
+    glove_taxels: bool = True
+    objects: bool = True
+    dexh13: bool = True
+    dex_skeleton: bool = False
+    dex_taxels: bool = True
+    correspondence: bool = True
+    pad_forces: bool = True
+    wrist_axes: bool = True
+
+
+_GROUPS: tuple[str, ...] = tuple(f.name for f in fields(SceneLayers) if f.name != "camera_images")
+
+
+def frustum_fov_aspect(K: np.ndarray, width: int, height: int) -> tuple[float, float]:
+    """(vertical field of view in rad, width / height) of a pinhole camera (distortion ignored)."""
+    return float(2.0 * np.arctan2(0.5 * height, K[1, 1])), float(width / height)
+
+
+def estimate_table_pose(episode: Episode, *, n_frames: int = 10) -> np.ndarray:
+    """``T_world_table`` (4, 4): a guess of the table top (z = up normal, origin on the surface), from up to
+    ``n_frames`` evenly spaced frames.
+
+    Objects are taken to rest upright on the table (object frame z up, origin at the base, as the sample's
+    meshes are): normal = mean object z axis, origin = mean object origin. Without a valid object pose: normal
+    = world -y (the ``RGBD_0`` camera held roughly level), origin 15 cm below the mean wrist. x = the world x
+    axis projected onto the table.
+    """
+    frames = np.unique(np.linspace(0, episode.n_frames - 1, min(n_frames, episode.n_frames)).astype(int))
+    z_axes, origins = [], []
+    for obj in episode.objects:
+        T, ok = obj.T_world_obj(frames), obj.valid(frames)
+        z_axes.append(T[ok, :3, 2])
+        origins.append(T[ok, :3, 3])
+    zs = np.concatenate(z_axes) if z_axes else np.zeros((0, 3))
+    if len(zs):
+        normal = zs.mean(axis=0)
+        origin = np.concatenate(origins).mean(axis=0)
+    else:
+        normal = np.array([0.0, -1.0, 0.0])
+        wrists = [h.handpose(frames)[:, :3] for h in episode.hands.values() if h.paths.handpose is not None]
+        w = np.concatenate(wrists) if wrists else np.zeros((0, 3))
+        w = w[np.isfinite(w).all(axis=1)]
+        origin = (w.mean(axis=0) if len(w) else np.array([0.0, 0.0, 1.0])) - 0.15 * normal
+    z = normal / np.linalg.norm(normal)
+    x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([0.0, 0.0, 1.0]) - z[2] * z
+    x /= np.linalg.norm(x)
+    return make_transform(np.stack([x, np.cross(z, x), z], axis=1), origin)
+
+
+def _pose(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,), wxyz (4,)) of a 4x4."""
+    p = matrix_to_pose7_wxyz(T)
+    return p[:3], p[3:]
+
+
+def _node_name(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+class EpisodeScene:
+    """The 3D scene of one episode on a viser server (or a client's scene).
+
+    ``episode``: cameras (frustums from ``K``, size and ``T_world_cam``) and object tracks; ``models``: link
+    boxes, taxel counts and object meshes. ``T_world_robotbase`` (4, 4): where the robot's base frame is
+    drawn (default identity: the DF-2 world origin, until a calibration says otherwise). ``T_world_table``:
+    the table top (default :func:`estimate_table_pose`), ``table_size`` its (x, y) extent in metres.
+    ``frustum_scale``: frustum depth in metres; ``frustum_image_width``: thumbnails are shrunk to this width
+    before they are sent. ``force_max`` (N) tops the taxel colormap; pad-force arrows (from the pad centre along
+    its outward normal: the push on what the pad touches) are ``force_arrow_scale`` metres per newton and
+    coloured up to ``pad_force_max`` N. Handles are public attributes (viser style).
+    """
+
+    def __init__(
+        self,
+        target: viser.ViserServer | viser.SceneApi,
+        *,
+        episode: Episode,
+        models: OverlayModels,
+        T_world_robotbase: np.ndarray | None = None,
+        T_world_table: np.ndarray | None = None,
+        table_size: tuple[float, float] = (1.2, 0.8),
+        root: str = "/episode",
+        layers: SceneLayers = SceneLayers(),
+        frustum_scale: float = 0.08,
+        frustum_image_width: int = 256,
+        force_max: float = 1.0,
+        force_arrow_scale: float = 0.003,
+        pad_force_max: float = 20.0,
+        taxel_point_size: float = 0.003,
+        up_direction: bool = True,
+    ) -> None:
+        self.server = target if isinstance(target, viser.ViserServer) else None
+        self.api: viser.SceneApi = target.scene if isinstance(target, viser.ViserServer) else target
+        self.root_name = root.rstrip("/") or "/episode"
+        self.layers = layers
+        self.force_max = float(force_max)
+        self.force_arrow_scale = float(force_arrow_scale)
+        self.pad_force_max = float(pad_force_max)
+        self.frustum_image_width = int(frustum_image_width)
+        self.cameras: list[Camera] = list(episode.cameras)
+        self.T_world_robotbase = np.eye(4) if T_world_robotbase is None else np.asarray(T_world_robotbase, float)
+        self.T_world_table = estimate_table_pose(episode) if T_world_table is None else np.asarray(T_world_table)
+        api, r = self.api, self.root_name
+
+        self.root = api.add_frame(r, show_axes=False)
+        self.groups: dict[str, viser.FrameHandle] = {
+            g: api.add_frame(f"{r}/{g}", show_axes=False, visible=getattr(layers, g)) for g in _GROUPS
+        }
+        self.world_frame = api.add_frame(f"{r}/world_frame/world", axes_length=0.15, axes_radius=0.004)
+        pos, wxyz = _pose(self.T_world_robotbase)
+        self.robot_base_frame = api.add_frame(
+            f"{r}/robot_base/base", axes_length=0.12, axes_radius=0.005, position=pos, wxyz=wxyz
+        )
+        T_top = self.T_world_table @ make_transform(translation=[0.0, 0.0, -0.01])
+        pos, wxyz = _pose(T_top)
+        self.table = api.add_box(
+            f"{r}/table/top", color=TABLE_COLOR, dimensions=(*table_size, 0.02), opacity=0.85, position=pos, wxyz=wxyz
+        )
+        if up_direction:
+            api.set_up_direction(self.T_world_table[:3, 2])
+
+        self.frustums: dict[str, viser.CameraFrustumHandle] = {}
+        #: names of the frustums of virtual views (added by :meth:`set_camera_poses`)
+        self.virtual: set[str] = set()
+        self.frustum_scale = float(frustum_scale)
+        for cam in self.cameras:
+            fov, aspect = frustum_fov_aspect(cam.K, cam.width, cam.height)
+            self.frustums[cam.name] = api.add_camera_frustum(
+                f"{r}/cameras/{_node_name(cam.name)}",
+                fov=fov,
+                aspect=aspect,
+                scale=frustum_scale,
+                thickness=2.0,
+                thickness_units="screen",
+                color=(40, 40, 40) if cam.kind == "rgb" else (40, 90, 160),
+            )
+        self.refresh_cameras()
+
+        self.hand_boxes: dict[tuple[str, str], viser.BatchedMeshHandle] = {}
+        self.skeletons: dict[tuple[str, str], viser.LineSegmentsHandle] = {}
+        self.taxel_clouds: dict[tuple[str, str], viser.PointCloudHandle] = {}
+        self.wrist_frames: dict[tuple[str, str], viser.FrameHandle] = {}
+        for (kind, side), lay in models.layouts.items():
+            group = "glove" if kind == "glove" else "dexh13"
+            nb = len(lay.box_size)
+            self.hand_boxes[(kind, side)] = api.add_batched_meshes_simple(
+                f"{r}/{group}/{side}",
+                UNIT_BOX_VERTICES,
+                UNIT_BOX_FACES,
+                batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (nb, 1)),
+                batched_positions=np.zeros((nb, 3)),
+                batched_scales=lay.box_size,
+                batched_colors=lay.box_rgba[:, :3],
+                opacity=GLOVE_OPACITY if kind == "glove" else DEX_OPACITY,
+                flat_shading=True,
+                lod="off",
+                visible=False,
+            )
+            skel = "glove_skeleton" if kind == "glove" else "dex_skeleton"
+            self.skeletons[(kind, side)] = api.add_line_segments(
+                f"{r}/{skel}/{side}",
+                np.zeros((max(1, len(lay.edges)), 2, 3)),
+                SKELETON_COLORS[kind],
+                thickness=3.0,
+                thickness_units="screen",
+                visible=False,
+            )
+            cloud = "glove_taxels" if kind == "glove" else "dex_taxels"
+            self.taxel_clouds[(kind, side)] = api.add_point_cloud(
+                f"{r}/{cloud}/{side}",
+                np.zeros((max(1, lay.n_taxels), 3), np.float32),
+                np.zeros((max(1, lay.n_taxels), 3), np.uint8),
+                point_size=taxel_point_size,
+                point_shape="circle",
+                precision="float32",
+                point_shading="flat",
+                visible=False,
+            )
+            self.wrist_frames[(kind, side)] = api.add_frame(
+                f"{r}/wrist_axes/{kind}_{side}", axes_length=0.05 if kind == "glove" else 0.035, axes_radius=0.003,
+                visible=False,
+            )  # fmt: skip
+
+        self.objects: dict[str, viser.MeshHandle] = {}
+        for k, obj in enumerate(episode.objects):
+            mesh = models.object_meshes.get(obj.name)
+            if mesh is None:
+                continue
+            self.objects[obj.name] = api.add_mesh_simple(
+                f"{r}/objects/{_node_name(obj.name)}",
+                mesh.vertices,
+                mesh.faces,
+                color=OBJECT_COLORS[k % len(OBJECT_COLORS)],
+                opacity=0.8,
+                visible=False,
+            )
+
+        self.correspondence_lines: dict[str, viser.LineSegmentsHandle] = {}
+        self.pad_arrows: dict[str, viser.ArrowsHandle] = {}
+        for side in models.correspondences:
+            self.correspondence_lines[side] = api.add_line_segments(
+                f"{r}/correspondence/{side}", np.zeros((1, 2, 3)), (255, 255, 255), thickness=1.0,
+                thickness_units="screen", visible=False,
+            )  # fmt: skip
+        for side in models.gloves:
+            self.pad_arrows[side] = api.add_arrows(
+                f"{r}/pad_forces/{side}", np.zeros((1, 2, 3)), (255, 60, 40), shaft_radius=0.0015,
+                head_radius=0.004, head_length=0.008, visible=False,
+            )  # fmt: skip
+
+    # -- layers -----------------------------------------------------------------------------------------
+    def set_layers(self, layers: SceneLayers) -> None:
+        """Apply every toggle of ``layers`` (group nodes' ``.visible``; frustum images cleared when off)."""
+        with self._atomic():
+            for g, handle in self.groups.items():
+                handle.visible = bool(getattr(layers, g))
+            if not layers.camera_images and self.layers.camera_images:
+                for f in self.frustums.values():
+                    f.image = None
+        self.layers = layers
+
+    def set_layer(self, name: str, visible: bool) -> None:
+        """One toggle by its :class:`SceneLayers` field name."""
+        if name not in {f.name for f in fields(SceneLayers)}:
+            raise ValueError(f"unknown scene layer {name!r}")
+        self.set_layers(replace(self.layers, **{name: bool(visible)}))
+
+    # -- per frame --------------------------------------------------------------------------------------
+    def refresh_cameras(self) -> None:
+        """Re-pose the frustums from ``T_world_cam()`` (after the episode's extrinsics convention changed)."""
+        with self._atomic():
+            for cam in self.cameras:
+                try:
+                    pos, wxyz = _pose(cam.T_world_cam())
+                except Exception:  # a camera without extrinsics: hide it rather than fail the scene
+                    self.frustums[cam.name].visible = False
+                    continue
+                handle = self.frustums[cam.name]
+                handle.position, handle.wxyz, handle.visible = pos, wxyz, True
+
+    def set_camera_poses(self, views: Mapping[str, CameraView]) -> None:
+        """Pose the frustums from ``{camera name: CameraView}`` (edited poses included); names that are not
+        episode cameras are virtual views: their frustums are added, and removed once no longer listed."""
+        with self._atomic():
+            for name, view in views.items():
+                handle = self.frustums.get(name)
+                if handle is None:
+                    fov, aspect = frustum_fov_aspect(view.K, view.width, view.height)
+                    handle = self.api.add_camera_frustum(
+                        f"{self.root_name}/cameras/{_node_name(name)}", fov=fov, aspect=aspect,
+                        scale=self.frustum_scale, thickness=2.0, thickness_units="screen", color=VIRTUAL_COLOR,
+                    )  # fmt: skip
+                    self.frustums[name] = handle
+                    self.virtual.add(name)
+                handle.position, handle.wxyz = _pose(view.T_world_cam)
+                handle.visible = True
+            for name in [n for n in self.virtual if n not in views]:
+                self.frustums.pop(name).remove()
+                self.virtual.discard(name)
+
+    def update(self, geometry: FrameGeometry, *, camera_images: Mapping[str, np.ndarray] | None = None) -> None:
+        """Move every handle to ``geometry``; ``camera_images``: ``{camera name: (H, W, 3) uint8 RGB}`` to show
+        on the frustums (e.g. the composed thumbnails; shrunk to ``frustum_image_width``)."""
+        with self._atomic():
+            for kind, side in self.hand_boxes:
+                hands = geometry.gloves if kind == "glove" else geometry.dexh13
+                self._update_hand(kind, side, hands.get(side))
+            for name, handle in self.objects.items():
+                obj = next((o for o in geometry.objects if o.name == name), None)
+                if obj is None or not obj.valid:
+                    handle.visible = False
+                    continue
+                handle.position, handle.wxyz = _pose(obj.T_world_obj)
+                handle.visible = True
+            for side, handle in self.correspondence_lines.items():
+                lines = geometry.correspondences.get(side)
+                if lines is None or len(lines) == 0:
+                    handle.visible = False
+                    continue
+                col = force_rgb(lines.force, vmax=self.force_max)
+                handle.points = lines.segments().astype(np.float32)
+                handle.colors = np.repeat(col[:, None, :], 2, axis=1)
+                handle.visible = True
+            for side, handle in self.pad_arrows.items():
+                glove = geometry.gloves.get(side)
+                k = np.flatnonzero(glove.pad_force > 1e-3) if glove is not None else np.zeros(0, int)
+                if glove is None or k.size == 0:
+                    handle.visible = False
+                    continue
+                c = glove.pad_center[k]
+                tips = c + glove.pad_normal[k] * (self.force_arrow_scale * glove.pad_force[k])[:, None]
+                handle.points = np.stack([c, tips], axis=1).astype(np.float32)
+                handle.colors = force_rgb(glove.pad_force[k], vmax=self.pad_force_max)
+                handle.visible = True
+            if camera_images and self.layers.camera_images:
+                self.set_camera_images(camera_images)
+
+    def set_camera_images(self, images: Mapping[str, np.ndarray]) -> None:
+        """Show ``{camera name: RGB image}`` on the frustums (unknown names are ignored)."""
+        for name, image in images.items():
+            handle = self.frustums.get(name)
+            if handle is None or image is None:
+                continue
+            img = np.asarray(image)
+            if img.shape[1] > self.frustum_image_width:
+                h = max(2, round(img.shape[0] * self.frustum_image_width / img.shape[1]))
+                img = cv2.resize(img, (self.frustum_image_width, h), interpolation=cv2.INTER_AREA)
+            handle.image = np.ascontiguousarray(img)
+
+    def _update_hand(self, kind: str, side: str, hand: HandGeometry | None) -> None:
+        key = (kind, side)
+        boxes, skeleton, cloud, wrist = (
+            self.hand_boxes[key],
+            self.skeletons[key],
+            self.taxel_clouds[key],
+            self.wrist_frames[key],
+        )
+        if hand is None:
+            for h in (boxes, skeleton, cloud, wrist):
+                h.visible = False
+            return
+        pose = matrix_to_pose7_wxyz(hand.box_poses())
+        boxes.batched_positions = pose[:, :3]
+        boxes.batched_wxyzs = pose[:, 3:]
+        if len(hand.edges):
+            skeleton.points = hand.skeleton_segments().astype(np.float32)
+        cloud.points = hand.taxels.astype(np.float32)
+        cloud.colors = force_rgb(hand.taxel_forces, vmax=self.force_max)
+        wrist.position, wrist.wxyz = _pose(hand.T_world_wrist)
+        for h in (boxes, skeleton, cloud, wrist):
+            h.visible = True
+
+    # -- lifetime ---------------------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _atomic(self) -> Iterator[None]:
+        if self.server is None:
+            yield
+        else:
+            with self.server.atomic():
+                yield
+
+    def remove(self) -> None:
+        """Remove every node of this scene (the root and its subtree)."""
+        self.root.remove()
+
+    def handles(self) -> Sequence[viser.SceneNodeHandle]:
+        """Every per-frame handle (for callers that want to attach click callbacks)."""
+        return [
+            *self.hand_boxes.values(),
+            *self.skeletons.values(),
+            *self.taxel_clouds.values(),
+            *self.wrist_frames.values(),
+            *self.objects.values(),
+            *self.correspondence_lines.values(),
+            *self.pad_arrows.values(),
+        ]

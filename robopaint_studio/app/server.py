@@ -1,0 +1,96 @@
+"""Starting the workstation: ``robopaint-studio serve [EPISODE | FOLDER]``.
+
+Binds to loopback unless told otherwise (viser alone would listen on every interface); only files under the
+served folder can be opened from the browser (an episode path serves its folder and opens it).
+"""
+
+from __future__ import annotations
+
+import getpass
+import ipaddress
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = ["RunningStudio", "is_loopback", "start_studio"]
+
+
+def is_loopback(host: str) -> bool:
+    """True for ``localhost`` and loopback addresses (127.0.0.0/8, ::1)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        try:
+            return all(ipaddress.ip_address(a[4][0]).is_loopback for a in socket.getaddrinfo(host, None))
+        except OSError:
+            return False
+
+
+@dataclass
+class RunningStudio:
+    """A started workstation: the viser server, the workstation on it, its URL and how long the start took
+    (``seconds``: until the server listened and the initial episode, if any, was opened and rendered)."""
+
+    server: Any
+    workstation: Any
+    url: str
+    seconds: float
+
+    def stop(self) -> None:
+        self.workstation.close()
+        self.server.stop()
+
+
+def start_studio(
+    path: str | Path,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    allow_remote: bool = False,
+    user: str | None = None,
+    hand_urdf: Any = None,
+    glove_urdf: Any = None,
+    wait_ready: bool = True,
+    timeout_s: float = 120.0,
+) -> RunningStudio:
+    """Serve ``path`` (an episode file: its folder, with it open; or a folder). ``allow_remote`` is required
+    for a non-loopback ``host``. ``wait_ready``: return once the initial episode is open and its first frame
+    rendered (else at once)."""
+    if not is_loopback(host) and not allow_remote:
+        raise PermissionError(
+            f"refusing to listen on {host}: the workstation serves your data to anyone who can reach it;"
+            " pass --allow-remote to do it anyway"
+        )
+    t0 = time.perf_counter()
+    path = Path(path).expanduser().resolve()
+    if path.is_dir():
+        folder, initial = path, None
+    elif path.is_file():
+        folder, initial = path.parent, path.name
+    else:
+        raise FileNotFoundError(f"{path}: no such episode or folder")
+
+    import viser
+
+    from .studio import Studio
+    from .workstation import Workstation
+
+    studio = Studio(folder, user=user or getpass.getuser(), hand_urdf=hand_urdf, glove_urdf=glove_urdf)
+    server = viser.ViserServer(host=host, port=port, label="robopaint studio", verbose=False)
+    try:
+        ws = Workstation(server, studio, initial=None)
+        if initial is not None:
+            opened = ws.open_episode_async(initial)
+            if wait_ready:
+                opened.join(timeout_s)
+                ws.flush(timeout_s)
+    except BaseException:
+        server.stop()
+        studio.close()
+        raise
+    url = f"http://{'localhost' if is_loopback(host) else host}:{server.get_port()}"
+    return RunningStudio(server, ws, url, time.perf_counter() - t0)

@@ -1,0 +1,485 @@
+"""The review workstation's state and actions, with no GUI in it: what the browser panels call.
+
+One :class:`Studio` per served folder holds all mutable state (the open episode, the current frame, the
+retargeting parameters, the overlay layers, the cameras shown) behind one lock, and exposes actions
+(open an episode, render a frame, edit parameters, review, edit cameras). Listeners (the GUI) subscribe to
+events with :meth:`Studio.on`; events are emitted from whatever thread did the work (a background solve
+emits from its worker), so a listener must be thread-safe (viser handle updates are).
+
+Data flows one way: episode -> models -> retarget -> overlays; this module calls into those packages and
+nothing calls back into it except through events.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ..episode import open_episode
+from ..episode.catalog import EpisodeEntry, resolve_inside, scan_folder
+from ..episode.reader import Episode
+from ..overlay.compose import (
+    OverlayLayers,
+    camera_view,
+    compose_camera_view,
+    placeholder_image,
+    render_camera_thumbnail,
+)
+from ..overlay.draw import CameraView
+from ..overlay.frame_geometry import FrameGeometry, OverlayModels, frame_geometry
+from ..retarget.jobs import RetargetSession, SolveHandle
+from ..retarget.params import RetargetParams
+from ..retarget.pipeline import evaluate_hand
+from ..retarget.presets import load_preset, preset_for_object, save_preset
+from ..retarget.solver import FrameSolution
+from ..review.sidecar import EpisodeSidecar, VirtualView
+from ..review.store import STATUSES, EpisodeReview, ReviewStore
+
+__all__ = ["CameraInfo", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
+
+StudioEvent = Literal[
+    "catalog",  # the folder listing changed: payload None
+    "episode",  # an episode was opened: payload LoadedEpisode
+    "solve_progress",  # background episode solve: payload (done, total)
+    "solved",  # background episode solve finished: payload SolveHandle
+    "series",  # per-frame plot series ready: payload PlotSeries
+    "review",  # the open episode's review changed: payload EpisodeReview
+    "cameras",  # camera poses or the view set changed: payload None
+]
+
+
+@dataclass(frozen=True)
+class CameraInfo:
+    """One camera the workstation can show: a real stream of the episode or a virtual view of the sidecar.
+    ``view``: its calibration as drawn (the sidecar's pose override applied); ``edited``: pose overridden."""
+
+    name: str
+    kind: Literal["rgb", "rgbd", "virtual"]
+    view: CameraView
+    has_video: bool
+    edited: bool = False
+
+
+@dataclass
+class LoadedEpisode:
+    """Everything opened for one episode: the reader, the retargeting session, the overlay models, the
+    sidecar of camera edits; ``relative`` is its path in the served folder (the review store's key)."""
+
+    relative: str
+    path: Path
+    episode: Episode
+    session: RetargetSession
+    models: OverlayModels
+    sidecar: EpisodeSidecar
+    objects: tuple[str, ...]
+    preset: str
+    seconds: float
+
+    @property
+    def n_frames(self) -> int:
+        return self.episode.n_frames
+
+    def close(self) -> None:
+        self.episode.close()
+
+
+@dataclass
+class FrameView:
+    """One rendered frame: the world geometry, the solution shown, the camera images (name -> (h, w, 3)
+    uint8) and a timing breakdown in seconds (``geometry``, ``solve``, ``images``)."""
+
+    frame: int
+    geometry: FrameGeometry
+    solution: dict[str, FrameSolution]
+    images: dict[str, np.ndarray]
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PlotSeries:
+    """Per-frame series of a solved episode for the plots: ``time_s`` (n,), per side ``tip_error_mm`` (n,)
+    mean fingertip position error, ``contact_error_mm`` (n,) (NaN without contact), and the glove's per-pad
+    total force ``pad_force`` {pad: (n,)} in the tactile unit of the file (N for the sample)."""
+
+    params_hash: str
+    time_s: np.ndarray
+    tip_error_mm: dict[str, np.ndarray]
+    contact_error_mm: dict[str, np.ndarray]
+    pad_force: dict[str, dict[str, np.ndarray]]
+
+
+class Studio:
+    """State and actions of the workstation serving ``folder`` (only files under it can be opened).
+
+    ``user``: recorded with every review change. ``hand_urdf`` / ``glove_urdf``: DexH13 / glove URDFs to
+    use instead of ours (see :class:`~robopaint_studio.retarget.jobs.RetargetSession`). ``max_width``: camera
+    thumbnails are decoded at most this wide (px). ``proxy``: decode through the MJPEG proxies (fast random
+    access for scrubbing; built once per stream in the background).
+    """
+
+    def __init__(
+        self,
+        folder: str | Path,
+        *,
+        user: str = "reviewer",
+        hand_urdf: Any = None,
+        glove_urdf: Any = None,
+        max_width: int = 640,
+        proxy: bool = True,
+    ) -> None:
+        self.folder = Path(folder).resolve()
+        if not self.folder.is_dir():
+            raise NotADirectoryError(f"{self.folder}: not a folder")
+        self.user = user
+        self.hand_urdf, self.glove_urdf = hand_urdf, glove_urdf
+        self.max_width = int(max_width)
+        self.proxy = bool(proxy)
+        self.store = ReviewStore.open(self.folder)
+        self._lock = threading.RLock()
+        self._listeners: dict[str, list[Callable[[Any], Any]]] = {}
+        self.entries: list[EpisodeEntry] = []
+        self.current: LoadedEpisode | None = None
+        self.frame = 0
+        self.params = RetargetParams()
+        self.layers = OverlayLayers()
+        self.cameras_shown: list[str] = []
+        self.series: PlotSeries | None = None
+        self._job: SolveHandle | None = None
+
+    # -- events ---------------------------------------------------------------------------------------
+    def on(self, event: StudioEvent, fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
+        """Call ``fn(payload)`` on every ``event`` (see :data:`StudioEvent`); returns ``fn``."""
+        self._listeners.setdefault(event, []).append(fn)
+        return fn
+
+    def _emit(self, event: StudioEvent, payload: Any = None) -> None:
+        for fn in list(self._listeners.get(event, ())):
+            fn(payload)
+
+    # -- the folder -----------------------------------------------------------------------------------
+    def refresh_catalog(self) -> list[EpisodeEntry]:
+        """Rescan the folder (cached per file by size and mtime)."""
+        entries = scan_folder(self.folder)
+        with self._lock:
+            self.entries = entries
+        self._emit("catalog")
+        return entries
+
+    def episodes(self, *, status: str | None = None) -> list[tuple[EpisodeEntry, EpisodeReview]]:
+        """The folder's episodes with their review, optionally only those with ``status``."""
+        if status is not None and status not in STATUSES:
+            raise ValueError(f"status must be one of {', '.join(STATUSES)}, not {status!r}")
+        reviews = self.store.all()
+        out = []
+        for entry in self.entries:
+            review = reviews.get(entry.path) or self.store.get(entry.path)
+            if status is None or review.status == status:
+                out.append((entry, review))
+        return out
+
+    # -- opening --------------------------------------------------------------------------------------
+    def open(self, relative: str) -> LoadedEpisode:
+        """Open ``relative`` (a path under the folder): reader, sidecar (its extrinsics convention applied),
+        retargeting session, overlay models, the preset chosen by the object's name. Blocking (the GUI calls
+        it off its event loop); the previous episode is closed once the new one is ready."""
+        t0 = time.perf_counter()
+        path = resolve_inside(self.folder, relative)
+        rel = path.relative_to(self.folder).as_posix()
+        sidecar = EpisodeSidecar.load(path)
+        episode = open_episode(path)  # the probe runs, so that "auto" stays available
+        try:
+            if sidecar.extrinsics_convention is not None:
+                episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
+            session = RetargetSession(episode, hand_urdf=self.hand_urdf, glove_urdf=self.glove_urdf)
+            problems = session.problems
+            models = OverlayModels.for_episode(
+                episode,
+                gloves={s: p.glove for s, p in problems.items() if p.glove is not None},
+                dexh13={s: p.dex for s, p in problems.items()},
+                correspondences={s: p.correspondence for s, p in problems.items()},
+            )
+        except BaseException:
+            episode.close()
+            raise
+        objects = tuple(o.name for o in episode.objects)
+        preset = preset_for_object(objects)
+        loaded = LoadedEpisode(rel, path, episode, session, models, sidecar, objects, preset, time.perf_counter() - t0)
+        with self._lock:
+            previous, self.current = self.current, loaded
+            self._cancel_job()
+            self.frame = 0
+            self.params = load_preset(preset)
+            self.series = None
+            shown = [c.name for c in self.cameras() if c.has_video]
+            self.cameras_shown = shown[:4]
+        if previous is not None:
+            previous.close()
+        self._emit("episode", loaded)
+        self.start_episode_solve()
+        return loaded
+
+    def _require(self) -> LoadedEpisode:
+        if self.current is None:
+            raise RuntimeError("no episode is open")
+        return self.current
+
+    # -- cameras --------------------------------------------------------------------------------------
+    def cameras(self) -> list[CameraInfo]:
+        """The open episode's cameras (colour streams; RGB-D eyes and depth are not shown) with the
+        sidecar's pose overrides, then the sidecar's virtual views."""
+        ep = self._require()
+        out = []
+        for cam in ep.episode.cameras:
+            if cam.kind == "rgbd" and not cam.name.endswith("/color"):
+                continue
+            view = camera_view(cam)
+            override = ep.sidecar.camera_pose(cam.name)
+            if override is not None:
+                view = dataclasses.replace(view, T_world_cam=override)
+            out.append(CameraInfo(cam.name, cam.kind, view, cam.has_video, override is not None))
+        for v in ep.sidecar.views:
+            view = CameraView(v.T_world_cam, v.K, v.dist if v.dist is not None else np.zeros(5), v.width, v.height)
+            out.append(CameraInfo(v.name, "virtual", view, False))
+        return out
+
+    def camera(self, name: str) -> CameraInfo:
+        for c in self.cameras():
+            if c.name == name:
+                return c
+        raise KeyError(f"no camera {name!r} in {self._require().relative}")
+
+    def set_cameras_shown(self, names: list[str]) -> None:
+        known = {c.name for c in self.cameras()}
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise KeyError(f"unknown cameras {unknown}")
+        with self._lock:
+            self.cameras_shown = list(names)
+
+    def set_camera_pose(self, name: str, T_world_cam: np.ndarray) -> None:
+        """Override a real camera's pose (or move a virtual view) in the sidecar, saved at once."""
+        ep = self._require()
+        with self._lock:
+            view = ep.sidecar.view(name)
+            if view is not None:
+                ep.sidecar.remove_view(name)
+                ep.sidecar.add_view(
+                    name, T_world_cam=T_world_cam, K=view.K, width=view.width, height=view.height,
+                    dist=view.dist, created_by=view.created_by, created_at=view.created_at,
+                )  # fmt: skip
+            else:
+                self.camera(name)  # KeyError for an unknown camera
+                ep.sidecar.set_camera_pose(name, T_world_cam)
+            ep.sidecar.save()
+        self._emit("cameras")
+
+    def reset_camera(self, name: str) -> None:
+        """Drop a real camera's pose override (the file's calibration again)."""
+        ep = self._require()
+        with self._lock:
+            if ep.sidecar.reset_camera(name):
+                ep.sidecar.save()
+        self._emit("cameras")
+
+    def set_extrinsics_convention(self, convention: str | None) -> None:
+        """Read the file's extrinsics as ``T_world_cam`` or ``T_cam_world`` (None: the reader's probe),
+        recorded in the sidecar."""
+        ep = self._require()
+        with self._lock:
+            ep.sidecar.set_extrinsics_convention(convention)
+            ep.sidecar.save()
+            if convention is None:
+                probe = ep.episode.extrinsics_probe
+                convention = probe.chosen if probe is not None else "T_world_cam"
+            ep.episode.set_extrinsics_convention(convention)  # type: ignore[arg-type]
+        self._emit("cameras")
+
+    def add_view(self, name: str, *, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int) -> VirtualView:
+        """A virtual camera in the episode's view set (the sidecar), saved at once."""
+        ep = self._require()
+        with self._lock:
+            view = ep.sidecar.add_view(name, T_world_cam=T_world_cam, K=K, width=width, height=height,
+                                       created_by=self.user)  # fmt: skip
+            ep.sidecar.save()
+        self._emit("cameras")
+        return view
+
+    def remove_view(self, name: str) -> None:
+        ep = self._require()
+        with self._lock:
+            ep.sidecar.remove_view(name)
+            ep.sidecar.save()
+            self.cameras_shown = [n for n in self.cameras_shown if n != name]
+        self._emit("cameras")
+
+    # -- frames ---------------------------------------------------------------------------------------
+    def set_frame(self, frame: int) -> int:
+        ep = self._require()
+        with self._lock:
+            self.frame = int(np.clip(frame, 0, ep.n_frames - 1))
+            return self.frame
+
+    def solution_at(self, frame: int) -> dict[str, FrameSolution]:
+        """The DexH13 solution shown at ``frame`` for the current parameters: the complete episode
+        solution's frame when there is one, else a live solve warm-started from its neighbour."""
+        ep = self._require()
+        return ep.session.solve_current(frame, self.params)
+
+    def frame_view(self, frame: int | None = None, *, cameras: list[str] | None = None) -> FrameView:
+        """Everything shown for ``frame`` (default: the current one): geometry, solution and the images of
+        ``cameras`` (default: those shown) with the overlays of :attr:`layers`."""
+        ep = self._require()
+        i = self.frame if frame is None else int(frame)
+        t0 = time.perf_counter()
+        solution = self.solution_at(i)
+        t1 = time.perf_counter()
+        geometry = frame_geometry(ep.episode, i, models=ep.models, solution=solution)
+        t2 = time.perf_counter()
+        names = self.cameras_shown if cameras is None else cameras
+        infos = {c.name: c for c in self.cameras()}
+        images = {name: self.camera_image(infos[name], i, geometry) for name in names if name in infos}
+        t3 = time.perf_counter()
+        return FrameView(i, geometry, solution, images, {"solve": t1 - t0, "geometry": t2 - t1, "images": t3 - t2})
+
+    def camera_image(self, camera: CameraInfo, frame: int, geometry: FrameGeometry | None) -> np.ndarray:
+        """One camera's picture at ``frame`` with the overlays (a virtual view: overlays on a dark canvas)."""
+        ep = self._require()
+        if camera.kind == "virtual":
+            v = camera.view
+            w = min(self.max_width, v.width)
+            h = max(2, round(v.height * w / v.width))
+            canvas = placeholder_image(w, h, []) if geometry is None else np.full((h, w, 3), 32, np.uint8)
+            if geometry is None:
+                return canvas
+            return compose_camera_view(canvas, v, geometry, layers=self.layers, scale=w / v.width)
+        return render_camera_thumbnail(
+            ep.episode, camera.name, frame, geometry, max_width=self.max_width, layers=self.layers,
+            proxy=self.proxy, view=camera.view,
+        )  # fmt: skip
+
+    # -- retargeting ----------------------------------------------------------------------------------
+    def set_params(self, params: RetargetParams, *, solve_episode: bool = True) -> dict[str, FrameSolution]:
+        """New parameters: the current frame is re-solved at once (returned); the whole episode is
+        re-solved in the background (cancelling a solve still running) when ``solve_episode``."""
+        with self._lock:
+            self.params = params
+        sol = self.solution_at(self.frame)
+        if solve_episode:
+            self.start_episode_solve()
+        return sol
+
+    def start_episode_solve(self) -> SolveHandle:
+        """Solve every frame with the current parameters in a background worker; emits ``solve_progress``,
+        then ``solved`` and ``series`` (the plots' data) unless cancelled."""
+        ep = self._require()
+        params = self.params
+
+        def progress(done: int, total: int) -> None:
+            self._emit("solve_progress", (done, total))
+
+        def done(handle: SolveHandle) -> None:
+            if handle.error is not None or handle.cancelled:
+                self._emit("solved", handle)
+                return
+            self._emit("solved", handle)
+            if self.current is ep and self.params == params:
+                series = self._series(ep, handle)
+                with self._lock:
+                    if self.current is ep and self.params == params:
+                        self.series = series
+                self._emit("series", series)
+
+        with self._lock:
+            self._cancel_job()
+            self._job = ep.session.start_episode_solve(params, progress, done)
+            return self._job
+
+    def _cancel_job(self) -> None:
+        if self._job is not None and not self._job.done:
+            self._job.cancel()
+
+    @property
+    def job(self) -> SolveHandle | None:
+        return self._job
+
+    def _series(self, ep: LoadedEpisode, handle: SolveHandle) -> PlotSeries:
+        t = (ep.episode.timestamps_us - ep.episode.timestamps_us[0]) * 1e-6
+        tips, contact, forces = {}, {}, {}
+        for side, sol in handle.result.items():
+            result = evaluate_hand(ep.session, side, sol, handle.params)
+            tips[side] = np.nanmean(result.frame_metrics["tip_pos_mm"], axis=1)
+            contact[side] = result.frame_metrics["contact_error_mm"]
+            hand = ep.episode.hands[side]
+            if hand.tactile_layout is not None:
+                forces[side] = {name: pad.total for name, pad in hand.tactile().items()}
+        return PlotSeries(handle.params_hash, t, tips, contact, forces)
+
+    # -- presets --------------------------------------------------------------------------------------
+    def load_preset(self, name: str) -> dict[str, FrameSolution]:
+        return self.set_params(load_preset(name))
+
+    def save_preset(self, name: str, *, description: str = "") -> Path:
+        return save_preset(name, self.params, description=description)
+
+    # -- review ---------------------------------------------------------------------------------------
+    def review(self) -> EpisodeReview:
+        return self.store.get(self._require().relative)
+
+    def _reviewed(self) -> EpisodeReview:
+        review = self.review()
+        self._emit("review", review)
+        return review
+
+    def set_status(self, status: str) -> EpisodeReview:
+        self.store.set_status(self._require().relative, status, user=self.user, params_hash=self.params.hash())
+        return self._reviewed()
+
+    def add_tag(self, tag: str) -> EpisodeReview:
+        self.store.add_tag(self._require().relative, tag, user=self.user, params_hash=self.params.hash())
+        return self._reviewed()
+
+    def remove_tag(self, tag: str) -> EpisodeReview:
+        self.store.remove_tag(self._require().relative, tag, user=self.user, params_hash=self.params.hash())
+        return self._reviewed()
+
+    def set_notes(self, notes: str) -> EpisodeReview:
+        self.store.set_notes(self._require().relative, notes, user=self.user, params_hash=self.params.hash())
+        return self._reviewed()
+
+    def flag_frame(self, frame: int | None = None, *, label: str = "flag", note: str = "") -> EpisodeReview:
+        i = self.frame if frame is None else int(frame)
+        self.store.set_flag(self._require().relative, i, label=label, note=note, user=self.user,
+                            params_hash=self.params.hash())  # fmt: skip
+        return self._reviewed()
+
+    def clear_flag(self, frame: int | None = None) -> EpisodeReview:
+        i = self.frame if frame is None else int(frame)
+        self.store.clear_flag(self._require().relative, i, user=self.user, params_hash=self.params.hash())
+        return self._reviewed()
+
+    def next_flagged(self, frame: int | None = None) -> int | None:
+        """The first flagged frame after ``frame`` (default: the current one), wrapping around; None: none."""
+        flags = sorted(f.frame for f in self.review().flags)
+        if not flags:
+            return None
+        i = self.frame if frame is None else int(frame)
+        later = [f for f in flags if f > i]
+        return later[0] if later else flags[0]
+
+    # -- shutdown -------------------------------------------------------------------------------------
+    def close(self) -> None:
+        with self._lock:
+            self._cancel_job()
+            if self._job is not None:
+                self._job.wait(5.0)
+            if self.current is not None:
+                self.current.close()
+                self.current = None
+        self.store.close()

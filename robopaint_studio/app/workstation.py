@@ -1,0 +1,401 @@
+"""The review workstation on a viser server: the panels, the 3D scene and the camera grid, wired to a
+:class:`~robopaint_studio.app.studio.Studio`.
+
+GUI handles live on the server (not per client), so every browser tab shows the same state. Callbacks only
+call methods of :class:`Workstation`, which call the studio and then refresh the handles; heavy work (opening
+an episode, rendering a frame) runs off viser's event loop: opening in a thread with a loading notification,
+frames in a latest-wins worker so that scrubbing never queues up.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import viser
+
+from ..overlay.compose import OverlayLayers
+from ..overlay.frame_geometry import frame_geometry
+from ..retarget.params import RetargetParams
+from .panels.cameras import CameraHandles, build_cameras, fill_pose_fields, fill_shown
+from .panels.episodes import EpisodeHandles, build_episodes, fill_episodes
+from .panels.review import ReviewHandles, build_review, fill_review
+from .panels.timeline import Player, TimelineHandles, build_timeline
+from .panels.tuning import TuningHandles, build_tuning, fill_fields, fill_plots, params_from_fields
+from .renderer import LatestWorker
+from .scene import EpisodeScene
+from .studio import FrameView, LoadedEpisode, Studio
+
+__all__ = ["Workstation"]
+
+#: plots are redrawn at most this often while scrubbing or playing (seconds)
+PLOT_PERIOD_S = 0.25
+
+
+class Workstation:
+    """The GUI of one :class:`Studio` on ``server``. ``initial``: an episode (path under the folder) to open
+    at start (in the background). Public attributes hold the panels' handles (viser style)."""
+
+    def __init__(self, server: viser.ViserServer, studio: Studio, *, initial: str | None = None) -> None:
+        self.server = server
+        self.studio = studio
+        self.scene: EpisodeScene | None = None
+        self.player = Player(self)
+        self.last_view: FrameView | None = None
+        self.errors: list[str] = []
+        self._editing_fields = False
+        self._plot_at = 0.0
+        self._gizmo: viser.TransformControlsHandle | None = None
+        self._opening = threading.Lock()
+        self._image_handles: dict[str, viser.GuiImageHandle] = {}
+        self.renderer = LatestWorker(self._render, name="frame-render", on_error=self._report)
+
+        gui = server.gui
+        gui.configure_theme(control_width="large", show_share_button=False)
+        server.scene.configure_environment_map(hdri=None)  # software WebGL: no environment-map compile
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Episodes", viser.Icon.FOLDER_OPEN):
+            self.episodes: EpisodeHandles = build_episodes(gui, self)
+        with tabs.add_tab("Review", viser.Icon.CHECK):
+            self.review: ReviewHandles = build_review(gui, self)
+        with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS):
+            self.tuning: TuningHandles = build_tuning(gui, self)
+        with tabs.add_tab("Cameras", viser.Icon.CAMERA):
+            self.cameras: CameraHandles = build_cameras(gui, self)
+        self.views_panel = gui.add_panel()
+        with self.views_panel.add_tab("Timeline", viser.Icon.PLAYER_PLAY):
+            self.timeline: TimelineHandles = build_timeline(gui, self)
+            self.views_folder = gui.add_folder("Camera views")
+        self.views_panel.dock_left()
+
+        studio.on("episode", self._on_episode)
+        studio.on("solve_progress", self._on_progress)
+        studio.on("solved", self._on_solved)
+        studio.on("series", lambda series: fill_plots(self.tuning, series, studio.frame))
+        studio.on("review", lambda review: self._refresh_review())
+        studio.on("cameras", lambda _: self._on_cameras())
+        studio.on("catalog", lambda _: fill_episodes(self.episodes, self))
+        studio.refresh_catalog()
+        if initial is not None:
+            self.open_episode_async(initial)
+
+    # -- episodes -------------------------------------------------------------------------------------
+    def open_episode_async(self, relative: str, *, client: viser.ClientHandle | None = None) -> threading.Thread:
+        """Open an episode in a worker thread with a loading notification on every client."""
+        notes = [c.add_notification("Opening episode", relative, loading=True, with_close_button=False)
+                 for c in ([client] if client is not None else self.server.get_clients().values())]  # fmt: skip
+
+        def work() -> None:
+            with self._opening:
+                try:
+                    self.studio.open(relative)
+                except Exception as exc:  # noqa: BLE001 - shown to the user, the server keeps running
+                    self._report(exc)
+                    for n in notes:
+                        n.title, n.body, n.loading, n.with_close_button = "Could not open", str(exc), False, True
+                        n.color = "red"
+                    return
+                for n in notes:
+                    n.remove()
+
+        t = threading.Thread(target=work, name="open-episode", daemon=True)
+        t.start()
+        return t
+
+    def rescan(self) -> None:
+        self.studio.refresh_catalog()
+
+    def refresh_episode_list(self) -> None:
+        fill_episodes(self.episodes, self)
+
+    def _on_episode(self, ep: LoadedEpisode) -> None:
+        self.player.stop()
+        with self.server.atomic():
+            if self.scene is not None:
+                self.scene.remove()
+            self.scene = EpisodeScene(self.server, episode=ep.episode, models=ep.models)
+            t = self.timeline
+            t.frame.max = max(1, ep.n_frames - 1)
+            t.frame.value = 0
+            self._editing_fields = True
+            try:
+                fill_fields(self.tuning, self.studio.params)
+            finally:
+                self._editing_fields = False
+            if ep.preset in self.tuning.preset.options:
+                self.tuning.preset.value = ep.preset
+            self._fill_camera_panel()
+            fill_episodes(self.episodes, self)
+            self._refresh_review()
+        self._on_cameras()
+        self.renderer.submit(0)
+
+    # -- frames ---------------------------------------------------------------------------------------
+    def set_frame(self, frame: int, *, from_slider: bool = False) -> None:
+        if self.studio.current is None:
+            return
+        i = self.studio.set_frame(frame)
+        if not from_slider and self.timeline.frame.value != i:
+            self.timeline.frame.value = i  # fires the slider callback, which lands here again (no-op)
+        self.renderer.submit(i)
+
+    def step(self, delta: int) -> None:
+        self.set_frame(self.studio.frame + delta)
+
+    def jump_next_flag(self) -> None:
+        if self.studio.current is None:
+            return
+        nxt = self.studio.next_flagged()
+        if nxt is not None:
+            self.set_frame(nxt)
+
+    def toggle_play(self) -> None:
+        if self.player.playing:
+            self.player.stop()
+            self.on_player_stopped()
+        else:
+            self.timeline.play.label = "Pause"
+            self.timeline.play.icon = viser.Icon.PLAYER_PAUSE
+            self.player.start()
+
+    def on_player_stopped(self) -> None:
+        self.timeline.play.label = "Play"
+        self.timeline.play.icon = viser.Icon.PLAYER_PLAY
+
+    def set_speed(self, speed: float) -> None:
+        self.player.speed = speed
+
+    def flush(self, timeout: float = 30.0) -> bool:
+        """Wait until the requested frame is rendered (tests, benchmarks)."""
+        return self.renderer.flush(timeout)
+
+    def _render(self, frame: int) -> None:
+        if self.studio.current is None or self.scene is None:
+            return
+        view = self.studio.frame_view(frame)
+        ep = self.studio.current
+        with self.server.atomic():
+            self._show_images(view.images)
+            self.scene.update(view.geometry, camera_images=view.images)
+            t = (ep.episode.timestamps_us[frame] - ep.episode.timestamps_us[0]) * 1e-6
+            self.timeline.time_label.content = f"t = {t:.2f} s / {ep.episode.duration_s:.2f} s, frame {frame}"
+        self.last_view = view
+        now = time.perf_counter()
+        if now - self._plot_at > PLOT_PERIOD_S:
+            self._plot_at = now
+            fill_plots(self.tuning, self.studio.series, frame)
+
+    def _show_images(self, images: dict[str, np.ndarray]) -> None:
+        stale = set(self._image_handles) - set(images)
+        for name in stale:
+            self._image_handles.pop(name).remove()
+        for name, img in images.items():
+            h = self._image_handles.get(name)
+            if h is None:
+                with self.views_folder:
+                    self._image_handles[name] = self.server.gui.add_image(img, label=name, format="jpeg",
+                                                                          jpeg_quality=80)  # fmt: skip
+            else:
+                h.image = img
+
+    # -- overlays and cameras -------------------------------------------------------------------------
+    def set_layers(self, layers: OverlayLayers) -> None:
+        self.studio.layers = layers
+        self.renderer.submit(self.studio.frame)
+
+    def set_cameras_shown(self, names: list[str]) -> None:
+        self.studio.set_cameras_shown(names)
+        self.renderer.submit(self.studio.frame)
+
+    def _fill_camera_panel(self) -> None:
+        names = tuple(c.name for c in self.studio.cameras()) or ("(none)",)
+        h = self.cameras
+        h.camera.options = names
+        if h.camera.value not in names:
+            h.camera.value = names[0]
+        fill_shown(self.server.gui, h, self)
+        self.select_camera(h.camera.value)
+
+    def select_camera(self, name: str) -> None:
+        if self.studio.current is None or name == "(none)":
+            return
+        try:
+            cam = self.studio.camera(name)
+        except KeyError:
+            return
+        fill_pose_fields(self.cameras, cam.view.T_world_cam)
+        K = cam.view.K
+        self.cameras.info.content = (
+            f"**{cam.name}** ({cam.kind}{', edited' if cam.edited else ''}) {cam.view.width}x{cam.view.height},"
+            f" fx {K[0, 0]:.1f} fy {K[1, 1]:.1f}"
+        )
+        if self._gizmo is not None:
+            self.show_gizmo(True)
+
+    def set_camera_pose(self, name: str, T_world_cam: np.ndarray) -> None:
+        self.act(lambda s: s.set_camera_pose(name, T_world_cam))
+
+    def reset_camera(self, name: str) -> None:
+        self.act(lambda s: s.reset_camera(name))
+        self.select_camera(name)
+
+    def set_convention(self, convention: str | None) -> None:
+        self.act(lambda s: s.set_extrinsics_convention(convention))
+        self.select_camera(self.cameras.camera.value)
+
+    def show_gizmo(self, on: bool) -> None:
+        """A transform gizmo at the selected camera; dragging it moves (and saves) that camera's pose."""
+        if self._gizmo is not None:
+            self._gizmo.remove()
+            self._gizmo = None
+        name = self.cameras.camera.value
+        if not on or self.studio.current is None or name == "(none)":
+            return
+        from ..geometry import matrix_to_pose7_wxyz
+
+        pose = matrix_to_pose7_wxyz(self.studio.camera(name).view.T_world_cam[None])[0]
+        gizmo = self.server.scene.add_transform_controls(
+            "/camera_gizmo", scale=0.15, position=tuple(pose[:3]), wxyz=tuple(pose[3:])
+        )
+
+        @gizmo.on_drag_end
+        def _(_: Any) -> None:
+            from ..geometry import pose7_wxyz_to_matrix
+
+            T = pose7_wxyz_to_matrix(np.concatenate([gizmo.position, gizmo.wxyz])[None])[0]
+            self.set_camera_pose(name, T)
+            fill_pose_fields(self.cameras, T)
+
+        self._gizmo = gizmo
+
+    def new_view_from_viewport(self, name: str, client: viser.ClientHandle | None) -> None:
+        """A virtual camera at the browser's current viewpoint (pose, vertical fov, the canvas aspect)."""
+        if client is None or not name:
+            return
+        from ..geometry import pose7_wxyz_to_matrix
+
+        cam = client.camera
+        T = pose7_wxyz_to_matrix(np.concatenate([cam.position, cam.wxyz])[None])[0]  # viser: OpenCV axes
+        width = 640
+        height = max(2, round(width / max(cam.aspect, 1e-3)))
+        f = 0.5 * height / np.tan(0.5 * cam.fov)
+        K = np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
+        self.act(lambda s: s.add_view(name, T_world_cam=T, K=K, width=width, height=height))
+        self._fill_camera_panel()
+        self.cameras.camera.value = name
+
+    def remove_view(self, name: str) -> None:
+        self.act(lambda s: s.remove_view(name))
+        self._fill_camera_panel()
+
+    def _on_cameras(self) -> None:
+        if self.scene is None or self.studio.current is None:
+            return
+        self.scene.set_camera_poses({c.name: c.view for c in self.studio.cameras()})
+        self.renderer.submit(self.studio.frame)
+
+    # -- retargeting ----------------------------------------------------------------------------------
+    def on_param_edit(self, name: str) -> None:
+        """A field changed: re-solve this frame now and the episode in the background."""
+        if self._editing_fields or self.studio.current is None:
+            return
+        try:
+            params = params_from_fields(self.tuning, self.studio.params)
+        except (TypeError, ValueError) as exc:
+            self._report(exc)
+            return
+        self.apply_params(params, fill=False)
+
+    def apply_params(self, params: RetargetParams, *, fill: bool = True) -> None:
+        """Use ``params``: the hand at this frame is updated at once (3D), the images and the episode
+        solve follow in the background."""
+        if self.studio.current is None:
+            return
+        if fill:
+            self._editing_fields = True
+            try:
+                fill_fields(self.tuning, params)
+            finally:
+                self._editing_fields = False
+        t0 = time.perf_counter()
+        solution = self.studio.set_params(params)
+        ep = self.studio.current
+        if self.scene is not None:
+            geometry = frame_geometry(ep.episode, self.studio.frame, models=ep.models, solution=solution)
+            self.scene.update(geometry)
+        self.edit_latency = time.perf_counter() - t0
+        self.renderer.submit(self.studio.frame)
+
+    edit_latency = 0.0
+
+    def load_preset(self, name: str) -> None:
+        from ..retarget.presets import load_preset
+
+        self.apply_params(load_preset(name))
+
+    def save_preset(self, name: str) -> None:
+        if not name:
+            return
+        try:
+            path = self.studio.save_preset(name)
+        except (ValueError, OSError) as exc:
+            self._report(exc)
+            return
+        from ..retarget.presets import list_presets
+
+        names = tuple(p.name for p in list_presets())
+        self.tuning.preset.options = names
+        self.tuning.preset.value = name
+        self.tuning.status.content = f"Saved preset **{name}** to `{path}`"
+
+    def _on_progress(self, progress: tuple[int, int]) -> None:
+        done, total = progress
+        self.tuning.progress.value = 100.0 * done / max(total, 1)
+
+    def _on_solved(self, handle: Any) -> None:
+        if handle.error is not None:
+            self.tuning.status.content = f"Episode solve failed: {handle.error}"
+        elif handle.cancelled:
+            return
+        else:
+            self.tuning.progress.value = 100.0
+            self.tuning.status.content = f"Episode solved in {handle.seconds:.2f} s (params `{handle.params_hash}`)"
+
+    # -- review ---------------------------------------------------------------------------------------
+    def set_status(self, status: str) -> None:
+        self.act(lambda s: s.set_status(status))
+
+    def flag_current(self) -> None:
+        label = self.review.flag_label.value.strip() or "flag"
+        self.act(lambda s: s.flag_frame(label=label))
+
+    def _refresh_review(self) -> None:
+        fill_review(self.review, self.studio.review() if self.studio.current is not None else None)
+        fill_episodes(self.episodes, self)
+
+    # -- plumbing -------------------------------------------------------------------------------------
+    def act(self, fn: Callable[[Studio], Any]) -> Any:
+        """Run a studio action from a callback: errors are reported to the user, never raised into viser."""
+        if self.studio.current is None:
+            return None
+        try:
+            return fn(self.studio)
+        except Exception as exc:  # noqa: BLE001 - the server keeps running
+            self._report(exc)
+            return None
+
+    def _report(self, exc: BaseException) -> None:
+        text = f"{type(exc).__name__}: {exc}"
+        self.errors.append(text)
+        traceback.print_exception(exc)
+        for client in self.server.get_clients().values():
+            client.add_notification("Error", text, color="red", auto_close_seconds=10.0)
+
+    def close(self) -> None:
+        self.player.stop()
+        self.renderer.stop()
+        self.studio.close()

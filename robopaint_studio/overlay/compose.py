@@ -1,0 +1,441 @@
+"""A camera image with the frame's overlays: glove, object, retargeted DexH13, taxel forces, correspondences.
+
+:func:`compose_camera_view` draws a :class:`~robopaint_studio.overlay.frame_geometry.FrameGeometry` onto one
+decoded (possibly downscaled) image with the camera's real calibration (OpenCV model, distortion included);
+:func:`render_camera_thumbnail` picks the video frame aligned to an observation frame, decodes it at a
+maximum width and composes it, or returns a placeholder for a camera without video. Images are (H, W, 3)
+uint8 RGB; colours RGB 0..255; forces in newtons.
+
+Taxels and joints are stamped as small discs and segments drawn with one ``cv2.polylines`` call per overlay:
+a per-point ``cv2.circle`` (as :func:`~robopaint_studio.overlay.draw.draw_points` does) costs tens of
+microseconds a point, and a frame has ~4000 taxels per camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+from .draw import CameraView, Color, colormap_legend, draw_mesh_outline, force_colors
+from .frame_geometry import FrameGeometry, HandGeometry
+
+if TYPE_CHECKING:
+    from ..episode.reader import Camera, Episode
+
+__all__ = [
+    "OverlayLayers",
+    "aligned_video_frame",
+    "camera_view",
+    "compose_camera_view",
+    "force_rgb",
+    "placeholder_image",
+    "render_camera_thumbnail",
+    "thumbnail_size",
+]
+
+GLOVE_COLORS: dict[str, Color] = {"right": (255, 215, 0), "left": (0, 215, 255)}
+DEX_COLORS: dict[str, Color] = {"right": (255, 70, 200), "left": (170, 110, 255)}
+OBJECT_COLOR: Color = (60, 255, 110)
+CORRESPONDENCE_COLOR: Color = (255, 255, 255)
+PAD_FORCE_COLOR: Color = (255, 60, 40)
+
+
+@dataclass(frozen=True)
+class OverlayLayers:
+    """Which overlays :func:`compose_camera_view` draws (one toggle per overlay)."""
+
+    glove_outline: bool = True
+    glove_skeleton: bool = True
+    glove_taxels: bool = True
+    object_outline: bool = True
+    dex_outline: bool = False
+    dex_skeleton: bool = True
+    dex_taxels: bool = True
+    correspondence: bool = False
+    pad_forces: bool = False
+    wrist_axes: bool = True
+    force_legend: bool = True
+    caption: bool = False
+
+    @classmethod
+    def none(cls) -> OverlayLayers:
+        """Every overlay off (the bare image)."""
+        return cls(**{f.name: False for f in fields(cls)})
+
+    @classmethod
+    def only(cls, *names: str) -> OverlayLayers:
+        """Only the named overlays on, e.g. ``OverlayLayers.only("wrist_axes")``."""
+        unknown = set(names) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown overlay layers {sorted(unknown)}")
+        return cls(**{f.name: f.name in names for f in fields(cls)})
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Batched drawing primitives
+
+
+@lru_cache(maxsize=8)
+def _force_lut(colormap: int) -> np.ndarray:
+    lut = force_colors(np.linspace(0.0, 1.0, 256), vmax=1.0, colormap=colormap)  # entry k = colour of k / 255
+    lut.setflags(write=False)
+    return lut
+
+
+def force_rgb(values: np.ndarray, *, vmax: float, colormap: int = cv2.COLORMAP_TURBO) -> np.ndarray:
+    """(N,) forces -> (N, 3) uint8 RGB, the same colours as :func:`~robopaint_studio.overlay.draw.force_colors`
+    with the colormap's table built once (``force_colors`` rebuilds it per call, ~1 ms)."""
+    v = np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64)) / max(vmax, 1e-12), 0.0, 1.0)
+    return _force_lut(colormap)[np.round(v * 255).astype(np.intp)]
+
+
+@lru_cache(maxsize=16)
+def _legend_bar(height: int, width: int, vmax: float) -> np.ndarray:
+    bar = colormap_legend(height=height, width=width, vmax=vmax)
+    bar.setflags(write=False)
+    return bar
+
+
+@lru_cache(maxsize=16)
+def _disc(radius: int) -> np.ndarray:
+    """(S, 2) integer (dx, dy) offsets of a disc stamp."""
+    r = max(0, int(radius))
+    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+    keep = dx * dx + dy * dy <= r * r + r  # a round-ish stamp (r=1: a plus, r=2: a filled disc)
+    return np.stack([dx[keep], dy[keep]], axis=1)
+
+
+def _on_canvas(uv: np.ndarray, depth: np.ndarray, shape: tuple[int, ...], margin: float = 1.0) -> np.ndarray:
+    """(N,) bool: in front of the camera, finite, within ``margin`` image sizes of the canvas (int32-safe)."""
+    h, w = shape[:2]
+    return (
+        (depth > 0)
+        & np.isfinite(uv).all(axis=1)
+        & (uv[:, 0] > -margin * w)
+        & (uv[:, 0] < (1 + margin) * w)
+        & (uv[:, 1] > -margin * h)
+        & (uv[:, 1] < (1 + margin) * h)
+    )
+
+
+def stamp_points(image: np.ndarray, uv: np.ndarray, colors: np.ndarray | Color, *, radius: int) -> np.ndarray:
+    """Stamp discs of ``radius`` px at (N, 2) pixel positions; ``colors`` one RGB or (N, 3). Later points win
+    where discs overlap (pass them sorted by importance). Modifies and returns ``image``."""
+    if len(uv) == 0:
+        return image
+    h, w = image.shape[:2]
+    c = np.round(uv).astype(np.int64)
+    offs = _disc(radius)
+    px = c[:, None, 0] + offs[None, :, 0]
+    py = c[:, None, 1] + offs[None, :, 1]
+    ok = (px >= 0) & (px < w) & (py >= 0) & (py < h)
+    cols = np.broadcast_to(np.asarray(colors, dtype=np.uint8).reshape(-1, 1, 3), (len(c), len(offs), 3))
+    image[py[ok], px[ok]] = cols[ok]
+    return image
+
+
+def draw_projected_segments(
+    image: np.ndarray, uv_a: np.ndarray, uv_b: np.ndarray, color: Color, *, thickness: int
+) -> np.ndarray:
+    """Lines between (N, 2) pixel pairs in one ``cv2.polylines`` call (pass only drawable pairs)."""
+    if len(uv_a) == 0:
+        return image
+    lines = np.round(np.stack([uv_a, uv_b], axis=1)).astype(np.int32)
+    cv2.polylines(image, list(lines), False, color, thickness, cv2.LINE_AA)
+    return image
+
+
+def _segments(
+    image: np.ndarray, view: CameraView, a: np.ndarray, b: np.ndarray, color: Color, *, thickness: int, scale: float
+) -> None:
+    n = len(a)
+    if n == 0:
+        return
+    uv, depth = view.project(np.concatenate([a, b]), scale=scale)
+    ok = _on_canvas(uv[:n], depth[:n], image.shape) & _on_canvas(uv[n:], depth[n:], image.shape)
+    draw_projected_segments(image, uv[:n][ok], uv[n:][ok], color, thickness=thickness)
+
+
+AXIS_COLORS: tuple[Color, Color, Color] = ((230, 40, 40), (40, 200, 40), (40, 90, 240))
+
+
+def _axes(
+    image: np.ndarray, view: CameraView, frames: list[np.ndarray], lengths: list[float], *, thickness: int, scale: float
+) -> None:
+    """x / y / z axes (red / green / blue, as :func:`~robopaint_studio.overlay.draw.draw_axes`) of several (4, 4)
+    frames, projected in one call."""
+    if not frames:
+        return
+    T = np.asarray(frames)
+    ends = T[:, None, :3, 3] + np.swapaxes(T[:, :3, :3], 1, 2) * np.asarray(lengths)[:, None, None]  # (n, 3, 3)
+    pts = np.concatenate([T[:, :3, 3], ends.reshape(-1, 3)])
+    uv, depth = view.project(pts, scale=scale)
+    ok = _on_canvas(uv, depth, image.shape)
+    n = len(T)
+    for axis, color in enumerate(AXIS_COLORS):
+        tip = n + 3 * np.arange(n) + axis
+        k = ok[:n] & ok[tip]
+        draw_projected_segments(image, uv[:n][k], uv[tip][k], color, thickness=thickness)
+
+
+def _box_outline(
+    image: np.ndarray, view: CameraView, hand: HandGeometry, color: Color, *, thickness: int, scale: float
+) -> None:
+    """The silhouette of a hand's link boxes. Boxes are closed, so their front faces alone (picked by the
+    projected winding: the boxes are wound outward) cover the silhouette: half the triangles to fill."""
+    verts, faces = hand.box_mesh()
+    uv, depth = view.project(verts, scale=scale)
+    tri = uv[faces]  # (F, 3, 2)
+    ok = (depth[faces] > 0).all(axis=1) & np.isfinite(tri).all(axis=(1, 2))
+    a, b = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    ok &= a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] > 0  # clockwise on screen (y down) = facing the camera
+    if not ok.any():
+        return
+    mask = np.zeros(image.shape[:2], np.uint8)
+    cv2.fillPoly(mask, list(np.round(tri[ok]).astype(np.int32)), 255)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    cv2.drawContours(image, contours, -1, color, thickness, cv2.LINE_AA)
+
+
+def _skeleton(
+    image: np.ndarray, view: CameraView, hand: HandGeometry, color: Color, *, thickness: int, scale: float
+) -> None:
+    uv, depth = view.project(hand.link_positions, scale=scale)
+    ok = _on_canvas(uv, depth, image.shape)
+    e = hand.edges[ok[hand.edges].all(axis=1)]
+    draw_projected_segments(image, uv[e[:, 0]], uv[e[:, 1]], color, thickness=thickness)
+    stamp_points(image, uv[np.unique(e)], color, radius=thickness)
+
+
+def _taxels(
+    image: np.ndarray,
+    view: CameraView,
+    hand: HandGeometry,
+    *,
+    force_max: float,
+    min_force: float,
+    radius: int,
+    scale: float,
+) -> None:
+    sel = np.flatnonzero(hand.taxel_forces >= min_force) if min_force > 0 else np.arange(len(hand.taxels))
+    if sel.size == 0:
+        return
+    sel = sel[np.argsort(hand.taxel_forces[sel], kind="stable")]  # strongest contacts drawn last (on top)
+    uv, depth = view.project(hand.taxels[sel], scale=scale)
+    ok = _on_canvas(uv, depth, image.shape, margin=0.0)
+    stamp_points(image, uv[ok], force_rgb(hand.taxel_forces[sel][ok], vmax=force_max), radius=radius)
+
+
+def _legend(image: np.ndarray, *, force_max: float) -> None:
+    h, w = image.shape[:2]
+    bar_h = max(16, int(0.4 * h))
+    bar_w = max(6, w // 60)
+    x0, y0 = w - bar_w - max(4, w // 80), max(12, h // 20)
+    if x0 < 0 or y0 + bar_h > h:
+        return
+    image[y0 : y0 + bar_h, x0 : x0 + bar_w] = _legend_bar(bar_h, bar_w, float(force_max))
+    cv2.rectangle(image, (x0 - 1, y0 - 1), (x0 + bar_w, y0 + bar_h), (255, 255, 255), 1)
+    font_scale = max(0.3, w / 1600)
+    for text, y in ((f"{force_max:g} N", y0 - 3), ("0", y0 + bar_h + int(12 * font_scale / 0.4))):
+        (tw, _), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, font_scale, 1)
+        org = (max(0, min(x0 + bar_w - tw, w - tw)), min(max(y, 8), h - 2))
+        _text(image, text, org, font_scale)
+
+
+def _text(image: np.ndarray, text: str, org: tuple[int, int], font_scale: float) -> None:
+    """White text on a dark box (readable on any background); ``org`` is the baseline's left end."""
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, font_scale, 1)
+    x, y = org
+    cv2.rectangle(image, (x - 2, y - th - 2), (x + tw + 2, y + base), (20, 20, 20), -1)
+    cv2.putText(image, text, org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, (255, 255, 255), 1, cv2.LINE_AA)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def compose_camera_view(
+    image: np.ndarray,
+    camera_view: CameraView,
+    geometry: FrameGeometry | None,
+    *,
+    layers: OverlayLayers = OverlayLayers(),
+    scale: float | None = None,
+    force_max: float = 1.0,
+    taxel_min_force: float = 0.02,
+    force_arrow_scale: float = 0.003,
+    caption: str | None = None,
+) -> np.ndarray:
+    """The overlays of ``geometry`` drawn onto a copy of ``image`` (H, W, 3) uint8 RGB (the input is untouched).
+
+    ``camera_view``: the camera's calibration (at its calibration size); ``scale``: image pixels per
+    calibration pixel (None: ``W / camera_view.width``, right for a thumbnail decoded with the aspect kept).
+    ``force_max``: the force (N) at the top of the taxel colormap; ``taxel_min_force``: taxels below this
+    force are not drawn (default 0.02 N: the contacts only; 0: every taxel). ``force_arrow_scale``: metres of
+    pad-force segment per newton (from the pad centre along its outward normal). ``caption``: text drawn at the
+    top left when ``layers.caption``.
+    """
+    out = np.array(image, dtype=np.uint8, copy=True)
+    if out.ndim != 3 or out.shape[2] != 3:
+        raise ValueError(f"image must be (H, W, 3) RGB, got shape {out.shape}")
+    h, w = out.shape[:2]
+    s = float(w / camera_view.width if scale is None else scale)
+    th = max(1, round(w / 400))
+    radius = max(1, round(w / 500))
+    if geometry is not None:
+        if layers.object_outline:
+            for obj in geometry.objects:
+                verts = obj.vertices_world()
+                if verts is not None and obj.mesh is not None:
+                    draw_mesh_outline(out, camera_view, verts, obj.mesh.faces, OBJECT_COLOR, thickness=th, scale=s)
+        for side, glove in geometry.gloves.items():
+            color = GLOVE_COLORS.get(side, (255, 255, 255))
+            if layers.glove_outline:
+                _box_outline(out, camera_view, glove, color, thickness=th, scale=s)
+            if layers.glove_skeleton:
+                _skeleton(out, camera_view, glove, color, thickness=th, scale=s)
+        for side, dex in geometry.dexh13.items():
+            color = DEX_COLORS.get(side, (255, 0, 255))
+            if layers.dex_outline:
+                _box_outline(out, camera_view, dex, color, thickness=th, scale=s)
+            if layers.dex_skeleton:
+                _skeleton(out, camera_view, dex, color, thickness=th, scale=s)
+        if layers.correspondence:
+            for lines in geometry.correspondences.values():
+                _segments(out, camera_view, lines.starts, lines.ends, CORRESPONDENCE_COLOR, thickness=1, scale=s)
+        for hand, on in [(g, layers.glove_taxels) for g in geometry.gloves.values()] + [
+            (d, layers.dex_taxels) for d in geometry.dexh13.values()
+        ]:
+            if on:
+                _taxels(out, camera_view, hand, force_max=force_max, min_force=taxel_min_force, radius=radius,
+                        scale=s)  # fmt: skip
+        if layers.pad_forces:
+            for hand in geometry.hands():
+                k = hand.pad_force > 1e-3
+                tips = hand.pad_center[k] + hand.pad_normal[k] * (force_arrow_scale * hand.pad_force[k])[:, None]
+                _segments(out, camera_view, hand.pad_center[k], tips, PAD_FORCE_COLOR, thickness=th, scale=s)
+        if layers.wrist_axes:
+            hands = geometry.hands()
+            lengths = [0.05 if hand.kind == "glove" else 0.035 for hand in hands]
+            _axes(out, camera_view, [hand.T_world_wrist for hand in hands], lengths, thickness=th, scale=s)
+    if layers.force_legend and geometry is not None and (layers.glove_taxels or layers.dex_taxels):
+        _legend(out, force_max=force_max)
+    if layers.caption and caption:
+        _text(out, caption, (max(3, w // 100), max(12, h // 16)), max(0.35, w / 1400))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Thumbnails
+
+
+def camera_view(camera: Camera) -> CameraView:
+    """The drawing calibration of an episode camera (pose under the episode's extrinsics convention)."""
+    return CameraView(camera.T_world_cam(), camera.K, camera.dist, camera.width, camera.height)
+
+
+def thumbnail_size(width: int, height: int, *, max_width: int | None) -> tuple[int, int]:
+    """(w, h) of a ``width`` x ``height`` picture shrunk to at most ``max_width`` wide, aspect kept (as
+    :meth:`VideoStream.frame` does)."""
+    if max_width is None or max_width >= width:
+        return int(width), int(height)
+    w = max(2, int(max_width))
+    return w, max(2, round(height * w / width))
+
+
+def placeholder_image(width: int, height: int, lines: list[str] | tuple[str, ...]) -> np.ndarray:
+    """(height, width, 3) uint8: a dark grey card with a crossed frame and ``lines`` of text, centred."""
+    img = np.full((max(2, height), max(2, width), 3), 48, np.uint8)
+    h, w = img.shape[:2]
+    cv2.rectangle(img, (0, 0), (w - 1, h - 1), (110, 110, 110), 1)
+    cv2.line(img, (0, 0), (w - 1, h - 1), (70, 70, 70), 1, cv2.LINE_AA)
+    cv2.line(img, (0, h - 1), (w - 1, 0), (70, 70, 70), 1, cv2.LINE_AA)
+    font_scale = max(0.3, min(1.0, w / 900))
+    sizes = [cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, font_scale, 1)[0] for t in lines]
+    line_h = int(max([s[1] for s in sizes], default=10) * 1.8)
+    y = h // 2 - (len(lines) - 1) * line_h // 2
+    for text, (tw, th) in zip(lines, sizes, strict=True):
+        _text(img, text, (max(2, (w - tw) // 2), y + th // 2), font_scale)
+        y += line_h
+    return img
+
+
+def aligned_video_frame(camera: Camera, frame: int) -> int:
+    """The camera's own frame nearest in time to observation frame ``frame`` (the reader's alignment)."""
+    return int(camera.alignment().frame[frame])
+
+
+def _resolve_camera(episode: Episode, camera: str | Camera) -> tuple[Camera | None, str, str | None]:
+    """(camera or None, display name, why there is no picture or None)."""
+    if not isinstance(camera, str):
+        return camera, camera.name, None if camera.has_video else _no_video_reason(episode, camera.group)
+    try:
+        cam = episode.camera(camera)
+    except KeyError:
+        group = camera.removesuffix("/depth")
+        if camera.endswith("/depth") and any(c.name == group and c.aligned_depth for c in episode.layout.cameras):
+            return None, camera, "depth only (aligned_depth)"
+        raise
+    return cam, cam.name, None if cam.has_video else _no_video_reason(episode, cam.group)
+
+
+def _no_video_reason(episode: Episode, group: str) -> str:
+    depth = any(c.name == group and c.aligned_depth for c in episode.layout.cameras)
+    return "no video stream (depth only)" if depth else "no video stream in this file"
+
+
+def render_camera_thumbnail(
+    episode: Episode,
+    camera: str | Camera,
+    frame: int,
+    geometry: FrameGeometry | None,
+    *,
+    max_width: int = 640,
+    layers: OverlayLayers = OverlayLayers(),
+    proxy: bool = False,
+    force_max: float = 1.0,
+    taxel_min_force: float = 0.02,
+    view: CameraView | None = None,
+) -> np.ndarray:
+    """Observation frame ``frame`` of ``camera`` (a name such as ``RGB_Camera0`` / ``RGBD_0/color``, or a
+    :class:`Camera`) as (h, w, 3) uint8 RGB at most ``max_width`` wide, with ``geometry``'s overlays (None:
+    the bare frame). The video frame is the one the reader's clock alignment pairs with ``frame``.
+
+    ``proxy``: open the stream with its MJPEG proxy (fast random access once built; see
+    :meth:`Episode.video`). A camera without video (e.g. ``RGBD_0/depth``, or a stream missing from the
+    file) or a frame that cannot be decoded gives a placeholder card with the reason, never an exception;
+    an unknown camera name raises ``KeyError``. ``view``: the calibration to draw with (e.g. a corrected pose;
+    default: :func:`camera_view` of the camera).
+    """
+    from ..episode.errors import EpisodeError
+    from ..video.errors import VideoError
+
+    cam, name, reason = _resolve_camera(episode, camera)
+    if cam is None or reason is not None:
+        if cam is not None:
+            w, h = thumbnail_size(cam.width, cam.height, max_width=max_width)
+        else:
+            group = next((c for c in episode.cameras if c.group == name.removesuffix("/depth")), None)
+            w, h = thumbnail_size(group.width if group else 16, group.height if group else 10, max_width=max_width)
+        return placeholder_image(w, h, [name, reason or "no picture"])
+    try:
+        k = aligned_video_frame(cam, frame)
+        video = cam.video(proxy=proxy)
+        image = video.frame(min(k, video.num_frames - 1), max_width=max_width)
+    except (VideoError, EpisodeError, ValueError) as exc:
+        w, h = thumbnail_size(cam.width, cam.height, max_width=max_width)
+        return placeholder_image(w, h, [name, "cannot decode this frame", str(exc)[-60:]])
+    caption = f"{name}  #{frame}  ({k})"
+    return compose_camera_view(
+        image,
+        camera_view(cam) if view is None else view,
+        geometry,
+        layers=layers,
+        scale=image.shape[1] / (cam.width if view is None else view.width),
+        force_max=force_max,
+        taxel_min_force=taxel_min_force,
+        caption=caption,
+    )

@@ -1,0 +1,143 @@
+"""The viser scene on a real server (no browser): built once, handles moved (not re-created) by update(),
+poses equal to our FK, layer toggles on ``.visible``."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import viser
+
+from robopaint_studio.app.scene import EpisodeScene, SceneLayers, estimate_table_pose, frustum_fov_aspect
+from robopaint_studio.episode import Episode, open_episode
+from robopaint_studio.geometry import matrix_to_pose7_wxyz
+from robopaint_studio.models.frames import T_WRIST_BASE
+from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
+from robopaint_studio.overlay.compose import force_rgb
+from robopaint_studio.overlay.frame_geometry import DexPose, OverlayModels, frame_geometry
+
+
+@pytest.fixture(scope="module")
+def episode(sample) -> Iterator[Episode]:
+    with open_episode(sample) as ep:
+        yield ep
+
+
+@pytest.fixture(scope="module")
+def models(episode: Episode) -> OverlayModels:
+    return OverlayModels.for_episode(episode)
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[viser.ViserServer]:
+    srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture()
+def scene(server: viser.ViserServer, episode: Episode, models: OverlayModels) -> Iterator[EpisodeScene]:
+    T_base = np.eye(4)
+    T_base[:3, 3] = [0.1, 0.2, 0.9]
+    sc = EpisodeScene(server, episode=episode, models=models, T_world_robotbase=T_base)
+    yield sc
+    sc.remove()
+
+
+def _same_rotation(wxyz: np.ndarray, T: np.ndarray) -> None:
+    q = matrix_to_pose7_wxyz(T)[3:]
+    assert min(np.abs(wxyz - q).max(), np.abs(wxyz + q).max()) < 1e-5
+
+
+def _sol(episode: Episode, frame: int, q: float) -> dict[str, DexPose]:
+    return {"right": DexPose(np.full(16, q), episode.hands["right"].T_world_wrist(frame)[0])}
+
+
+def test_builds_static_nodes(scene: EpisodeScene, episode: Episode) -> None:
+    assert set(scene.frustums) == {c.name for c in episode.cameras}
+    for cam in episode.cameras:
+        f = scene.frustums[cam.name]
+        fov, aspect = frustum_fov_aspect(cam.K, cam.width, cam.height)
+        assert f.fov == pytest.approx(fov) and f.aspect == pytest.approx(cam.width / cam.height) == aspect
+        np.testing.assert_allclose(f.position, cam.T_world_cam()[:3, 3], atol=1e-9)
+        _same_rotation(f.wxyz, cam.T_world_cam())
+    np.testing.assert_allclose(scene.robot_base_frame.position, [0.1, 0.2, 0.9])
+    T_table = estimate_table_pose(episode)
+    assert abs(np.linalg.det(T_table[:3, :3]) - 1.0) < 1e-9
+    # the objects rest on the estimated table: their origins lie in its plane
+    T_obj = episode.objects[1].T_world_obj(0)[0]
+    assert abs(np.dot(T_obj[:3, 3] - T_table[:3, 3], T_table[:3, 2])) < 0.02
+    assert set(scene.objects) == {o.name for o in episode.objects}
+
+
+def test_update_moves_handles_to_fk(
+    scene: EpisodeScene, server: viser.ViserServer, episode: Episode, models: OverlayModels
+) -> None:
+    g0 = frame_geometry(episode, 10, models=models, solution=_sol(episode, 10, 0.1))
+    scene.update(g0)
+    nodes_before = set(server.scene._handle_from_node_name)
+    boxes = scene.hand_boxes[("glove", "right")]
+    before = boxes.batched_positions.copy()
+    i = 90
+    g = frame_geometry(episode, i, models=models, solution=_sol(episode, i, 0.6))
+    scene.update(g)
+    assert set(server.scene._handle_from_node_name) == nodes_before  # moved, not re-created
+    assert scene.hand_boxes[("glove", "right")] is boxes
+
+    # every link box sits where our own FK puts its link (independent of FrameGeometry)
+    glove, hand = models.gloves["right"], episode.hands["right"]
+    q = hand.joints_by_name(list(GLOVE_JOINT_NAMES), i)[0]
+    T_world_base = hand.T_world_wrist(i)[0] @ T_WRIST_BASE
+    links = glove.link_poses(q)
+    lay = models.layout("glove", "right")
+    for b in range(len(lay.box_link)):
+        T_box = T_world_base @ links[lay.link_names[lay.box_link[b]]] @ lay.T_link_box[b]
+        np.testing.assert_allclose(boxes.batched_positions[b], T_box[:3, 3], atol=1e-5)
+        _same_rotation(boxes.batched_wxyzs[b], T_box)
+    assert np.abs(boxes.batched_positions - before).max() > 1e-3 and boxes.visible
+
+    dex = scene.hand_boxes[("dexh13", "right")]
+    np.testing.assert_allclose(dex.batched_positions, g.dexh13["right"].box_poses()[:, :3, 3], atol=1e-5)
+    assert dex.visible and not scene.hand_boxes[("dexh13", "left")].visible  # no left solution
+    wrist = scene.wrist_frames[("glove", "right")]
+    np.testing.assert_allclose(wrist.position, hand.T_world_wrist(i)[0][:3, 3], atol=1e-9)
+    cloud = scene.taxel_clouds[("glove", "right")]
+    np.testing.assert_allclose(cloud.points, g.gloves["right"].taxels, atol=1e-6)
+    np.testing.assert_array_equal(cloud.colors, force_rgb(g.gloves["right"].taxel_forces, vmax=1.0))
+    np.testing.assert_allclose(scene.skeletons[("glove", "right")].points, g.gloves["right"].skeleton_segments(),
+                               atol=1e-6)  # fmt: skip
+    for obj in g.objects:
+        handle = scene.objects[obj.name]
+        assert handle.visible == obj.valid
+        if obj.valid:
+            np.testing.assert_allclose(handle.position, obj.T_world_obj[:3, 3], atol=1e-9)
+
+
+def test_correspondence_arrows_and_images(scene: EpisodeScene, episode: Episode, models: OverlayModels) -> None:
+    rows = episode.hands["right"].tactile()
+    i = int(np.argmax(sum(p.total for p in rows.values())))
+    g = frame_geometry(episode, i, models=models, solution=_sol(episode, i, 0.3))
+    name = episode.cameras[0].name
+    scene.update(g, camera_images={name: np.full((300, 480, 3), 128, np.uint8), "nope": np.zeros((4, 4, 3))})
+    lines = scene.correspondence_lines["right"]
+    assert lines.visible and len(lines.points) == len(g.correspondences["right"]) > 0
+    np.testing.assert_allclose(lines.points, g.correspondences["right"].segments(), atol=1e-6)
+    arrows = scene.pad_arrows["right"]
+    assert arrows.visible
+    np.testing.assert_allclose(arrows.points[:, 0], g.gloves["right"].pad_center[g.gloves["right"].pad_force > 1e-3],
+                               atol=1e-6)  # fmt: skip
+    img = scene.frustums[name].image
+    assert img is not None and img.shape[1] == scene.frustum_image_width
+
+
+def test_toggles_set_visible(scene: EpisodeScene) -> None:
+    assert scene.groups["glove"].visible and not scene.groups["glove_skeleton"].visible
+    scene.set_layer("glove", False)
+    assert not scene.groups["glove"].visible and not scene.layers.glove
+    scene.set_layers(SceneLayers(cameras=False, table=False, dex_taxels=False))
+    assert scene.groups["glove"].visible
+    assert not scene.groups["cameras"].visible and not scene.groups["table"].visible
+    assert not scene.groups["dex_taxels"].visible and scene.groups["glove_taxels"].visible
+    with pytest.raises(ValueError):
+        scene.set_layer("nonsense", True)
