@@ -14,7 +14,7 @@ from robopaint_studio.episode import Episode, open_episode
 from robopaint_studio.geometry import matrix_to_pose7_wxyz
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
-from robopaint_studio.overlay.compose import force_rgb
+from robopaint_studio.overlay.draw import force_colors
 from robopaint_studio.overlay.frame_geometry import DexPose, OverlayModels, frame_geometry
 
 
@@ -104,7 +104,7 @@ def test_update_moves_handles_to_fk(
     np.testing.assert_allclose(wrist.position, hand.T_world_wrist(i)[0][:3, 3], atol=1e-9)
     cloud = scene.taxel_clouds[("glove", "right")]
     np.testing.assert_allclose(cloud.points, g.gloves["right"].taxels, atol=1e-6)
-    np.testing.assert_array_equal(cloud.colors, force_rgb(g.gloves["right"].taxel_forces, vmax=1.0))
+    np.testing.assert_array_equal(cloud.colors, force_colors(g.gloves["right"].taxel_forces, vmax=1.0))
     np.testing.assert_allclose(scene.skeletons[("glove", "right")].points, g.gloves["right"].skeleton_segments(),
                                atol=1e-6)  # fmt: skip
     for obj in g.objects:

@@ -15,11 +15,11 @@ from robopaint_studio.overlay.compose import (
     OverlayLayers,
     camera_view,
     compose_camera_view,
-    force_rgb,
     placeholder_image,
     render_camera_thumbnail,
     thumbnail_size,
 )
+from robopaint_studio.overlay.draw import force_colors
 from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, OverlayModels, frame_geometry
 
 CAMERA = "RGB_Camera5"
@@ -97,7 +97,7 @@ def test_taxels_coloured_by_force(episode: Episode, geometry: FrameGeometry, ima
     out = compose_camera_view(image, view, geometry, layers=OverlayLayers.only("glove_taxels"), taxel_min_force=0.0)
     k = int(np.argmax(hand.taxel_forces))  # drawn last: its own colour sits on its pixel
     u, v = _pixel_uv(episode, hand.taxels[k])
-    np.testing.assert_array_equal(out[v, u], force_rgb(hand.taxel_forces[k : k + 1], vmax=1.0)[0])
+    np.testing.assert_array_equal(out[v, u], force_colors(hand.taxel_forces[k : k + 1], vmax=1.0)[0])
     few = compose_camera_view(image, view, geometry, layers=OverlayLayers.only("glove_taxels"), taxel_min_force=0.5)
     assert 0 < _changed(few, image).sum() < _changed(out, image).sum()
 

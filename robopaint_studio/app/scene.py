@@ -30,8 +30,7 @@ import numpy as np
 import viser
 
 from ..geometry import make_transform, matrix_to_pose7_wxyz
-from ..overlay.compose import force_rgb
-from ..overlay.draw import CameraView
+from ..overlay.draw import CameraView, force_colors
 from ..overlay.frame_geometry import UNIT_BOX_FACES, UNIT_BOX_VERTICES, FrameGeometry, HandGeometry, OverlayModels
 
 if TYPE_CHECKING:
@@ -340,7 +339,7 @@ class EpisodeScene:
                 if lines is None or len(lines) == 0:
                     handle.visible = False
                     continue
-                col = force_rgb(lines.force, vmax=self.force_max)
+                col = force_colors(lines.force, vmax=self.force_max)
                 handle.points = lines.segments().astype(np.float32)
                 handle.colors = np.repeat(col[:, None, :], 2, axis=1)
                 handle.visible = True
@@ -353,7 +352,7 @@ class EpisodeScene:
                 c = glove.pad_center[k]
                 tips = c + glove.pad_normal[k] * (self.force_arrow_scale * glove.pad_force[k])[:, None]
                 handle.points = np.stack([c, tips], axis=1).astype(np.float32)
-                handle.colors = force_rgb(glove.pad_force[k], vmax=self.pad_force_max)
+                handle.colors = force_colors(glove.pad_force[k], vmax=self.pad_force_max)
                 handle.visible = True
             if camera_images and self.layers.camera_images:
                 self.set_camera_images(camera_images)
@@ -388,7 +387,7 @@ class EpisodeScene:
         if len(hand.edges):
             skeleton.points = hand.skeleton_segments().astype(np.float32)
         cloud.points = hand.taxels.astype(np.float32)
-        cloud.colors = force_rgb(hand.taxel_forces, vmax=self.force_max)
+        cloud.colors = force_colors(hand.taxel_forces, vmax=self.force_max)
         wrist.position, wrist.wxyz = _pose(hand.T_world_wrist)
         for h in (boxes, skeleton, cloud, wrist):
             h.visible = True

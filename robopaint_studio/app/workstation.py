@@ -285,17 +285,19 @@ class Workstation:
         f = 0.5 * height / np.tan(0.5 * cam.fov)
         K = np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
         self.act(lambda s: s.add_view(name, T_world_cam=T, K=K, width=width, height=height))
-        self._fill_camera_panel()
-        self.cameras.camera.value = name
+        if name in self.cameras.camera.options:
+            self.cameras.camera.value = name
 
     def remove_view(self, name: str) -> None:
         self.act(lambda s: s.remove_view(name))
-        self._fill_camera_panel()
 
     def _on_cameras(self) -> None:
         if self.scene is None or self.studio.current is None:
             return
-        self.scene.set_camera_poses({c.name: c.view for c in self.studio.cameras()})
+        cameras = self.studio.cameras()
+        if tuple(c.name for c in cameras) != tuple(self.cameras.camera.options):
+            self._fill_camera_panel()  # a view was added or removed
+        self.scene.set_camera_poses({c.name: c.view for c in cameras})
         self.renderer.submit(self.studio.frame)
 
     # -- retargeting ----------------------------------------------------------------------------------

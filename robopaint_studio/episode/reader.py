@@ -154,8 +154,12 @@ class ObjectTrack:
 
     def valid(self, frames: Frames | None = None) -> np.ndarray:
         """(n,) bool: the tracker's validity flag, and a finite pose."""
+        return self.pose_and_valid(frames)[1]
+
+    def pose_and_valid(self, frames: Frames | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`T_world_obj` (n, 4, 4) and :meth:`valid` (n,) bool of the same frames, from one read."""
         rows = self._rows(frames)
-        return (rows[:, 16] > 0.5) & np.isfinite(rows[:, :16]).all(axis=1)
+        return rows[:, :16].reshape(-1, 4, 4), (rows[:, 16] > 0.5) & np.isfinite(rows[:, :16]).all(axis=1)
 
 
 @dataclass

@@ -6,9 +6,8 @@ decoded (possibly downscaled) image with the camera's real calibration (OpenCV m
 maximum width and composes it, or returns a placeholder for a camera without video. Images are (H, W, 3)
 uint8 RGB; colours RGB 0..255; forces in newtons.
 
-Taxels and joints are stamped as small discs and segments drawn with one ``cv2.polylines`` call per overlay:
-a per-point ``cv2.circle`` (as :func:`~robopaint_studio.overlay.draw.draw_points` does) costs tens of
-microseconds a point, and a frame has ~4000 taxels per camera.
+The drawing primitives (batched: one disc stamp or ``cv2.polylines`` call per overlay) are
+:mod:`robopaint_studio.overlay.draw`'s; this module picks what to draw, its colours and sizes.
 """
 
 from __future__ import annotations
@@ -20,7 +19,17 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from .draw import CameraView, Color, colormap_legend, draw_mesh_outline, force_colors
+from .draw import (
+    CameraView,
+    Color,
+    colormap_legend,
+    draw_axes,
+    draw_mesh_outline,
+    draw_points,
+    draw_segments,
+    draw_skeleton,
+    force_colors,
+)
 from .frame_geometry import FrameGeometry, HandGeometry
 
 if TYPE_CHECKING:
@@ -31,7 +40,6 @@ __all__ = [
     "aligned_video_frame",
     "camera_view",
     "compose_camera_view",
-    "force_rgb",
     "placeholder_image",
     "render_camera_thumbnail",
     "thumbnail_size",
@@ -76,21 +84,7 @@ class OverlayLayers:
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Batched drawing primitives
-
-
-@lru_cache(maxsize=8)
-def _force_lut(colormap: int) -> np.ndarray:
-    lut = force_colors(np.linspace(0.0, 1.0, 256), vmax=1.0, colormap=colormap)  # entry k = colour of k / 255
-    lut.setflags(write=False)
-    return lut
-
-
-def force_rgb(values: np.ndarray, *, vmax: float, colormap: int = cv2.COLORMAP_TURBO) -> np.ndarray:
-    """(N,) forces -> (N, 3) uint8 RGB, the same colours as :func:`~robopaint_studio.overlay.draw.force_colors`
-    with the colormap's table built once (``force_colors`` rebuilds it per call, ~1 ms)."""
-    v = np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64)) / max(vmax, 1e-12), 0.0, 1.0)
-    return _force_lut(colormap)[np.round(v * 255).astype(np.intp)]
+# Overlay pieces (the drawing itself is :mod:`.draw`'s)
 
 
 @lru_cache(maxsize=16)
@@ -100,115 +94,23 @@ def _legend_bar(height: int, width: int, vmax: float) -> np.ndarray:
     return bar
 
 
-@lru_cache(maxsize=16)
-def _disc(radius: int) -> np.ndarray:
-    """(S, 2) integer (dx, dy) offsets of a disc stamp."""
-    r = max(0, int(radius))
-    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
-    keep = dx * dx + dy * dy <= r * r + r  # a round-ish stamp (r=1: a plus, r=2: a filled disc)
-    return np.stack([dx[keep], dy[keep]], axis=1)
-
-
-def _on_canvas(uv: np.ndarray, depth: np.ndarray, shape: tuple[int, ...], margin: float = 1.0) -> np.ndarray:
-    """(N,) bool: in front of the camera, finite, within ``margin`` image sizes of the canvas (int32-safe)."""
-    h, w = shape[:2]
-    return (
-        (depth > 0)
-        & np.isfinite(uv).all(axis=1)
-        & (uv[:, 0] > -margin * w)
-        & (uv[:, 0] < (1 + margin) * w)
-        & (uv[:, 1] > -margin * h)
-        & (uv[:, 1] < (1 + margin) * h)
-    )
-
-
-def stamp_points(image: np.ndarray, uv: np.ndarray, colors: np.ndarray | Color, *, radius: int) -> np.ndarray:
-    """Stamp discs of ``radius`` px at (N, 2) pixel positions; ``colors`` one RGB or (N, 3). Later points win
-    where discs overlap (pass them sorted by importance). Modifies and returns ``image``."""
-    if len(uv) == 0:
-        return image
-    h, w = image.shape[:2]
-    c = np.round(uv).astype(np.int64)
-    offs = _disc(radius)
-    px = c[:, None, 0] + offs[None, :, 0]
-    py = c[:, None, 1] + offs[None, :, 1]
-    ok = (px >= 0) & (px < w) & (py >= 0) & (py < h)
-    cols = np.broadcast_to(np.asarray(colors, dtype=np.uint8).reshape(-1, 1, 3), (len(c), len(offs), 3))
-    image[py[ok], px[ok]] = cols[ok]
-    return image
-
-
-def draw_projected_segments(
-    image: np.ndarray, uv_a: np.ndarray, uv_b: np.ndarray, color: Color, *, thickness: int
-) -> np.ndarray:
-    """Lines between (N, 2) pixel pairs in one ``cv2.polylines`` call (pass only drawable pairs)."""
-    if len(uv_a) == 0:
-        return image
-    lines = np.round(np.stack([uv_a, uv_b], axis=1)).astype(np.int32)
-    cv2.polylines(image, list(lines), False, color, thickness, cv2.LINE_AA)
-    return image
-
-
-def _segments(
-    image: np.ndarray, view: CameraView, a: np.ndarray, b: np.ndarray, color: Color, *, thickness: int, scale: float
+def _hand(
+    image: np.ndarray,
+    view: CameraView,
+    hand: HandGeometry,
+    color: Color,
+    *,
+    outline: bool,
+    skeleton: bool,
+    thickness: int,
+    scale: float,
 ) -> None:
-    n = len(a)
-    if n == 0:
-        return
-    uv, depth = view.project(np.concatenate([a, b]), scale=scale)
-    ok = _on_canvas(uv[:n], depth[:n], image.shape) & _on_canvas(uv[n:], depth[n:], image.shape)
-    draw_projected_segments(image, uv[:n][ok], uv[n:][ok], color, thickness=thickness)
-
-
-AXIS_COLORS: tuple[Color, Color, Color] = ((230, 40, 40), (40, 200, 40), (40, 90, 240))
-
-
-def _axes(
-    image: np.ndarray, view: CameraView, frames: list[np.ndarray], lengths: list[float], *, thickness: int, scale: float
-) -> None:
-    """x / y / z axes (red / green / blue, as :func:`~robopaint_studio.overlay.draw.draw_axes`) of several (4, 4)
-    frames, projected in one call."""
-    if not frames:
-        return
-    T = np.asarray(frames)
-    ends = T[:, None, :3, 3] + np.swapaxes(T[:, :3, :3], 1, 2) * np.asarray(lengths)[:, None, None]  # (n, 3, 3)
-    pts = np.concatenate([T[:, :3, 3], ends.reshape(-1, 3)])
-    uv, depth = view.project(pts, scale=scale)
-    ok = _on_canvas(uv, depth, image.shape)
-    n = len(T)
-    for axis, color in enumerate(AXIS_COLORS):
-        tip = n + 3 * np.arange(n) + axis
-        k = ok[:n] & ok[tip]
-        draw_projected_segments(image, uv[:n][k], uv[tip][k], color, thickness=thickness)
-
-
-def _box_outline(
-    image: np.ndarray, view: CameraView, hand: HandGeometry, color: Color, *, thickness: int, scale: float
-) -> None:
-    """The silhouette of a hand's link boxes. Boxes are closed, so their front faces alone (picked by the
-    projected winding: the boxes are wound outward) cover the silhouette: half the triangles to fill."""
-    verts, faces = hand.box_mesh()
-    uv, depth = view.project(verts, scale=scale)
-    tri = uv[faces]  # (F, 3, 2)
-    ok = (depth[faces] > 0).all(axis=1) & np.isfinite(tri).all(axis=(1, 2))
-    a, b = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    ok &= a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] > 0  # clockwise on screen (y down) = facing the camera
-    if not ok.any():
-        return
-    mask = np.zeros(image.shape[:2], np.uint8)
-    cv2.fillPoly(mask, list(np.round(tri[ok]).astype(np.int32)), 255)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    cv2.drawContours(image, contours, -1, color, thickness, cv2.LINE_AA)
-
-
-def _skeleton(
-    image: np.ndarray, view: CameraView, hand: HandGeometry, color: Color, *, thickness: int, scale: float
-) -> None:
-    uv, depth = view.project(hand.link_positions, scale=scale)
-    ok = _on_canvas(uv, depth, image.shape)
-    e = hand.edges[ok[hand.edges].all(axis=1)]
-    draw_projected_segments(image, uv[e[:, 0]], uv[e[:, 1]], color, thickness=thickness)
-    stamp_points(image, uv[np.unique(e)], color, radius=thickness)
+    """A hand's link-box silhouette and / or kinematic tree (the boxes are closed and wound outward)."""
+    if outline:
+        verts, faces = hand.box_mesh()
+        draw_mesh_outline(image, view, verts, faces, color, thickness=thickness, scale=scale, front_faces_only=True)
+    if skeleton:
+        draw_skeleton(image, view, hand.link_positions, hand.edges, color, thickness=thickness, scale=scale)
 
 
 def _taxels(
@@ -225,9 +127,8 @@ def _taxels(
     if sel.size == 0:
         return
     sel = sel[np.argsort(hand.taxel_forces[sel], kind="stable")]  # strongest contacts drawn last (on top)
-    uv, depth = view.project(hand.taxels[sel], scale=scale)
-    ok = _on_canvas(uv, depth, image.shape, margin=0.0)
-    stamp_points(image, uv[ok], force_rgb(hand.taxel_forces[sel][ok], vmax=force_max), radius=radius)
+    colors = force_colors(hand.taxel_forces[sel], vmax=force_max)
+    draw_points(image, view, hand.taxels[sel], colors, radius=radius, scale=scale)
 
 
 def _legend(image: np.ndarray, *, force_max: float) -> None:
@@ -293,19 +194,15 @@ def compose_camera_view(
                     draw_mesh_outline(out, camera_view, verts, obj.mesh.faces, OBJECT_COLOR, thickness=th, scale=s)
         for side, glove in geometry.gloves.items():
             color = GLOVE_COLORS.get(side, (255, 255, 255))
-            if layers.glove_outline:
-                _box_outline(out, camera_view, glove, color, thickness=th, scale=s)
-            if layers.glove_skeleton:
-                _skeleton(out, camera_view, glove, color, thickness=th, scale=s)
+            _hand(out, camera_view, glove, color, outline=layers.glove_outline, skeleton=layers.glove_skeleton,
+                  thickness=th, scale=s)  # fmt: skip
         for side, dex in geometry.dexh13.items():
             color = DEX_COLORS.get(side, (255, 0, 255))
-            if layers.dex_outline:
-                _box_outline(out, camera_view, dex, color, thickness=th, scale=s)
-            if layers.dex_skeleton:
-                _skeleton(out, camera_view, dex, color, thickness=th, scale=s)
+            _hand(out, camera_view, dex, color, outline=layers.dex_outline, skeleton=layers.dex_skeleton,
+                  thickness=th, scale=s)  # fmt: skip
         if layers.correspondence:
             for lines in geometry.correspondences.values():
-                _segments(out, camera_view, lines.starts, lines.ends, CORRESPONDENCE_COLOR, thickness=1, scale=s)
+                draw_segments(out, camera_view, lines.starts, lines.ends, CORRESPONDENCE_COLOR, thickness=1, scale=s)
         for hand, on in [(g, layers.glove_taxels) for g in geometry.gloves.values()] + [
             (d, layers.dex_taxels) for d in geometry.dexh13.values()
         ]:
@@ -316,11 +213,12 @@ def compose_camera_view(
             for hand in geometry.hands():
                 k = hand.pad_force > 1e-3
                 tips = hand.pad_center[k] + hand.pad_normal[k] * (force_arrow_scale * hand.pad_force[k])[:, None]
-                _segments(out, camera_view, hand.pad_center[k], tips, PAD_FORCE_COLOR, thickness=th, scale=s)
+                draw_segments(out, camera_view, hand.pad_center[k], tips, PAD_FORCE_COLOR, thickness=th, scale=s)
         if layers.wrist_axes:
             hands = geometry.hands()
-            lengths = [0.05 if hand.kind == "glove" else 0.035 for hand in hands]
-            _axes(out, camera_view, [hand.T_world_wrist for hand in hands], lengths, thickness=th, scale=s)
+            lengths = np.array([0.05 if hand.kind == "glove" else 0.035 for hand in hands])
+            frames = np.array([hand.T_world_wrist for hand in hands]).reshape(-1, 4, 4)
+            draw_axes(out, camera_view, frames, length=lengths, thickness=th, scale=s)
     if layers.force_legend and geometry is not None and (layers.glove_taxels or layers.dex_taxels):
         _legend(out, force_max=force_max)
     if layers.caption and caption:

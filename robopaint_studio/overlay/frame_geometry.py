@@ -521,10 +521,9 @@ def frame_geometry(
 
     objects = []
     for obj in episode.objects:
-        row = obj._rows(frame)[0]  # one read for pose and flag (T_world_obj() and valid() read the row each)
-        T = row[:16].reshape(4, 4)
-        valid = bool(row[16] > 0.5 and np.isfinite(row[:16]).all())
-        objects.append(ObjectGeometry(obj.name, obj.object_id, T, valid, models.object_meshes.get(obj.name)))
+        T, valid = obj.pose_and_valid(frame)  # one read of the row for both
+        mesh = models.object_meshes.get(obj.name)
+        objects.append(ObjectGeometry(obj.name, obj.object_id, T[0], bool(valid[0]), mesh))
     return FrameGeometry(
         frame=frame,
         time_us=int(episode.timestamps_us[frame]),

@@ -1,0 +1,201 @@
+"""The review workstation's GUI logic, driven by setting viser handle values from Python (viser runs the
+callbacks synchronously), on a real viser server serving a copy of the sample episode."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.browser import free_port
+
+
+def wait_for(predicate, *, timeout: float = 60.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture
+def served(sample: Path, tmp_path: Path) -> Iterator:
+    """The workstation serving a folder holding a copy of the sample (and a corrupt file beside it)."""
+    from robopaint_studio.app.server import start_studio
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    shutil.copy(sample, folder / sample.name)
+    (folder / "broken_glove.hdf5").write_bytes(b"not an hdf5 file" * 10)
+    running = start_studio(folder / sample.name, port=free_port(), user="tester")
+    try:
+        yield running
+    finally:
+        running.stop()
+
+
+def test_serve_refuses_a_remote_host_without_the_flag(tmp_path: Path) -> None:
+    from robopaint_studio.app.server import is_loopback, start_studio
+
+    assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.20")
+    with pytest.raises(PermissionError, match="--allow-remote"):
+        start_studio(tmp_path, host="0.0.0.0", port=free_port())
+
+
+def test_opens_the_episode_and_renders_the_first_frame(served) -> None:
+    ws = served.workstation
+    ep = ws.studio.current
+    assert ep is not None and ep.relative.endswith("_glove.hdf5")
+    assert ws.timeline.frame.max == ep.n_frames - 1
+    view = ws.last_view
+    assert view is not None and view.frame == 0
+    # the grid: up to 4 colour streams, thumbnails no wider than 640 px
+    assert 1 <= len(view.images) <= 4 and all(img.shape[1] <= 640 for img in view.images.values())
+    assert set(ws._image_handles) == set(view.images)  # noqa: SLF001
+    # the episode list knows both files; the broken one is listed as unreadable, not an error
+    entries = {e.path: e for e in ws.studio.entries}
+    assert entries["broken_glove.hdf5"].error and entries[ep.relative].error is None
+    assert "unreadable" in ws.episodes.table.content and ep.relative in ws.episodes.table.content
+    assert served.url.startswith("http://localhost:")
+
+
+def test_scrubbing_moves_the_hands_and_images(served) -> None:
+    ws = served.workstation
+    first = ws.last_view
+    boxes = ws.scene.hand_boxes[("glove", "right")]
+    before = np.array(boxes.batched_positions)
+    ws.timeline.frame.value = 60
+    assert ws.flush(30)
+    view = ws.last_view
+    assert view.frame == 60 and ws.studio.frame == 60
+    assert np.abs(np.array(boxes.batched_positions) - before).max() > 1e-3  # the glove moved
+    name = next(iter(view.images))
+    assert np.abs(view.images[name].astype(int) - first.images[name].astype(int)).mean() > 0.5
+    assert "frame 60" in ws.timeline.time_label.content
+    ws.timeline.forward.value = True  # a button press
+    assert ws.flush(30) and ws.studio.frame == 61
+
+
+def test_a_parameter_edit_resolves_the_frame_and_the_episode(served) -> None:
+    ws = served.workstation
+    studio = ws.studio
+    wait_for(lambda: studio.job is not None and studio.job.done, what="the first episode solve")
+    ws.timeline.frame.value = 80
+    assert ws.flush(30)
+    q_before = ws.last_view.solution["right"].q.copy()
+    hash_before = studio.params.hash()
+    ws.tuning.fields["tactile_weight"].value = 0.0  # the slider: drop the tactile term
+    assert studio.params.tactile_weight == 0.0 and studio.params.hash() != hash_before
+    assert ws.flush(30)
+    assert np.abs(ws.last_view.solution["right"].q - q_before).max() > 1e-4
+    wait_for(lambda: studio.job.done and studio.job.params_hash == studio.params.hash(), what="the re-solve")
+    wait_for(lambda: studio.series is not None and studio.series.params_hash == studio.params.hash(), what="plots")
+    assert ws.tuning.progress.value == pytest.approx(100.0)
+    assert "Episode solved" in ws.tuning.status.content
+    # the plots got the per-frame series
+    data = ws.tuning.plot_error.data
+    assert len(data[0]) == studio.current.n_frames and np.isfinite(data[1]).sum() > 10
+
+
+def test_presets_save_and_load_through_the_panel(served) -> None:
+    ws = served.workstation
+    ws.tuning.fields["lambda_dir"].value = 0.05
+    ws.tuning.preset_name.value = "bottle_test"
+    ws.tuning.save_preset.value = True
+    assert "bottle_test" in ws.tuning.preset.options and "Saved preset" in ws.tuning.status.content
+    ws.tuning.reset.value = True
+    assert ws.studio.params.lambda_dir != 0.05 and ws.tuning.fields["lambda_dir"].value != 0.05
+    ws.tuning.preset.value = "bottle_test"
+    ws.tuning.load_preset.value = True
+    assert ws.studio.params.lambda_dir == 0.05 and ws.tuning.fields["lambda_dir"].value == 0.05
+
+
+def test_review_actions_are_stored_with_who_and_params(served) -> None:
+    from robopaint_studio.review.store import ReviewStore
+
+    ws = served.workstation
+    rel = ws.studio.current.relative
+    ws.review.approve.value = True
+    ws.review.tag.value = "good grasp"
+    ws.review.add_tag.value = True
+    ws.review.notes.value = "thumb slightly off at the lift"
+    ws.review.save_notes.value = True
+    ws.timeline.frame.value = 30
+    ws.review.flag_label.value = "thumb"
+    ws.review.flag.value = True
+    assert "approved" in ws.review.status.content and "frame 30: thumb" in ws.review.flags.content
+    # a second connection (another process would see the same) reads it back
+    with ReviewStore.open(ws.studio.folder) as other:
+        review = other.get(rel)
+    assert review.status == "approved" and review.updated_by == "tester"
+    assert review.status_params_hash == ws.studio.params.hash()
+    assert review.tags == {"good grasp"} and review.notes.startswith("thumb")
+    assert [(f.frame, f.label) for f in review.flags] == [(30, "thumb")]
+    # jump to the next flagged frame from the start
+    ws.timeline.frame.value = 0
+    ws.timeline.next_flag.value = True
+    assert ws.studio.frame == 30 and ws.timeline.frame.value == 30
+    # the status filter of the browser
+    ws.episodes.status_filter.value = "approved"
+    assert ws.episodes.episode.options == (rel,)
+    ws.episodes.status_filter.value = "rejected"
+    assert ws.episodes.episode.options == ("(none)",)
+
+
+def test_camera_edits_go_to_the_sidecar_not_the_source(served) -> None:
+    from robopaint_studio.review.sidecar import EpisodeSidecar, sidecar_path_for
+
+    ws = served.workstation
+    ep = ws.studio.current
+    source_bytes = ep.path.read_bytes()
+    name = ws.cameras.camera.options[0]
+    T0 = ws.studio.camera(name).view.T_world_cam.copy()
+    ws.cameras.camera.value = name
+    x, y, z = ws.cameras.position.value
+    ws.cameras.position.value = (x + 0.05, y, z)
+    ws.cameras.apply.value = True
+    assert ws.flush(30)
+    moved = ws.studio.camera(name)
+    assert moved.edited and moved.view.T_world_cam[0, 3] == pytest.approx(T0[0, 3] + 0.05, abs=1e-6)
+    assert np.allclose(ws.scene.frustums[name].position, moved.view.T_world_cam[:3, 3])
+    saved = EpisodeSidecar.load(ep.path)
+    assert np.allclose(saved.camera_pose(name), moved.view.T_world_cam)
+    # a virtual view: listed, drawn (overlays on a blank canvas) and saved
+    ws.studio.add_view("top_view", T_world_cam=T0, K=ws.studio.camera(name).view.K, width=640, height=400)
+    assert "top_view" in ws.cameras.camera.options
+    assert "top_view" in ws.scene.frustums
+    ws.cameras.shown["top_view"].value = True
+    assert ws.flush(30) and "top_view" in ws.last_view.images
+    ws.cameras.camera.value = name
+    ws.cameras.reset.value = True
+    assert not ws.studio.camera(name).edited
+    assert sidecar_path_for(ep.path).exists() and ep.path.read_bytes() == source_bytes
+
+
+def test_overlay_toggles_change_the_images(served) -> None:
+    ws = served.workstation
+    assert ws.flush(30)
+    name = next(iter(ws.last_view.images))
+    with_overlays = ws.last_view.images[name].copy()
+    for box in ws.cameras.layers.values():
+        box.value = False
+    assert ws.flush(30)
+    bare = ws.last_view.images[name]
+    assert not ws.studio.layers.glove_skeleton
+    assert np.abs(bare.astype(int) - with_overlays.astype(int)).sum() > 0
+
+
+def test_bad_actions_are_reported_and_the_server_keeps_running(served) -> None:
+    ws = served.workstation
+    ws.open_episode_async("../../etc/passwd").join(10)
+    ws.open_episode_async("broken_glove.hdf5").join(10)
+    assert any("PermissionError" in e for e in ws.errors) and len(ws.errors) >= 2
+    assert ws.studio.current is not None  # the sample stays open
+    ws.timeline.frame.value = 10
+    assert ws.flush(30) and ws.last_view.frame == 10
