@@ -118,6 +118,7 @@ class Workstation:
             if self.scene is not None:
                 self.scene.remove()
             self.scene = EpisodeScene(self.server, episode=ep.episode, models=ep.models)
+            self._aim_viewports(self.scene.T_world_table)
             t = self.timeline
             t.frame.max = max(1, ep.n_frames - 1)
             t.frame.value = 0
@@ -133,6 +134,15 @@ class Workstation:
             self._refresh_review()
         self._on_cameras()
         self.renderer.submit(0)
+
+    def _aim_viewports(self, T_world_table: np.ndarray) -> None:
+        """Look at the table from above one of its corners (new and connected clients)."""
+        centre, x_axis, up = T_world_table[:3, 3], T_world_table[:3, 0], T_world_table[:3, 2]
+        position = centre + 0.75 * up - 0.75 * x_axis
+        cam = self.server.initial_camera
+        cam.position, cam.look_at, cam.up = position, centre, up
+        for client in self.server.get_clients().values():
+            client.camera.position, client.camera.look_at, client.camera.up_direction = position, centre, up
 
     # -- frames ---------------------------------------------------------------------------------------
     def set_frame(self, frame: int, *, from_slider: bool = False) -> None:

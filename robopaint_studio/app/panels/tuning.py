@@ -115,7 +115,8 @@ def _plot(gui: viser.GuiApi, title: str, labels: tuple[str, str, str]) -> viser.
         viser.uplot.Series(label=labels[2], stroke="#000000", width=2, points={"show": True, "size": 7}),
     )
     nan = np.full(2, np.nan)
-    return gui.add_uplot((x, nan, nan, nan), series, title=title, aspect=2.0)
+    scales = {"x": viser.uplot.Scale(time=False)}
+    return gui.add_uplot((x, nan, nan, nan), series, title=title, aspect=2.0, scales=scales)
 
 
 def params_from_fields(h: TuningHandles, base: RetargetParams) -> RetargetParams:
@@ -153,11 +154,22 @@ def fill_plots(h: TuningHandles, series: PlotSeries | None, frame: int) -> None:
         tip = series.tip_error_mm[side].astype(np.float64)
         contact = series.contact_error_mm[side].astype(np.float64)
         marker[i] = np.nan_to_num(tip[i])
-        h.plot_error.data = (t, tip, contact, marker)
+        _set_plot(h.plot_error, (t, tip, contact, marker))
     forces = series.pad_force.get(side or "", {})
     if forces:
         stack = np.stack([np.asarray(v, np.float64) for v in forces.values()])
         total, top = stack.sum(axis=0), stack.max(axis=0)
         fm = np.full(len(t), np.nan)
         fm[i] = total[i]
-        h.plot_force.data = (t, total, top, fm)
+        _set_plot(h.plot_force, (t, total, top, fm))
+
+
+def _set_plot(plot: viser.GuiUplotHandle, data: tuple[np.ndarray, ...]) -> None:
+    """New data with a y range of our own: uPlot's auto range turns NaN (no contact, the marker's empty
+    frames) into an empty chart, a fixed range draws them as gaps."""
+    finite = np.concatenate([d[np.isfinite(d)] for d in data[1:]])
+    top = float(finite.max()) * 1.1 if finite.size and finite.max() > 0 else 1.0
+    scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(auto=False, range=(0.0, top))}
+    if plot.scales != scales:
+        plot.scales = scales
+    plot.data = data
