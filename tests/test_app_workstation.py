@@ -59,6 +59,7 @@ def test_opens_the_episode_and_renders_the_first_frame(served) -> None:
     assert 1 <= len(view.images) <= 4 and all(img.shape[1] <= 640 for img in view.images.values())
     assert set(ws._image_handles) == set(view.images)  # noqa: SLF001
     # the episode list knows both files; the broken one is listed as unreadable, not an error
+    assert ws.catalog_ready.wait(60)
     entries = {e.path: e for e in ws.studio.entries}
     assert entries["broken_glove.hdf5"].error and entries[ep.relative].error is None
     assert "unreadable" in ws.episodes.table.content and ep.relative in ws.episodes.table.content
@@ -142,6 +143,7 @@ def test_review_actions_are_stored_with_who_and_params(served) -> None:
     ws.timeline.next_flag.value = True
     assert ws.studio.frame == 30 and ws.timeline.frame.value == 30
     # the status filter of the browser
+    assert ws.catalog_ready.wait(60)
     ws.episodes.status_filter.value = "approved"
     assert ws.episodes.episode.options == (rel,)
     ws.episodes.status_filter.value = "rejected"

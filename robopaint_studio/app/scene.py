@@ -320,28 +320,31 @@ class EpisodeScene:
                 self.frustums.pop(name).remove()
                 self.virtual.discard(name)
 
-    def update(self, geometry: FrameGeometry, *, camera_images: Mapping[str, np.ndarray] | None = None) -> None:
+    def update(
+        self,
+        geometry: FrameGeometry,
+        *,
+        camera_images: Mapping[str, np.ndarray] | None = None,
+        robot_only: bool = False,
+    ) -> None:
         """Move every handle to ``geometry``; ``camera_images``: ``{camera name: (H, W, 3) uint8 RGB}`` to show
-        on the frustums (e.g. the composed thumbnails; shrunk to ``frustum_image_width``)."""
+        on the frustums (e.g. the composed thumbnails; shrunk to ``frustum_image_width``). ``robot_only``: only
+        the DexH13 hands and the correspondence lines (a parameter edit changes nothing else)."""
         with self._atomic():
             for kind, side in self.hand_boxes:
+                if robot_only and kind == "glove":
+                    continue
                 hands = geometry.gloves if kind == "glove" else geometry.dexh13
                 self._update_hand(kind, side, hands.get(side))
+            self._update_lines(geometry)
+            if robot_only:
+                return
             for name, handle in self.objects.items():
                 obj = next((o for o in geometry.objects if o.name == name), None)
                 if obj is None or not obj.valid:
                     handle.visible = False
                     continue
                 handle.position, handle.wxyz = _pose(obj.T_world_obj)
-                handle.visible = True
-            for side, handle in self.correspondence_lines.items():
-                lines = geometry.correspondences.get(side)
-                if lines is None or len(lines) == 0:
-                    handle.visible = False
-                    continue
-                col = force_colors(lines.force, vmax=self.force_max)
-                handle.points = lines.segments().astype(np.float32)
-                handle.colors = np.repeat(col[:, None, :], 2, axis=1)
                 handle.visible = True
             for side, handle in self.pad_arrows.items():
                 glove = geometry.gloves.get(side)
@@ -356,6 +359,17 @@ class EpisodeScene:
                 handle.visible = True
             if camera_images and self.layers.camera_images:
                 self.set_camera_images(camera_images)
+
+    def _update_lines(self, geometry: FrameGeometry) -> None:
+        for side, handle in self.correspondence_lines.items():
+            lines = geometry.correspondences.get(side)
+            if lines is None or len(lines) == 0:
+                handle.visible = False
+                continue
+            col = force_colors(lines.force, vmax=self.force_max)
+            handle.points = lines.segments().astype(np.float32)
+            handle.colors = np.repeat(col[:, None, :], 2, axis=1)
+            handle.visible = True
 
     def set_camera_images(self, images: Mapping[str, np.ndarray]) -> None:
         """Show ``{camera name: RGB image}`` on the frustums (unknown names are ignored)."""

@@ -4,7 +4,9 @@
 GUI handles live on the server (not per client), so every browser tab shows the same state. Callbacks only
 call methods of :class:`Workstation`, which call the studio and then refresh the handles; heavy work (opening
 an episode, rendering a frame) runs off viser's event loop: opening in a thread with a loading notification,
-frames in a latest-wins worker so that scrubbing never queues up.
+frames in a latest-wins worker so that scrubbing never queues up, the folder listing in the background.
+Buttons and tabs carry no icons: viser reads each icon from its zip archive anew (~0.1 s each), which
+cost more than a second of start-up.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 import viser
 
 from ..overlay.compose import OverlayLayers
-from ..overlay.frame_geometry import frame_geometry
+from ..overlay.frame_geometry import frame_geometry, with_solution
 from ..retarget.params import RetargetParams
 from .panels.cameras import CameraHandles, build_cameras, fill_pose_fields, fill_shown
 from .panels.episodes import EpisodeHandles, build_episodes, fill_episodes
@@ -58,16 +60,16 @@ class Workstation:
         gui.configure_theme(control_width="large", show_share_button=False)
         server.scene.configure_environment_map(hdri=None)  # software WebGL: no environment-map compile
         tabs = gui.add_tab_group()
-        with tabs.add_tab("Episodes", viser.Icon.FOLDER_OPEN):
+        with tabs.add_tab("Episodes"):
             self.episodes: EpisodeHandles = build_episodes(gui, self)
-        with tabs.add_tab("Review", viser.Icon.CHECK):
+        with tabs.add_tab("Review"):
             self.review: ReviewHandles = build_review(gui, self)
-        with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS):
+        with tabs.add_tab("Tuning"):
             self.tuning: TuningHandles = build_tuning(gui, self)
-        with tabs.add_tab("Cameras", viser.Icon.CAMERA):
+        with tabs.add_tab("Cameras"):
             self.cameras: CameraHandles = build_cameras(gui, self)
         self.views_panel = gui.add_panel()
-        with self.views_panel.add_tab("Timeline", viser.Icon.PLAYER_PLAY):
+        with self.views_panel.add_tab("Timeline"):
             self.timeline: TimelineHandles = build_timeline(gui, self)
             self.views_folder = gui.add_folder("Camera views")
         self.views_panel.dock_left()
@@ -79,7 +81,9 @@ class Workstation:
         studio.on("review", lambda review: self._refresh_review())
         studio.on("cameras", lambda _: self._on_cameras())
         studio.on("catalog", lambda _: fill_episodes(self.episodes, self))
-        studio.refresh_catalog()
+        #: set once the folder listing is in the episode browser (it is scanned in the background)
+        self.catalog_ready = threading.Event()
+        threading.Thread(target=self._scan_catalog, name="catalog", daemon=True).start()
         if initial is not None:
             self.open_episode_async(initial)
 
@@ -105,6 +109,14 @@ class Workstation:
         t = threading.Thread(target=work, name="open-episode", daemon=True)
         t.start()
         return t
+
+    def _scan_catalog(self) -> None:
+        try:
+            self.studio.refresh_catalog()
+        except Exception as exc:  # noqa: BLE001 - an unreadable folder is reported, the server keeps running
+            self._report(exc)
+        finally:
+            self.catalog_ready.set()
 
     def rescan(self) -> None:
         self.studio.refresh_catalog()
@@ -169,12 +181,10 @@ class Workstation:
             self.on_player_stopped()
         else:
             self.timeline.play.label = "Pause"
-            self.timeline.play.icon = viser.Icon.PLAYER_PAUSE
             self.player.start()
 
     def on_player_stopped(self) -> None:
         self.timeline.play.label = "Play"
-        self.timeline.play.icon = viser.Icon.PLAYER_PLAY
 
     def set_speed(self, speed: float) -> None:
         self.player.speed = speed
@@ -334,12 +344,17 @@ class Workstation:
             finally:
                 self._editing_fields = False
         t0 = time.perf_counter()
-        solution = self.studio.set_params(params)
+        solution = self.studio.set_params(params, solve_episode=False)
         ep = self.studio.current
         if self.scene is not None:
-            geometry = frame_geometry(ep.episode, self.studio.frame, models=ep.models, solution=solution)
-            self.scene.update(geometry)
+            last = self.last_view
+            if last is not None and last.frame == self.studio.frame:
+                geometry = with_solution(last.geometry, models=ep.models, solution=solution)
+            else:
+                geometry = frame_geometry(ep.episode, self.studio.frame, models=ep.models, solution=solution)
+            self.scene.update(geometry, robot_only=True)
         self.edit_latency = time.perf_counter() - t0
+        self.studio.start_episode_solve()  # after the hand is shown: its worker competes for the interpreter
         self.renderer.submit(self.studio.frame)
 
     edit_latency = 0.0

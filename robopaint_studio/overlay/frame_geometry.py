@@ -17,6 +17,7 @@ own FK (no URDF is parsed per frame).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -497,6 +498,37 @@ def frame_geometry(
         forces, totals = _glove_forces(hand, layout, frame)
         gloves[side] = pose_hand(glove, layout, q=q, T_world_wrist=T_wrist, taxel_forces=forces, pad_force=totals)
 
+    objects = []
+    for obj in episode.objects:
+        T, valid = obj.pose_and_valid(frame)  # one read of the row for both
+        mesh = models.object_meshes.get(obj.name)
+        objects.append(ObjectGeometry(obj.name, obj.object_id, T[0], bool(valid[0]), mesh))
+    geometry = FrameGeometry(
+        frame=frame,
+        time_us=int(episode.timestamps_us[frame]),
+        gloves=gloves,
+        dexh13={},
+        objects=tuple(objects),
+        correspondences={},
+    )
+    if not solution:
+        return geometry
+    return with_solution(
+        geometry, models=models, solution=solution, correspondence=correspondence, contact_threshold=contact_threshold
+    )
+
+
+def with_solution(
+    geometry: FrameGeometry,
+    *,
+    models: OverlayModels,
+    solution: Mapping[str, DexPoseLike],
+    correspondence: CorrespondenceMode = "contact",
+    contact_threshold: float = CONTACT_THRESHOLD,
+) -> FrameGeometry:
+    """``geometry`` with the DexH13 hands (and correspondence lines) of ``solution`` ``{side: pose}``,
+    everything else kept: what a parameter edit changes, without reading the episode again."""
+    gloves = geometry.gloves
     dexh13: dict[str, HandGeometry] = {}
     lines: dict[str, CorrespondenceLines] = {}
     for side, pose in (solution or {}).items():
@@ -519,16 +551,4 @@ def frame_geometry(
                 side, g.taxels[corr.glove_flat[idx]], dex.taxels[corr.dex_flat[idx]], f[idx], idx
             )
 
-    objects = []
-    for obj in episode.objects:
-        T, valid = obj.pose_and_valid(frame)  # one read of the row for both
-        mesh = models.object_meshes.get(obj.name)
-        objects.append(ObjectGeometry(obj.name, obj.object_id, T[0], bool(valid[0]), mesh))
-    return FrameGeometry(
-        frame=frame,
-        time_us=int(episode.timestamps_us[frame]),
-        gloves=gloves,
-        dexh13=dexh13,
-        objects=tuple(objects),
-        correspondences=lines,
-    )
+    return dataclasses.replace(geometry, dexh13=dexh13, correspondences=lines)

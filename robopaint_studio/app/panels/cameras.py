@@ -64,10 +64,10 @@ def build_cameras(gui: viser.GuiApi, ws: Workstation) -> CameraHandles:
     rpy = gui.add_vector3("Roll/pitch/yaw (deg)", initial_value=(0.0, 0.0, 0.0), step=0.1)
     apply = gui.add_button("Apply pose")
     gizmo = gui.add_checkbox("Gizmo on frustum", initial_value=False)
-    reset = gui.add_button("Reset camera", icon=viser.Icon.RESTORE)
+    reset = gui.add_button("Reset camera")
     convention = gui.add_dropdown("Extrinsics", CONVENTIONS, initial_value=AUTO)
     view_name = gui.add_text("New view name", initial_value="view_1")
-    new_view = gui.add_button("New view from the current viewport", icon=viser.Icon.CAMERA_PLUS)
+    new_view = gui.add_button("New view from the current viewport")
     remove_view = gui.add_button("Remove this virtual view")
     info = gui.add_markdown("")
     h = CameraHandles({}, layers, camera, position, rpy, apply, gizmo, reset, convention, view_name, new_view,

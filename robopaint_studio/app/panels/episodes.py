@@ -48,8 +48,8 @@ def episode_table(ws: Workstation, status: str | None) -> tuple[list[str], str]:
 def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
     status_filter = gui.add_dropdown("Show", (ALL, *STATUSES), initial_value=ALL)
     episode = gui.add_dropdown("Episode", ("(none)",), initial_value="(none)")
-    open_ = gui.add_button("Open episode", icon=viser.Icon.FOLDER_OPEN)
-    refresh = gui.add_button("Rescan folder", icon=viser.Icon.REFRESH)
+    open_ = gui.add_button("Open episode")
+    refresh = gui.add_button("Rescan folder")
     table = gui.add_markdown("")
     h = EpisodeHandles(status_filter, episode, open_, refresh, table)
 

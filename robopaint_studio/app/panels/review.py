@@ -32,16 +32,16 @@ class ReviewHandles:
 
 def build_review(gui: viser.GuiApi, ws: Workstation) -> ReviewHandles:
     status = gui.add_markdown("No episode open.")
-    approve = gui.add_button("Approve", icon=viser.Icon.CHECK, color="green")
-    reject = gui.add_button("Reject", icon=viser.Icon.X, color="red")
+    approve = gui.add_button("Approve", color="green")
+    reject = gui.add_button("Reject", color="red")
     needs_work = gui.add_button("Needs work", color="yellow")
     tag = gui.add_text("Tag", initial_value="")
     add_tag = gui.add_button("Add tag")
     remove_tag = gui.add_button("Remove tag")
     notes = gui.add_text("Notes", initial_value="", multiline=True)
-    save_notes = gui.add_button("Save notes", icon=viser.Icon.DEVICE_FLOPPY)
+    save_notes = gui.add_button("Save notes")
     flag_label = gui.add_text("Flag label", initial_value="check")
-    flag = gui.add_button("Flag this frame", icon=viser.Icon.FLAG)
+    flag = gui.add_button("Flag this frame")
     unflag = gui.add_button("Clear flag on this frame")
     flags = gui.add_markdown("")
     h = ReviewHandles(status, approve, reject, needs_work, tag, add_tag, remove_tag, notes, save_notes, flag_label,

@@ -74,11 +74,11 @@ class Player:
 def build_timeline(gui: viser.GuiApi, ws: Workstation) -> TimelineHandles:
     frame = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
     time_label = gui.add_markdown("t = 0.00 s")
-    play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
+    play = gui.add_button("Play")
     speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
-    back = gui.add_button("Step back", icon=viser.Icon.PLAYER_TRACK_PREV)
-    forward = gui.add_button("Step forward", icon=viser.Icon.PLAYER_TRACK_NEXT)
-    next_flag = gui.add_button("Next flagged frame", icon=viser.Icon.FLAG)
+    back = gui.add_button("Step back")
+    forward = gui.add_button("Step forward")
+    next_flag = gui.add_button("Next flagged frame")
     h = TimelineHandles(frame, time_label, play, speed, back, forward, next_flag)
 
     frame.on_update(lambda _: ws.set_frame(int(frame.value), from_slider=True))
