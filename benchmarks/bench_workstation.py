@@ -74,6 +74,9 @@ def main() -> int:
     print(f"episode {path} ({path.stat().st_size / 1e6:.0f} MB); load average {os.getloadavg()[0]:.2f}")
 
     from robopaint_studio.app.server import start_studio
+    from robopaint_studio.cli import _limit_malloc_arenas
+
+    _limit_malloc_arenas()  # as `robopaint-studio serve` does
 
     if not args.no_tti:
         time_to_interactive(path, free_port())  # warm the OS file cache and numba's kernel cache
@@ -84,7 +87,7 @@ def main() -> int:
     running = start_studio(path, port=free_port(), user="bench")
     ws, studio = running.workstation, running.workstation.studio
     try:
-        print(f"in-process start: {running.seconds:.2f} s; open {studio.current.seconds:.2f} s")
+        print(f"in-process start: {running.seconds:.2f} s; open {studio.current.seconds:.2f} s; RSS {rss_mb():.0f} MB")
         n = studio.current.n_frames
         shown = studio.cameras_shown
         sizes = {k: v.shape[:2] for k, v in ws.last_view.images.items()}
@@ -108,12 +111,13 @@ def main() -> int:
         for name in shown:
             with contextlib.suppress(KeyError):  # a virtual view has no stream
                 studio.current.episode.video(name, proxy=True).wait_proxy(600)
-        print(f"  (proxies ready after {time.perf_counter() - t0:.1f} s more)")
+        print(f"  (proxies ready after {time.perf_counter() - t0:.1f} s more; RSS {rss_mb():.0f} MB)")
         if studio.job is not None:
             studio.job.wait(600)
         lat, parts = scrub(rng.integers(0, n, args.scrubs))
         print(f"scrub to images + 3D ({len(shown)} cameras): {stats(lat)} (budget <= 150 ms for 4 at 640 px)")
         print("  of which " + ", ".join(f"{k} {np.median(v) * 1000:.1f} ms" for k, v in parts.items()))
+        print(f"  RSS after the scrubs {rss_mb():.0f} MB")
 
         edits = []
         for k in range(10):

@@ -131,7 +131,19 @@ def _cmd_retarget(args: argparse.Namespace) -> int:
     return 0
 
 
+def _limit_malloc_arenas(n: int = 2) -> None:
+    """Ask glibc for at most ``n`` malloc arenas (before any thread starts): the server's threads (viser,
+    renderer, camera decoders, proxy builders, solver) would each grow an arena of their own and keep it,
+    which cost ~150 MB of resident memory on a --full episode. No-op where glibc is not the allocator."""
+    import contextlib
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6").mallopt(-8, n)  # M_ARENA_MAX
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
+    _limit_malloc_arenas()
     from .app.server import start_studio
 
     path = args.path if args.path is not None else bundled_sample_path()

@@ -16,6 +16,7 @@ import dataclasses
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -152,6 +153,7 @@ class Studio:
         self.cameras_shown: list[str] = []
         self.series: PlotSeries | None = None
         self._job: SolveHandle | None = None
+        self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="camera-image")
 
     # -- events ---------------------------------------------------------------------------------------
     def on(self, event: StudioEvent, fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
@@ -344,7 +346,10 @@ class Studio:
         t2 = time.perf_counter()
         names = self.cameras_shown if cameras is None else cameras
         infos = {c.name: c for c in self.cameras()}
-        images = {name: self.camera_image(infos[name], i, geometry) for name in names if name in infos}
+        shown = [infos[name] for name in names if name in infos]
+        # one thread per camera: JPEG / video decoding and OpenCV drawing release the interpreter
+        futures = [self._pool.submit(self.camera_image, cam, i, geometry) for cam in shown]
+        images = {cam.name: f.result() for cam, f in zip(shown, futures, strict=True)}
         t3 = time.perf_counter()
         return FrameView(i, geometry, solution, images, {"solve": t1 - t0, "geometry": t2 - t1, "images": t3 - t2})
 
@@ -482,4 +487,5 @@ class Studio:
             if self.current is not None:
                 self.current.close()
                 self.current = None
+        self._pool.shutdown(wait=True)
         self.store.close()
