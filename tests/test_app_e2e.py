@@ -35,6 +35,7 @@ def open_tab(page, name: str) -> None:
 def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
     require_browser()
     from robopaint_studio.app.server import start_studio
+    from robopaint_studio.review.sidecar import EpisodeSidecar, sidecar_path_for
     from robopaint_studio.review.store import ReviewStore
 
     folder = tmp_path / "episodes"
@@ -82,6 +83,16 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
             assert review.updated_by == "e2e" and review.status_params_hash == studio.params.hash()
             time.sleep(0.3)
             screenshot_not_blank(page, shots / "approved.png")
+
+            # a virtual camera from the browser's viewport, saved in the sidecar (not in the HDF5 file)
+            open_tab(page, "Cameras")
+            click_button(page, "New view from the current viewport")
+            sidecar = sidecar_path_for(folder / sample.name)
+            poll_until(lambda: sidecar.exists() and EpisodeSidecar.load(folder / sample.name).view("view_1"),
+                       timeout_s=20, what="the new view in the sidecar")  # fmt: skip
+            view = EpisodeSidecar.load(folder / sample.name).view("view_1")
+            assert view.width == 640 and view.height > 100 and view.K[0, 0] > 0
+            poll_until(lambda: "view_1" in ws.scene.frustums, timeout_s=10, what="the view's frustum")
     finally:
         running.stop()
     assert (shots / "workstation.png").stat().st_size > 10_000

@@ -141,3 +141,32 @@ def test_toggles_set_visible(scene: EpisodeScene) -> None:
     assert not scene.groups["dex_taxels"].visible and scene.groups["glove_taxels"].visible
     with pytest.raises(ValueError):
         scene.set_layer("nonsense", True)
+
+
+def test_vendor_dexh13_meshes_follow_the_links(server: viser.ViserServer, episode: Episode) -> None:
+    """Given the vendor's DexH13 URDF by path, the scene draws its STL meshes, each posed by our FK of its link."""
+    from robopaint_studio.models.dexh13 import DexH13Model
+    from tests.vendor_data import vendor_path
+
+    urdf = vendor_path("urdfs", "dexh13_hand_right_description", "urdf", "dexh13_hand_right_description.urdf")
+    vendor = DexH13Model.load(side="right", urdf_path=urdf)
+    models = OverlayModels.for_episode(episode, dexh13={"right": vendor})
+    scene = EpisodeScene(server, episode=episode, models=models, root="/vendor")
+    try:
+        meshes = scene.link_meshes[("dexh13", "right")]
+        assert len(meshes) >= 16  # palm, 4 x 4 phalanges, tactile links
+        g = frame_geometry(episode, 20, models=models, solution=_sol(episode, 20, 0.3))
+        scene.update(g)
+        hand = g.dexh13["right"]
+        for lm, handle in meshes:
+            T = hand.T_world_links[lm.link] @ lm.T_link_mesh
+            np.testing.assert_allclose(handle.position, T[:3, 3], atol=1e-6)
+            _same_rotation(np.asarray(handle.wxyz), T)
+            assert handle.visible
+        # our own model has boxes, no mesh visuals
+        from robopaint_studio.app.scene import link_meshes
+
+        ours = DexH13Model.load(side="right")
+        assert link_meshes(ours, OverlayModels.for_episode(episode).layout("dexh13", "right")) == []
+    finally:
+        scene.remove()

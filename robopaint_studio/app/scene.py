@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import cv2
@@ -30,8 +31,17 @@ import numpy as np
 import viser
 
 from ..geometry import make_transform, matrix_to_pose7_wxyz
+from ..models.kinematic_model import KinematicModel
 from ..overlay.draw import CameraView, force_colors
-from ..overlay.frame_geometry import UNIT_BOX_FACES, UNIT_BOX_VERTICES, FrameGeometry, HandGeometry, OverlayModels
+from ..overlay.frame_geometry import (
+    UNIT_BOX_FACES,
+    UNIT_BOX_VERTICES,
+    FrameGeometry,
+    HandGeometry,
+    ModelLayout,
+    OverlayModels,
+    load_object_mesh,
+)
 
 if TYPE_CHECKING:
     from ..episode.reader import Camera, Episode
@@ -117,6 +127,51 @@ def _pose(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _node_name(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def resolve_urdf_mesh(urdf_path: Path, filename: str) -> Path | None:
+    """The file a URDF ``<mesh filename>`` names: ``package://PKG/rest`` is looked up in the folders above the
+    URDF (the vendor's descriptions keep ``PKG/urdf/x.urdf`` and ``PKG/meshes/``), ``file://`` and relative
+    paths are taken from the URDF's folder. None when it does not exist."""
+    if filename.startswith("package://"):
+        pkg, _, rest = filename[len("package://") :].partition("/")
+        for parent in urdf_path.resolve().parents:
+            if parent.name == pkg and (parent / rest).is_file():
+                return parent / rest
+            if (parent / pkg / rest).is_file():
+                return parent / pkg / rest
+        return None
+    path = Path(filename.removeprefix("file://"))
+    path = path if path.is_absolute() else urdf_path.parent / path
+    return path if path.is_file() else None
+
+
+@dataclass(frozen=True)
+class LinkMesh:
+    """One mesh visual of a hand model: its link's index in the layout, ``T_link_mesh`` (4, 4), the scaled
+    mesh (vertices in metres, link frame after ``T_link_mesh``) and its colour."""
+
+    link: int
+    T_link_mesh: np.ndarray
+    vertices: np.ndarray
+    faces: np.ndarray
+    rgb: tuple[int, int, int]
+
+
+def link_meshes(model: KinematicModel, layout: ModelLayout) -> list[LinkMesh]:
+    """The mesh visuals of ``model``'s URDF that can be found on disk (our models have none: boxes only)."""
+    out = []
+    index = {name: i for i, name in enumerate(layout.link_names)}
+    for g in model.geometry():
+        if g.kind != "mesh" or g.filename is None or g.link not in index:
+            continue
+        path = resolve_urdf_mesh(Path(model.urdf_path), g.filename)
+        if path is None:
+            continue
+        mesh = load_object_mesh(path)
+        rgb = tuple(int(round(255 * c)) for c in g.rgba[:3])
+        out.append(LinkMesh(index[g.link], g.T_link_geom, mesh.vertices * np.asarray(g.size), mesh.faces, rgb))
+    return out
 
 
 class EpisodeScene:
@@ -242,6 +297,20 @@ class EpisodeScene:
                 f"{r}/wrist_axes/{kind}_{side}", axes_length=0.05 if kind == "glove" else 0.035, axes_radius=0.003,
                 visible=False,
             )  # fmt: skip
+
+        #: mesh visuals per hand (vendor URDFs given by path; ours are boxes): (link mesh, handle) pairs
+        self.link_meshes: dict[tuple[str, str], list[tuple[LinkMesh, viser.MeshHandle]]] = {}
+        for (kind, side), lay in models.layouts.items():
+            model = (models.gloves if kind == "glove" else models.dexh13)[side]
+            group = "glove" if kind == "glove" else "dexh13"
+            pairs = []
+            for k, lm in enumerate(link_meshes(model, lay)):
+                handle = api.add_mesh_simple(
+                    f"{r}/{group}/{side}_mesh_{k}", lm.vertices, lm.faces, color=lm.rgb,
+                    opacity=GLOVE_OPACITY if kind == "glove" else DEX_OPACITY, visible=False,
+                )  # fmt: skip
+                pairs.append((lm, handle))
+            self.link_meshes[(kind, side)] = pairs
 
         self.objects: dict[str, viser.MeshHandle] = {}
         for k, obj in enumerate(episode.objects):
@@ -391,10 +460,14 @@ class EpisodeScene:
             self.taxel_clouds[key],
             self.wrist_frames[key],
         )
+        meshes = self.link_meshes.get(key, [])
         if hand is None:
-            for h in (boxes, skeleton, cloud, wrist):
+            for h in (boxes, skeleton, cloud, wrist, *(m for _, m in meshes)):
                 h.visible = False
             return
+        for lm, handle in meshes:
+            handle.position, handle.wxyz = _pose(hand.T_world_links[lm.link] @ lm.T_link_mesh)
+            handle.visible = True
         pose = matrix_to_pose7_wxyz(hand.box_poses())
         boxes.batched_positions = pose[:, :3]
         boxes.batched_wxyzs = pose[:, 3:]
