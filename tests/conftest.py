@@ -21,3 +21,20 @@ def sample(tmp_path_factory) -> Path:
 
     return generate_sample(tmp_path_factory.mktemp("sample") / "episode_000000_000000_R3_S01_glove.hdf5",
                            SampleOptions(seed=0))
+
+
+@pytest.fixture(scope="module")
+def episode(sample):
+    """The sample, open (one per test module: a test may change its extrinsics convention)."""
+    from robopaint_studio.episode import open_episode
+
+    with open_episode(sample) as ep:
+        yield ep
+
+
+@pytest.fixture(scope="module")
+def models(episode):
+    """The overlay models (glove, DexH13, correspondences, object meshes) of :func:`episode`."""
+    from robopaint_studio.overlay.frame_geometry import OverlayModels
+
+    return OverlayModels.for_episode(episode)

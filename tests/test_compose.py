@@ -4,12 +4,11 @@ is on; thumbnails sized and aligned as asked; placeholders for cameras without v
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
 
-from robopaint_studio.episode import Episode, open_episode
+from robopaint_studio.episode import Episode
 from robopaint_studio.geometry import project_points
 from robopaint_studio.overlay.compose import (
     OverlayLayers,
@@ -24,16 +23,6 @@ from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, Over
 
 CAMERA = "RGB_Camera5"
 
-
-@pytest.fixture(scope="module")
-def episode(sample) -> Iterator[Episode]:
-    with open_episode(sample) as ep:
-        yield ep
-
-
-@pytest.fixture(scope="module")
-def models(episode: Episode) -> OverlayModels:
-    return OverlayModels.for_episode(episode)
 
 
 @pytest.fixture(scope="module")

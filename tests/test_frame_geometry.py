@@ -3,28 +3,15 @@ correspondence lines, and that only the requested frame is read."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
 
-from robopaint_studio.episode import Episode, open_episode
+from robopaint_studio.episode import Episode
 from robopaint_studio.geometry import transform_points
 from robopaint_studio.models.dexh13 import T_WRIST_PALM
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
 from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, OverlayModels, frame_geometry
-
-
-@pytest.fixture(scope="module")
-def episode(sample) -> Iterator[Episode]:
-    with open_episode(sample) as ep:
-        yield ep
-
-
-@pytest.fixture(scope="module")
-def models(episode: Episode) -> OverlayModels:
-    return OverlayModels.for_episode(episode)
 
 
 def _contact_frame(episode: Episode) -> int:

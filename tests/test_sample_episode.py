@@ -261,15 +261,32 @@ def test_deterministic_per_seed(tmp_path):
                               dc["dataset/observation/righthand/handpose/data"])
 
 
-def test_default_command_prepares_and_summarises_the_bundled_sample(sample, tmp_path):
+def test_default_command_serves_the_bundled_sample(sample, tmp_path):
+    """``robopaint-studio`` alone serves the bundled sample (already in the cache here) on loopback; the page
+    loads over HTTP and Ctrl+C stops the server."""
+    import signal
+    import urllib.request
+
     from robopaint_studio.cli import BUNDLED_SAMPLE_SEED
 
     cache = tmp_path / "cache"
     (cache / "samples").mkdir(parents=True)
     shutil.copy(sample, cache / "samples" / f"episode_000000_{BUNDLED_SAMPLE_SEED:06d}_R3_S01_glove.hdf5")
     env = {**os.environ, "ROBOPAINT_CACHE": str(cache)}
-    result = subprocess.run([sys.executable, "-m", "robopaint_studio.cli"], capture_output=True, text=True, env=env,
-                            timeout=300)
-    assert result.returncode == 0, result.stderr
-    for needle in ("Frames    150", "RGB_Camera5", "RGBD_1/right", "stuck_pad", "bottle"):
-        assert needle in result.stdout
+    proc = subprocess.Popen([sys.executable, "-m", "robopaint_studio.cli"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    try:
+        url = None
+        for line in proc.stdout:  # type: ignore[union-attr]
+            if line.startswith("robopaint studio: http://localhost:"):
+                url = line.split()[2]
+                break
+        assert url is not None, proc.stderr.read() if proc.poll() is not None else "no ready line"  # type: ignore[union-attr]
+        with urllib.request.urlopen(url, timeout=30) as page:
+            assert page.status == 200 and b"<html" in page.read().lower()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) in (0, 130)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)

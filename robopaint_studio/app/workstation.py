@@ -49,6 +49,8 @@ class Workstation:
         self.player = Player(self)
         self.last_view: FrameView | None = None
         self.errors: list[str] = []
+        #: seconds from the last parameter edit to the updated hand in the 3D scene
+        self.edit_latency = 0.0
         self._editing_fields = False
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
@@ -356,8 +358,6 @@ class Workstation:
         self.edit_latency = time.perf_counter() - t0
         self.studio.start_episode_solve()  # after the hand is shown: its worker competes for the interpreter
         self.renderer.submit(self.studio.frame)
-
-    edit_latency = 0.0
 
     def load_preset(self, name: str) -> None:
         from ..retarget.presets import load_preset

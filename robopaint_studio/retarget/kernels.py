@@ -351,7 +351,8 @@ def _spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, nogil=True)
 def _retract_palm(Tp: np.ndarray, step: np.ndarray, out: np.ndarray) -> None:
-    """``out`` = the palm pose moved by the palm-frame twist ``step[16:22]`` = (v, w): R_p Exp(w), t + R_p v."""
+    """``out`` = the palm pose moved by the palm-frame twist ``step[16:22]`` = (v, w): R_p Exp(w), t + R_p v
+    (Rodrigues as in :func:`~robopaint_studio.retarget.frame_state.exp_so3_rows`, compiled)."""
     v0, v1, v2 = step[NQ], step[NQ + 1], step[NQ + 2]
     wx, wy, wz = step[NQ + 3], step[NQ + 4], step[NQ + 5]
     th2 = wx * wx + wy * wy + wz * wz

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..atomic import atomic_write_text
 from ..episode.conventions import EXTRINSICS_CONVENTIONS
+from ..episode.errors import EpisodeError
 
 SIDECAR_VERSION = 1
 SIDECAR_SUFFIX = ".robopaint.json"
@@ -34,18 +35,13 @@ ORTHONORMAL_TOL = 1e-6
 DIST_SIZES = (4, 5, 8, 12, 14)
 
 
-class SidecarError(ValueError):
-    """A sidecar (or a value for it) is malformed: ``FILE: key.path: expected ..., found ...``."""
+class SidecarError(EpisodeError, ValueError):
+    """A sidecar (or a value for it) is malformed: ``FILE: key.path: expected ..., found ...`` (``key``: the
+    JSON key path, where an episode error names an HDF5 path)."""
 
     def __init__(self, file: str | Path, key: str, expected: str, found: str | None = None) -> None:
-        self.file = str(file)
+        super().__init__(file, key, expected, found)
         self.key = key
-        self.expected = expected
-        self.found = found
-        message = f"{self.file}: {key}: expected {expected}"
-        if found is not None:
-            message += f", found {found}"
-        super().__init__(message)
 
 
 def sidecar_path_for(episode_path: str | Path) -> Path:
