@@ -84,6 +84,15 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
             time.sleep(0.3)
             screenshot_not_blank(page, shots / "approved.png")
 
+            # a second tab on the same server shows the same review state
+            second = page.context.new_page()
+            second.goto(running.url)
+            wait_for_viser_scene(second, timeout_s=120, nodes=["/episode"])
+            open_tab(second, "Review")
+            second.locator("strong").filter(has_text="approved").first.wait_for(timeout=20_000)  # the status line
+            screenshot_not_blank(second, shots / "second_tab.png")
+            second.close()
+
             # a virtual camera from the browser's viewport, saved in the sidecar (not in the HDF5 file)
             open_tab(page, "Cameras")
             click_button(page, "New view from the current viewport")

@@ -10,6 +10,7 @@ import numpy as np
 import viser
 import viser.uplot
 
+from ...models.glove import GLOVE_PAD_NAMES
 from ...retarget.params import COUPLING_MODES, RetargetParams, describe
 from ...retarget.presets import list_presets
 
@@ -32,6 +33,12 @@ SLIDERS: dict[str, tuple[float, float, float]] = {
     "coupling": (0.0, 1.0, 0.01),
     "iterations": (1, 100, 1),
 }
+#: one colour per glove pad in the force plot (a qualitative palette, RGB)
+PAD_COLORS = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
+    (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207), (57, 59, 121), (173, 73, 74),
+    (99, 121, 57), (140, 109, 49), (123, 65, 115),
+)  # fmt: skip
 LABELS = {
     "lambda_pos": "λ_pos",
     "lambda_dir": "λ_dir",
@@ -98,7 +105,7 @@ def build_tuning(gui: viser.GuiApi, ws: Workstation) -> TuningHandles:
     save = gui.add_button("Save preset")
     reset = gui.add_button("Reset to defaults")
     plot_error = _plot(gui, "Fingertip and contact error (mm)", ("tip error", "contact error", "frame"))
-    plot_force = _plot(gui, "Glove pad force", ("total force", "max pad", "frame"))
+    plot_force = _pad_plot(gui)
     h = TuningHandles(fields, progress, status, preset, load, preset_name, save, reset, plot_error, plot_force)
     load.on_click(lambda _: ws.load_preset(preset.value))
     save.on_click(lambda _: ws.save_preset(preset_name.value.strip()))
@@ -117,6 +124,20 @@ def _plot(gui: viser.GuiApi, title: str, labels: tuple[str, str, str]) -> viser.
     nan = np.full(2, np.nan)
     scales = {"x": viser.uplot.Scale(time=False)}
     return gui.add_uplot((x, nan, nan, nan), series, title=title, aspect=2.0, scales=scales)
+
+
+def _pad_plot(gui: viser.GuiApi) -> viser.GuiUplotHandle:
+    """Per-pad total force of the glove, one series per pad (``GLOVE_PAD_NAMES`` order), then the marker."""
+    x = np.arange(2, dtype=np.float64)
+    series = [viser.uplot.Series(label="t (s)")]
+    for k, pad in enumerate(GLOVE_PAD_NAMES):
+        r, g, b = (int(c) for c in PAD_COLORS[k % len(PAD_COLORS)])
+        series.append(viser.uplot.Series(label=pad, stroke=f"rgb({r},{g},{b})", width=1.2))
+    series.append(viser.uplot.Series(label="frame", stroke="#000000", width=2, points={"show": True, "size": 7}))
+    nan = np.full(2, np.nan)
+    scales = {"x": viser.uplot.Scale(time=False)}
+    return gui.add_uplot((x, *([nan] * (len(series) - 1))), tuple(series), title="Glove pad force", aspect=1.6,
+                         scales=scales)  # fmt: skip
 
 
 def params_from_fields(h: TuningHandles, base: RetargetParams) -> RetargetParams:
@@ -157,11 +178,11 @@ def fill_plots(h: TuningHandles, series: PlotSeries | None, frame: int) -> None:
         _set_plot(h.plot_error, (t, tip, contact, marker))
     forces = series.pad_force.get(side or "", {})
     if forces:
-        stack = np.stack([np.asarray(v, np.float64) for v in forces.values()])
-        total, top = stack.sum(axis=0), stack.max(axis=0)
+        nan = np.full(len(t), np.nan)
+        per_pad = [np.asarray(forces[p], np.float64) if p in forces else nan for p in GLOVE_PAD_NAMES]
         fm = np.full(len(t), np.nan)
-        fm[i] = total[i]
-        _set_plot(h.plot_force, (t, total, top, fm))
+        fm[i] = np.nanmax([f[i] for f in per_pad])
+        _set_plot(h.plot_force, (t, *per_pad, fm))
 
 
 def _set_plot(plot: viser.GuiUplotHandle, data: tuple[np.ndarray, ...]) -> None:
