@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 import viser
 
-from robopaint_studio.app.scene import EpisodeScene, SceneLayers, estimate_table_pose, frustum_fov_aspect
+from robopaint_studio.app.scene import EpisodeScene, SceneLayers, frustum_fov_aspect
 from robopaint_studio.episode import Episode
 from robopaint_studio.geometry import matrix_to_pose7_wxyz
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
 from robopaint_studio.overlay.draw import force_colors
 from robopaint_studio.overlay.frame_geometry import DexPose, OverlayModels, frame_geometry
+from robopaint_studio.render.placement import estimate_table_pose
 
 
 @pytest.fixture(scope="module")

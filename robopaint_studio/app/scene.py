@@ -42,11 +42,12 @@ from ..overlay.frame_geometry import (
     OverlayModels,
     load_object_mesh,
 )
+from ..render.placement import estimate_table_pose
 
 if TYPE_CHECKING:
     from ..episode.reader import Camera, Episode
 
-__all__ = ["EpisodeScene", "SceneLayers", "estimate_table_pose", "frustum_fov_aspect"]
+__all__ = ["EpisodeScene", "SceneLayers", "frustum_fov_aspect"]
 
 GLOVE_OPACITY = 0.9
 DEX_OPACITY = 0.6
@@ -84,39 +85,6 @@ _GROUPS: tuple[str, ...] = tuple(f.name for f in fields(SceneLayers) if f.name !
 def frustum_fov_aspect(K: np.ndarray, width: int, height: int) -> tuple[float, float]:
     """(vertical field of view in rad, width / height) of a pinhole camera (distortion ignored)."""
     return float(2.0 * np.arctan2(0.5 * height, K[1, 1])), float(width / height)
-
-
-def estimate_table_pose(episode: Episode, *, n_frames: int = 10) -> np.ndarray:
-    """``T_world_table`` (4, 4): a guess of the table top (z = up normal, origin on the surface), from up to
-    ``n_frames`` evenly spaced frames.
-
-    Objects are taken to rest upright on the table (object frame z up, origin at the base, as the sample's
-    meshes are): normal = mean object z axis, origin = mean object origin. Without a valid object pose: normal
-    = world -y (the ``RGBD_0`` camera held roughly level), origin 15 cm below the mean wrist. x = the world x
-    axis projected onto the table.
-    """
-    frames = np.unique(np.linspace(0, episode.n_frames - 1, min(n_frames, episode.n_frames)).astype(int))
-    z_axes, origins = [], []
-    for obj in episode.objects:
-        T, ok = obj.T_world_obj(frames), obj.valid(frames)
-        z_axes.append(T[ok, :3, 2])
-        origins.append(T[ok, :3, 3])
-    zs = np.concatenate(z_axes) if z_axes else np.zeros((0, 3))
-    if len(zs):
-        normal = zs.mean(axis=0)
-        origin = np.concatenate(origins).mean(axis=0)
-    else:
-        normal = np.array([0.0, -1.0, 0.0])
-        wrists = [h.handpose(frames)[:, :3] for h in episode.hands.values() if h.paths.handpose is not None]
-        w = np.concatenate(wrists) if wrists else np.zeros((0, 3))
-        w = w[np.isfinite(w).all(axis=1)]
-        origin = (w.mean(axis=0) if len(w) else np.array([0.0, 0.0, 1.0])) - 0.15 * normal
-    z = normal / np.linalg.norm(normal)
-    x = np.array([1.0, 0.0, 0.0]) - z[0] * z
-    if np.linalg.norm(x) < 1e-6:
-        x = np.array([0.0, 0.0, 1.0]) - z[2] * z
-    x /= np.linalg.norm(x)
-    return make_transform(np.stack([x, np.cross(z, x), z], axis=1), origin)
 
 
 def _pose(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

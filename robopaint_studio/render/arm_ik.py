@@ -41,6 +41,8 @@ class ArmIKParams:
     fps: float = 30.0
     velocity_limits: bool = True
     solver: str = "daqp"
+    #: extra starts tried for the first frame besides ``q0`` (deterministic, around the home posture)
+    n_seeds: int = 6
 
 
 @dataclass
@@ -119,6 +121,26 @@ def solve_arm_ik_frame(
     return q, dp, dr, bool(dp <= params.pos_tol_m and dr <= params.rot_tol_rad)
 
 
+def _seeds(scene: RobotScene, home: NDArray, n: int) -> list[NDArray]:
+    """``n`` deterministic starts around ``home`` (uniform in +-90 deg per joint, clipped to the limits)."""
+    rng = np.random.default_rng(0)
+    lo, hi = scene.ik_model.jnt_range[:, 0], scene.ik_model.jnt_range[:, 1]
+    return [np.clip(home + rng.uniform(-np.pi / 2, np.pi / 2, len(home)), lo, hi) for _ in range(n)]
+
+
+def _best_of(ik: ArmIK, T: NDArray, starts: list[NDArray], params: ArmIKParams) -> tuple[NDArray, float, float]:
+    """The lowest-error solution of a first-frame solve from each start (stops at the first that converges)."""
+    best: tuple[NDArray, float, float] | None = None
+    for start in starts:
+        q, dp, dr = ik.step(T, start, first=True)
+        if best is None or dp + 0.1 * dr < best[1] + 0.1 * best[2]:
+            best = (q, dp, dr)
+        if dp <= params.pos_tol_m and dr <= params.rot_tol_rad:
+            break
+    assert best is not None
+    return best
+
+
 def solve_arm_ik(
     scene: RobotScene, T_world_wrist: NDArray, *, q0: NDArray | None = None, params: ArmIKParams = ArmIKParams()
 ) -> ArmTrajectory:
@@ -130,13 +152,21 @@ def solve_arm_ik(
     ik = ArmIK(scene, params)
     q = np.zeros((n, scene.n_arm))
     pos_err, rot_err = np.full(n, np.inf), np.full(n, np.inf)
-    q_prev = scene.home() if q0 is None else np.asarray(q0, dtype=np.float64)
-    first = True
+    home = scene.home()
+    q_prev = home if q0 is None else np.asarray(q0, dtype=np.float64)
+    first, lost = True, False
     for t in range(n):
         if not np.isfinite(T_all[t]).all():
             q[t] = q_prev
             continue
-        q[t], pos_err[t], rot_err[t] = ik.step(T_all[t], q_prev, first=first)
+        if first:  # no previous solution: the best of several starts (IK from one start can stall at a limit)
+            starts = [q_prev, *_seeds(scene, home, params.n_seeds)]
+            q[t], pos_err[t], rot_err[t] = _best_of(ik, T_all[t], starts, params)
+        elif lost:  # the last frame was out of reach: re-acquire without the velocity limit, also from home
+            q[t], pos_err[t], rot_err[t] = _best_of(ik, T_all[t], [q_prev, home], params)
+        else:
+            q[t], pos_err[t], rot_err[t] = ik.step(T_all[t], q_prev, first=False)
         q_prev, first = q[t], False
+        lost = not (pos_err[t] <= params.pos_tol_m and rot_err[t] <= params.rot_tol_rad)
     reachable = (pos_err <= params.pos_tol_m) & (rot_err <= params.rot_tol_rad)
     return ArmTrajectory(q=q, pos_err_m=pos_err, rot_err_rad=rot_err, reachable=reachable)

@@ -1,0 +1,60 @@
+"""Where things are when the recording does not say: the table top, and a robot base that can reach the
+demonstration. Heuristics over the episode, each overridable by the caller (and in the GUI)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..episode.reader import Episode
+from ..geometry import make_transform
+
+__all__ = ["default_T_world_robotbase", "estimate_table_pose"]
+
+
+def estimate_table_pose(episode: Episode, *, n_frames: int = 10) -> np.ndarray:
+    """``T_world_table`` (4, 4): a guess of the table top (z = up normal, origin on the surface), from up to
+    ``n_frames`` evenly spaced frames.
+
+    Objects are taken to rest upright on the table (object frame z up, origin at the base, as the sample's
+    meshes are): normal = mean object z axis, origin = mean object origin. Without a valid object pose: normal
+    = world -y (the ``RGBD_0`` camera held roughly level), origin 15 cm below the mean wrist. x = the world x
+    axis projected onto the table.
+    """
+    frames = np.unique(np.linspace(0, episode.n_frames - 1, min(n_frames, episode.n_frames)).astype(int))
+    z_axes, origins = [], []
+    for obj in episode.objects:
+        T, ok = obj.T_world_obj(frames), obj.valid(frames)
+        z_axes.append(T[ok, :3, 2])
+        origins.append(T[ok, :3, 3])
+    zs = np.concatenate(z_axes) if z_axes else np.zeros((0, 3))
+    if len(zs):
+        normal = zs.mean(axis=0)
+        origin = np.concatenate(origins).mean(axis=0)
+    else:
+        normal = np.array([0.0, -1.0, 0.0])
+        wrists = [h.handpose(frames)[:, :3] for h in episode.hands.values() if h.paths.handpose is not None]
+        w = np.concatenate(wrists) if wrists else np.zeros((0, 3))
+        w = w[np.isfinite(w).all(axis=1)]
+        origin = (w.mean(axis=0) if len(w) else np.array([0.0, 0.0, 1.0])) - 0.15 * normal
+    z = normal / np.linalg.norm(normal)
+    x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([0.0, 0.0, 1.0]) - z[2] * z
+    x /= np.linalg.norm(x)
+    return make_transform(np.stack([x, np.cross(z, x), z], axis=1), origin)
+
+
+def default_T_world_robotbase(
+    T_world_table: np.ndarray, wrist_positions: np.ndarray, *, setback_m: float = 0.6
+) -> np.ndarray:
+    """``T_world_robotbase`` (4, 4): the base on the table top, z up (the table normal), ``setback_m`` metres
+    behind the wrists' mean position along the table's -x axis, x pointing at them: a UR5-sized arm (0.85 m
+    reach) then reaches the workspace. ``wrist_positions`` (n, 3) world metres (NaN rows ignored)."""
+    w = np.asarray(wrist_positions, dtype=np.float64).reshape(-1, 3)
+    w = w[np.isfinite(w).all(axis=1)]
+    R_table, origin = T_world_table[:3, :3], T_world_table[:3, 3]
+    z, x = R_table[:, 2], R_table[:, 0]
+    centre = w.mean(axis=0) if len(w) else origin
+    on_table = centre - np.dot(centre - origin, z) * z
+    base = on_table - setback_m * x
+    return make_transform(R_table, base)

@@ -1,0 +1,73 @@
+"""An episode replayed on the robot: the retargeted DexH13 on the arm, the arm solved by IK to the
+retargeted wrist at every frame, the objects at their recorded poses.
+
+    scene    = RobotScene.build(objects=object_meshes(models), table=(T_world_table, size),
+                                T_robotbase_world=M)
+    playback = RobotPlayback.solve(scene, episode, solution["right"])     # arm IK over the episode
+    playback.set_frame(i)                                                 # pose the MuJoCo model
+
+Frames: everything in the DF-2 world (the robot scene's MuJoCo world is the DF-2 world; the arm base is at
+``inv(M)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..episode.reader import Episode
+from .arm_ik import ArmIKParams, ArmTrajectory, solve_arm_ik
+from .robot import RobotScene
+
+__all__ = ["RobotPlayback", "object_meshes"]
+
+
+def object_meshes(models: Any) -> dict[str, Path]:
+    """``{track name: mesh file}`` of an :class:`~robopaint_studio.overlay.frame_geometry.OverlayModels`."""
+    return {name: Path(m.path) for name, m in models.object_meshes.items() if m is not None}
+
+
+@dataclass
+class RobotPlayback:
+    """One hand's retargeted episode on ``scene``: ``q_hand`` (n, 16) DexH13 joints, ``arm`` the IK result
+    (``q`` (n, n_arm), errors, ``reachable``), ``T_world_objects`` {name: (n, 4, 4)} and ``objects_valid``
+    {name: (n,)}."""
+
+    scene: RobotScene
+    q_hand: np.ndarray
+    T_world_wrist: np.ndarray
+    arm: ArmTrajectory
+    T_world_objects: dict[str, np.ndarray]
+    objects_valid: dict[str, np.ndarray]
+
+    @classmethod
+    def solve(
+        cls,
+        scene: RobotScene,
+        episode: Episode,
+        hand_solution: Any,
+        *,
+        params: ArmIKParams | None = None,
+    ) -> RobotPlayback:
+        """Arm IK over every frame of ``hand_solution`` (an ``EpisodeSolution``: ``q`` (n, 16) and robot
+        ``T_world_wrist`` (n, 4, 4)); object poses read once (n x 4 x 4 per track)."""
+        q_hand = np.asarray(hand_solution.q, dtype=np.float64)
+        T = np.asarray(hand_solution.T_world_wrist, dtype=np.float64)
+        arm = solve_arm_ik(scene, T, params=params or ArmIKParams())
+        poses, valid = {}, {}
+        for obj in episode.objects:
+            if obj.name in scene.object_names:
+                poses[obj.name], valid[obj.name] = obj.pose_and_valid(slice(None))
+        return cls(scene, q_hand, T, arm, poses, valid)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.q_hand)
+
+    def set_frame(self, i: int) -> None:
+        """Pose the scene's model at frame ``i`` (an invalid object pose keeps the object where it was)."""
+        objects = {n: T[i] for n, T in self.T_world_objects.items() if self.objects_valid[n][i]}
+        self.scene.set_state(q_arm=self.arm.q[i], q_hand=self.q_hand[i], T_world_objects=objects)
