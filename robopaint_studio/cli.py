@@ -5,6 +5,8 @@
                                           the review workstation (viser) on a folder of episodes
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
+    robopaint-studio log EPISODE -o OUT.rrd [--spawn] [--retarget]
+                                          log the episode to Rerun
     robopaint-studio retarget EPISODE -o OUT_dh13.hdf5 [--preset NAME] [--set key=value ...]
                      [--hand-urdf PATH] [--glove-urdf PATH] [--link-cameras]
                                           retarget both hands to the DexH13 and write DF-2R
@@ -131,6 +133,23 @@ def _cmd_retarget(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_log(args: argparse.Namespace) -> int:
+    from .logging import log_episode
+
+    if args.out is None and not args.spawn:
+        raise UsageError("give -o OUT.rrd, --spawn, or both")
+    if args.out is not None and args.out.suffix != ".rrd":
+        raise UsageError(f"{args.out}: the output must be a .rrd file")
+    bar = ProgressBar()
+    solution = "solve" if args.retarget else None
+    out = log_episode(args.episode, args.out, spawn=args.spawn, solution=solution,
+                      overlays=not args.no_overlays, progress=lambda d, n: bar("logging", d, n))  # fmt: skip
+    bar.finish()
+    if out is not None:
+        print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
 def _limit_malloc_arenas(n: int = 2) -> None:
     """Ask glibc for at most ``n`` malloc arenas (before any thread starts): the server's threads (viser,
     renderer, camera decoders, proxy builders, solver) would each grow an arena of their own and keep it,
@@ -199,6 +218,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hand-urdf", type=Path, action="append", default=None, help="another DexH13 URDF")
     p.add_argument("--glove-urdf", type=Path, action="append", default=None, help="another glove URDF")
     p.set_defaults(func=_cmd_serve)
+
+    p = sub.add_parser("log", help="log an episode to Rerun (.rrd file and/or a spawned viewer)")
+    p.add_argument("episode", type=Path)
+    p.add_argument("-o", "--out", type=Path, default=None, help="the .rrd file to write")
+    p.add_argument("--spawn", action="store_true", help="stream to a Rerun viewer started for it")
+    p.add_argument("--retarget", action="store_true", help="also solve and log the DexH13 and its losses")
+    p.add_argument("--no-overlays", action="store_true", help="skip the 2D overlays on the camera images")
+    p.set_defaults(func=_cmd_log)
 
     p = sub.add_parser("retarget", help="retarget an episode's hands to the DexH13 and write DF-2R")
     p.add_argument("episode", type=Path, help="a DF-2 episode (*_glove.hdf5)")

@@ -205,3 +205,14 @@ def test_solve_logs_dexh13_and_losses(sample, tmp_path):
         assert "SeriesLines:names" in rb.static[f"/series/retarget/{side}/losses"]
         links = [e for e in rb.entities if e.startswith(f"/world/dexh13/{side}/links/")]
         assert links and all(rb.rows[e] == n for e in links)
+
+
+def test_log_command_writes_the_recording(sample, tmp_path):
+    from robopaint_studio.cli import main
+
+    out = tmp_path / "cli.rrd"
+    assert main(["log", str(sample), "-o", str(out), "--no-overlays"]) == 0
+    assert out.stat().st_size > 100_000
+    assert main(["log", str(sample), "-o", str(tmp_path / "x.mp4")]) == 2
+    assert main(["log", str(sample)]) == 2
+    assert not (tmp_path / "x.mp4").exists()

@@ -426,6 +426,19 @@ class Studio:
                 forces[side] = {name: pad.total for name, pad in hand.tactile().items()}
         return PlotSeries(handle.params_hash, t, tips, contact, forces)
 
+    # -- exports --------------------------------------------------------------------------------------
+    def write_rerun(self, *, progress: Callable[[int, int], Any] | None = None) -> Path:
+        """The open episode as a Rerun recording ``FOLDER/.robopaint/rerun/<stem>.rrd`` (written atomically),
+        with the DexH13 of the current parameters when the episode has been solved with them."""
+        from ..logging import log_episode
+
+        ep = self._require()
+        out = self.folder / ".robopaint" / "rerun" / f"{ep.path.stem}.rrd"
+        solved = ep.session.cached(self.params)
+        result = log_episode(ep.path, out, solution=solved, progress=progress)
+        assert result is not None
+        return result
+
     # -- presets --------------------------------------------------------------------------------------
     def load_preset(self, name: str) -> dict[str, FrameSolution]:
         return self.set_params(load_preset(name))

@@ -15,6 +15,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,8 @@ class Workstation:
         self.errors: list[str] = []
         #: seconds from the last parameter edit to the updated hand in the 3D scene
         self.edit_latency = 0.0
+        #: the last Rerun recording written from the GUI
+        self.last_rerun: Path | None = None
         self._editing_fields = False
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
@@ -109,6 +112,28 @@ class Workstation:
                     n.remove()
 
         t = threading.Thread(target=work, name="open-episode", daemon=True)
+        t.start()
+        return t
+
+    def write_rerun_async(self, *, client: viser.ClientHandle | None = None) -> threading.Thread:
+        """Write the open episode's Rerun recording in a worker thread, with a progress notification."""
+        targets = [client] if client is not None else list(self.server.get_clients().values())
+        notes = [c.add_notification("Writing Rerun recording", "", loading=True, with_close_button=False)
+                 for c in targets]  # fmt: skip
+
+        def work() -> None:
+            try:
+                path = self.studio.write_rerun()
+            except Exception as exc:  # noqa: BLE001 - shown to the user, the server keeps running
+                self._report(exc)
+                for n in notes:
+                    n.remove()
+                return
+            self.last_rerun = path
+            for n in notes:
+                n.title, n.body, n.loading, n.with_close_button = "Rerun recording written", str(path), False, True
+
+        t = threading.Thread(target=work, name="rerun-log", daemon=True)
         t.start()
         return t
 

@@ -21,6 +21,7 @@ class EpisodeHandles:
     episode: viser.GuiDropdownHandle[str]
     open: viser.GuiButtonHandle
     refresh: viser.GuiButtonHandle
+    rerun: viser.GuiButtonHandle
     table: viser.GuiMarkdownHandle
 
 
@@ -50,12 +51,14 @@ def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
     episode = gui.add_dropdown("Episode", ("(none)",), initial_value="(none)")
     open_ = gui.add_button("Open episode")
     refresh = gui.add_button("Rescan folder")
+    rerun = gui.add_button("Write Rerun recording (.rrd)")
     table = gui.add_markdown("")
-    h = EpisodeHandles(status_filter, episode, open_, refresh, table)
+    h = EpisodeHandles(status_filter, episode, open_, refresh, rerun, table)
 
     status_filter.on_update(lambda _: ws.refresh_episode_list())
     open_.on_click(lambda event: ws.open_episode_async(episode.value, client=event.client))
     refresh.on_click(lambda _: ws.rescan())
+    rerun.on_click(lambda event: ws.write_rerun_async(client=event.client))
     return h
 
 
