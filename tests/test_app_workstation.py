@@ -209,3 +209,30 @@ def test_the_rerun_button_writes_the_recording(served) -> None:
     thread.join(120)
     assert ws.last_rerun is not None and ws.last_rerun.suffix == ".rrd" and ws.last_rerun.stat().st_size > 100_000
     assert ws.last_rerun.is_relative_to(ws.studio.folder / ".robopaint")
+
+
+def test_the_robot_replays_the_episode_and_its_base_moves(served) -> None:
+    from robopaint_studio.review.sidecar import EpisodeSidecar
+
+    ws = served.workstation
+    studio = ws.studio
+    wait_for(lambda: studio.robot is not None and ws.robot_view is not None, timeout=120, what="the arm IK")
+    pb = studio.robot
+    assert pb.n_frames == studio.current.n_frames and pb.arm.reachable.mean() > 0.8
+    assert "frames out of reach" in ws.robot.reach.content
+    # scrubbing poses the arm in 3D from MuJoCo's kinematics
+    ws.timeline.frame.value = 100
+    assert ws.flush(30)
+    g = ws.robot_view.geoms[0]
+    np.testing.assert_allclose(np.asarray(ws.robot_view.handles[0].position), pb.scene.data.geom_xpos[g], atol=1e-6)
+    # move the base 10 cm along x: saved in the sidecar, the arm re-solved on the new scene
+    T = pb.scene.T_world_robotbase.copy()
+    T[0, 3] += 0.1
+    ws.set_robot_base(T).join(120)
+    assert studio.robot is not pb and np.allclose(studio.robot.scene.T_world_robotbase, T)
+    np.testing.assert_allclose(EpisodeSidecar.load(studio.current.path).T_world_robotbase, T)
+    wait_for(lambda: ws.robot_view.scene is studio.robot.scene, what="the robot view on the new scene")
+    # next out-of-reach frame (if any) lands on an unreachable one
+    ws.robot.next_unreachable.value = True
+    bad = ~studio.robot.arm.reachable
+    assert (not bad.any()) or bad[studio.frame]

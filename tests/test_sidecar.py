@@ -226,3 +226,26 @@ def test_killed_during_save_keeps_old_file(tmp_path: Path) -> None:
     assert proc.returncode == -9, proc.stderr
     assert sc.path.read_bytes() == before
     assert [v.name for v in EpisodeSidecar.load(episode).views] == ["overhead", "side"]
+
+
+def test_robot_base_round_trips_and_is_checked(tmp_path):
+    import numpy as np
+    import pytest
+
+    from robopaint_studio.review.sidecar import EpisodeSidecar, SidecarError
+
+    episode = tmp_path / "ep_glove.hdf5"
+    episode.write_bytes(b"")
+    sidecar = EpisodeSidecar.load(episode)
+    T = np.eye(4)
+    T[:3, 3] = [0.1, -0.2, 0.9]
+    sidecar.set_robot_base(T)
+    sidecar.save()
+    again = EpisodeSidecar.load(episode)
+    np.testing.assert_allclose(again.T_world_robotbase, T)
+    assert not again.is_empty
+    with pytest.raises(SidecarError, match="T_world_robotbase"):
+        again.set_robot_base(np.full((4, 4), 2.0))
+    again.set_robot_base(None)
+    again.save()
+    assert EpisodeSidecar.load(episode).T_world_robotbase is None

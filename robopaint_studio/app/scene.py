@@ -337,6 +337,11 @@ class EpisodeScene:
                 handle = self.frustums[cam.name]
                 handle.position, handle.wxyz, handle.visible = pos, wxyz, True
 
+    def set_robot_base(self, T_world_robotbase: np.ndarray) -> None:
+        """Move the robot-base frame (4, 4: robot base -> DF-2 world)."""
+        self.T_world_robotbase = np.asarray(T_world_robotbase, dtype=np.float64)
+        self.robot_base_frame.position, self.robot_base_frame.wxyz = _pose(self.T_world_robotbase)
+
     def set_camera_poses(self, views: Mapping[str, CameraView]) -> None:
         """Pose the frustums from ``{camera name: CameraView}`` (edited poses included); names that are not
         episode cameras are virtual views: their frustums are added, and removed once no longer listed."""

@@ -26,6 +26,7 @@ import numpy as np
 from ..episode import open_episode
 from ..episode.catalog import EpisodeEntry, resolve_inside, scan_folder
 from ..episode.reader import Episode
+from ..geometry import invert_transform
 from ..overlay.compose import (
     OverlayLayers,
     camera_view,
@@ -35,6 +36,9 @@ from ..overlay.compose import (
 )
 from ..overlay.draw import CameraView
 from ..overlay.frame_geometry import FrameGeometry, OverlayModels, frame_geometry
+from ..render.placement import default_T_world_robotbase, estimate_table_pose
+from ..render.playback import RobotPlayback, object_meshes
+from ..render.robot import RobotScene
 from ..retarget.jobs import RetargetSession, SolveHandle
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import evaluate_hand
@@ -45,6 +49,9 @@ from ..review.store import STATUSES, EpisodeReview, ReviewStore
 
 __all__ = ["CameraInfo", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
 
+#: the robot scene's table box (x, y, thickness) in metres, its top at the estimated table pose
+TABLE_SIZE = (1.2, 0.8, 0.05)
+
 StudioEvent = Literal[
     "catalog",  # the folder listing changed: payload None
     "episode",  # an episode was opened: payload LoadedEpisode
@@ -53,6 +60,7 @@ StudioEvent = Literal[
     "series",  # per-frame plot series ready: payload PlotSeries
     "review",  # the open episode's review changed: payload EpisodeReview
     "cameras",  # camera poses or the view set changed: payload None
+    "robot",  # the robot replay (arm IK over the episode) is ready: payload RobotPlayback
 ]
 
 
@@ -82,6 +90,8 @@ class LoadedEpisode:
     objects: tuple[str, ...]
     preset: str
     seconds: float
+    #: ``T_world_table`` estimated from the objects, on first use
+    table: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -154,6 +164,11 @@ class Studio:
         self.series: PlotSeries | None = None
         self._job: SolveHandle | None = None
         self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="camera-image")
+        #: the arm the hand is mounted on (a name in ``render.robot.ARMS`` or a URDF path)
+        self.arm: str = "ur5"
+        #: the episode replayed on the robot for the current parameters (None until solved)
+        self.robot: RobotPlayback | None = None
+        self._robot_scenes: dict[tuple, RobotScene] = {}
 
     # -- events ---------------------------------------------------------------------------------------
     def on(self, event: StudioEvent, fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
@@ -219,6 +234,7 @@ class Studio:
             self.frame = 0
             self.params = load_preset(preset)
             self.series = None
+            self.robot = None
             shown = [c.name for c in self.cameras() if c.has_video]
             self.cameras_shown = shown[:4]
         if previous is not None:
@@ -400,6 +416,7 @@ class Studio:
                     if self.current is ep and self.params == params:
                         self.series = series
                 self._emit("series", series)
+                self.solve_robot(handle.result)
 
         with self._lock:
             self._cancel_job()
@@ -425,6 +442,72 @@ class Studio:
             if hand.tactile_layout is not None:
                 forces[side] = {name: pad.total for name, pad in hand.tactile().items()}
         return PlotSeries(handle.params_hash, t, tips, contact, forces)
+
+    # -- the robot ------------------------------------------------------------------------------------
+    def robot_side(self) -> str:
+        ep = self._require()
+        return "right" if "right" in ep.session.sides else ep.session.sides[0]
+
+    def T_world_robotbase(self, solution: dict[str, Any] | None = None) -> np.ndarray:
+        """Where the robot stands: the sidecar's placement, else the default behind the demonstration."""
+        ep = self._require()
+        if ep.sidecar.T_world_robotbase is not None:
+            return np.asarray(ep.sidecar.T_world_robotbase)
+        side = self.robot_side()
+        sol = (solution or {}).get(side)
+        wrists = sol.T_world_wrist[:, :3, 3] if sol is not None else ep.session.inputs[side].T_world_wrist[:, :3, 3]
+        return default_T_world_robotbase(self.table_pose(), wrists)
+
+    def table_pose(self) -> np.ndarray:
+        ep = self._require()
+        if ep.table is None:
+            ep.table = estimate_table_pose(ep.episode)
+        return ep.table
+
+    def robot_scene(self, T_world_robotbase: np.ndarray) -> RobotScene:
+        """The MuJoCo robot scene (arm + DexH13 + objects + table) for this base placement (cached)."""
+        ep = self._require()
+        key = (ep.relative, str(self.arm), self.robot_side(), np.round(T_world_robotbase, 9).tobytes())
+        scene = self._robot_scenes.get(key)
+        if scene is None:
+            hand = ep.session.hand_urdfs.get(self.robot_side())
+            scene = RobotScene.build(
+                arm=self.arm, hand_side=self.robot_side(), hand_urdf=None if hand in (None, "bundled") else hand,
+                T_robotbase_world=invert_transform(T_world_robotbase), objects=object_meshes(ep.models),
+                table=(self.table_pose(), TABLE_SIZE),
+            )  # fmt: skip
+            self._robot_scenes = {key: scene}  # one at a time: a model holds its meshes
+        return scene
+
+    def solve_robot(self, solution: dict[str, Any] | None = None) -> RobotPlayback | None:
+        """Arm IK over the episode for the complete solution of the current parameters (default: the cached
+        one); emits ``robot``. None when the episode is not solved yet."""
+        ep = self._require()
+        solution = solution if solution is not None else ep.session.cached(self.params)
+        side = self.robot_side()
+        if not solution or side not in solution:
+            return None
+        scene = self.robot_scene(self.T_world_robotbase(solution))
+        playback = RobotPlayback.solve(scene, ep.episode, solution[side])
+        with self._lock:
+            if self.current is not ep:
+                return None
+            self.robot = playback
+        self._emit("robot", playback)
+        return playback
+
+    def set_robot_base(self, T_world_robotbase: np.ndarray | None) -> RobotPlayback | None:
+        """Place the robot (None: the default placement), saved in the sidecar; the arm is re-solved."""
+        ep = self._require()
+        with self._lock:
+            ep.sidecar.set_robot_base(T_world_robotbase)
+            ep.sidecar.save()
+        return self.solve_robot()
+
+    def set_arm(self, arm: str) -> RobotPlayback | None:
+        with self._lock:
+            self.arm = arm
+        return self.solve_robot()
 
     # -- exports --------------------------------------------------------------------------------------
     def write_rerun(self, *, progress: Callable[[int, int], Any] | None = None) -> Path:

@@ -24,12 +24,14 @@ import viser
 from ..overlay.compose import OverlayLayers
 from ..overlay.frame_geometry import frame_geometry, with_solution
 from ..retarget.params import RetargetParams
-from .panels.cameras import CameraHandles, build_cameras, fill_pose_fields, fill_shown
+from .panels.cameras import CameraHandles, build_cameras, fill_pose_fields, fill_shown, show_pose
 from .panels.episodes import EpisodeHandles, build_episodes, fill_episodes
 from .panels.review import ReviewHandles, build_review, fill_review
+from .panels.robot import RobotHandles, build_robot, fill_reach, unreachable_ranges
 from .panels.timeline import Player, TimelineHandles, build_timeline
 from .panels.tuning import TuningHandles, build_tuning, fill_fields, fill_plots, params_from_fields
 from .renderer import LatestWorker
+from .robot_view import RobotView
 from .scene import EpisodeScene
 from .studio import FrameView, LoadedEpisode, Studio
 
@@ -57,6 +59,8 @@ class Workstation:
         self._editing_fields = False
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
+        self._base_gizmo: viser.TransformControlsHandle | None = None
+        self.robot_view: RobotView | None = None
         self._opening = threading.Lock()
         self._image_handles: dict[str, viser.GuiImageHandle] = {}
         self.renderer = LatestWorker(self._render, name="frame-render", on_error=self._report)
@@ -73,19 +77,23 @@ class Workstation:
             self.tuning: TuningHandles = build_tuning(gui, self)
         with tabs.add_tab("Cameras"):
             self.cameras: CameraHandles = build_cameras(gui, self)
+        with tabs.add_tab("Robot"):
+            self.robot: RobotHandles = build_robot(gui, self)
         self.views_panel = gui.add_panel()
         with self.views_panel.add_tab("Timeline"):
             self.timeline: TimelineHandles = build_timeline(gui, self)
             self.views_folder = gui.add_folder("Camera views")
         self.views_panel.dock_left()
 
-        studio.on("episode", self._on_episode)
-        studio.on("solve_progress", self._on_progress)
-        studio.on("solved", self._on_solved)
-        studio.on("series", lambda series: fill_plots(self.tuning, series, studio.frame))
-        studio.on("review", lambda review: self._refresh_review())
-        studio.on("cameras", lambda _: self._on_cameras())
-        studio.on("catalog", lambda _: fill_episodes(self.episodes, self))
+        guard = self._guarded
+        studio.on("episode", guard(self._on_episode))
+        studio.on("solve_progress", guard(self._on_progress))
+        studio.on("solved", guard(self._on_solved))
+        studio.on("series", guard(lambda series: fill_plots(self.tuning, series, studio.frame)))
+        studio.on("review", guard(lambda review: self._refresh_review()))
+        studio.on("cameras", guard(lambda _: self._on_cameras()))
+        studio.on("robot", guard(self._on_robot))
+        studio.on("catalog", guard(lambda _: fill_episodes(self.episodes, self)))
         #: set once the folder listing is in the episode browser (it is scanned in the background)
         self.catalog_ready = threading.Event()
         threading.Thread(target=self._scan_catalog, name="catalog", daemon=True).start()
@@ -156,6 +164,11 @@ class Workstation:
         with self.server.atomic():
             if self.scene is not None:
                 self.scene.remove()
+            if self.robot_view is not None:
+                self.robot_view.remove()
+                self.robot_view = None
+            self.robot.reach.content = "The arm is solved once the episode is retargeted."
+            self.timeline.frame.marks = None
             self.scene = EpisodeScene(self.server, episode=ep.episode, models=ep.models)
             self._aim_viewports(self.scene.T_world_table)
             t = self.timeline
@@ -225,9 +238,13 @@ class Workstation:
             return
         view = self.studio.frame_view(frame)
         ep = self.studio.current
+        playback, robot_view = self.studio.robot, self.robot_view
         with self.server.atomic():
             self._show_images(view.images)
             self.scene.update(view.geometry, camera_images=view.images)
+            if playback is not None and robot_view is not None and robot_view.scene is playback.scene:
+                playback.set_frame(frame)
+                robot_view.update()
             t = (ep.episode.timestamps_us[frame] - ep.episode.timestamps_us[0]) * 1e-6
             self.timeline.time_label.content = f"t = {t:.2f} s / {ep.episode.duration_s:.2f} s, frame {frame}"
         self.last_view = view
@@ -347,6 +364,69 @@ class Workstation:
         self.scene.set_camera_poses({c.name: c.view for c in cameras})
         self.renderer.submit(self.studio.frame)
 
+    # -- the robot ------------------------------------------------------------------------------------
+    def _on_robot(self, playback: Any) -> None:
+        """A new arm solution: (re)build the robot's meshes when its model changed, show the reach."""
+        with self.server.atomic():
+            if self.robot_view is None or self.robot_view.scene is not playback.scene:
+                if self.robot_view is not None:
+                    self.robot_view.remove()
+                self.robot_view = RobotView(self.server, playback.scene)
+                self.robot_view.visible = bool(self.robot.show.value)
+            fill_reach(self.robot, playback)
+            self.timeline.frame.marks = tuple(float(a) for a, _ in unreachable_ranges(playback.arm.reachable)[:50])
+            show_pose(self.robot.position, self.robot.rpy_deg, playback.scene.T_world_robotbase)
+            if self.scene is not None:
+                self.scene.set_robot_base(playback.scene.T_world_robotbase)
+        if self._base_gizmo is not None:
+            self.show_base_gizmo(True)
+        self.renderer.submit(self.studio.frame)
+
+    def show_robot(self, on: bool) -> None:
+        if self.robot_view is not None:
+            self.robot_view.visible = on
+
+    def set_arm(self, arm: str) -> None:
+        threading.Thread(target=lambda: self.act(lambda s: s.set_arm(arm)), name="arm-ik", daemon=True).start()
+
+    def set_robot_base(self, T_world_robotbase: np.ndarray | None) -> threading.Thread:
+        """Move the robot base (None: default placement); the arm IK is re-solved in a worker thread."""
+        t = threading.Thread(
+            target=lambda: self.act(lambda s: s.set_robot_base(T_world_robotbase)), name="arm-ik", daemon=True
+        )
+        t.start()
+        return t
+
+    def show_base_gizmo(self, on: bool) -> None:
+        """A transform gizmo on the robot base; releasing it places the robot there (and re-solves the arm)."""
+        if self._base_gizmo is not None:
+            self._base_gizmo.remove()
+            self._base_gizmo = None
+        playback = self.studio.robot
+        if not on or playback is None:
+            return
+        from ..geometry import matrix_to_pose7_wxyz, pose7_wxyz_to_matrix
+
+        pose = matrix_to_pose7_wxyz(playback.scene.T_world_robotbase[None])[0]
+        gizmo = self.server.scene.add_transform_controls(
+            "/robot_base_gizmo", scale=0.3, position=tuple(pose[:3]), wxyz=tuple(pose[3:])
+        )
+
+        @gizmo.on_drag_end
+        def _(_: Any) -> None:
+            self.set_robot_base(pose7_wxyz_to_matrix(np.concatenate([gizmo.position, gizmo.wxyz])[None])[0])
+
+        self._base_gizmo = gizmo
+
+    def jump_next_unreachable(self) -> None:
+        playback = self.studio.robot
+        if playback is None:
+            return
+        bad = np.flatnonzero(~playback.arm.reachable)
+        if len(bad):
+            later = bad[bad > self.studio.frame]
+            self.set_frame(int(later[0] if len(later) else bad[0]))
+
     # -- retargeting ----------------------------------------------------------------------------------
     def on_param_edit(self, name: str) -> None:
         """A field changed: re-solve this frame now and the episode in the background."""
@@ -439,6 +519,18 @@ class Workstation:
         except Exception as exc:  # noqa: BLE001 - the server keeps running
             self._report(exc)
             return None
+
+    def _guarded(self, fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
+        """``fn`` for a studio event: an exception is reported to the user instead of lost in a worker."""
+
+        def run(payload: Any) -> Any:
+            try:
+                return fn(payload)
+            except Exception as exc:  # noqa: BLE001 - the server keeps running
+                self._report(exc)
+                return None
+
+        return run
 
     def _report(self, exc: BaseException) -> None:
         text = f"{type(exc).__name__}: {exc}"

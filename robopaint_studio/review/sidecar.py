@@ -207,6 +207,9 @@ class EpisodeSidecar:
     extrinsics_convention: str | None = None
     camera_poses: dict[str, np.ndarray] = field(default_factory=dict)
     views: list[VirtualView] = field(default_factory=list)
+    #: where the robot stands: ``T_world_robotbase`` (4x4, robot base -> DF-2 world; the issue's M is its
+    #: inverse), None: the default placement
+    T_world_robotbase: np.ndarray | None = None
 
     # -- files -------------------------------------------------------------------------------------------
     @classmethod
@@ -247,6 +250,9 @@ class EpisodeSidecar:
             path=path,
             extrinsics_convention=_convention(data.get("extrinsics_convention"), file, "extrinsics_convention"),
         )
+        base = data.get("T_world_robotbase")
+        if base is not None:
+            sidecar.T_world_robotbase = check_rigid(base, file=file, key="T_world_robotbase")
         poses = data.get("camera_poses", {})
         if not isinstance(poses, dict):
             raise SidecarError(file, "camera_poses", "an object {camera name: {T_world_cam: 4x4}}", _short(poses))
@@ -274,6 +280,9 @@ class EpisodeSidecar:
                 for name, T in sorted(self.camera_poses.items())
             },
             "virtual_views": [v.to_json() for v in self.views],
+            "T_world_robotbase": None
+            if self.T_world_robotbase is None
+            else np.asarray(self.T_world_robotbase, dtype=np.float64).tolist(),
         }
 
     def save(self) -> None:
@@ -285,7 +294,20 @@ class EpisodeSidecar:
 
     @property
     def is_empty(self) -> bool:
-        return self.extrinsics_convention is None and not self.camera_poses and not self.views
+        return (
+            self.extrinsics_convention is None
+            and not self.camera_poses
+            and not self.views
+            and self.T_world_robotbase is None
+        )
+
+    def set_robot_base(self, T_world_robotbase: np.ndarray | None) -> None:
+        """Place the robot base (rigid 4x4 robot base -> world, metres); None: the default placement."""
+        self.T_world_robotbase = (
+            None
+            if T_world_robotbase is None
+            else check_rigid(T_world_robotbase, file=str(self.path), key="T_world_robotbase")
+        )
 
     # -- edits -------------------------------------------------------------------------------------------
     def set_extrinsics_convention(self, convention: str | None) -> None:

@@ -88,18 +88,27 @@ def layers_from(boxes: dict[str, viser.GuiCheckboxHandle]) -> OverlayLayers:
     return OverlayLayers(**{n: bool(b.value) for n, b in boxes.items() if n in known})
 
 
-def pose_from_fields(h: CameraHandles) -> np.ndarray:
-    """``T_world_cam`` (4, 4) from the position (m) and roll/pitch/yaw (deg, extrinsic xyz) fields."""
+def pose_fields_matrix(position: tuple[float, ...], rpy_deg: tuple[float, ...]) -> np.ndarray:
+    """4x4 from a position (m) and roll/pitch/yaw (deg, extrinsic xyz) as the pose fields show them."""
     T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("xyz", np.asarray(h.rpy_deg.value), degrees=True).as_matrix()
-    T[:3, 3] = np.asarray(h.position.value)
+    T[:3, :3] = Rotation.from_euler("xyz", np.asarray(rpy_deg), degrees=True).as_matrix()
+    T[:3, 3] = np.asarray(position)
     return T
 
 
+def show_pose(position: viser.GuiVector3Handle, rpy_deg: viser.GuiVector3Handle, T: np.ndarray) -> None:
+    """Show a 4x4 in a pair of pose fields (the inverse of :func:`pose_fields_matrix`)."""
+    position.value = tuple(float(v) for v in T[:3, 3])
+    rpy_deg.value = tuple(float(v) for v in Rotation.from_matrix(T[:3, :3]).as_euler("xyz", degrees=True))
+
+
+def pose_from_fields(h: CameraHandles) -> np.ndarray:
+    """``T_world_cam`` (4, 4) from the camera panel's pose fields."""
+    return pose_fields_matrix(h.position.value, h.rpy_deg.value)
+
+
 def fill_pose_fields(h: CameraHandles, T_world_cam: np.ndarray) -> None:
-    h.position.value = tuple(float(v) for v in T_world_cam[:3, 3])
-    rpy = Rotation.from_matrix(T_world_cam[:3, :3]).as_euler("xyz", degrees=True)
-    h.rpy_deg.value = tuple(float(v) for v in rpy)
+    show_pose(h.position, h.rpy_deg, T_world_cam)
 
 
 def fill_shown(gui: viser.GuiApi, h: CameraHandles, ws: Workstation) -> None:

@@ -1,0 +1,74 @@
+"""The robot: which arm, where its base stands (numeric fields or a gizmo; saved in the episode's sidecar),
+and the frames the arm cannot reach."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import viser
+
+from ...render.robot import ARMS
+from .cameras import pose_fields_matrix
+
+if TYPE_CHECKING:
+    from ...render.playback import RobotPlayback
+    from ..workstation import Workstation
+
+
+@dataclass
+class RobotHandles:
+    show: viser.GuiCheckboxHandle
+    arm: viser.GuiDropdownHandle[str]
+    position: viser.GuiVector3Handle
+    rpy_deg: viser.GuiVector3Handle
+    apply: viser.GuiButtonHandle
+    gizmo: viser.GuiCheckboxHandle
+    default: viser.GuiButtonHandle
+    reach: viser.GuiMarkdownHandle
+    next_unreachable: viser.GuiButtonHandle
+
+
+def build_robot(gui: viser.GuiApi, ws: Workstation) -> RobotHandles:
+    show = gui.add_checkbox("Show robot", initial_value=True)
+    arm = gui.add_dropdown("Arm", tuple(ARMS), initial_value="ur5")
+    position = gui.add_vector3("Base position (m)", initial_value=(0.0, 0.0, 0.0), step=0.001)
+    rpy = gui.add_vector3("Base roll/pitch/yaw (deg)", initial_value=(0.0, 0.0, 0.0), step=0.1)
+    apply = gui.add_button("Apply base")
+    gizmo = gui.add_checkbox("Gizmo on robot base", initial_value=False)
+    default = gui.add_button("Default placement")
+    reach = gui.add_markdown("The arm is solved once the episode is retargeted.")
+    next_unreachable = gui.add_button("Next out-of-reach frame")
+    h = RobotHandles(show, arm, position, rpy, apply, gizmo, default, reach, next_unreachable)
+    show.on_update(lambda _: ws.show_robot(show.value))
+    arm.on_update(lambda _: ws.set_arm(arm.value))
+    apply.on_click(lambda _: ws.set_robot_base(pose_fields_matrix(position.value, rpy.value)))
+    gizmo.on_update(lambda _: ws.show_base_gizmo(gizmo.value))
+    default.on_click(lambda _: ws.set_robot_base(None))
+    next_unreachable.on_click(lambda _: ws.jump_next_unreachable())
+    return h
+
+
+def unreachable_ranges(reachable: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) frame of every run of ``False`` in ``reachable`` (n,) bool."""
+    bad = np.flatnonzero(~np.asarray(reachable, dtype=bool))
+    if not len(bad):
+        return []
+    breaks = np.flatnonzero(np.diff(bad) > 1)
+    starts = np.concatenate([[bad[0]], bad[breaks + 1]])
+    ends = np.concatenate([bad[breaks], [bad[-1]]])
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def fill_reach(h: RobotHandles, playback: RobotPlayback) -> None:
+    arm = playback.arm
+    n = len(arm.reachable)
+    ranges = unreachable_ranges(arm.reachable)
+    ok = arm.reachable
+    err = f"median wrist error {np.median(arm.pos_err_m[ok]) * 1000:.2f} mm" if ok.any() else "no frame reached"
+    text = f"**{int((~ok).sum())} of {n} frames out of reach** ({err})"
+    if ranges:
+        shown = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in ranges[:12])
+        text += f"  \nout of reach: {shown}{' ...' if len(ranges) > 12 else ''}"
+    h.reach.content = text
