@@ -1,10 +1,10 @@
 """Per-camera rendering of the sample scene with MuJoCo (EGL), with each camera's exact intrinsics and distortion.
 
-The MuJoCo model is authored in the rig's room frame (z up). Every camera is rendered as an ideal pinhole with
-the same focal lengths as the real one on a slightly larger canvas, then warped with ``cv2.remap`` into the
-distorted image: for each output pixel the map holds the undistorted (pinhole) pixel that OpenCV's distortion
-model sends there. Hence ``geometry.project_points(p, T_world_cam=cam.T_world_cam, K=cam.K, dist=cam.dist)``
-lands on the pixel where the point was drawn, and the depth image holds the camera-frame z (metres).
+The MuJoCo model is authored in the rig's room frame (z up). Cameras are rendered by
+:class:`robopaint_studio.render.camera.CameraRenderer` (an ideal pinhole with the real focal lengths on a slightly
+larger canvas, warped with ``cv2.remap`` into the distorted image), posed in the room frame. Hence
+``geometry.project_points(p, T_world_cam=cam.T_world_cam, K=cam.K, dist=cam.dist)`` lands on the pixel where the
+point was drawn, and the depth image holds the camera-frame z (metres).
 
 Set ``MUJOCO_GL=egl`` (or osmesa) before importing mujoco on a headless machine; this module sets ``egl`` when
 the variable is unset.
@@ -30,7 +30,9 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from robopaint_studio.geometry import invert_transform  # noqa: E402
 from robopaint_studio.models.frames import T_WRIST_BASE  # noqa: E402
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES as _GLOVE_JOINTS  # noqa: E402
+from robopaint_studio.overlay.draw import CameraView  # noqa: E402
 from robopaint_studio.paths import ASSETS_DIR  # noqa: E402
+from robopaint_studio.render.camera import CameraMaps, CameraRenderer  # noqa: E402
 from robopaint_studio.sample.rig import TABLE_SIZE, TABLE_TOP_Z, CameraSpec, Rig  # noqa: E402
 from robopaint_studio.sample.script import ObjectSpec, SceneState  # noqa: E402
 
@@ -69,8 +71,8 @@ def ensure_scene_textures() -> dict[str, Path]:
     for _ in range(5):
         x0, y0 = rng.integers(10, n - 70, 2)
         w, h = rng.integers(30, 60, 2)
-        wall[y0:y0 + h, x0:x0 + w] = rng.integers(40, 220, 3)
-        wall[y0 + 4:y0 + h - 4:6, x0 + 4:x0 + w - 4] *= 0.8
+        wall[y0 : y0 + h, x0 : x0 + w] = rng.integers(40, 220, 3)
+        wall[y0 + 4 : y0 + h - 4 : 6, x0 + 4 : x0 + w - 4] *= 0.8
     # Wood: grain along u.
     grain = np.sin(2 * np.pi * (yy * 9 + 0.4 * np.sin(2 * np.pi * xx * 2) + 0.05 * noise))
     wood = np.stack([150 + 30 * grain, 105 + 22 * grain, 65 + 12 * grain], -1)
@@ -78,15 +80,15 @@ def ensure_scene_textures() -> dict[str, Path]:
     tile = ((xx * 4).astype(int) + (yy * 4).astype(int)) % 2
     floor = np.stack([90 + 40 * tile + 8 * noise, 92 + 38 * tile + 8 * noise, 96 + 30 * tile + 8 * noise], -1)
     for k in range(5):
-        floor[:, k * n // 4: k * n // 4 + 2] = 40
-        floor[k * n // 4: k * n // 4 + 2, :] = 40
+        floor[:, k * n // 4 : k * n // 4 + 2] = 40
+        floor[k * n // 4 : k * n // 4 + 2, :] = 40
     # Bottle label: v along the profile (0 bottom .. 1 top), u around: stripes and a "logo".
     label = np.zeros((n, n, 3)) + [40, 140, 90]
-    label[int(n * 0.35):int(n * 0.55)] = [235, 235, 225]
-    label[int(n * 0.40):int(n * 0.50), int(n * 0.1):int(n * 0.35)] = [200, 40, 40]
-    label[int(n * 0.42):int(n * 0.48), int(n * 0.55):int(n * 0.9):8] = [30, 30, 30]
-    label[int(n * 0.85):] = [230, 200, 40]
-    label[int(n * 0.05):int(n * 0.08)] = [20, 70, 45]
+    label[int(n * 0.35) : int(n * 0.55)] = [235, 235, 225]
+    label[int(n * 0.40) : int(n * 0.50), int(n * 0.1) : int(n * 0.35)] = [200, 40, 40]
+    label[int(n * 0.42) : int(n * 0.48), int(n * 0.55) : int(n * 0.9) : 8] = [30, 30, 30]
+    label[int(n * 0.85) :] = [230, 200, 40]
+    label[int(n * 0.05) : int(n * 0.08)] = [20, 70, 45]
     for name, img in (("wall", wall), ("wood", wood), ("floor", floor), ("label", label)):
         # Images are stored top row = v = 1 (MuJoCo's texture convention flips v).
         _write_png(paths[name], np.clip(img, 0, 255).astype(np.uint8)[::-1])
@@ -116,7 +118,8 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
             + "".join(
                 f'<geom name="marker_{k}" type="sphere" size="{MARKER_RADIUS}" pos="{p[0]} {p[1]} {p[2]}" '
                 f'material="mat_marker_{k}"/>'
-                for k, (body, p, _) in MARKERS.items() if markers and body == f"obj_{o.name}"
+                for k, (body, p, _) in MARKERS.items()
+                if markers and body == f"obj_{o.name}"
             )
             + "</body>"
         )
@@ -136,7 +139,8 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
     legs = "".join(
         f'<geom type="box" size="0.03 0.03 {top / 2}" pos="{sx * (tx / 2 - 0.06)} {sy * (ty / 2 - 0.06)} {top / 2}" '
         f'material="mat_leg"/>'
-        for sx in (-1, 1) for sy in (-1, 1)
+        for sx in (-1, 1)
+        for sy in (-1, 1)
     )
     return f"""
 <mujoco model="robopaint_sample_scene">
@@ -149,10 +153,10 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
     <global offwidth="64" offheight="64"/>
   </visual>
   <asset>
-    <texture name="tex_wall" type="2d" file="{tex['wall']}"/>
-    <texture name="tex_wood" type="2d" file="{tex['wood']}"/>
-    <texture name="tex_floor" type="2d" file="{tex['floor']}"/>
-    <texture name="tex_label" type="2d" file="{tex['label']}"/>
+    <texture name="tex_wall" type="2d" file="{tex["wall"]}"/>
+    <texture name="tex_wood" type="2d" file="{tex["wood"]}"/>
+    <texture name="tex_floor" type="2d" file="{tex["floor"]}"/>
+    <texture name="tex_label" type="2d" file="{tex["label"]}"/>
     <material name="mat_wall" texture="tex_wall" texrepeat="3 2" specular="0"/>
     <material name="mat_floor" texture="tex_floor" texrepeat="6 6" specular="0.1"/>
     <material name="mat_table" texture="tex_wood" texrepeat="2 1" specular="0.15"/>
@@ -160,7 +164,7 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
     <material name="mat_skin" rgba="0.85 0.66 0.55 1" specular="0.1"/>
     <material name="mat_sleeve" rgba="0.2 0.3 0.55 1" specular="0.05"/>
     {marker_mats}
-    {''.join(obj_assets)}
+    {"".join(obj_assets)}
   </asset>
   <worldbody>
     <light name="key" directional="true" pos="0.5 -0.6 3" dir="-0.2 0.3 -1" diffuse="0.7 0.7 0.65"
@@ -174,7 +178,7 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
     <geom name="wall_w" type="box" size="0.02 4 1.5" pos="-2.2 0 1.5" material="mat_wall"/>
     <geom name="table_top" type="box" size="{tx / 2} {ty / 2} 0.02" pos="0 0 {top - 0.02}" material="mat_table"/>
     {legs}
-    {''.join(obj_bodies)}
+    {"".join(obj_bodies)}
     {arms}
     <camera name="render_cam" pos="0 0 1"/>
   </worldbody>
@@ -193,8 +197,13 @@ def _build_model(objects: list[ObjectSpec], markers: bool, offsize: tuple[int, i
     if markers:
         for k, (body, p, _) in MARKERS.items():
             if body.startswith(("R_", "L_")):
-                spec.body(body).add_geom(name=f"marker_{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                                         size=[MARKER_RADIUS, 0, 0], pos=list(p), material=f"mat_marker_{k}")
+                spec.body(body).add_geom(
+                    name=f"marker_{k}",
+                    type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                    size=[MARKER_RADIUS, 0, 0],
+                    pos=list(p),
+                    material=f"mat_marker_{k}",
+                )
     for g in spec.geoms:
         g.contype = 0
         g.conaffinity = 0
@@ -203,111 +212,34 @@ def _build_model(objects: list[ObjectSpec], markers: bool, offsize: tuple[int, i
     return spec.compile()
 
 
-class _CameraMaps:
-    """Canvas size, render-camera intrinsics and (lazily built) remap tables of one camera."""
-
-    _CRIT = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 60, 1e-10)
-
-    def __init__(self, cam: CameraSpec) -> None:
-        W, H = cam.width, cam.height
-        self._K = np.asarray(cam.K, dtype=np.float64)
-        self._dist = np.asarray(cam.dist, dtype=np.float64).ravel()
-        self._size = (W, H)
-        # The canvas must contain the undistorted image of the output's border (cheap: border pixels only).
-        u = np.arange(W, dtype=np.float64)
-        v = np.arange(H, dtype=np.float64)
-        border = np.concatenate([
-            np.stack([u, np.zeros(W)], 1), np.stack([u, np.full(W, H - 1.0)], 1),
-            np.stack([np.zeros(H), v], 1), np.stack([np.full(H, W - 1.0), v], 1),
-        ])
-        und = self._undistort(border)
-        lo = np.floor(und.min(axis=0)).astype(int)
-        hi = np.ceil(und.max(axis=0)).astype(int)
-        self._mx = int(max(0, -lo[0], hi[0] - (W - 1))) + 2
-        self._my = int(max(0, -lo[1], hi[1] - (H - 1))) + 2
-        self.canvas = (W + 2 * self._mx, H + 2 * self._my)
-        self.K_render = self._K.copy()
-        self.K_render[0, 2] += self._mx
-        self.K_render[1, 2] += self._my
-        self._maps: tuple[np.ndarray, ...] | None = None
-
-    def _undistort(self, pts: np.ndarray) -> np.ndarray:
-        return cv2.undistortPoints(pts.reshape(-1, 1, 2), self._K, self._dist, None, None, self._K,
-                                   self._CRIT).reshape(-1, 2)
-
-    def maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(map1, map2) fixed-point maps for colour, (mapx, mapy) float maps for depth."""
-        if self._maps is None:
-            W, H = self._size
-            u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
-            und = self._undistort(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(H, W, 2)
-            mapx = (und[..., 0] + self._mx).astype(np.float32)
-            mapy = (und[..., 1] + self._my).astype(np.float32)
-            map1, map2 = cv2.convertMaps(mapx, mapy, cv2.CV_16SC2)
-            self._maps = (map1, map2, mapx, mapy)
-        return self._maps
-
-
 class SceneRenderer:
-    """Renders :class:`SceneState` snapshots for any camera of a rig."""
+    """Renders :class:`SceneState` snapshots for any camera of a rig (via :class:`CameraRenderer`)."""
 
     def __init__(self, rig: Rig, objects: list[ObjectSpec], *, markers: bool = False) -> None:
         self._args = (rig, objects, markers)
         self.rig = rig
         self.objects = list(objects)
         self.markers = markers
-        self._maps: dict[int, _CameraMaps] = {}
-        cams = rig.all_cameras()
-        for c in cams:
-            self._camera_maps(c)
-        maxw = max(m.canvas[0] for m in self._maps.values())
-        maxh = max(m.canvas[1] for m in self._maps.values())
-        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        canvases = [CameraMaps.for_view(c).canvas for c in rig.all_cameras()]
         self._last_state: SceneState | None = None
-        self._build((maxw, maxh))
+        self._build((max(c[0] for c in canvases), max(c[1] for c in canvases)))
 
     def _build(self, offsize: tuple[int, int]) -> None:
         self.model = _build_model(self.objects, self.markers, offsize)
         self.data = mujoco.MjData(self.model)
-        self._cam_id = self.model.camera("render_cam").id
+        self._camera = CameraRenderer(self.model)
         self._T_room_world = invert_transform(self.rig.T_world_room)
         m = self.model
-        self._qadr = {
-            p: np.array([m.joint(f"{p}_{n}").qposadr[0] for n in _GLOVE_JOINTS]) for p in ("R", "L")
-        }
+        self._qadr = {p: np.array([m.joint(f"{p}_{n}").qposadr[0] for n in _GLOVE_JOINTS]) for p in ("R", "L")}
         self._mocap = {
-            name: m.body(name).mocapid[0]
-            for name in ["R_mount", "L_mount", *[f"obj_{o.name}" for o in self.objects]]
+            name: m.body(name).mocapid[0] for name in ["R_mount", "L_mount", *[f"obj_{o.name}" for o in self.objects]]
         }
 
     def __reduce__(self):
         return (_rebuild, self._args)
 
-    # -------------------------------------------------------------------------------------------- helpers
-    def _camera_maps(self, cam: CameraSpec) -> _CameraMaps:
-        key = _cam_key(cam)
-        cm = self._maps.get(key)
-        if cm is None:
-            cm = _CameraMaps(cam)
-            self._maps[key] = cm
-        return cm
-
-    def _renderer(self, size: tuple[int, int]) -> mujoco.Renderer:
-        r = self._renderers.get(size)
-        vis = self.model.vis.global_
-        if r is None and (size[0] > vis.offwidth or size[1] > vis.offheight):
-            # A camera bigger than the rig's: rebuild with a larger offscreen framebuffer.
-            self.close()
-            self._build((max(size[0], vis.offwidth), max(size[1], vis.offheight)))
-        if r is None:
-            r = mujoco.Renderer(self.model, height=size[1], width=size[0])
-            self._renderers[size] = r
-        return r
-
     def close(self) -> None:
-        for r in self._renderers.values():
-            r.close()
-        self._renderers.clear()
+        self._camera.close()
 
     def set_state(self, state: SceneState) -> None:
         self._last_state = state
@@ -328,61 +260,30 @@ class SceneRenderer:
             d.mocap_quat[i] = _quat_wxyz(T[:3, :3])
         mujoco.mj_kinematics(m, d)
 
-    def _set_camera(self, cam: CameraSpec, cm: _CameraMaps) -> None:
-        m, d = self.model, self.data
+    def view(self, cam: CameraSpec) -> CameraView:
+        """``cam`` posed in the model's (room) frame."""
         T_room_cam = self._T_room_world @ np.asarray(cam.T_world_cam, dtype=np.float64)
-        R_mj = T_room_cam[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # OpenCV (y down, z fwd) -> MuJoCo (y up, -z fwd)
-        i = self._cam_id
-        m.cam_pos[i] = T_room_cam[:3, 3]
-        m.cam_quat[i] = _quat_wxyz(R_mj)
-        Wc, Hc = cm.canvas
-        pitch = 1e-5  # metres per pixel of the virtual sensor (any value: only ratios matter)
-        K = cm.K_render
-        m.cam_resolution[i] = [Wc, Hc]
-        m.cam_sensorsize[i] = [Wc * pitch, Hc * pitch]
-        # MuJoCo's principal point is an offset from the canvas centre (Wc/2 in edge coordinates, i.e.
-        # (Wc - 1)/2 in pixel-centre coordinates), positive y upwards.
-        ppx = (Wc - 1) / 2 - K[0, 2]
-        ppy = (Hc - 1) / 2 - K[1, 2]
-        m.cam_intrinsic[i] = [K[0, 0] * pitch, K[1, 1] * pitch, ppx * pitch, ppy * pitch]
-        # World-body camera: its pose is copied by mj_camlight.
-        d.cam_xpos[i] = T_room_cam[:3, 3]
-        d.cam_xmat[i] = R_mj.ravel()
+        return CameraView(
+            T_world_cam=T_room_cam, K=np.asarray(cam.K), dist=np.asarray(cam.dist), width=cam.width, height=cam.height
+        )
 
     # -------------------------------------------------------------------------------------------- API
-    def render(self, cam: CameraSpec, state: SceneState | None = None, *, depth: bool = False
-               ) -> tuple[np.ndarray, np.ndarray | None]:
+    def render(
+        self, cam: CameraSpec, state: SceneState | None = None, *, depth: bool = False
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """(rgb (H, W, 3) uint8, depth (H, W) float32 metres or None) of ``cam`` for ``state``
         (None: the state last set)."""
-        cm = self._camera_maps(cam)
-        r = self._renderer(cm.canvas)  # (may rebuild the model: set the state afterwards)
         state = state if state is not None else self._last_state
         if state is not None:
             self.set_state(state)
-        self._set_camera(cam, cm)
-        r.disable_depth_rendering()
-        r.update_scene(self.data, camera=self._cam_id)
-        rgb_ideal = r.render()
-        map1, map2, mapx, mapy = cm.maps()
-        rgb = cv2.remap(rgb_ideal, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        dep = None
-        if depth:
-            r.enable_depth_rendering()
-            r.update_scene(self.data, camera=self._cam_id)
-            d_ideal = r.render().astype(np.float32)
-            r.disable_depth_rendering()
-            dep = cv2.remap(d_ideal, mapx, mapy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-        return rgb, dep
+        out = self._camera.render(self.data, self.view(cam), rgb=True, depth=depth)
+        return out.rgb, out.depth
 
 
 def _far_away() -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = [0.0, 0.0, -50.0]
     return T
-
-
-def _cam_key(cam: CameraSpec) -> int:
-    return hash((cam.name, cam.width, cam.height, np.asarray(cam.K).tobytes(), np.asarray(cam.dist).tobytes()))
 
 
 def _rebuild(rig: Rig, objects: list[ObjectSpec], markers: bool) -> SceneRenderer:
@@ -392,4 +293,3 @@ def _rebuild(rig: Rig, objects: list[ObjectSpec], markers: bool) -> SceneRendere
 def make_renderer(rig: Rig, script, *, markers: bool = False) -> SceneRenderer:
     """A renderer for ``script``'s objects and ``rig``'s cameras (call it inside each worker process)."""
     return SceneRenderer(rig, script.objects, markers=markers)
-
