@@ -236,3 +236,19 @@ def test_the_robot_replays_the_episode_and_its_base_moves(served) -> None:
     ws.robot.next_unreachable.value = True
     bad = ~studio.robot.arm.reachable
     assert (not bad.any()) or bad[studio.frame]
+
+
+def test_the_painted_preview_follows_the_timeline(served) -> None:
+    ws = served.workstation
+    studio = ws.studio
+    wait_for(lambda: studio.robot is not None, timeout=120, what="the arm IK")
+    name = ws.preview_camera.value
+    assert name in {c.name for c in studio.cameras()}
+    ws.timeline.frame.value = 40
+    assert ws.flush(60) and ws.last_paint is not None
+    first = ws.last_paint.copy()
+    ws.timeline.frame.value = 120
+    assert ws.flush(60)
+    second = ws.last_paint
+    assert first.shape == second.shape and np.abs(first.astype(int) - second.astype(int)).mean() > 0.2
+    assert "painted in" in ws.preview_status.content and "frame 120" in ws.preview_status.content

@@ -23,6 +23,7 @@ import viser
 
 from ..overlay.compose import OverlayLayers
 from ..overlay.frame_geometry import frame_geometry, with_solution
+from ..render.preview import Painter
 from ..retarget.params import RetargetParams
 from .panels.cameras import CameraHandles, build_cameras, fill_pose_fields, fill_shown, show_pose
 from .panels.episodes import EpisodeHandles, build_episodes, fill_episodes
@@ -60,6 +61,9 @@ class Workstation:
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
         self._base_gizmo: viser.TransformControlsHandle | None = None
+        self._painter: Painter | None = None
+        #: the last painted preview (h, w, 3) uint8
+        self.last_paint: np.ndarray | None = None
         self.robot_view: RobotView | None = None
         self._opening = threading.Lock()
         self._image_handles: dict[str, viser.GuiImageHandle] = {}
@@ -82,7 +86,14 @@ class Workstation:
         self.views_panel = gui.add_panel()
         with self.views_panel.add_tab("Timeline"):
             self.timeline: TimelineHandles = build_timeline(gui, self)
+            with gui.add_folder("Painted preview"):
+                self.preview_on = gui.add_checkbox("Show painted preview", initial_value=True)
+                self.preview_camera = gui.add_dropdown("Preview camera", ("(none)",), initial_value="(none)")
+                self.preview_image = gui.add_image(np.zeros((2, 2, 3), np.uint8), label="painted", format="jpeg")
+                self.preview_status = gui.add_markdown("The robot is painted once the arm is solved.")
             self.views_folder = gui.add_folder("Camera views")
+        self.preview_on.on_update(lambda _: self.renderer.submit(self.studio.frame))
+        self.preview_camera.on_update(lambda _: self.renderer.submit(self.studio.frame))
         self.views_panel.dock_left()
 
         guard = self._guarded
@@ -248,10 +259,31 @@ class Workstation:
             t = (ep.episode.timestamps_us[frame] - ep.episode.timestamps_us[0]) * 1e-6
             self.timeline.time_label.content = f"t = {t:.2f} s / {ep.episode.duration_s:.2f} s, frame {frame}"
         self.last_view = view
+        self._paint(frame)
         now = time.perf_counter()
         if now - self._plot_at > PLOT_PERIOD_S:
             self._plot_at = now
             fill_plots(self.tuning, self.studio.series, frame)
+
+    def _paint(self, frame: int) -> None:
+        """The painted preview of ``frame`` (render thread: the painter's GL contexts live here)."""
+        playback, name = self.studio.robot, self.preview_camera.value
+        if not self.preview_on.value or playback is None or name == "(none)" or self.studio.current is None:
+            return
+        if self._painter is None or self._painter.playback is not playback:
+            if self._painter is not None:
+                self._painter.close()
+            self._painter = Painter(self.studio.current.episode, playback, max_width=self.studio.max_width)
+        try:
+            cam = self.studio.camera(name)
+        except KeyError:
+            return
+        t0 = time.perf_counter()
+        kind = "virtual" if cam.kind == "virtual" else "real"
+        image = self._painter.frame(frame, name=name, view=cam.view, kind=kind)
+        self.preview_image.image = image
+        self.last_paint = image
+        self.preview_status.content = f"{name}, frame {frame}: painted in {(time.perf_counter() - t0) * 1000:.0f} ms"
 
     def _show_images(self, images: dict[str, np.ndarray]) -> None:
         stale = set(self._image_handles) - set(images)
@@ -281,6 +313,10 @@ class Workstation:
         h.camera.options = names
         if h.camera.value not in names:
             h.camera.value = names[0]
+        self.preview_camera.options = names
+        if self.preview_camera.value not in names:
+            shown = self.studio.cameras_shown
+            self.preview_camera.value = shown[0] if shown else names[0]
         fill_shown(self.server.gui, h, self)
         self.select_camera(h.camera.value)
 

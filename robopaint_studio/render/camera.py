@@ -17,8 +17,8 @@ pixel where MuJoCo drew it. Outputs:
   geometry hold the far-plane distance (``model.vis.map.zfar * model.stat.extent``);
 * segmentation: (H, W) int32 geom ids, -1 where no geom (background, or a non-geom decoration).
 
-``MUJOCO_GL`` defaults to ``egl`` when unset (set before mujoco is first imported). A missing or broken GL
-backend raises :class:`RenderBackendError`, which names the backend and what to install.
+``MUJOCO_GL`` defaults to ``egl`` when unset (the package's ``__init__`` sets it before mujoco is imported).
+A missing or broken GL backend raises :class:`RenderBackendError`, which names the backend and what to install.
 
 One GL context (what a ``mujoco.Renderer`` holds) is kept per canvas size and reused between frames; GL contexts cannot
 cross processes, so build a :class:`CameraRenderer` inside each worker.
@@ -27,8 +27,6 @@ cross processes, so build a :class:`CameraRenderer` inside each worker.
 from __future__ import annotations
 
 import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 class RenderBackendError(RuntimeError):

@@ -6,8 +6,7 @@ larger canvas, warped with ``cv2.remap`` into the distorted image), posed in the
 ``geometry.project_points(p, T_world_cam=cam.T_world_cam, K=cam.K, dist=cam.dist)`` lands on the pixel where the
 point was drawn, and the depth image holds the camera-frame z (metres).
 
-Set ``MUJOCO_GL=egl`` (or osmesa) before importing mujoco on a headless machine; this module sets ``egl`` when
-the variable is unset.
+``MUJOCO_GL`` defaults to ``egl`` (set by the package's ``__init__``, before mujoco is imported).
 
 Workers: a :class:`SceneRenderer` owns GL contexts, which cannot cross processes. It pickles as its
 constructor arguments (it is rebuilt on unpickling), and :func:`make_renderer` builds one from a rig and a
@@ -16,11 +15,7 @@ script, so a worker process can call it.
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from pathlib import Path  # noqa: E402
+from pathlib import Path
 
 import cv2  # noqa: E402
 import mujoco  # noqa: E402

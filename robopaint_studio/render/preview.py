@@ -1,0 +1,105 @@
+"""Painted frames of an episode: the robot (and the objects) rendered by MuJoCo from a camera, over that
+camera's clean plate (a calibrated camera: the person is gone) or over the static scene re-projected from an
+RGB-D camera (a novel view).
+
+    painter = Painter(episode, playback, max_width=640)
+    image   = painter.frame(i, name="RGB_Camera0", view=camera_view)          # (h, w, 3) uint8 RGB
+
+A painter owns GL contexts: create and use it in one thread.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import numpy as np
+
+from ..episode.reader import Episode
+from ..overlay.compose import camera_view
+from ..overlay.draw import CameraView
+from .background import clean_plate, splat_background, static_rgbd
+from .camera import CameraRenderer
+from .paint import paint
+from .playback import RobotPlayback
+
+__all__ = ["Painter", "scaled_view"]
+
+ViewKind = Literal["real", "virtual"]
+
+
+def scaled_view(view: CameraView, max_width: int | None) -> CameraView:
+    """``view`` at most ``max_width`` pixels wide (K scaled with the image; aspect kept)."""
+    if max_width is None or view.width <= max_width:
+        return view
+    s = max_width / view.width
+    K = np.asarray(view.K, dtype=np.float64).copy()
+    K[:2] *= s
+    return dataclasses.replace(view, K=K, width=int(max_width), height=max(2, round(view.height * s)))
+
+
+class Painter:
+    """Paints ``playback``'s robot into the cameras of ``episode``. ``max_width``: output width (px) at most.
+    ``rgbd_camera``: the RGB-D colour stream whose static scene backs novel views (default: the first with
+    aligned depth). Backgrounds are computed once per camera and size."""
+
+    def __init__(
+        self,
+        episode: Episode,
+        playback: RobotPlayback,
+        *,
+        max_width: int | None = 640,
+        rgbd_camera: str | None = None,
+    ) -> None:
+        self.episode, self.playback, self.max_width = episode, playback, max_width
+        self.renderer = CameraRenderer(playback.scene.model)
+        seg = playback.scene.segment_ids
+        self.classes_real = np.array(sorted(seg["robot"] | seg["object"]), dtype=np.int64)
+        self.classes_virtual = np.array(sorted(seg["robot"] | seg["object"] | seg["table"]), dtype=np.int64)
+        self._backgrounds: dict[tuple[str, int, int], np.ndarray] = {}
+        self._rgbd_camera = rgbd_camera
+        self._static: tuple[np.ndarray, np.ndarray, CameraView] | None = None
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def frame(self, i: int, *, name: str, view: CameraView, kind: ViewKind = "real") -> np.ndarray:
+        """Frame ``i`` painted from ``view`` (a real camera ``name`` of the episode, or a virtual view)."""
+        v = scaled_view(view, self.max_width)
+        self.playback.set_frame(i)
+        r = self.renderer.render(self.playback.scene.data, v, rgb=True, depth=True, segmentation=True)
+        background = self.background(name, v, kind)
+        classes = self.classes_real if kind == "real" else self.classes_virtual
+        return paint(background, r.rgb, r.depth, r.segmentation, classes=classes)
+
+    def depth(self, i: int, *, view: CameraView) -> np.ndarray:
+        """(h, w) float32 camera-z depth of the robot scene at frame ``i`` (metres)."""
+        v = scaled_view(view, self.max_width)
+        self.playback.set_frame(i)
+        return self.renderer.render(self.playback.scene.data, v, rgb=False, depth=True).depth
+
+    def background(self, name: str, view: CameraView, kind: ViewKind) -> np.ndarray:
+        """(h, w, 3) uint8: the clean plate of a real camera, or the static RGB-D scene seen from ``view``."""
+        key = (name, view.width, view.height)
+        bg = self._backgrounds.get(key)
+        if bg is None:
+            if kind == "real":
+                bg = clean_plate(self.episode, name, max_width=view.width)
+            else:
+                colour, depth, src = self._static_scene()
+                bg = splat_background(colour, depth, src, view)[0]
+            self._backgrounds[key] = bg
+        return bg
+
+    def _static_scene(self) -> tuple[np.ndarray, np.ndarray, CameraView]:
+        if self._static is None:
+            name = self._rgbd_camera or next(
+                (c.name for c in self.episode.layout.cameras if c.aligned_depth), None
+            )
+            if name is None:
+                raise ValueError(f"{self.episode.label}: no RGB-D camera with aligned depth to back a novel view")
+            colour, depth = static_rgbd(self.episode, name)
+            cam = self.episode.camera(name if "/" in name else f"{name}/color")
+            src = scaled_view(camera_view(cam), depth.shape[1])
+            self._static = (colour, depth, src)
+        return self._static
