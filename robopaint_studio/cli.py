@@ -5,6 +5,8 @@
                                           the review workstation (viser) on a folder of episodes
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
+    robopaint-studio render EPISODE --view NAME [--view NAME ...] -o OUT.mp4
+                                          the robot painted into cameras or virtual views, to MP4
     robopaint-studio log EPISODE -o OUT.rrd [--spawn] [--retarget]
                                           log the episode to Rerun
     robopaint-studio retarget EPISODE -o OUT_dh13.hdf5 [--preset NAME] [--set key=value ...]
@@ -133,6 +135,29 @@ def _cmd_retarget(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .render.episode_video import render_episode_video
+
+    if args.out.suffix.lower() != ".mp4":
+        raise UsageError(f"{args.out}: the output must be an .mp4 file")
+    frames = None
+    if args.frames:
+        try:
+            a, _, b = args.frames.partition(":")
+            frames = slice(int(a) if a else None, int(b) if b else None)
+        except ValueError:
+            raise UsageError(f"--frames {args.frames!r}: expected START:STOP (frame indices)") from None
+    bar = ProgressBar()
+    try:
+        out = render_episode_video(args.episode, args.out, views=args.view, preset=args.preset, arm=args.arm,
+                                   max_width=args.max_width, frames=frames, progress=bar)  # fmt: skip
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0]) if exc.args else str(exc)) from None
+    bar.finish()
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
 def _cmd_log(args: argparse.Namespace) -> int:
     from .logging import log_episode
 
@@ -218,6 +243,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hand-urdf", type=Path, action="append", default=None, help="another DexH13 URDF")
     p.add_argument("--glove-urdf", type=Path, action="append", default=None, help="another glove URDF")
     p.set_defaults(func=_cmd_serve)
+
+    p = sub.add_parser("render", help="paint the robot into views of an episode and write an MP4")
+    p.add_argument("episode", type=Path)
+    p.add_argument("--view", action="append", required=True,
+                   help="a camera (e.g. RGB_Camera0) or a virtual view of the episode's sidecar; repeat for more")
+    p.add_argument("-o", "--out", type=Path, required=True, help="the .mp4 to write (views side by side)")
+    p.add_argument("--preset", default=None, help="retargeting preset (default: by the episode's object)")
+    p.add_argument("--arm", default="ur5", help="arm name (ur5, panda) or an arm URDF path")
+    p.add_argument("--max-width", type=int, default=640, help="width of each view's tile (px) at most")
+    p.add_argument("--frames", default=None, help="START:STOP observation frames (default: all)")
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("log", help="log an episode to Rerun (.rrd file and/or a spawned viewer)")
     p.add_argument("episode", type=Path)

@@ -12,7 +12,6 @@ nothing calls back into it except through events.
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 from collections.abc import Callable
@@ -26,19 +25,17 @@ import numpy as np
 from ..episode import open_episode
 from ..episode.catalog import EpisodeEntry, resolve_inside, scan_folder
 from ..episode.reader import Episode
-from ..geometry import invert_transform
 from ..overlay.compose import (
     OverlayLayers,
-    camera_view,
     compose_camera_view,
     placeholder_image,
     render_camera_thumbnail,
 )
-from ..overlay.draw import CameraView
 from ..overlay.frame_geometry import FrameGeometry, OverlayModels, frame_geometry
 from ..render.placement import default_T_world_robotbase, estimate_table_pose
-from ..render.playback import RobotPlayback, object_meshes
+from ..render.playback import RobotPlayback, build_robot_scene
 from ..render.robot import RobotScene
+from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.jobs import RetargetSession, SolveHandle
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import evaluate_hand
@@ -49,8 +46,6 @@ from ..review.store import STATUSES, EpisodeReview, ReviewStore
 
 __all__ = ["CameraInfo", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
 
-#: the robot scene's table box (x, y, thickness) in metres, its top at the estimated table pose
-TABLE_SIZE = (1.2, 0.8, 0.05)
 
 StudioEvent = Literal[
     "catalog",  # the folder listing changed: payload None
@@ -64,16 +59,8 @@ StudioEvent = Literal[
 ]
 
 
-@dataclass(frozen=True)
-class CameraInfo:
-    """One camera the workstation can show: a real stream of the episode or a virtual view of the sidecar.
-    ``view``: its calibration as drawn (the sidecar's pose override applied); ``edited``: pose overridden."""
-
-    name: str
-    kind: Literal["rgb", "rgbd", "virtual"]
-    view: CameraView
-    has_video: bool
-    edited: bool = False
+#: a camera the workstation can show (see :class:`~robopaint_studio.render.views.ViewInfo`)
+CameraInfo = ViewInfo
 
 
 @dataclass
@@ -250,28 +237,13 @@ class Studio:
 
     # -- cameras --------------------------------------------------------------------------------------
     def cameras(self) -> list[CameraInfo]:
-        """The open episode's cameras (colour streams; RGB-D eyes and depth are not shown) with the
-        sidecar's pose overrides, then the sidecar's virtual views."""
+        """The open episode's colour cameras (sidecar pose overrides applied), then its virtual views."""
         ep = self._require()
-        out = []
-        for cam in ep.episode.cameras:
-            if cam.kind == "rgbd" and not cam.name.endswith("/color"):
-                continue
-            view = camera_view(cam)
-            override = ep.sidecar.camera_pose(cam.name)
-            if override is not None:
-                view = dataclasses.replace(view, T_world_cam=override)
-            out.append(CameraInfo(cam.name, cam.kind, view, cam.has_video, override is not None))
-        for v in ep.sidecar.views:
-            view = CameraView(v.T_world_cam, v.K, v.dist if v.dist is not None else np.zeros(5), v.width, v.height)
-            out.append(CameraInfo(v.name, "virtual", view, False))
-        return out
+        return episode_views(ep.episode, ep.sidecar)
 
     def camera(self, name: str) -> CameraInfo:
-        for c in self.cameras():
-            if c.name == name:
-                return c
-        raise KeyError(f"no camera {name!r} in {self._require().relative}")
+        ep = self._require()
+        return find_view(self.cameras(), name, label=ep.relative)
 
     def set_cameras_shown(self, names: list[str]) -> None:
         known = {c.name for c in self.cameras()}
@@ -471,10 +443,9 @@ class Studio:
         scene = self._robot_scenes.get(key)
         if scene is None:
             hand = ep.session.hand_urdfs.get(self.robot_side())
-            scene = RobotScene.build(
-                arm=self.arm, hand_side=self.robot_side(), hand_urdf=None if hand in (None, "bundled") else hand,
-                T_robotbase_world=invert_transform(T_world_robotbase), objects=object_meshes(ep.models),
-                table=(self.table_pose(), TABLE_SIZE),
+            scene = build_robot_scene(
+                ep.models, T_world_robotbase=T_world_robotbase, T_world_table=self.table_pose(), arm=self.arm,
+                side=self.robot_side(), hand_urdf=None if hand in (None, "bundled") else hand,
             )  # fmt: skip
             self._robot_scenes = {key: scene}  # one at a time: a model holds its meshes
         return scene

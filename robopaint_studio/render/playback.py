@@ -19,15 +19,41 @@ from typing import Any
 import numpy as np
 
 from ..episode.reader import Episode
+from ..geometry import invert_transform
 from .arm_ik import ArmIKParams, ArmTrajectory, solve_arm_ik
 from .robot import RobotScene
 
-__all__ = ["RobotPlayback", "object_meshes"]
+__all__ = ["TABLE_SIZE", "RobotPlayback", "build_robot_scene", "object_meshes"]
+
+#: the robot scene's table box (x, y, thickness) in metres, its top at the table pose
+TABLE_SIZE = (1.2, 0.8, 0.05)
 
 
 def object_meshes(models: Any) -> dict[str, Path]:
     """``{track name: mesh file}`` of an :class:`~robopaint_studio.overlay.frame_geometry.OverlayModels`."""
     return {name: Path(m.path) for name, m in models.object_meshes.items() if m is not None}
+
+
+def build_robot_scene(
+    models: Any,
+    *,
+    T_world_robotbase: np.ndarray,
+    T_world_table: np.ndarray,
+    arm: str | Path = "ur5",
+    side: str = "right",
+    hand_urdf: str | Path | None = None,
+) -> RobotScene:
+    """The MuJoCo robot scene of an episode: ``arm`` with the DexH13 of ``side`` (``hand_urdf``: another
+    DexH13 URDF), based at ``T_world_robotbase`` (robot base -> DF-2 world), the episode's objects (meshes of
+    ``models``, an ``OverlayModels``) and the table at ``T_world_table``."""
+    return RobotScene.build(
+        arm=arm,
+        hand_side=side,
+        hand_urdf=hand_urdf,
+        T_robotbase_world=invert_transform(T_world_robotbase),
+        objects=object_meshes(models),
+        table=(T_world_table, TABLE_SIZE),
+    )
 
 
 @dataclass

@@ -1,0 +1,100 @@
+"""``robopaint-studio render EPISODE --view NAME [--view NAME ...] -o OUT.mp4``: an episode retargeted, put on
+the robot and painted into one or more views (cameras of the episode or virtual views of its sidecar), side
+by side, encoded to H.264 MP4 (written under a temporary name, then renamed)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ..atomic import atomic_path
+from ..episode import open_episode
+from ..overlay.frame_geometry import OverlayModels
+from ..retarget.jobs import RetargetSession
+from ..retarget.presets import load_preset, preset_for_object
+from ..review.sidecar import EpisodeSidecar
+from ..video.encode import VideoEncoder
+from .placement import default_T_world_robotbase, estimate_table_pose
+from .playback import RobotPlayback, build_robot_scene
+from .preview import Painter
+from .views import episode_views, find_view
+
+__all__ = ["render_episode_video"]
+
+Progress = Callable[[str, int, int], Any]
+
+
+def _even(n: int) -> int:
+    return n - (n % 2)
+
+
+def render_episode_video(
+    episode_path: str | Path,
+    out: str | Path,
+    *,
+    views: Sequence[str],
+    preset: str | None = None,
+    arm: str = "ur5",
+    max_width: int = 640,
+    frames: slice | None = None,
+    progress: Progress | None = None,
+) -> Path:
+    """Render ``views`` of the episode to ``out`` (MP4, one tile per view, the episode's frame rate) and
+    return the path. ``preset``: retargeting parameters (default: chosen by the episode's object).
+    ``frames``: a range of observation frames (default: all). ``progress(stage, done, total)``."""
+    if not views:
+        raise ValueError("give at least one --view")
+    path, out = Path(episode_path), Path(out)
+    sidecar = EpisodeSidecar.load(path)
+    with open_episode(path) as episode:
+        if sidecar.extrinsics_convention is not None:
+            episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
+        chosen = [find_view(episode_views(episode, sidecar), name, label=str(path)) for name in views]
+        session = RetargetSession(episode)
+        params = load_preset(preset or preset_for_object([o.name for o in episode.objects]))
+        solution = session.solve_episode(
+            params, progress=None if progress is None else (lambda d, n: progress("retargeting", d, n))
+        )
+        side = "right" if "right" in solution else next(iter(solution))
+        problems = session.problems
+        models = OverlayModels.for_episode(
+            episode,
+            gloves={s: p.glove for s, p in problems.items() if p.glove is not None},
+            dexh13={s: p.dex for s, p in problems.items()},
+            correspondences={s: p.correspondence for s, p in problems.items()},
+        )
+        T_table = estimate_table_pose(episode)
+        T_base = sidecar.T_world_robotbase
+        if T_base is None:
+            T_base = default_T_world_robotbase(T_table, solution[side].T_world_wrist[:, :3, 3])
+        scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
+        playback = RobotPlayback.solve(scene, episode, solution[side])
+        painter = Painter(episode, playback, max_width=max_width)
+        try:
+            index = range(episode.n_frames)[frames or slice(None)]
+            tiles = [painter.frame(index[0], name=v.name, view=v.view, kind=_kind(v.kind)) for v in chosen]
+            height = _even(min(t.shape[0] for t in tiles))
+            widths = [_even(round(t.shape[1] * height / t.shape[0])) for t in tiles]
+            with atomic_path(out) as tmp, VideoEncoder(
+                tmp, codec="h264", container="mp4", width=sum(widths), height=height, fps=episode.fps, crf=23
+            ) as enc:
+                for k, i in enumerate(index):
+                    row = [
+                        cv2.resize(painter.frame(i, name=v.name, view=v.view, kind=_kind(v.kind)), (w, height),
+                                   interpolation=cv2.INTER_AREA)
+                        for v, w in zip(chosen, widths, strict=True)
+                    ]  # fmt: skip
+                    enc.add(np.ascontiguousarray(np.concatenate(row, axis=1)))
+                    if progress is not None:
+                        progress("painting", k + 1, len(index))
+        finally:
+            painter.close()
+    return out
+
+
+def _kind(kind: str) -> str:
+    return "virtual" if kind == "virtual" else "real"

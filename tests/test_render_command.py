@@ -1,0 +1,40 @@
+"""``robopaint-studio render``: the sample painted into two views (a camera and a virtual view of the
+sidecar), written as an MP4 that decodes to the expected frames; bad views and outputs are usage errors."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import av
+import numpy as np
+
+
+def test_render_writes_an_mp4_of_the_episode(sample: Path, tmp_path: Path) -> None:
+    from robopaint_studio.cli import main
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.overlay.compose import camera_view
+    from robopaint_studio.review.sidecar import EpisodeSidecar
+
+    episode = tmp_path / sample.name
+    shutil.copy(sample, episode)
+    with open_episode(episode) as ep:
+        view = camera_view(ep.camera("RGB_Camera0"))
+    T = view.T_world_cam.copy()
+    T[:3, 3] += T[:3, :3] @ np.array([0.1, 0.0, 0.0])
+    sidecar = EpisodeSidecar.load(episode)
+    sidecar.add_view("side", T_world_cam=T, K=view.K, width=view.width, height=view.height, created_by="test")
+    sidecar.save()
+    out = tmp_path / "painted.mp4"
+    args = ["render", str(episode), "--view", "RGB_Camera0", "--view", "side", "-o", str(out), "--frames", "20:50"]
+    assert main(args) == 0
+    with av.open(str(out)) as container:
+        stream = container.streams.video[0]
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(stream)]
+    assert len(frames) == 30 and stream.codec_context.name == "h264"
+    assert frames[0].shape[1] == 2 * view.width  # the two tiles side by side
+    assert frames[0].std() > 5.0
+    # usage errors: unknown view, not an .mp4; nothing written
+    assert main(["render", str(episode), "--view", "nope", "-o", str(tmp_path / "x.mp4")]) == 2
+    assert main(["render", str(episode), "--view", "RGB_Camera0", "-o", str(tmp_path / "x.avi")]) == 2
+    assert not (tmp_path / "x.mp4").exists() and not (tmp_path / "x.avi").exists()
