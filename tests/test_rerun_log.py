@@ -216,3 +216,38 @@ def test_log_command_writes_the_recording(sample, tmp_path):
     assert main(["log", str(sample), "-o", str(tmp_path / "x.mp4")]) == 2
     assert main(["log", str(sample)]) == 2
     assert not (tmp_path / "x.mp4").exists()
+
+
+def test_robot_and_painted_renders_are_logged(sample, tmp_path):
+    """With the episode replayed on the robot, the .rrd holds every robot geom posed per frame, the arm IK
+    series and a painted render per frame of one camera."""
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.logging import log_episode
+    from robopaint_studio.overlay.frame_geometry import OverlayModels
+    from robopaint_studio.render.placement import default_T_world_robotbase, estimate_table_pose
+    from robopaint_studio.render.playback import RobotPlayback, build_robot_scene
+    from robopaint_studio.render.preview import Painter
+    from robopaint_studio.retarget.jobs import RetargetSession
+    from robopaint_studio.retarget.params import RetargetParams
+
+    out = tmp_path / "robot.rrd"
+    with open_episode(sample) as ep:
+        sol = RetargetSession(ep, sides=["right"]).solve_episode(RetargetParams())
+        models = OverlayModels.for_episode(ep)
+        T_table = estimate_table_pose(ep)
+        T_base = default_T_world_robotbase(T_table, sol["right"].T_world_wrist[:, :3, 3])
+        scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table)
+        playback = RobotPlayback.solve(scene, ep, sol["right"])
+        painter = Painter(ep, playback, max_width=320)
+        try:
+            log_episode(ep, out, solution=sol, robot=playback, painted=[("RGB_Camera0", painter)], overlays=False)
+        finally:
+            painter.close()
+        n = ep.n_frames
+    rb = Readback(out)
+    robot = [e for e in rb.entities if e.startswith("/world/robot/geom_")]
+    assert len(robot) >= 20 and all("Mesh3D:vertex_positions" in rb.static[e] for e in robot)
+    assert all(rb.rows[e] == n for e in robot)
+    assert rb.rows["/series/robot/ik"] == n
+    assert rb.rows["/world/cameras/RGB_Camera0_painted/image"] == n
+    assert "EncodedImage:blob" in rb.components["/world/cameras/RGB_Camera0_painted/image"]

@@ -8,42 +8,15 @@ import contextlib
 from collections.abc import Iterator
 
 import mujoco
-import numpy as np
-import trimesh
 import viser
 
 from ..geometry import matrix_to_pose7_wxyz
+from ..render.geom_mesh import geom_mesh, geom_poses
 from ..render.robot import RobotScene
 
-__all__ = ["RobotView", "geom_mesh"]
+__all__ = ["RobotView"]
 
 ROBOT_COLOR = (170, 175, 185)
-
-
-def geom_mesh(model: mujoco.MjModel, g: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """(vertices (V, 3) m, faces (F, 3)) of MuJoCo geom ``g`` in its own frame; None for planes and other
-    shapes without a finite surface."""
-    t = model.geom_type[g]
-    size = model.geom_size[g]
-    if t == mujoco.mjtGeom.mjGEOM_MESH:
-        m = model.geom_dataid[g]
-        v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
-        f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
-        return model.mesh_vert[v0 : v0 + nv].astype(np.float64), model.mesh_face[f0 : f0 + nf].astype(np.int64)
-    if t == mujoco.mjtGeom.mjGEOM_BOX:
-        mesh = trimesh.creation.box(extents=2 * size)
-    elif t == mujoco.mjtGeom.mjGEOM_SPHERE:
-        mesh = trimesh.creation.icosphere(subdivisions=2, radius=size[0])
-    elif t == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        mesh = trimesh.creation.cylinder(radius=size[0], height=2 * size[1], sections=16)
-    elif t == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        mesh = trimesh.creation.capsule(radius=size[0], height=2 * size[1], count=[12, 12])
-    elif t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        mesh = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
-        mesh.vertices *= size
-    else:
-        return None
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
 
 
 class RobotView:
@@ -77,12 +50,7 @@ class RobotView:
 
     def update(self) -> None:
         """Pose every handle from ``scene.data`` (call after ``RobotScene.set_state`` / ``RobotPlayback.set_frame``)."""
-        d = self.scene.data
-        T = np.zeros((len(self.geoms), 4, 4))
-        T[:, :3, :3] = d.geom_xmat[self.geoms].reshape(-1, 3, 3)
-        T[:, :3, 3] = d.geom_xpos[self.geoms]
-        T[:, 3, 3] = 1.0
-        poses = matrix_to_pose7_wxyz(T)
+        poses = matrix_to_pose7_wxyz(geom_poses(self.scene.data, self.geoms))
         with self._atomic():
             for h, p in zip(self.handles, poses, strict=True):
                 h.position, h.wxyz = p[:3], p[3:]

@@ -417,6 +417,8 @@ def log_episode(
     image_max_width: int = 640,
     jpeg_quality: int = 80,
     stats: dict[str, Any] | None = None,
+    robot: Any = None,
+    painted: Sequence[tuple[str, Any]] = (),
 ) -> Path | None:
     """Log ``episode`` (a path or an open :class:`Episode`) to ``out`` (``.rrd``) and/or a spawned viewer.
 
@@ -426,8 +428,10 @@ def log_episode(
     memory limit (the writer itself holds one chunk of ``chunk_frames`` frames and one camera's MP4).
     ``overlays``: 2D glove skeleton and contact taxels per camera: True for the RGB cameras and RGB-D colour
     streams (not the stereo eyes), False for none, or a list of camera names; ``taxels``: 3D taxel points.
-    ``stats``: filled with a :class:`LogStats` under ``"stats"``. Returns the ``.rrd`` path (written
-    atomically: temporary name, then rename) or None when only spawning.
+    ``stats``: filled with a :class:`LogStats` under ``"stats"``. ``robot``: a
+    :class:`~robopaint_studio.render.playback.RobotPlayback` (the arm and DexH13 as MuJoCo draws them, and the
+    arm IK's errors); ``painted``: ``[(camera name, Painter)]`` painted renders logged under that camera.
+    Returns the ``.rrd`` path (written atomically: temporary name, then rename) or None when only spawning.
     """
     if out is None and not spawn:
         raise ValueError("log_episode needs an output path, spawn=True, or both")
@@ -458,6 +462,10 @@ def log_episode(
                 chunk_frames=max(8, chunk_frames), image_max_width=image_max_width,
                 jpeg_quality=jpeg_quality,
             )  # fmt: skip
+            if robot is not None:
+                _log_robot(rec, robot, ep.timestamps_us, chunk=max(8, chunk_frames))
+            for name, painter in painted:
+                _log_painted(rec, ep, name, painter, jpeg_quality=jpeg_quality)
         finally:
             rec.flush()
             if tmp is not None:
@@ -662,3 +670,55 @@ def _log_solution_series(
         names = list(metrics)
         _series_names(rec, f"series/retarget/{side}/metrics", names)
         _send_series(rec, f"series/retarget/{side}/metrics", fr, ts, np.stack([metrics[k] for k in names], axis=1))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the robot (arm + DexH13 as the renderer draws them) and painted renders
+
+
+def _log_robot(rec: rr.RecordingStream, playback: Any, obs_ts: np.ndarray, *, chunk: int) -> None:
+    """Every robot geom of the playback's MuJoCo scene as a static mesh under ``world/robot/geom_<id>`` with
+    per-frame ``T_world_geom``, and the arm IK's wrist errors and reach under ``series/robot/ik``."""
+    from ..render.geom_mesh import geom_mesh, geom_poses
+
+    model = playback.scene.model
+    geoms = []
+    for g in sorted(playback.scene.segment_ids["robot"]):
+        mesh = geom_mesh(model, g)
+        if mesh is None:
+            continue
+        rgb = _rgba8(model.geom_rgba[g])[:3]
+        rec.log(f"world/robot/geom_{g}", rr.Mesh3D(vertex_positions=mesh[0], triangle_indices=mesh[1],
+                                                   albedo_factor=rgb), static=True)  # fmt: skip
+        geoms.append(g)
+    n = playback.n_frames
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        T = np.empty((b - a, len(geoms), 4, 4))
+        for k, i in enumerate(range(a, b)):
+            playback.set_frame(i)
+            T[k] = geom_poses(playback.scene.data, geoms)
+        fr, ts = np.arange(a, b), obs_ts[a:b]
+        for j, g in enumerate(geoms):
+            _send_transforms(rec, f"world/robot/geom_{g}", fr, ts, T[:, j])
+    arm = playback.arm
+    values = np.stack([arm.pos_err_m * 1000.0, np.degrees(arm.rot_err_rad), arm.reachable.astype(np.float64)], 1)
+    _series_names(rec, "series/robot/ik", ["wrist error (mm)", "wrist error (deg)", "reachable"])
+    _send_series(rec, "series/robot/ik", np.arange(n), obs_ts[:n], np.where(np.isfinite(values), values, np.nan))
+
+
+def _log_painted(rec: rr.RecordingStream, ep: Episode, name: str, painter: Any, *, jpeg_quality: int) -> None:
+    """The painted render of camera ``name`` at every observation frame, as a camera of its own beside the
+    real one (``<camera entity>_painted``: same pose, its pinhole at the render size)."""
+    from ..overlay.compose import camera_view
+    from ..render.preview import scaled_view
+
+    view = scaled_view(camera_view(ep.camera(name)), painter.max_width)
+    entity = camera_entity(name) + "_painted"
+    rec.log(entity, rr.Transform3D(translation=view.T_world_cam[:3, 3], mat3x3=view.T_world_cam[:3, :3]), static=True)
+    rec.log(entity, rr.Pinhole(image_from_camera=view.K, resolution=[view.width, view.height],
+                               camera_xyz=rr.ViewCoordinates.RDF), static=True)  # fmt: skip
+    n = ep.n_frames
+    images = (painter.frame(i, name=name, view=view) for i in range(n))
+    log_image_frames(rec, entity + "/image", images, frames=range(n), times_us=ep.timestamps_us[:n],
+                     jpeg_quality=jpeg_quality)  # fmt: skip
