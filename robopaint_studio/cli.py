@@ -20,11 +20,13 @@ code is non-zero.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from .episode.errors import EpisodeError
 from .paths import cache_dir
@@ -166,9 +168,24 @@ def _cmd_log(args: argparse.Namespace) -> int:
     if args.out is not None and args.out.suffix != ".rrd":
         raise UsageError(f"{args.out}: the output must be a .rrd file")
     bar = ProgressBar()
-    solution = "solve" if args.retarget else None
-    out = log_episode(args.episode, args.out, spawn=args.spawn, solution=solution,
-                      overlays=not args.no_overlays, progress=lambda d, n: bar("logging", d, n))  # fmt: skip
+    solution: Any = "solve" if args.retarget else None
+    robot, painters = None, []
+    episode: Any = args.episode
+    with contextlib.ExitStack() as stack:
+        if args.robot or args.paint:
+            from .episode import open_episode
+            from .render.episode_video import replay_on_robot
+            from .render.preview import Painter
+            from .review.sidecar import EpisodeSidecar
+
+            episode = stack.enter_context(open_episode(args.episode))
+            solution, robot = replay_on_robot(episode, EpisodeSidecar.load(args.episode), progress=bar)
+            for name in args.paint or ():
+                painter = Painter(episode, robot, max_width=640)
+                stack.callback(painter.close)
+                painters.append((name, painter))
+        out = log_episode(episode, args.out, spawn=args.spawn, solution=solution, robot=robot, painted=painters,
+                          overlays=not args.no_overlays, progress=lambda d, n: bar("logging", d, n))  # fmt: skip
     bar.finish()
     if out is not None:
         print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
@@ -261,6 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spawn", action="store_true", help="stream to a Rerun viewer started for it")
     p.add_argument("--retarget", action="store_true", help="also solve and log the DexH13 and its losses")
     p.add_argument("--no-overlays", action="store_true", help="skip the 2D overlays on the camera images")
+    p.add_argument("--robot", action="store_true", help="also replay the hand on the arm (retargeting + arm IK)")
+    p.add_argument("--paint", action="append", metavar="CAMERA", help="also log the robot painted into CAMERA")
     p.set_defaults(func=_cmd_log)
 
     p = sub.add_parser("retarget", help="retarget an episode's hands to the DexH13 and write DF-2R")

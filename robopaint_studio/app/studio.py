@@ -12,6 +12,7 @@ nothing calls back into it except through events.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections.abc import Callable
@@ -20,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import mujoco
 import numpy as np
 
 from ..episode import open_episode
@@ -483,13 +485,18 @@ class Studio:
     # -- exports --------------------------------------------------------------------------------------
     def write_rerun(self, *, progress: Callable[[int, int], Any] | None = None) -> Path:
         """The open episode as a Rerun recording ``FOLDER/.robopaint/rerun/<stem>.rrd`` (written atomically),
-        with the DexH13 of the current parameters when the episode has been solved with them."""
+        with the DexH13 of the current parameters, and the robot, when the episode has been solved with them."""
         from ..logging import log_episode
 
         ep = self._require()
         out = self.folder / ".robopaint" / "rerun" / f"{ep.path.stem}.rrd"
         solved = ep.session.cached(self.params)
-        result = log_episode(ep.path, out, solution=solved, progress=progress)
+        robot = self.robot if solved else None
+        if robot is not None:  # its own MjData: the frame renderer poses the shared one meanwhile
+            robot = dataclasses.replace(
+                robot, scene=dataclasses.replace(robot.scene, data=mujoco.MjData(robot.scene.model))
+            )
+        result = log_episode(ep.path, out, solution=solved, robot=robot, progress=progress)
         assert result is not None
         return result
 

@@ -23,13 +23,44 @@ from .playback import RobotPlayback, build_robot_scene
 from .preview import Painter
 from .views import episode_views, find_view
 
-__all__ = ["render_episode_video"]
+__all__ = ["render_episode_video", "replay_on_robot"]
 
 Progress = Callable[[str, int, int], Any]
 
 
 def _even(n: int) -> int:
     return n - (n % 2)
+
+
+def replay_on_robot(
+    episode: Any,
+    sidecar: EpisodeSidecar,
+    *,
+    preset: str | None = None,
+    arm: str = "ur5",
+    progress: Progress | None = None,
+) -> tuple[dict[str, Any], RobotPlayback]:
+    """Retarget ``episode`` (``preset``, default: by its object) and replay its right hand (else its only one)
+    on ``arm``, based where the sidecar says (else the default placement): (solution by side, playback)."""
+    session = RetargetSession(episode)
+    params = load_preset(preset or preset_for_object([o.name for o in episode.objects]))
+    solution = session.solve_episode(
+        params, progress=None if progress is None else (lambda d, n: progress("retargeting", d, n))
+    )
+    side = "right" if "right" in solution else next(iter(solution))
+    problems = session.problems
+    models = OverlayModels.for_episode(
+        episode,
+        gloves={s: p.glove for s, p in problems.items() if p.glove is not None},
+        dexh13={s: p.dex for s, p in problems.items()},
+        correspondences={s: p.correspondence for s, p in problems.items()},
+    )
+    T_table = estimate_table_pose(episode)
+    T_base = sidecar.T_world_robotbase
+    if T_base is None:
+        T_base = default_T_world_robotbase(T_table, solution[side].T_world_wrist[:, :3, 3])
+    scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
+    return solution, RobotPlayback.solve(scene, episode, solution[side])
 
 
 def render_episode_video(
@@ -54,25 +85,7 @@ def render_episode_video(
         if sidecar.extrinsics_convention is not None:
             episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
         chosen = [find_view(episode_views(episode, sidecar), name, label=str(path)) for name in views]
-        session = RetargetSession(episode)
-        params = load_preset(preset or preset_for_object([o.name for o in episode.objects]))
-        solution = session.solve_episode(
-            params, progress=None if progress is None else (lambda d, n: progress("retargeting", d, n))
-        )
-        side = "right" if "right" in solution else next(iter(solution))
-        problems = session.problems
-        models = OverlayModels.for_episode(
-            episode,
-            gloves={s: p.glove for s, p in problems.items() if p.glove is not None},
-            dexh13={s: p.dex for s, p in problems.items()},
-            correspondences={s: p.correspondence for s, p in problems.items()},
-        )
-        T_table = estimate_table_pose(episode)
-        T_base = sidecar.T_world_robotbase
-        if T_base is None:
-            T_base = default_T_world_robotbase(T_table, solution[side].T_world_wrist[:, :3, 3])
-        scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
-        playback = RobotPlayback.solve(scene, episode, solution[side])
+        _, playback = replay_on_robot(episode, sidecar, preset=preset, arm=arm, progress=progress)
         painter = Painter(episode, playback, max_width=max_width)
         try:
             index = range(episode.n_frames)[frames or slice(None)]
