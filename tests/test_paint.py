@@ -215,11 +215,13 @@ def test_clean_plate_of_the_sample_episode_has_no_hand(sample):
     script = SampleScript(seed=seed, duration_s=duration, rig=rig)
     cam = rig.rgb[0]
     with open_episode(sample) as ep:
+        before = set(cache_dir("clean_plates").glob("*.png"))  # other tests may have cached plates of their own
         plate = clean_plate(ep, cam.name, n=15, max_width=320)
-        cached = list(cache_dir("clean_plates").glob("*.png"))
+        cached = set(cache_dir("clean_plates").glob("*.png"))
         again = clean_plate(ep, cam.name, n=15, max_width=320)
         colour, depth = static_rgbd(ep, "RGBD_0", n=5)
-    assert len(cached) == 1
+    assert len(cached - before) <= 1 and len(cached) >= 1
+    assert set(cache_dir("clean_plates").glob("*.png")) == cached  # the second call was served from the cache
     np.testing.assert_array_equal(plate, again)
     assert plate.shape[1] == 320 and abs(plate.shape[0] - round(cam.height * 320 / cam.width)) <= 1
     far = np.eye(4)
