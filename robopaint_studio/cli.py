@@ -149,11 +149,22 @@ def _cmd_render(args: argparse.Namespace) -> int:
             frames = slice(int(a) if a else None, int(b) if b else None)
         except ValueError:
             raise UsageError(f"--frames {args.frames!r}: expected START:STOP (frame indices)") from None
+    colors = {}
+    for item in args.object_color or ():
+        name, _, value = item.partition("=")
+        try:
+            rgb = tuple(float(v) for v in value.split(","))
+        except ValueError:
+            rgb = ()
+        if not name or len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
+            raise UsageError(f"--object-color {item!r}: expected NAME=R,G,B with values in 0..1")
+        colors[name] = rgb
     bar = ProgressBar()
     try:
         out = render_episode_video(args.episode, args.out, views=args.view, preset=args.preset, arm=args.arm,
-                                   max_width=args.max_width, frames=frames, progress=bar)  # fmt: skip
-    except KeyError as exc:
+                                   max_width=args.max_width, frames=frames, background=args.background,
+                                   object_colors=colors, progress=bar)  # fmt: skip
+    except (KeyError, ValueError) as exc:
         raise UsageError(str(exc.args[0]) if exc.args else str(exc)) from None
     bar.finish()
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
@@ -270,6 +281,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--arm", default="ur5", help="arm name (ur5, panda) or an arm URDF path")
     p.add_argument("--max-width", type=int, default=640, help="width of each view's tile (px) at most")
     p.add_argument("--frames", default=None, help="START:STOP observation frames (default: all)")
+    p.add_argument("--background", type=Path, default=None,
+                   help="an image behind every view instead of its clean plate (e.g. another scene's)")
+    p.add_argument("--object-color", action="append", metavar="NAME=R,G,B",
+                   help="recolour an object (values 0..1); repeatable")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("log", help="log an episode to Rerun (.rrd file and/or a spawned viewer)")

@@ -38,3 +38,25 @@ def test_render_writes_an_mp4_of_the_episode(sample: Path, tmp_path: Path) -> No
     assert main(["render", str(episode), "--view", "nope", "-o", str(tmp_path / "x.mp4")]) == 2
     assert main(["render", str(episode), "--view", "RGB_Camera0", "-o", str(tmp_path / "x.avi")]) == 2
     assert not (tmp_path / "x.mp4").exists() and not (tmp_path / "x.avi").exists()
+
+
+def test_background_swap_and_object_colour(sample: Path, tmp_path: Path) -> None:
+    import cv2
+
+    from robopaint_studio.cli import main
+
+    plate = np.zeros((120, 160, 3), np.uint8)
+    plate[:] = (0, 200, 0)  # BGR green: "another scene"
+    cv2.imwrite(str(tmp_path / "plate.png"), plate)
+    out = tmp_path / "swapped.mp4"
+    args = ["render", str(sample), "--view", "RGB_Camera0", "-o", str(out), "--frames", "60:64",
+            "--background", str(tmp_path / "plate.png"), "--object-color", "bottle=0,0,1"]  # fmt: skip
+    assert main(args) == 0
+    with av.open(str(out)) as container:
+        frame = next(container.decode(video=0)).to_ndarray(format="rgb24").astype(int)
+    green = (frame[..., 1] > 150) & (frame[..., 0] < 60) & (frame[..., 2] < 60)
+    assert green.mean() > 0.4  # the swapped background fills what the robot and objects leave
+    blue = (frame[..., 2] > 120) & (frame[..., 0] < 80) & (frame[..., 1] < 80)
+    assert blue.sum() > 20  # the recoloured bottle
+    assert main(["render", str(sample), "--view", "RGB_Camera0", "-o", str(tmp_path / "y.mp4"),
+                 "--object-color", "bottle=2,0,0"]) == 2  # fmt: skip

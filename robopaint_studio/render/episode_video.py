@@ -18,6 +18,7 @@ from ..retarget.jobs import RetargetSession
 from ..retarget.presets import load_preset, preset_for_object
 from ..review.sidecar import EpisodeSidecar
 from ..video.encode import VideoEncoder
+from .paint import set_geom_appearance
 from .placement import default_T_world_robotbase, estimate_table_pose
 from .playback import RobotPlayback, build_robot_scene
 from .preview import Painter
@@ -72,11 +73,15 @@ def render_episode_video(
     arm: str = "ur5",
     max_width: int = 640,
     frames: slice | None = None,
+    background: str | Path | None = None,
+    object_colors: dict[str, tuple[float, float, float]] | None = None,
     progress: Progress | None = None,
 ) -> Path:
     """Render ``views`` of the episode to ``out`` (MP4, one tile per view, the episode's frame rate) and
     return the path. ``preset``: retargeting parameters (default: chosen by the episode's object).
-    ``frames``: a range of observation frames (default: all). ``progress(stage, done, total)``."""
+    ``frames``: a range of observation frames (default: all). ``background``: an image file drawn behind every
+    view instead of its own (background swap); ``object_colors``: {object name: (r, g, b) in 0..1} recolours
+    those objects. ``progress(stage, done, total)``."""
     if not views:
         raise ValueError("give at least one --view")
     path, out = Path(episode_path), Path(out)
@@ -86,7 +91,18 @@ def render_episode_video(
             episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
         chosen = [find_view(episode_views(episode, sidecar), name, label=str(path)) for name in views]
         _, playback = replay_on_robot(episode, sidecar, preset=preset, arm=arm, progress=progress)
-        painter = Painter(episode, playback, max_width=max_width)
+        swap = None
+        if background is not None:
+            img = cv2.imread(str(background), cv2.IMREAD_COLOR)
+            if img is None:
+                raise ValueError(f"{background}: not an image file OpenCV can read")
+            swap = np.ascontiguousarray(img[..., ::-1])
+        for name, rgb in (object_colors or {}).items():
+            ids = playback.scene.object_geom_ids.get(name)
+            if ids is None:
+                raise KeyError(f"no object {name!r} in {path}; it has {', '.join(playback.scene.object_names)}")
+            set_geom_appearance(playback.scene.model, sorted(ids), rgba=(*rgb, 1.0))
+        painter = Painter(episode, playback, max_width=max_width, background=swap)
         try:
             index = range(episode.n_frames)[frames or slice(None)]
             tiles = [painter.frame(index[0], name=v.name, view=v.view, kind=_kind(v.kind)) for v in chosen]

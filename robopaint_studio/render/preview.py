@@ -41,7 +41,9 @@ def scaled_view(view: CameraView, max_width: int | None) -> CameraView:
 class Painter:
     """Paints ``playback``'s robot into the cameras of ``episode``. ``max_width``: output width (px) at most.
     ``rgbd_camera``: the RGB-D colour stream whose static scene backs novel views (default: the first with
-    aligned depth). Backgrounds are computed once per camera and size."""
+    aligned depth). Backgrounds are computed once per camera and size; ``background`` replaces them all.
+    Object colour / texture swaps: :func:`~robopaint_studio.render.paint.set_geom_appearance` on
+    ``playback.scene.model`` with ``playback.scene.object_geom_ids[name]``."""
 
     def __init__(
         self,
@@ -50,8 +52,12 @@ class Painter:
         *,
         max_width: int | None = 640,
         rgbd_camera: str | None = None,
+        background: np.ndarray | None = None,
     ) -> None:
         self.episode, self.playback, self.max_width = episode, playback, max_width
+        #: (H, W, 3) uint8 drawn behind every view instead of its own (background swap: e.g. another scene's
+        #: clean plate); resized to each view
+        self.background_swap = background
         self.renderer = CameraRenderer(playback.scene.model)
         seg = playback.scene.segment_ids
         self.classes_real = np.array(sorted(seg["robot"] | seg["object"]), dtype=np.int64)
@@ -80,6 +86,8 @@ class Painter:
 
     def background(self, name: str, view: CameraView, kind: ViewKind) -> np.ndarray:
         """(h, w, 3) uint8: the clean plate of a real camera, or the static RGB-D scene seen from ``view``."""
+        if self.background_swap is not None:
+            return self.background_swap
         key = (name, view.width, view.height)
         bg = self._backgrounds.get(key)
         if bg is None:
