@@ -127,3 +127,29 @@ def test_missing_gl_backend_gives_a_clear_error():
     assert "RenderBackendError" in proc.stderr
     assert "MUJOCO_GL='no-such-backend'" in proc.stderr
     assert "libegl" in proc.stderr and "install-system-deps.sh" in proc.stderr
+
+
+def test_a_robot_fingertip_renders_where_our_camera_model_projects_it(episode) -> None:
+    """The issue's check on the real robot scene: the sample's RGB_Camera0 calibration (with its distortion),
+    the UR5 posed so that the hand is in view, each DexH13 fingertip marker's rendered centroid within 1 px of
+    ``project_points`` of the fingertip site (other geoms hidden so nothing occludes the markers)."""
+    from robopaint_studio.geometry import look_at
+    from robopaint_studio.overlay.compose import camera_view
+    from robopaint_studio.render.camera import CameraRenderer, check_projection
+    from robopaint_studio.render.robot import RobotScene
+
+    scene = RobotScene.build(tip_markers=True)
+    scene.set_state(q_arm=scene.home(), q_hand=np.full(16, 0.3))
+    view = camera_view(episode.camera("RGB_Camera0"))
+    centre = np.mean([scene.T_world_site(t)[:3, 3] for t in scene.tip_site_names], axis=0)
+    # the calibrated intrinsics and distortion, posed 0.7 m from the fingertips
+    T_world_cam = look_at(eye=centre + np.array([0.5, -0.4, 0.3]), target=centre, up=np.array([0.0, 0.0, 1.0]))
+    view = type(view)(T_world_cam, view.K, view.dist, view.width, view.height)
+    markers = [scene.model.geom(f"{t}/marker").id for t in scene.tip_site_names]
+    scene.model.geom_rgba[[g for g in range(scene.model.ngeom) if g not in markers], 3] = 0.0
+    with CameraRenderer(scene.model) as renderer:
+        for tip, g in zip(scene.tip_site_names, markers, strict=True):
+            check = check_projection(renderer, scene.data, view, g, scene.T_world_site(tip)[:3, 3])
+            assert check.n_pixels > 8, tip
+            assert abs(check.depth_render - (check.z_project - 0.004)) < 1.5e-3  # the sphere's front, 4 mm
+            assert check.pixel_error <= 1.0, (tip, check)

@@ -235,6 +235,7 @@ class RobotScene:
         T_robotbase_world: NDArray | None = None,
         objects: dict[str, str | Path] | None = None,
         table: tuple[NDArray, tuple[float, float, float]] | None = None,
+        tip_markers: bool = False,
     ) -> RobotScene:
         """Build the scene.
 
@@ -243,6 +244,7 @@ class RobotScene:
         :func:`default_T_flange_wrist` (identity). ``T_robotbase_world``: default identity. ``objects``: name ->
         mesh file (OBJ/STL, metres, object frame). ``table``: ``(T_world_table, (sx, sy, sz))`` with
         ``T_world_table`` the centre of the top face (z up) and the box's full extents (m), or None.
+        ``tip_markers``: a 4 mm sphere geom ``<tip site>/marker`` on every fingertip site.
         """
         spec_arm = resolve_arm(arm, flange)
         T_fw = default_T_flange_wrist() if T_flange_wrist is None else np.asarray(T_flange_wrist, dtype=np.float64)
@@ -263,6 +265,9 @@ class RobotScene:
             if body is None:
                 raise ValueError(f"{hand_path}: fingertip link {tip.removeprefix(HAND_PREFIX)!r} missing")
             body.add_site(name=tip, size=[0.004, 0.004, 0.004], group=4)
+            if tip_markers:  # a visible sphere centred on the site (checks of renders against projections)
+                body.add_geom(name=f"{tip}/marker", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.004, 0, 0],
+                              rgba=[1, 0, 1, 1], contype=0, conaffinity=0)  # fmt: skip
 
         for name, mesh_path in (objects or {}).items():
             scene.add_mesh(name=f"{OBJECT_PREFIX}{name}", file=str(Path(mesh_path).resolve()))
