@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_render.py               # 640x480, the sample's MuJoCo scene
     .venv/bin/python benchmarks/bench_render.py --width 1280 --height 800 --frames 40
+    .venv/bin/python benchmarks/bench_render.py --episode EPISODE   # also the robot scene through the Painter
 
 The scene is the synthetic sample's (room, table, bottle, two gloves with forearms: a few hundred geoms),
 seen through the sample rig's first RGB camera with its distortion, its intrinsics scaled to ``--width``
@@ -17,8 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import time
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
@@ -48,6 +47,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--offsamples", type=int, default=0, help="MSAA samples (-1: the model's, 4)")
+    ap.add_argument("--episode", default=None, help="a DF-2 episode: also time its robot scene's painted preview")
     args = ap.parse_args()
 
     rig = make_rig(seed=args.seed, full=False)
@@ -107,6 +107,45 @@ def main() -> None:
     _stats("painted preview (render + paint)", t_painted, BUDGET_PAINTED_MS)
     renderer.close()
     scene.close()
+    if args.episode is not None:
+        robot_preview(args.episode, args.width, args.height, args.frames)
+
+
+def robot_preview(path: str, width: int, height: int, n: int) -> None:
+    """The workstation's painted preview on an episode: the retargeted hand on the UR5 (arm IK over the
+    episode), robot + objects rendered from the first RGB camera's pose and intrinsics scaled to
+    ``width`` x ``height``, painted over that camera's clean plate (``render.preview.Painter``)."""
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.overlay.compose import camera_view
+    from robopaint_studio.render.episode_video import replay_on_robot
+    from robopaint_studio.render.preview import Painter
+    from robopaint_studio.review.sidecar import EpisodeSidecar
+
+    with open_episode(path) as ep:
+        _, playback = replay_on_robot(ep, EpisodeSidecar.load(path))
+        cam = next(c for c in ep.cameras if c.kind == "rgb")
+        base = camera_view(cam)
+        K = np.asarray(base.K, dtype=np.float64).copy()
+        K[0] *= width / cam.width
+        K[1] *= height / cam.height
+        view = CameraView(T_world_cam=base.T_world_cam, K=K, dist=base.dist, width=width, height=height)
+        painter = Painter(ep, playback, max_width=width)
+        frames = np.linspace(0, ep.n_frames - 1, n).astype(int)
+        painter.frame(int(frames[0]), name=cam.name, view=view)  # warm-up: contexts, the clean plate
+        t_paint, t_depth = [], []
+        for i in frames:
+            t0 = time.perf_counter()
+            painter.frame(int(i), name=cam.name, view=view)
+            t1 = time.perf_counter()
+            painter.depth(int(i), view=view)
+            t_paint.append(t1 - t0)
+            t_depth.append(time.perf_counter() - t1)
+        model = playback.scene.model
+        print(f"\nrobot scene of {path}: UR5 + DexH13 + objects + table, {model.ngeom} geoms,"
+              f" {cam.name} at {width}x{height}")
+        _stats("painted preview (robot, clean plate)", t_paint, BUDGET_PAINTED_MS)
+        _stats("depth only (robot scene)", t_depth, BUDGET_DEPTH_MS)
+        painter.close()
 
 
 if __name__ == "__main__":
