@@ -498,6 +498,7 @@ def write_df2r(
     *,
     link_cameras: bool = False,
     progress: StageProgress | None = None,
+    extra_attrs: Mapping[str, str] | None = None,
 ) -> Path:
     """Write ``result`` as a DF-2R file: the source episode's tree with the hands replaced by the DexH13.
 
@@ -508,6 +509,7 @@ def write_df2r(
     action): ``joints/data`` (n, 16) with ``joint_names``, ``handpose/data`` (n, 7) = the robot
     ``T_world_wrist``, observation ``tactile/data`` (n, 3750) with ``sensor_names`` / ``sensor_lengths``;
     action = the next frame's state (the last repeats). Metrics: ``<root>/retarget_metrics``. Atomic.
+    ``extra_attrs``: more root attributes (e.g. the export's ``review_record`` JSON).
     """
     from robopaint_studio import __version__
     from robopaint_studio.episode.writer import (
@@ -561,6 +563,7 @@ def write_df2r(
             "retarget_params_hash": result.params_hash,
             "retarget_preset": result.preset,
             "retarget_cameras": "external links" if link_cameras else "copied",
+            **(extra_attrs or {}),
         }
         for key, value in attrs.items():
             d_root.attrs[key] = value

@@ -1,0 +1,64 @@
+"""Adapter: a robot-replayed episode (:func:`~robopaint_studio.render.episode_video.replay_on_robot` +
+:class:`~robopaint_studio.render.preview.Painter`) as :class:`~robopaint_studio.export.lerobot.EpisodeData`.
+
+Frames: ``T_world_robotbase = inv(scene.T_robotbase_world)`` (robot base -> DF-2 world, 4x4, m) goes to the
+writer, which expresses the wrist in the base frame. Images are painted lazily (one view after the other, as the
+writer consumes them) and resized to ``size`` = (height, width) px with ``cv2.INTER_AREA`` (aspect not kept).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import cv2
+import numpy as np
+
+from robopaint_studio.geometry import invert_transform
+
+from .features import HandArrays
+from .lerobot import EpisodeData
+
+__all__ = ["episode_data_from_playback"]
+
+
+def _painted(painter: Any, n: int, view: Any, size: tuple[int, int]) -> Iterator[np.ndarray]:
+    kind = "real" if view.kind in ("rgb", "rgbd") else "virtual"
+    h, w = size
+    for i in range(n):
+        f = painter.frame(i, name=view.name, view=view.view, kind=kind)
+        if f.shape[:2] != (h, w):
+            f = cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA)
+        yield np.ascontiguousarray(f)
+
+
+def episode_data_from_playback(
+    episode: Any,
+    playback: Any,
+    painter: Any,
+    views: list[Any],
+    *,
+    side: str = "right",
+    size: tuple[int, int] = (224, 224),
+    tactile: np.ndarray | None = None,
+    tactile_names: tuple[str, ...] = (),
+    task: str | None = None,
+) -> EpisodeData:
+    """``episode`` (an open :class:`~robopaint_studio.episode.reader.Episode`), its ``playback``
+    (:class:`~robopaint_studio.render.playback.RobotPlayback` of hand ``side``), a ``painter`` on it and the
+    ``views`` (:class:`~robopaint_studio.render.views.ViewInfo`) to export as ``observation.images.<name>``
+    (``/`` in a name becomes ``_``). ``tactile`` (n, n_pads): per-pad totals, optional."""
+    n = playback.n_frames
+    scene = playback.scene
+    images = {v.name.replace("/", "_"): _painted(painter, n, v, size) for v in views}
+    return EpisodeData(
+        task=task if task is not None else (episode.instruction or ""),
+        fps=float(episode.fps),
+        hands={side: HandArrays(T_world_wrist=playback.T_world_wrist, q=playback.q_hand)},
+        images=images,
+        T_world_robotbase=invert_transform(np.asarray(scene.T_robotbase_world)),
+        arm_q=np.asarray(playback.arm.q),
+        arm_joint_names=tuple(scene.arm_joint_names),
+        tactile=tactile,
+        tactile_names=tactile_names,
+    )
