@@ -3,8 +3,8 @@
     .venv/bin/python benchmarks/bench_export.py --seconds 30 --views 2 --size 224 --version v3.0
 
 Synthetic: two hands (random wrist poses in the DF-2 world, random DexH13 joints), a 6-joint arm, 11 tactile pads
-and panning textured frames per view, generated lazily (frame synthesis is timed separately and subtracted from
-nothing: the figure printed is the writer's wall time including it, plus the synthesis alone for reference).
+and panning textured frames per view, generated lazily. The figure printed is the writer's wall time (it includes
+the lazy frame synthesis, which is also timed alone for reference).
 The lead wires the real episode (replay_on_robot + Painter) in place of ``synthetic_episode``.
 """
 

@@ -352,3 +352,29 @@ def test_real_sample_episode(sample: Path, tmp_path: Path) -> None:
     key = f"observation.images.{view.name.replace('/', '_')}"
     frames = _video_frames(tmp_path / f"videos/{key}/chunk-000/file-000.mp4")
     assert len(frames) == n and frames[0].shape == (224, 224, 3)
+
+
+def test_changed_params_reexports_in_place(tmp_path: Path) -> None:
+    export(tmp_path, "v3.0")
+    first = _tree(tmp_path)
+    w = LeRobotWriter(tmp_path, fps=FPS)
+    res = w.add_episode(make_episode(1), source="/episodes/ep1.h5", params_hash="p2")
+    assert not res.skipped and res.episode_index == 1
+    m = json.loads((tmp_path / "manifest.json").read_text())
+    assert [e["params_hash"] for e in m["episodes"]] == ["p1", "p2"]
+    after = _tree(tmp_path)
+    assert after["data/chunk-000/file-001.parquet"] == first["data/chunk-000/file-001.parquet"]  # same content
+    assert json.loads(after["meta/info.json"])["total_episodes"] == 2
+
+
+def test_mismatched_features_rejected(tmp_path: Path) -> None:
+    export(tmp_path, "v2.1")
+    data = make_episode(0)
+    data.images = {"front": iter([np.zeros((16, 16, 3), np.uint8)] * LENGTHS[0])}
+    w = LeRobotWriter(tmp_path, fps=FPS, codebase_version="v2.1")
+    with pytest.raises(ValueError, match="features differ"):
+        w.add_episode(data, source="/episodes/other.h5", params_hash="p1")
+    assert not (tmp_path / "data/chunk-000/episode_000002.parquet").exists()
+    assert not (tmp_path / ".export/staging").exists()
+    with pytest.raises(ValueError, match="v2.1 export"):
+        LeRobotWriter(tmp_path, fps=FPS, codebase_version="v3.0")

@@ -24,8 +24,9 @@ index is not in the manifest, so a killed export never leaves a partial episode 
 where it stopped (skipping episodes whose source and export hash match), ending byte-identical to an uninterrupted
 run.
 
-Frame columns (parquet): ``observation.state`` (float32 list), ``action`` (float32 list), optional
-``observation.tactile`` (float32 list), ``timestamp`` (float32 s = frame_index / fps), ``frame_index``,
+Frame columns (parquet): ``observation.state``, ``action``, optional ``observation.tactile`` (each
+``fixed_size_list<float32>[d]``, as HF ``datasets`` stores ``Sequence(length=d)``), ``timestamp``
+(float32 s = frame_index / fps), ``frame_index``,
 ``episode_index``, ``index`` (global), ``task_index`` (int64). Videos: H.264 MP4, yuv420p, the dataset fps,
 closed GOPs of ``gop`` frames (:class:`~robopaint_studio.video.encode.VideoEncoder`). See
 :mod:`robopaint_studio.export.features` for the state / action layout and rotation convention.
@@ -125,6 +126,12 @@ class ExportResult:
 
 def _jdump(obj: Any) -> str:
     return json.dumps(obj, indent=4, ensure_ascii=False) + "\n"
+
+
+def _fixed_list(a: np.ndarray) -> pa.FixedSizeListArray:
+    """(n, d) float32 rows as ``fixed_size_list<float>[d]`` (what ``datasets`` writes for ``Sequence(length=d)``)."""
+    a = np.ascontiguousarray(a, dtype=np.float32)
+    return pa.FixedSizeListArray.from_arrays(pa.array(a.reshape(-1), type=pa.float32()), a.shape[1])
 
 
 def _fps_value(fps: float) -> int | float:
@@ -299,8 +306,15 @@ class LeRobotWriter:
         ``updated_by``, ``updated_at``) recorded in the manifest. A source already exported under another hash is
         re-exported in place (same episode index; its frame count must not change).
         """
+        try:
+            return self._add_episode(data, source=str(source), params_hash=params_hash, review=review)
+        except BaseException:
+            # a failed episode leaves nothing behind (a killed one: cleaned up when the next writer opens)
+            shutil.rmtree(self.root / ".export" / "staging", ignore_errors=True)
+            raise
+
+    def _add_episode(self, data: EpisodeData, *, source: str, params_hash: str, review: Any) -> ExportResult:
         t0 = time.perf_counter()
-        source = str(source)
         if abs(float(data.fps) - self.fps) > 1e-9:
             raise ValueError(f"episode fps {data.fps} != dataset fps {self.fps}")
         ehash = self.export_hash(params_hash)
@@ -341,15 +355,13 @@ class LeRobotWriter:
 
         features = self._features(data, image_sizes)
         known = self.manifest.settings.get("features")
-        if known is not None and known != features and not (prev is not None and len(self.manifest.entries) == 1):
+        others = [e for e in self.manifest.entries if e.episode_index != ep]
+        if known is not None and others and known != features:
             raise ValueError("episode features differ from the dataset's (names, shapes or image sizes)")
 
-        cols: dict[str, pa.Array] = {
-            "observation.state": pa.array(list(state), type=pa.list_(pa.float32())),
-            "action": pa.array(list(action), type=pa.list_(pa.float32())),
-        }
+        cols: dict[str, pa.Array] = {"observation.state": _fixed_list(state), "action": _fixed_list(action)}
         if tactile is not None:
-            cols["observation.tactile"] = pa.array(list(tactile), type=pa.list_(pa.float32()))
+            cols["observation.tactile"] = _fixed_list(tactile)
         frame_index = np.arange(n, dtype=np.int64)
         timestamp = (frame_index / self.fps).astype(np.float32)
         cols["timestamp"] = pa.array(timestamp, type=pa.float32())
