@@ -32,6 +32,7 @@ import os
 import sys
 import traceback
 from pathlib import Path
+from typing import NoReturn
 
 # Must be set before huggingface_hub / datasets / lerobot are imported.
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -47,7 +48,7 @@ class CheckFailed(Exception):
     pass
 
 
-def _die(code: int, msg: str) -> "NoReturn":  # type: ignore[name-defined]  # noqa: F821
+def _die(code: int, msg: str) -> NoReturn:
     print(f"FAIL: {msg}", file=sys.stderr)
     sys.exit(code)
 
@@ -86,9 +87,7 @@ def _episode_ranges(ds, total_episodes: int) -> list[tuple[int, int, int]]:
     # lerobot 0.4 (v3.0): meta.episodes is a datasets.Dataset with dataset_from/to_index
     if eps is not None and hasattr(eps, "column_names") and "dataset_from_index" in eps.column_names:
         for row in eps:
-            ranges.append(
-                (int(row["episode_index"]), int(row["dataset_from_index"]), int(row["dataset_to_index"]))
-            )
+            ranges.append((int(row["episode_index"]), int(row["dataset_from_index"]), int(row["dataset_to_index"])))
         return ranges
     # lerobot 0.3 (v2.1): episode_data_index {"from": tensor, "to": tensor}, in episode order
     edi = getattr(ds, "episode_data_index", None)
@@ -125,10 +124,7 @@ def _pick_indices(ranges, n_episodes: int, n_samples: int) -> list[tuple[int, in
         if length <= 0:
             continue
         k = min(per_ep, length)
-        if k == 1:
-            offs = [0]
-        else:
-            offs = sorted({round(j * (length - 1) / (k - 1)) for j in range(k)})
+        offs = [0] if k == 1 else sorted({round(j * (length - 1) / (k - 1)) for j in range(k)})
         picks.extend((ep, lo + o, lo) for o in offs)
     return picks
 
@@ -137,8 +133,7 @@ def _torch_dtype_name(t) -> str:
     return str(t.dtype).replace("torch.", "")
 
 
-def _check_sample(item: dict, idx: int, ep: int, ep_from: int, features: dict, fps: float,
-                  video_keys: list[str], tol_s: float) -> list[str]:
+def _check_sample(item: dict, idx: int, ep: int, ep_from: int, features: dict, fps: float, tol_s: float) -> list[str]:
     import torch
 
     errs: list[str] = []
@@ -157,7 +152,7 @@ def _check_sample(item: dict, idx: int, ep: int, ep_from: int, features: dict, f
             if len(shape) != 3:
                 errs.append(f"[{idx}] {key}: features shape {shape} is not 3-D")
                 continue
-            dims = dict(zip(names, shape))
+            dims = dict(zip(names, shape, strict=False))
             try:
                 want = (dims["channels"], dims["height"], dims["width"])
             except KeyError:
@@ -210,11 +205,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("dataset", type=Path, help="local LeRobot dataset folder (holds meta/info.json)")
     ap.add_argument("--episodes", type=int, default=3, help="number of episodes to sample from (default 3)")
     ap.add_argument("--samples", type=int, default=6, help="total number of samples to read (default 6)")
-    ap.add_argument("--video-backend", default="pyav",
-                    help="lerobot video backend: pyav (default) or torchcodec")
+    ap.add_argument("--video-backend", default="pyav", help="lerobot video backend: pyav (default) or torchcodec")
     ap.add_argument("--repo-id", default="local/robopaint_check", help="repo_id passed to lerobot (any name)")
-    ap.add_argument("--tolerance-s", type=float, default=1e-4,
-                    help="timestamp tolerance, as lerobot's default (1e-4 s)")
+    ap.add_argument(
+        "--tolerance-s", type=float, default=1e-4, help="timestamp tolerance, as lerobot's default (1e-4 s)"
+    )
     ap.add_argument("-v", "--verbose", action="store_true", help="show lerobot's logging")
     args = ap.parse_args(argv)
 
@@ -236,17 +231,57 @@ def main(argv: list[str] | None = None) -> int:
         if _major_minor(ds_version)[0] != _major_minor(lr_codebase)[0] or (
             _major_minor(lr_codebase) >= (3, 0) > _major_minor(ds_version)
         ):
-            _die(EXIT_LOAD_FAILED,
-                 f"dataset is {ds_version} but this lerobot reads {lr_codebase}; "
-                 f"use the environment with the matching lerobot (0.4.x for v3.0, 0.3.x for v2.1)")
+            _die(
+                EXIT_LOAD_FAILED,
+                f"dataset is {ds_version} but this lerobot reads {lr_codebase}; "
+                f"use the environment with the matching lerobot (0.4.x for v3.0, 0.3.x for v2.1)",
+            )
     except ValueError:
         _die(EXIT_LOAD_FAILED, f"bad codebase_version {ds_version!r} in info.json")
 
     import torch
 
+    # Files lerobot needs, checked up front: a missing one would make lerobot try the Hub (and fail offline).
+    if _major_minor(ds_version) >= (3, 0):
+        need = ["meta/tasks.parquet"]
+        if not sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+            need.append("meta/episodes/chunk-*/file-*.parquet")
+    else:
+        need = ["meta/tasks.jsonl", "meta/episodes.jsonl"]
+        need.append("meta/episodes_stats.jsonl" if _major_minor(ds_version) >= (2, 1) else "meta/stats.json")
+    missing = [f for f in need if "*" in f or not (root / f).is_file()]
+    if missing:
+        _die(EXIT_LOAD_FAILED, f"{ds_version} dataset lacks {missing}")
     try:
-        ds = mod.LeRobotDataset(repo_id=args.repo_id, root=root, video_backend=args.video_backend,
-                                tolerance_s=args.tolerance_s)
+        meta0 = mod.LeRobotDatasetMetadata(args.repo_id, root=root)
+    except Exception as exc:
+        traceback.print_exc()
+        _die(EXIT_LOAD_FAILED, f"LeRobotDatasetMetadata(root={str(root)!r}) failed: {type(exc).__name__}: {exc}")
+    eps = meta0.episodes
+    ep_ids = sorted(eps.keys()) if isinstance(eps, dict) else [int(e) for e in eps["episode_index"]]
+    missing = set()
+    for ep in ep_ids:
+        try:
+            missing.update(str(p) for p in [meta0.get_data_file_path(ep)] if not (root / p).is_file())
+            for vk in meta0.video_keys:
+                p = meta0.get_video_file_path(ep, vk)
+                if not (root / p).is_file():
+                    missing.add(str(p))
+        except Exception as exc:
+            _die(EXIT_LOAD_FAILED, f"episode {ep}: cannot resolve its files: {type(exc).__name__}: {exc}")
+    if missing:
+        _die(
+            EXIT_LOAD_FAILED,
+            f"files referenced by the metadata are missing: {sorted(missing)[:10]}"
+            f"{' ...' if len(missing) > 10 else ''}",
+        )
+    if len(ep_ids) != meta0.total_episodes or ep_ids != list(range(len(ep_ids))):
+        print(f"WARNING: episode indices {ep_ids[:10]}... are not 0..{meta0.total_episodes - 1}")
+
+    try:
+        ds = mod.LeRobotDataset(
+            repo_id=args.repo_id, root=root, video_backend=args.video_backend, tolerance_s=args.tolerance_s
+        )
     except Exception as exc:
         traceback.print_exc()
         _die(EXIT_LOAD_FAILED, f"LeRobotDataset(root={str(root)!r}) failed: {type(exc).__name__}: {exc}")
@@ -256,8 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     fps = meta.fps
     print(f"root: {root}")
     print(f"fps: {fps}  robot_type: {meta.robot_type}")
-    print(f"total_episodes: {meta.total_episodes}  total_frames: {meta.total_frames}  "
-          f"total_tasks: {meta.total_tasks}")
+    print(f"total_episodes: {meta.total_episodes}  total_frames: {meta.total_frames}  total_tasks: {meta.total_tasks}")
     print(f"len(dataset): {len(ds)}  num_episodes: {ds.num_episodes}")
     print(f"video_keys: {meta.video_keys}  image_keys: {meta.image_keys}  backend: {ds.video_backend}")
     print("features:")
@@ -268,8 +302,11 @@ def main(argv: list[str] | None = None) -> int:
             extra = "  " + " ".join(f"{a}={vi[a]}" for a in ("video.codec", "video.pix_fmt", "video.fps") if a in vi)
         print(f"  {k}: dtype={ft['dtype']} shape={tuple(ft['shape'])} names={ft.get('names')}{extra}")
     try:
-        tasks = list(meta.tasks.index) if hasattr(meta.tasks, "index") and not isinstance(meta.tasks, dict) \
+        tasks = (
+            list(meta.tasks.index)
+            if hasattr(meta.tasks, "index") and not isinstance(meta.tasks, dict)
             else list(meta.tasks.values())
+        )
     except Exception:
         tasks = meta.tasks
     print(f"tasks: {tasks[:5]}{' ...' if len(tasks) > 5 else ''}")
@@ -316,13 +353,15 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
             errors.append(f"[{idx}] ds[{idx}] (episode {ep}) raised {type(exc).__name__}: {exc}")
             continue
-        errs = _check_sample(item, idx, ep, ep_from, features, fps, meta.video_keys, args.tolerance_s)
+        errs = _check_sample(item, idx, ep, ep_from, features, fps, args.tolerance_s)
         errors.extend(errs)
         shapes = {k: tuple(v.shape) for k, v in item.items() if isinstance(v, torch.Tensor) and v.ndim > 0}
         ts = item.get("timestamp")
         ts = float(ts) if ts is not None else None
-        print(f"  sample {idx}: episode {ep} frame {idx - ep_from} t={ts} task={item.get('task')!r} "
-              f"{'ok' if not errs else 'BAD'} shapes={shapes}")
+        print(
+            f"  sample {idx}: episode {ep} frame {idx - ep_from} t={ts} task={item.get('task')!r} "
+            f"{'ok' if not errs else 'BAD'} shapes={shapes}"
+        )
 
     # one batch through a DataLoader (what training does)
     if picks:
