@@ -7,6 +7,8 @@
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
     robopaint-studio render EPISODE --view NAME [--view NAME ...] -o OUT.mp4
                                           the robot painted into cameras or virtual views, to MP4
+    robopaint-studio export PATH -o OUT --format lerobot|df2r|both [--status approved|any] [--view NAME ...]
+                                          reviewed episodes to a LeRobot dataset and/or DF-2R files
     robopaint-studio log EPISODE -o OUT.rrd [--spawn] [--retarget]
                                           log the episode to Rerun
     robopaint-studio retarget EPISODE -o OUT_dh13.hdf5 [--preset NAME] [--set key=value ...]
@@ -171,6 +173,28 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .export.run import export_episodes
+
+    if not args.path.exists():
+        raise UsageError(f"{args.path}: no such episode or folder")
+    version = {"3.0": "v3.0", "2.1": "v2.1"}[args.lerobot_version]
+    bar = ProgressBar()
+    status = None if args.status == "any" else args.status
+    report = export_episodes(args.path, args.out, format=args.format, status=status, views=args.view or (),
+                             fps=args.fps, size=args.size, lerobot_version=version, link_cameras=args.link_cameras,
+                             progress=bar)  # fmt: skip
+    bar.finish()
+    for name, state in report.episodes.items():
+        print(f"{state:>9}  {name}" if not state.startswith("failed") else f"   FAILED  {name}: {state[8:]}")
+    if not report.episodes:
+        print(f"no episodes with review status {args.status!r} under {args.path}")
+    for label, where in (("LeRobot dataset", report.lerobot), ("DF-2R files", report.df2r)):
+        if where is not None:
+            print(f"{label}: {where}")
+    return 1 if report.failed else 0
+
+
 def _cmd_log(args: argparse.Namespace) -> int:
     from .logging import log_episode
 
@@ -286,6 +310,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--object-color", action="append", metavar="NAME=R,G,B",
                    help="recolour an object (values 0..1); repeatable")
     p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("export", help="export reviewed episodes as a LeRobot dataset and/or DF-2R files")
+    p.add_argument("path", type=Path, help="a folder of episodes (or one episode)")
+    p.add_argument("-o", "--out", type=Path, required=True, help="output folder (lerobot/ and df2r/ inside)")
+    p.add_argument("--format", choices=["lerobot", "df2r", "both"], default="lerobot")
+    p.add_argument("--status", choices=["approved", "rejected", "needs_work", "unreviewed", "any"],
+                   default="approved", help="which episodes, by review status (default: approved)")
+    p.add_argument("--view", action="append", help="a camera or virtual view painted into the dataset; repeatable")
+    p.add_argument("--fps", type=float, default=None, help="must match the episodes' rate (no resampling)")
+    p.add_argument("--size", type=int, default=224, help="image size of the dataset's views (square, px)")
+    p.add_argument("--lerobot-version", choices=["3.0", "2.1"], default="3.0")
+    p.add_argument("--link-cameras", action="store_true", help="DF-2R: link the source's cameras instead of copying")
+    p.set_defaults(func=_cmd_export)
 
     p = sub.add_parser("log", help="log an episode to Rerun (.rrd file and/or a spawned viewer)")
     p.add_argument("episode", type=Path)
