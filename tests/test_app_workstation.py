@@ -252,3 +252,26 @@ def test_the_painted_preview_follows_the_timeline(served) -> None:
     second = ws.last_paint
     assert first.shape == second.shape and np.abs(first.astype(int) - second.astype(int)).mean() > 0.2
     assert "painted in" in ws.preview_status.content and "frame 120" in ws.preview_status.content
+
+
+def test_export_from_the_gui(served) -> None:
+    import json
+
+    ws = served.workstation
+    ws.review.approve.value = True
+    ws.episodes.export_format.value = "df2r"
+    ws.episodes.export_dir.value = "exported"
+    thread = ws.export_async()
+    assert thread is not None
+    thread.join(300)
+    report = ws.last_export
+    assert report is not None and not report.failed and list(report.episodes.values()) == ["exported"]
+    assert "1 exported" in ws.episodes.export_status.content and ws.episodes.export_progress.value == 100.0
+    files = list((ws.studio.folder / "exported" / "df2r").glob("*_dh13.hdf5"))
+    assert len(files) == 1
+    import h5py
+
+    with h5py.File(files[0]) as f:
+        assert json.loads(f.get("dataset", f).attrs["review_record"])["updated_by"] == "tester"
+    ws.episodes.export_dir.value = "../outside"
+    assert ws.export_async() is None and "plain folder name" in ws.episodes.export_status.content

@@ -327,7 +327,6 @@ def test_real_sample_episode(sample: Path, tmp_path: Path) -> None:
     from robopaint_studio.episode import open_episode
     from robopaint_studio.export.episode import episode_data_from_playback
     from robopaint_studio.render.episode_video import replay_on_robot
-    from robopaint_studio.render.preview import Painter
     from robopaint_studio.render.views import episode_views
     from robopaint_studio.review.sidecar import EpisodeSidecar
 
@@ -335,13 +334,9 @@ def test_real_sample_episode(sample: Path, tmp_path: Path) -> None:
     with open_episode(sample) as episode:
         solution, playback = replay_on_robot(episode, sidecar)
         view = next(v for v in episode_views(episode, sidecar) if v.has_video)
-        painter = Painter(episode, playback, max_width=224)
-        try:
-            data = episode_data_from_playback(episode, playback, painter, [view], side=next(iter(solution)))
-            w = LeRobotWriter(tmp_path, fps=episode.fps)
-            res = w.add_episode(data, source=str(sample), params_hash=next(iter(solution.values())).params_hash)
-        finally:
-            painter.close()
+        data = episode_data_from_playback(episode, playback, [view], side=next(iter(solution)))
+        w = LeRobotWriter(tmp_path, fps=episode.fps)
+        res = w.add_episode(data, source=str(sample), params_hash=next(iter(solution.values())).params_hash)
         n = episode.n_frames
     assert res.n_frames == n and not res.skipped
     info = json.loads((tmp_path / "meta/info.json").read_text())

@@ -57,6 +57,8 @@ class Workstation:
         self.edit_latency = 0.0
         #: the last Rerun recording written from the GUI
         self.last_rerun: Path | None = None
+        #: the last export's report (``export.run.ExportReport``)
+        self.last_export: Any = None
         self._editing_fields = False
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
@@ -153,6 +155,47 @@ class Workstation:
                 n.title, n.body, n.loading, n.with_close_button = "Rerun recording written", str(path), False, True
 
         t = threading.Thread(target=work, name="rerun-log", daemon=True)
+        t.start()
+        return t
+
+    def export_async(self) -> threading.Thread | None:
+        """Export the folder's approved episodes (format and folder from the Episodes tab) in a worker
+        thread, with a progress bar; the output folder is inside the served folder."""
+        h = self.episodes
+        name = h.export_dir.value.strip()
+        if not name or "/" in name or name.startswith("."):
+            h.export_status.content = "The export folder must be a plain folder name inside the served folder."
+            return None
+        out = self.studio.folder / name
+        fmt = h.export_format.value
+        views = self.studio.cameras_shown[:2] if self.studio.current is not None else []
+
+        def progress(stage: str, done: int, total: int) -> None:
+            if stage == "episodes":
+                h.export_progress.value = 100.0 * done / max(total, 1)
+
+        def work() -> None:
+            from ..export.run import export_episodes
+
+            h.export_status.content = f"Exporting approved episodes to `{out}` ..."
+            try:
+                report = export_episodes(self.studio.folder, out, format=fmt, views=views,  # type: ignore[arg-type]
+                                         progress=progress)  # fmt: skip
+            except Exception as exc:  # noqa: BLE001 - reported, the server keeps running
+                self._report(exc)
+                h.export_status.content = f"Export failed: {exc}"
+                return
+            done = sum(1 for v in report.episodes.values() if v == "exported")
+            skipped = sum(1 for v in report.episodes.values() if v == "skipped")
+            failed = report.failed
+            h.export_progress.value = 100.0
+            h.export_status.content = (
+                f"{done} exported, {skipped} already there, {len(failed)} failed into `{out}`"
+                + (f"  \nfailed: {', '.join(failed)}" if failed else "")
+            )
+            self.last_export = report
+
+        t = threading.Thread(target=work, name="export", daemon=True)
         t.start()
         return t
 

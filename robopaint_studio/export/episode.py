@@ -8,10 +8,12 @@ writer consumes them) and resized to ``size`` = (height, width) px with ``cv2.IN
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from typing import Any
 
 import cv2
+import mujoco
 import numpy as np
 
 from robopaint_studio.geometry import invert_transform
@@ -22,20 +24,32 @@ from .lerobot import EpisodeData
 __all__ = ["episode_data_from_playback"]
 
 
-def _painted(painter: Any, n: int, view: Any, size: tuple[int, int]) -> Iterator[np.ndarray]:
+def _painted(episode: Any, playback: Any, n: int, view: Any, size: tuple[int, int]) -> Iterator[np.ndarray]:
+    """The painted frames of one view at ``size``, from a painter of its own, created when the first frame is
+    asked for: views are encoded in parallel threads and GL contexts (and the MuJoCo state) must not be
+    shared between them. Rendered at the output height (the camera's aspect kept), then resized."""
+    from ..render.preview import Painter
+
     kind = "real" if view.kind in ("rgb", "rgbd") else "virtual"
     h, w = size
-    for i in range(n):
-        f = painter.frame(i, name=view.name, view=view.view, kind=kind)
-        if f.shape[:2] != (h, w):
-            f = cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA)
-        yield np.ascontiguousarray(f)
+    own = dataclasses.replace(
+        playback, scene=dataclasses.replace(playback.scene, data=mujoco.MjData(playback.scene.model))
+    )
+    width = max(w, int(np.ceil(h * view.view.width / view.view.height)))
+    painter = Painter(episode, own, max_width=width)
+    try:
+        for i in range(n):
+            f = painter.frame(i, name=view.name, view=view.view, kind=kind)
+            if f.shape[:2] != (h, w):
+                f = cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA)
+            yield np.ascontiguousarray(f)
+    finally:
+        painter.close()
 
 
 def episode_data_from_playback(
     episode: Any,
     playback: Any,
-    painter: Any,
     views: list[Any],
     *,
     side: str = "right",
@@ -45,12 +59,13 @@ def episode_data_from_playback(
     task: str | None = None,
 ) -> EpisodeData:
     """``episode`` (an open :class:`~robopaint_studio.episode.reader.Episode`), its ``playback``
-    (:class:`~robopaint_studio.render.playback.RobotPlayback` of hand ``side``), a ``painter`` on it and the
-    ``views`` (:class:`~robopaint_studio.render.views.ViewInfo`) to export as ``observation.images.<name>``
-    (``/`` in a name becomes ``_``). ``tactile`` (n, n_pads): per-pad totals, optional."""
+    (:class:`~robopaint_studio.render.playback.RobotPlayback` of hand ``side``) and the ``views``
+    (:class:`~robopaint_studio.render.views.ViewInfo`) to export as ``observation.images.<name>`` (``/`` in a
+    name becomes ``_``), each painted by a painter of its own in the thread that encodes it. ``tactile``
+    (n, n_pads): per-pad totals, optional."""
     n = playback.n_frames
     scene = playback.scene
-    images = {v.name.replace("/", "_"): _painted(painter, n, v, size) for v in views}
+    images = {v.name.replace("/", "_"): _painted(episode, playback, n, v, size) for v in views}
     return EpisodeData(
         task=task if task is not None else (episode.instruction or ""),
         fps=float(episode.fps),

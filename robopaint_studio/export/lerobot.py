@@ -41,6 +41,7 @@ import re
 import shutil
 import time
 from collections.abc import Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -345,13 +346,18 @@ class LeRobotWriter:
         sample = st.image_sample_indices(n)
         image_sizes: dict[str, tuple[int, int]] = {}
         ep_stats: dict[str, dict[str, np.ndarray]] = {}
-        for view, frames in data.images.items():
-            key = f"observation.images.{view}"
-            rel = self.video_path(ep, key)
-            acc, size = self._encode(frames, staging / rel, n, sample)
-            image_sizes[view] = size
-            ep_stats[key] = acc.result()
-            staged.append(rel)
+        # one thread per view: rendering (MuJoCo, OpenCV) and encoding (x264) release the interpreter
+        jobs = {}
+        with ThreadPoolExecutor(max_workers=max(1, min(len(data.images), os.cpu_count() or 1))) as pool:
+            for view, frames in data.images.items():
+                key = f"observation.images.{view}"
+                rel = self.video_path(ep, key)
+                jobs[view] = (key, rel, pool.submit(self._encode, frames, staging / rel, n, sample))
+            for view, (key, rel, job) in jobs.items():
+                acc, size = job.result()
+                image_sizes[view] = size
+                ep_stats[key] = acc.result()
+                staged.append(rel)
 
         features = self._features(data, image_sizes)
         known = self.manifest.settings.get("features")

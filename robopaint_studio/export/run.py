@@ -25,7 +25,6 @@ import h5py
 from ..episode import open_episode
 from ..episode.catalog import scan_folder
 from ..render.playback import RobotPlayback
-from ..render.preview import Painter
 from ..render.views import episode_views, find_view
 from ..retarget.pipeline import df2r_path_for, resolve_params, retarget_episode, write_df2r
 from ..review.sidecar import EpisodeSidecar
@@ -192,11 +191,6 @@ def _lerobot_episode(
     all_views = episode_views(episode, sidecar)
     names = list(views) or [next(v.name for v in all_views if v.has_video)]
     chosen = [find_view(all_views, n, label=str(file)) for n in names]
-    painter = Painter(episode, playback, max_width=max(size, 2 * size))
-    try:
-        data = episode_data_from_playback(episode, playback, painter, chosen, side=playback.scene.hand_side,
-                                          size=(size, size))  # fmt: skip
-        writer.add_episode(data, source=str(file), params_hash=params_hash, review=review)
-    finally:
-        painter.close()
+    data = episode_data_from_playback(episode, playback, chosen, side=playback.scene.hand_side, size=(size, size))
+    writer.add_episode(data, source=str(file), params_hash=params_hash, review=review)
     return "exported"

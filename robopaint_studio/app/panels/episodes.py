@@ -23,6 +23,11 @@ class EpisodeHandles:
     refresh: viser.GuiButtonHandle
     rerun: viser.GuiButtonHandle
     table: viser.GuiMarkdownHandle
+    export_format: viser.GuiDropdownHandle[str]
+    export_dir: viser.GuiTextHandle
+    export: viser.GuiButtonHandle
+    export_progress: viser.GuiProgressBarHandle
+    export_status: viser.GuiMarkdownHandle
 
 
 def _cell(text: str) -> str:
@@ -53,7 +58,15 @@ def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
     refresh = gui.add_button("Rescan folder")
     rerun = gui.add_button("Write Rerun recording (.rrd)")
     table = gui.add_markdown("")
-    h = EpisodeHandles(status_filter, episode, open_, refresh, rerun, table)
+    with gui.add_folder("Export approved episodes"):
+        export_format = gui.add_dropdown("Format", ("lerobot", "df2r", "both"), initial_value="lerobot")
+        export_dir = gui.add_text("Into (folder name)", initial_value="robopaint_export")
+        export = gui.add_button("Export")
+        export_progress = gui.add_progress_bar(0.0, animated=False)
+        export_status = gui.add_markdown("")
+    h = EpisodeHandles(status_filter, episode, open_, refresh, rerun, table, export_format, export_dir, export,
+                       export_progress, export_status)  # fmt: skip
+    export.on_click(lambda _: ws.export_async())
 
     status_filter.on_update(lambda _: ws.refresh_episode_list())
     open_.on_click(lambda event: ws.open_episode_async(episode.value, client=event.client))
