@@ -56,3 +56,10 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
     assert f"skipped  {sample.name}" in capsys.readouterr().out
     assert contents() == before  # the same files, byte for byte (the dataset's meta is rebuilt identically)
+
+
+def test_nominal_fps_rounds_a_measured_rate() -> None:
+    from robopaint_studio.export.episode import nominal_fps
+
+    assert nominal_fps(30.000164850739004) == 30.0 and nominal_fps(29.998119580960495) == 30.0
+    assert nominal_fps(12.5) == 12.5 and nominal_fps(29.0) == 29.0

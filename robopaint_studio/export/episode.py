@@ -24,6 +24,15 @@ from .lerobot import EpisodeData
 __all__ = ["episode_data_from_playback"]
 
 
+def nominal_fps(measured: float) -> float:
+    """The recording's nominal frame rate: the measured one (frames over clock span, e.g. 29.9983) rounded to
+    the whole number within 0.5 %. LeRobot loaders match parquet timestamps ``k / fps`` against the video's
+    frame times within 1e-4 s, so both must use the same exact rate (a 30.0002 Hz timeline drifts 0.2 ms
+    from a 30 Hz video over 30 s)."""
+    whole = round(measured)
+    return float(whole) if whole > 0 and abs(measured - whole) <= 0.005 * measured else measured
+
+
 def _painted(episode: Any, playback: Any, n: int, view: Any, size: tuple[int, int]) -> Iterator[np.ndarray]:
     """The painted frames of one view at ``size``, from a painter of its own, created when the first frame is
     asked for: views are encoded in parallel threads and GL contexts (and the MuJoCo state) must not be
@@ -68,7 +77,7 @@ def episode_data_from_playback(
     images = {v.name.replace("/", "_"): _painted(episode, playback, n, v, size) for v in views}
     return EpisodeData(
         task=task if task is not None else (episode.instruction or ""),
-        fps=float(episode.fps),
+        fps=nominal_fps(float(episode.fps)),
         hands={side: HandArrays(T_world_wrist=playback.T_world_wrist, q=playback.q_hand)},
         images=images,
         T_world_robotbase=invert_transform(np.asarray(scene.T_robotbase_world)),

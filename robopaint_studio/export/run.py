@@ -29,6 +29,7 @@ from ..render.views import episode_views, find_view
 from ..retarget.pipeline import df2r_path_for, resolve_params, retarget_episode, write_df2r
 from ..review.sidecar import EpisodeSidecar
 from ..review.store import STATUSES, EpisodeReview, ReviewStore
+from .episode import nominal_fps
 
 __all__ = ["ExportReport", "export_episodes"]
 
@@ -107,8 +108,9 @@ def export_episodes(
         try:
             file = folder / entry.path
             with open_episode(file) as episode:
-                if fps is not None and abs(float(fps) - float(episode.fps)) > 1e-6:
-                    raise ValueError(f"--fps {fps} differs from the episode's {episode.fps:g} Hz (no resampling)")
+                rate = nominal_fps(float(episode.fps))
+                if fps is not None and abs(float(fps) - rate) > 1e-6:
+                    raise ValueError(f"--fps {fps} differs from the episode's {rate:g} Hz (no resampling)")
                 sidecar = EpisodeSidecar.load(file)
                 if sidecar.extrinsics_convention is not None:
                     episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
@@ -125,7 +127,7 @@ def export_episodes(
                         report.episodes[entry.path] = "exported"
                 if report.lerobot is not None:
                     if writer is None:
-                        writer = LeRobotWriter(report.lerobot, fps=float(episode.fps), codebase_version=lerobot_version)
+                        writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version)
                     state = _lerobot_episode(writer, episode, sidecar, review, file, result, views=views, size=size,
                                              arm=arm, progress=progress)  # fmt: skip
                     if report.episodes.get(entry.path) != "exported":
