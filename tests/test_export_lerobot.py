@@ -335,7 +335,7 @@ def test_real_sample_episode(sample: Path, tmp_path: Path) -> None:
         solution, playback = replay_on_robot(episode, sidecar)
         view = next(v for v in episode_views(episode, sidecar) if v.has_video)
         data = episode_data_from_playback(episode, playback, [view], side=next(iter(solution)))
-        w = LeRobotWriter(tmp_path, fps=episode.fps)
+        w = LeRobotWriter(tmp_path, fps=data.fps)
         res = w.add_episode(data, source=str(sample), params_hash=next(iter(solution.values())).params_hash)
         n = episode.n_frames
     assert res.n_frames == n and not res.skipped
