@@ -204,13 +204,7 @@ class Studio:
             if sidecar.extrinsics_convention is not None:
                 episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
             session = RetargetSession(episode, hand_urdf=self.hand_urdf, glove_urdf=self.glove_urdf)
-            problems = session.problems
-            models = OverlayModels.for_episode(
-                episode,
-                gloves={s: p.glove for s, p in problems.items() if p.glove is not None},
-                dexh13={s: p.dex for s, p in problems.items()},
-                correspondences={s: p.correspondence for s, p in problems.items()},
-            )
+            models = OverlayModels.for_session(episode, session)
         except BaseException:
             episode.close()
             raise

@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal, Protocol
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import numpy as np
 
@@ -385,6 +385,18 @@ class OverlayModels:
             path = Path(given) if given is not None else _find_mesh([obj.name, obj.object_id], dirs)
             meshes[obj.name] = load_object_mesh(path) if path is not None else None
         return cls(gloves, dex, corr, layouts, meshes)
+
+    @classmethod
+    def for_session(cls, episode: Episode, session: Any) -> OverlayModels:
+        """The models of a :class:`~robopaint_studio.retarget.jobs.RetargetSession` on ``episode`` (its glove,
+        DexH13 and correspondence per hand: the overlays draw exactly what was retargeted)."""
+        problems = session.problems
+        return cls.for_episode(
+            episode,
+            gloves={s: p.glove for s, p in problems.items() if p.glove is not None},
+            dexh13={s: p.dex for s, p in problems.items()},
+            correspondences={s: p.correspondence for s, p in problems.items()},
+        )
 
     def layout(self, kind: HandKind, side: str) -> ModelLayout:
         return self.layouts[(kind, side)]

@@ -49,13 +49,7 @@ def replay_on_robot(
         params, progress=None if progress is None else (lambda d, n: progress("retargeting", d, n))
     )
     side = "right" if "right" in solution else next(iter(solution))
-    problems = session.problems
-    models = OverlayModels.for_episode(
-        episode,
-        gloves={s: p.glove for s, p in problems.items() if p.glove is not None},
-        dexh13={s: p.dex for s, p in problems.items()},
-        correspondences={s: p.correspondence for s, p in problems.items()},
-    )
+    models = OverlayModels.for_session(episode, session)
     T_table = estimate_table_pose(episode)
     T_base = sidecar.T_world_robotbase
     if T_base is None:
