@@ -24,7 +24,6 @@ import h5py
 
 from ..episode import open_episode
 from ..episode.catalog import scan_folder
-from ..render.playback import RobotPlayback
 from ..render.views import episode_views, find_view
 from ..retarget.pipeline import df2r_path_for, resolve_params, retarget_episode, write_df2r
 from ..review.sidecar import EpisodeSidecar
@@ -167,7 +166,7 @@ def _lerobot_episode(
     arm: str,
     progress: Progress | None,
 ) -> str:
-    from ..render.episode_video import replay_on_robot
+    from ..render.episode_video import replay_hand, replay_on_robot
     from .episode import episode_data_from_playback
 
     if result is None:
@@ -175,18 +174,8 @@ def _lerobot_episode(
         params_hash = next(iter(solution.values())).params_hash
     else:
         from ..overlay.frame_geometry import OverlayModels
-        from ..render.placement import default_T_world_robotbase, estimate_table_pose
-        from ..render.playback import build_robot_scene
 
-        side = "right" if "right" in result.hands else next(iter(result.hands))
-        hand = result.hands[side]
-        models = OverlayModels.for_episode(episode)
-        T_table = estimate_table_pose(episode)
-        T_base = sidecar.T_world_robotbase
-        if T_base is None:
-            T_base = default_T_world_robotbase(T_table, hand.T_world_wrist[:, :3, 3])
-        scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
-        playback = RobotPlayback.solve(scene, episode, hand)
+        playback = replay_hand(episode, sidecar, result.hands, models=OverlayModels.for_episode(episode), arm=arm)
         params_hash = result.params_hash
     if not writer.needs_export(str(file), params_hash):
         return "skipped"

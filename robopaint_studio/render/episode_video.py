@@ -24,7 +24,7 @@ from .playback import RobotPlayback, build_robot_scene
 from .preview import Painter
 from .views import episode_views, find_view
 
-__all__ = ["render_episode_video", "replay_on_robot"]
+__all__ = ["render_episode_video", "replay_hand", "replay_on_robot"]
 
 Progress = Callable[[str, int, int], Any]
 
@@ -48,14 +48,23 @@ def replay_on_robot(
     solution = session.solve_episode(
         params, progress=None if progress is None else (lambda d, n: progress("retargeting", d, n))
     )
-    side = "right" if "right" in solution else next(iter(solution))
     models = OverlayModels.for_session(episode, session)
+    return solution, replay_hand(episode, sidecar, solution, models=models, arm=arm)
+
+
+def replay_hand(
+    episode: Any, sidecar: EpisodeSidecar, hands: dict[str, Any], *, models: OverlayModels, arm: str = "ur5"
+) -> RobotPlayback:
+    """The right hand of ``hands`` (else its only one; anything with ``q`` (n, 16) and ``T_world_wrist``
+    (n, 4, 4), e.g. an ``EpisodeSolution`` or a DF-2R ``HandResult``) replayed on ``arm``: the base where the
+    sidecar says, else the default placement behind the demonstration on the estimated table."""
+    side = "right" if "right" in hands else next(iter(hands))
     T_table = estimate_table_pose(episode)
     T_base = sidecar.T_world_robotbase
     if T_base is None:
-        T_base = default_T_world_robotbase(T_table, solution[side].T_world_wrist[:, :3, 3])
+        T_base = default_T_world_robotbase(T_table, hands[side].T_world_wrist[:, :3, 3])
     scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
-    return solution, RobotPlayback.solve(scene, episode, solution[side])
+    return RobotPlayback.solve(scene, episode, hands[side])
 
 
 def render_episode_video(
