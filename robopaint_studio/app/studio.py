@@ -34,7 +34,7 @@ from ..overlay.compose import (
     render_camera_thumbnail,
 )
 from ..overlay.frame_geometry import FrameGeometry, OverlayModels, frame_geometry
-from ..render.placement import default_T_world_robotbase, estimate_table_pose
+from ..render.placement import episode_robot_base, estimate_table_pose
 from ..render.playback import RobotPlayback, build_robot_scene
 from ..render.robot import RobotScene
 from ..render.views import ViewInfo, episode_views, find_view
@@ -416,15 +416,12 @@ class Studio:
         ep = self._require()
         return "right" if "right" in ep.session.sides else ep.session.sides[0]
 
-    def T_world_robotbase(self, solution: dict[str, Any] | None = None) -> np.ndarray:
-        """Where the robot stands: the sidecar's placement, else the default behind the demonstration."""
+    def T_world_robotbase(self) -> np.ndarray:
+        """Where the robot stands: the sidecar's placement, else the default behind the measured wrists."""
         ep = self._require()
         if ep.sidecar.T_world_robotbase is not None:
             return np.asarray(ep.sidecar.T_world_robotbase)
-        side = self.robot_side()
-        sol = (solution or {}).get(side)
-        wrists = sol.T_world_wrist[:, :3, 3] if sol is not None else ep.session.inputs[side].T_world_wrist[:, :3, 3]
-        return default_T_world_robotbase(self.table_pose(), wrists)
+        return episode_robot_base(ep.episode, self.robot_side(), self.table_pose())
 
     def table_pose(self) -> np.ndarray:
         ep = self._require()
@@ -454,7 +451,7 @@ class Studio:
         side = self.robot_side()
         if not solution or side not in solution:
             return None
-        scene = self.robot_scene(self.T_world_robotbase(solution))
+        scene = self.robot_scene(self.T_world_robotbase())
         playback = RobotPlayback.solve(scene, ep.episode, solution[side])
         with self._lock:
             if self.current is not ep:

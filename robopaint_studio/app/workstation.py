@@ -313,7 +313,9 @@ class Workstation:
         playback, name = self.studio.robot, self.preview_camera.value
         if not self.preview_on.value or playback is None or name == "(none)" or self.studio.current is None:
             return
-        if self._painter is None or self._painter.playback is not playback:
+        if self._painter is not None and self._painter.playback.scene is playback.scene:
+            self._painter.playback = playback  # a re-solve on the same robot scene: keep its GL contexts and plates
+        else:
             if self._painter is not None:
                 self._painter.close()
             self._painter = Painter(self.studio.current.episode, playback, max_width=self.studio.max_width)

@@ -19,7 +19,7 @@ from ..retarget.presets import load_preset, preset_for_object
 from ..review.sidecar import EpisodeSidecar
 from ..video.encode import VideoEncoder
 from .paint import set_geom_appearance
-from .placement import default_T_world_robotbase, estimate_table_pose
+from .placement import episode_robot_base, estimate_table_pose
 from .playback import RobotPlayback, build_robot_scene
 from .preview import Painter
 from .views import episode_views, find_view
@@ -57,12 +57,12 @@ def replay_hand(
 ) -> RobotPlayback:
     """The right hand of ``hands`` (else its only one; anything with ``q`` (n, 16) and ``T_world_wrist``
     (n, 4, 4), e.g. an ``EpisodeSolution`` or a DF-2R ``HandResult``) replayed on ``arm``: the base where the
-    sidecar says, else the default placement behind the demonstration on the estimated table."""
+    sidecar says, else the default placement behind the measured wrists on the estimated table."""
     side = "right" if "right" in hands else next(iter(hands))
     T_table = estimate_table_pose(episode)
     T_base = sidecar.T_world_robotbase
     if T_base is None:
-        T_base = default_T_world_robotbase(T_table, hands[side].T_world_wrist[:, :3, 3])
+        T_base = episode_robot_base(episode, side, T_table)
     scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
     return RobotPlayback.solve(scene, episode, hands[side])
 

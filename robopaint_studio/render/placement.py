@@ -8,7 +8,7 @@ import numpy as np
 from ..episode.reader import Episode
 from ..geometry import make_transform
 
-__all__ = ["default_T_world_robotbase", "estimate_table_pose"]
+__all__ = ["default_T_world_robotbase", "episode_robot_base", "estimate_table_pose"]
 
 
 def estimate_table_pose(episode: Episode, *, n_frames: int = 10) -> np.ndarray:
@@ -58,3 +58,10 @@ def default_T_world_robotbase(
     on_table = centre - np.dot(centre - origin, z) * z
     base = on_table - setback_m * x
     return make_transform(R_table, base)
+
+
+def episode_robot_base(episode: Episode, side: str, T_world_table: np.ndarray) -> np.ndarray:
+    """The default ``T_world_robotbase`` of an episode: behind the measured (glove) wrists of hand ``side``,
+    which do not depend on the retargeting parameters, so the robot stays put while they are tuned."""
+    wrists = episode.hands[side].handpose()[:, :3]
+    return default_T_world_robotbase(T_world_table, wrists)
