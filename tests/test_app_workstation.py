@@ -239,19 +239,43 @@ def test_the_robot_replays_the_episode_and_its_base_moves(served) -> None:
 
 
 def test_the_painted_preview_follows_the_timeline(served) -> None:
+    from robopaint_studio.render.preview import scaled_view
+
     ws = served.workstation
     studio = ws.studio
-    wait_for(lambda: studio.robot is not None, timeout=120, what="the arm IK")
+    # settled: the arm solved for the current parameters and shown, no episode solve still running
+    wait_for(
+        lambda: (
+            studio.robot is not None
+            and ws.robot_view is not None
+            and ws.robot_view.scene is studio.robot.scene
+            and (studio.job is None or studio.job.done)
+        ),
+        timeout=120,
+        what="the arm IK",
+    )
+    assert ws.flush(60)
+    playback = studio.robot
     name = ws.preview_camera.value
     assert name in {c.name for c in studio.cameras()}
-    ws.timeline.frame.value = 40
-    assert ws.flush(60) and ws.last_paint is not None
-    first = ws.last_paint.copy()
-    ws.timeline.frame.value = 120
-    assert ws.flush(60)
-    second = ws.last_paint
-    assert first.shape == second.shape and np.abs(first.astype(int) - second.astype(int)).mean() > 0.2
-    assert "painted in" in ws.preview_status.content and "frame 120" in ws.preview_status.content
+    frames = (40, 120)
+    # the two frames pose the robot differently, else the comparison below means nothing
+    assert np.abs(playback.T_world_wrist[frames[0]] - playback.T_world_wrist[frames[1]]).max() > 0.01
+    paints = []
+    for frame in frames:
+        ws.timeline.frame.value = frame
+        assert ws.flush(60), f"frame {frame} not rendered"
+        assert "painted in" in ws.preview_status.content and f"frame {frame}:" in ws.preview_status.content, (
+            ws.preview_status.content,
+            ws.errors,
+        )
+        assert ws.last_paint is not None
+        paints.append(ws.last_paint.copy())
+    first, second = paints
+    plate = ws._painter.background(name, scaled_view(studio.camera(name).view, studio.max_width), "real")
+    robot_px = [float((np.abs(p.astype(int) - plate.astype(int)).sum(-1) > 0).mean()) for p in paints]
+    assert min(robot_px) > 0.01, f"the robot covers {robot_px} of {name}'s painted frames {frames}"
+    assert first.shape == second.shape and np.abs(first.astype(int) - second.astype(int)).mean() > 0.2, robot_px
 
 
 def test_export_from_the_gui(served) -> None:

@@ -322,6 +322,7 @@ class Workstation:
         try:
             cam = self.studio.camera(name)
         except KeyError:
+            self.preview_status.content = f"{name}: no such camera in this episode (frame {frame} not painted)"
             return
         t0 = time.perf_counter()
         kind = "virtual" if cam.kind == "virtual" else "real"
