@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 
 from robopaint_studio.overlay.draw import CameraView  # noqa: E402
 from robopaint_studio.render.camera import CameraRenderer  # noqa: E402
-from robopaint_studio.render.paint import geom_ids_of_bodies, paint  # noqa: E402
+from robopaint_studio.render.paint import geom_ids_of_bodies, paint, paint_mask  # noqa: E402
 from robopaint_studio.sample.render import SceneRenderer  # noqa: E402
 from robopaint_studio.sample.rig import make_rig  # noqa: E402
 from robopaint_studio.sample.script import SampleScript  # noqa: E402
@@ -93,7 +93,7 @@ def main() -> None:
         t2 = time.perf_counter()
         out = renderer.render(data, view, rgb=True, depth=True, segmentation=True)
         t3 = time.perf_counter()
-        paint(plate, out.rgb, out.depth, out.segmentation, classes=robot)
+        paint(plate, out.rgb, paint_mask(out.segmentation, robot))
         t4 = time.perf_counter()
         t_rgb.append(t1 - t0)
         t_depth.append(t2 - t1)

@@ -21,7 +21,9 @@ from robopaint_studio.render.background import (  # noqa: E402
 from robopaint_studio.render.camera import CameraRenderer  # noqa: E402
 from robopaint_studio.render.paint import (  # noqa: E402
     geom_ids_of_bodies,
+    occluded,
     paint,
+    paint_mask,
     restore_geom_appearance,
     set_geom_appearance,
 )
@@ -115,7 +117,7 @@ def test_paint_replaces_robot_pixels_only(scene):
     robot = geom_ids_of_bodies(model, ["robot"])
     assert sorted(robot.tolist()) == sorted([model.geom("link0").id, model.geom("link1").id])
     bg = _background(3)
-    painted = paint(bg, out.rgb, out.depth, out.segmentation, classes=robot)
+    painted = paint(bg, out.rgb, paint_mask(out.segmentation, robot))
     mask = np.isin(out.segmentation, robot)
     assert mask.sum() > 50
     # Interior robot pixels are the render's; pixels more than the feather away are the background, exactly.
@@ -130,13 +132,41 @@ def test_paint_replaces_robot_pixels_only(scene):
     assert edge.any()
     # Objects are painted only when asked; a hard edge paints exactly the mask.
     cup = geom_ids_of_bodies(model, ["cup"])
-    hard = paint(bg, out.rgb, out.depth, out.segmentation, classes=np.concatenate([robot, cup]), feather_px=0)
+    hard = paint(bg, out.rgb, paint_mask(out.segmentation, np.concatenate([robot, cup])), feather_px=0)
     both = np.isin(out.segmentation, np.concatenate([robot, cup]))
     np.testing.assert_array_equal(hard[both], out.rgb[both])
     np.testing.assert_array_equal(hard[~both], bg[~both])
     # Background swap: another plate, same call; a plate of another size is resized.
-    other = paint(bg[::2, ::2].copy(), out.rgb, out.depth, out.segmentation, classes=robot)
+    other = paint(bg[::2, ::2].copy(), out.rgb, paint_mask(out.segmentation, robot))
     assert other.shape == bg.shape
+
+
+def test_one_draw_of_the_painted_groups_less_what_the_table_hides(scene):
+    """The painter's path: colour + depth in one draw of some geom groups, its ``drawn`` pixels as the mask, minus
+    what the table (rendered alone, as depth) hides; it agrees with the segmentation of a full render."""
+    model, data, r, view = scene
+    table, cup = model.geom("table").id, model.body("cup").id
+    saved_group, saved_pos = model.geom_group.copy(), model.body_pos[cup].copy()
+    try:
+        model.geom_group[table] = 3
+        model.body_pos[cup] = [-0.1, 0.05, -0.03]  # half sunk into the table: its lower half is hidden
+        mujoco.mj_kinematics(model, data)
+        full = r.render(data, view, rgb=False, segmentation=True)
+        one = r.render(data, view, rgb=True, depth=True, groups=(0,))
+        under = r.render(data, view, rgb=False, depth=True, groups=(3,))
+    finally:
+        model.geom_group[:], model.body_pos[cup] = saved_group, saved_pos
+        mujoco.mj_kinematics(model, data)
+    assert one.drawn is not None and one.depth is not None and under.drawn is not None
+    painted = np.isin(full.segmentation, geom_ids_of_bodies(model, ["robot", "cup"]))
+    table_depth = np.where(under.drawn, under.depth, np.inf).astype(np.float32)
+    mask = one.drawn & ~occluded(one.depth, table_depth)
+    hidden = one.drawn & ~mask
+    assert painted.sum() > 50 and hidden.sum() > 20  # the sunk half of the cup is drawn, then masked out
+    assert (mask == painted).mean() > 0.99  # multisampled edges aside
+    seen_table = full.segmentation == table
+    # the table: drawn alone, not with the robot (where the one draw covers it, the sunk cup is behind it)
+    assert under.drawn[seen_table].all() and (one.drawn & ~hidden)[seen_table].mean() < 0.005
 
 
 def test_paint_background_depth_occludes(scene):
@@ -146,7 +176,8 @@ def test_paint_background_depth_occludes(scene):
     bg = _background(5)
     bg_depth = np.full((H, W), np.inf, np.float32)
     bg_depth[:, : W // 2] = 0.05  # a real surface just in front of the camera hides the left half
-    painted = paint(bg, out.rgb, out.depth, out.segmentation, classes=robot, background_depth=bg_depth, feather_px=0)
+    mask = paint_mask(out.segmentation, robot, render_depth=out.depth, background_depth=bg_depth)
+    painted = paint(bg, out.rgb, mask, feather_px=0)
     np.testing.assert_array_equal(painted[:, : W // 2], bg[:, : W // 2])
     mask = np.isin(out.segmentation, robot)
     right = mask.copy()

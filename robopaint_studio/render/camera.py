@@ -15,7 +15,11 @@ pixel where MuJoCo drew it. Outputs:
 * rgb: (H, W, 3) uint8, bilinear remap;
 * depth: (H, W) float32 metres along the optical axis (camera-frame z, not ray length); pixels that see no
   geometry hold the far-plane distance (``model.vis.map.zfar * model.stat.extent``);
-* segmentation: (H, W) int32 geom ids, -1 where no geom (background, or a non-geom decoration).
+* segmentation: (H, W) int32 geom ids, -1 where no geom (background, or a non-geom decoration);
+* drawn: (H, W) bool, a geom covers the pixel (with depth).
+
+``groups`` limits a render to some geom groups (e.g. the robot and the objects, not the table). rgb with
+depth and no segmentation costs one draw; segmentation is a second, flat-shaded draw.
 
 ``MUJOCO_GL`` defaults to ``egl`` when unset (the package's ``__init__`` sets it before mujoco is imported).
 A missing or broken GL backend raises :class:`RenderBackendError`, which names the backend and what to install.
@@ -48,6 +52,7 @@ try:  # an invalid MUJOCO_GL already fails inside ``import mujoco``
 except RuntimeError as _err:  # pragma: no cover - exercised in a subprocess by the tests
     raise RenderBackendError(_backend_message(_err)) from _err
 
+from collections.abc import Collection  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from typing import Protocol  # noqa: E402
 
@@ -81,11 +86,13 @@ class ViewLike(Protocol):
 @dataclass
 class RenderedView:
     """One render: any of rgb (H, W, 3) uint8, depth (H, W) float32 metres (camera z), segmentation (H, W)
-    int32 geom ids (-1: none); a field is None when it was not requested."""
+    int32 geom ids (-1: none), drawn (H, W) bool (a geom covers the pixel; with depth); a field is None when
+    it was not requested."""
 
     rgb: np.ndarray | None = None
     depth: np.ndarray | None = None
     segmentation: np.ndarray | None = None
+    drawn: np.ndarray | None = None
 
 
 class CameraMaps:
@@ -177,7 +184,7 @@ class _Target:
 
     def draw(self, *, segment: bool, rgb: np.ndarray | None, depth: np.ndarray | None) -> None:
         """Render the scene (as ids when ``segment``) and read back into (H, W, 3) uint8 / (H, W) float32
-        buffers (GL rows: bottom first)."""
+        buffers (GL rows: bottom first; depth-buffer values, 0 where nothing was drawn)."""
         flags = self.scene.flags
         saved = flags.copy()
         if segment:
@@ -231,8 +238,8 @@ class CameraRenderer:
     the colour cost on Mesa llvmpipe, for previews); ``max_geom`` bounds the scene's geoms. Canvas sizes
     beyond the model's offscreen framebuffer enlarge ``model.vis.global_.offwidth/offheight`` in place before
     the GL context of that size is made. One GL context per canvas size, kept until :meth:`close`. A render
-    costs one draw for rgb and one more for depth and/or segmentation (both read from the same
-    segmentation-mode draw, so ids and depth agree per pixel).
+    costs one draw for rgb (with depth when no segmentation is asked for) and one more for segmentation (with
+    depth, read from the same segmentation-mode draw, so ids and depth agree per pixel).
     """
 
     def __init__(
@@ -296,8 +303,18 @@ class CameraRenderer:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _update(self, t: _Target, data: mujoco.MjData, T_world_cam: np.ndarray, cm: CameraMaps) -> None:
-        """Fill the scene from ``data``, aim its OpenGL camera (both eyes) with ``cm``'s pinhole frustum, relight."""
+    def _update(
+        self,
+        t: _Target,
+        data: mujoco.MjData,
+        T_world_cam: np.ndarray,
+        cm: CameraMaps,
+        groups: Collection[int] | None = None,
+    ) -> None:
+        """Fill the scene from ``data`` (geom ``groups`` only, None: all), aim its OpenGL camera (both eyes)
+        with ``cm``'s pinhole frustum, relight."""
+        shown = t.option.geomgroup
+        shown[:] = 1 if groups is None else [int(g in groups) for g in range(len(shown))]
         mujoco.mjv_updateScene(self.model, data, t.option, None, self._free, mujoco.mjtCatBit.mjCAT_ALL.value, t.scene)
         T = np.asarray(T_world_cam, dtype=np.float64)
         pos, forward, up = T[:3, 3], T[:3, 2], -T[:3, 1]  # OpenCV (y down, z forward) -> GL (y up, -z forward)
@@ -319,9 +336,17 @@ class CameraRenderer:
 
     # ------------------------------------------------------------------------------------------ API
     def render(
-        self, data: mujoco.MjData, view: ViewLike, *, rgb: bool = True, depth: bool = False, segmentation: bool = False
+        self,
+        data: mujoco.MjData,
+        view: ViewLike,
+        *,
+        rgb: bool = True,
+        depth: bool = False,
+        segmentation: bool = False,
+        groups: Collection[int] | None = None,
     ) -> RenderedView:
-        """Render ``data`` (kinematics already computed: ``mj_kinematics``/``mj_forward``) through ``view``."""
+        """Render ``data`` (kinematics already computed: ``mj_kinematics``/``mj_forward``) through ``view``,
+        only the geoms of ``groups`` (None: all)."""
         out = RenderedView()
         if not (rgb or depth or segmentation):
             return out
@@ -329,23 +354,25 @@ class CameraRenderer:
         t = self.target(cm.canvas)
         map1, map2, mapx, mapy = cm.maps()
         Wc, Hc = cm.canvas
-        self._update(t, data, view.T_world_cam, cm)
+        self._update(t, data, view.T_world_cam, cm, groups)
+        raw = np.empty((Hc, Wc), dtype=np.float32) if depth else None
         if rgb:
             buf = np.empty((Hc, Wc, 3), dtype=np.uint8)
-            t.draw(segment=False, rgb=buf, depth=None)
+            t.draw(segment=False, rgb=buf, depth=None if segmentation else raw)
             out.rgb = cv2.remap(buf[::-1], map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        if depth or segmentation:
+        if segmentation or (depth and not rgb):
             ids = np.empty((Hc, Wc, 3), dtype=np.uint8) if segmentation else None
-            raw = np.empty((Hc, Wc), dtype=np.float32) if depth else None
             t.draw(segment=True, rgb=ids, depth=raw)
-            if raw is not None:
-                d_ideal = t.linear_depth(raw[::-1])
-                out.depth = cv2.remap(d_ideal, mapx, mapy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
             if ids is not None:
                 seg = t.segment_ids(ids[::-1]).astype(np.float32)  # ids < 2**24: exact in float32
                 out.segmentation = cv2.remap(
                     seg, mapx, mapy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0
                 ).astype(np.int32)
+        if raw is not None:
+            ideal = raw[::-1]
+            out.depth = cv2.remap(t.linear_depth(ideal), mapx, mapy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+            hit = (ideal > 0).view(np.uint8)  # the depth map is zero-far: 0 where nothing was drawn
+            out.drawn = cv2.remap(hit, mapx, mapy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT).view(bool)
         return out
 
 

@@ -1,8 +1,9 @@
 """Painting: composite rendered robot and object pixels over a background (clean plate or novel-view splat).
 
-``paint(background, rgb, depth, seg, classes=...)`` replaces the background where the segmentation holds one
-of the painted geom ids, with a feathered (anti-aliased) mask edge, optionally occluded by a known background
-depth (a real surface nearer than the rendered one hides it). Everything else keeps the background's exact
+``paint(background, rgb, mask)`` replaces the background where ``mask`` is set, with a feathered (anti-aliased)
+edge. The mask comes from a segmentation (``paint_mask(seg, classes)``: the painted geom ids) or from a render of
+only the painted geom groups (its ``drawn`` pixels), optionally less what a known background depth hides
+(:func:`occluded`: a real surface nearer than the rendered one). Everything else keeps the background's exact
 pixels, so for a calibrated camera the demonstrator's hand, absent from the clean plate, never appears.
 
 Swaps: a background swap is just another background; :func:`set_geom_appearance` changes geoms' colour or
@@ -29,11 +30,24 @@ import numpy as np  # noqa: E402
 __all__ = [
     "GeomAppearance",
     "geom_ids_of_bodies",
+    "occluded",
     "paint",
     "paint_mask",
     "restore_geom_appearance",
     "set_geom_appearance",
 ]
+
+
+def occluded(
+    render_depth: np.ndarray, background_depth: np.ndarray, *, occlusion_margin_m: float = 0.01
+) -> np.ndarray:
+    """(H, W) bool: rendered pixels behind a known ``background_depth`` (resized to the render's size with
+    nearest neighbours if needed; 0, NaN or inf = unknown) by more than ``occlusion_margin_m`` metres."""
+    H, W = render_depth.shape
+    bg = np.asarray(background_depth, dtype=np.float32)
+    if bg.shape != (H, W):
+        bg = cv2.resize(bg, (W, H), interpolation=cv2.INTER_NEAREST)
+    return np.isfinite(bg) & (bg > 0) & (render_depth > bg + occlusion_margin_m)
 
 
 def paint_mask(
@@ -45,7 +59,7 @@ def paint_mask(
     occlusion_margin_m: float = 0.01,
 ) -> np.ndarray:
     """(H, W) bool: pixels whose geom id is in ``classes`` and, where ``background_depth`` is known, not behind
-    the real scene by more than ``occlusion_margin_m`` metres."""
+    the real scene by more than ``occlusion_margin_m`` metres (:func:`occluded`)."""
     ids = np.asarray(list(classes) if not isinstance(classes, np.ndarray) else classes, dtype=np.int32).ravel()
     if ids.size == 0:
         return np.zeros(seg.shape, dtype=bool)
@@ -54,42 +68,22 @@ def paint_mask(
     lut[ids + 1] = True  # index 0 = id -1 (background)
     mask = lut[np.clip(seg, -1, lut_size - 2) + 1]
     if background_depth is not None and render_depth is not None:
-        bg = np.asarray(background_depth, dtype=np.float32)
-        known = np.isfinite(bg) & (bg > 0)
-        mask &= ~(known & (render_depth > bg + occlusion_margin_m))
+        mask &= ~occluded(render_depth, background_depth, occlusion_margin_m=occlusion_margin_m)
     return mask
 
 
-def paint(
-    background: np.ndarray,
-    render_rgb: np.ndarray,
-    render_depth: np.ndarray | None,
-    render_seg: np.ndarray,
-    *,
-    classes: Iterable[int] | np.ndarray,
-    background_depth: np.ndarray | None = None,
-    feather_px: float = 1.0,
-    occlusion_margin_m: float = 0.01,
-) -> np.ndarray:
-    """(H, W, 3) uint8: ``render_rgb`` over ``background`` where ``render_seg`` is one of ``classes``.
+def paint(background: np.ndarray, render_rgb: np.ndarray, mask: np.ndarray, *, feather_px: float = 1.0) -> np.ndarray:
+    """(H, W, 3) uint8: ``render_rgb`` over ``background`` where ``mask`` (H, W) bool is set (from
+    :func:`paint_mask`, or a render's ``drawn`` pixels).
 
     ``feather_px``: the mask edge is blended over about that many pixels on each side (0: hard edge). Pixels
     farther than ``ceil(feather_px)`` from the mask are the background's, bit for bit. ``background`` may be a
     plate at another size: it is resized to the render's size first.
     """
-    H, W = render_seg.shape
+    H, W = mask.shape
     bg = np.asarray(background)
     if bg.shape[:2] != (H, W):
         bg = cv2.resize(bg, (W, H), interpolation=cv2.INTER_AREA if bg.shape[1] > W else cv2.INTER_LINEAR)
-    if background_depth is not None and background_depth.shape != (H, W):
-        background_depth = cv2.resize(background_depth.astype(np.float32), (W, H), interpolation=cv2.INTER_NEAREST)
-    mask = paint_mask(
-        render_seg,
-        classes,
-        render_depth=render_depth,
-        background_depth=background_depth,
-        occlusion_margin_m=occlusion_margin_m,
-    )
     out = bg.copy()
     if not mask.any():
         return out

@@ -5,6 +5,10 @@ RGB-D camera (a novel view).
     painter = Painter(episode, playback, max_width=640)
     image   = painter.frame(i, name="RGB_Camera0", view=camera_view)          # (h, w, 3) uint8 RGB
 
+A calibrated camera's image already shows the real table, so only the robot and the objects are drawn there,
+less what the table (rendered once per view, as depth) hides; a novel view draws the table too. One draw per
+frame: colour and depth together.
+
 A painter owns GL contexts: create and use it in one thread.
 """
 
@@ -20,12 +24,15 @@ from ..overlay.compose import camera_view
 from ..overlay.draw import CameraView
 from .background import clean_plate, splat_background, static_rgbd
 from .camera import CameraRenderer
-from .paint import paint
+from .paint import occluded, paint
 from .playback import RobotPlayback
+from .robot import GEOM_GROUPS
 
 __all__ = ["Painter", "scaled_view"]
 
 ViewKind = Literal["real", "virtual"]
+#: geom groups drawn over a calibrated camera's clean plate (its own image shows the table)
+PAINTED_OVER_REAL = (GEOM_GROUPS["robot"], GEOM_GROUPS["object"])
 
 
 def scaled_view(view: CameraView, max_width: int | None) -> CameraView:
@@ -42,6 +49,8 @@ class Painter:
     """Paints ``playback``'s robot into the cameras of ``episode``. ``max_width``: output width (px) at most.
     ``rgbd_camera``: the RGB-D colour stream whose static scene backs novel views (default: the first with
     aligned depth). Backgrounds are computed once per camera and size; ``background`` replaces them all.
+    ``offsamples``: MSAA samples (None: the model's; 0 is about twice as fast on a CPU GL, for renders that are
+    downscaled afterwards anyway).
     Object colour / texture swaps: :func:`~robopaint_studio.render.paint.set_geom_appearance` on
     ``playback.scene.model`` with ``playback.scene.object_geom_ids[name]``."""
 
@@ -53,16 +62,15 @@ class Painter:
         max_width: int | None = 640,
         rgbd_camera: str | None = None,
         background: np.ndarray | None = None,
+        offsamples: int | None = None,
     ) -> None:
         self.episode, self.playback, self.max_width = episode, playback, max_width
         #: (H, W, 3) uint8 drawn behind every view instead of its own (background swap: e.g. another scene's
         #: clean plate); resized to each view
         self.background_swap = background
-        self.renderer = CameraRenderer(playback.scene.model)
-        seg = playback.scene.segment_ids
-        self.classes_real = np.array(sorted(seg["robot"] | seg["object"]), dtype=np.int64)
-        self.classes_virtual = np.array(sorted(seg["robot"] | seg["object"] | seg["table"]), dtype=np.int64)
+        self.renderer = CameraRenderer(playback.scene.model, offsamples=offsamples)
         self._backgrounds: dict[tuple[str, int, int], np.ndarray] = {}
+        self._table_depths: dict[tuple[int, ...], np.ndarray] = {}
         self._rgbd_camera = rgbd_camera
         self._static: tuple[np.ndarray, np.ndarray, CameraView] | None = None
 
@@ -73,10 +81,31 @@ class Painter:
         """Frame ``i`` painted from ``view`` (a real camera ``name`` of the episode, or a virtual view)."""
         v = scaled_view(view, self.max_width)
         self.playback.set_frame(i)
-        r = self.renderer.render(self.playback.scene.data, v, rgb=True, depth=True, segmentation=True)
-        background = self.background(name, v, kind)
-        classes = self.classes_real if kind == "real" else self.classes_virtual
-        return paint(background, r.rgb, r.depth, r.segmentation, classes=classes)
+        data = self.playback.scene.data
+        if kind == "real":
+            r = self.renderer.render(data, v, rgb=True, depth=True, groups=PAINTED_OVER_REAL)
+            assert r.drawn is not None and r.depth is not None and r.rgb is not None
+            mask = r.drawn & ~occluded(r.depth, self.table_depth(v))
+        else:
+            r = self.renderer.render(data, v, rgb=True, depth=True)
+            assert r.drawn is not None and r.rgb is not None
+            mask = r.drawn
+        return paint(self.background(name, v, kind), r.rgb, mask)
+
+    def table_depth(self, view: CameraView) -> np.ndarray:
+        """(h, w) float32 camera-z depth of the scene's table seen from ``view`` (inf where it is not seen):
+        the table stands still, so it is rendered once per view."""
+        key = (*np.round(np.asarray(view.T_world_cam), 9).ravel().tolist(), *np.asarray(view.K).ravel().tolist(),
+               *np.asarray(view.dist).ravel().tolist(), view.width, view.height)  # fmt: skip
+        depth = self._table_depths.get(key)
+        if depth is None:
+            r = self.renderer.render(
+                self.playback.scene.data, view, rgb=False, depth=True, groups=(GEOM_GROUPS["table"],)
+            )
+            assert r.depth is not None and r.drawn is not None
+            depth = np.where(r.drawn, r.depth, np.float32(np.inf)).astype(np.float32)
+            self._table_depths = {key: depth} if len(self._table_depths) > 8 else {**self._table_depths, key: depth}
+        return depth
 
     def depth(self, i: int, *, view: CameraView) -> np.ndarray:
         """(h, w) float32 camera-z depth of the robot scene at frame ``i`` (metres)."""
