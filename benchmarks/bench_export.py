@@ -1,16 +1,20 @@
-"""Benchmark the LeRobot export on a synthetic episode (budget: <= 20 s for 30 s x 2 views x 224x224 on 2 cores).
+"""Benchmark the export of one episode to LeRobot (budget: <= 20 s for 30 s x 2 views x 224x224 on 2 cores).
 
-    .venv/bin/python benchmarks/bench_export.py --seconds 30 --views 2 --size 224 --version v3.0
+    .venv/bin/python benchmarks/bench_export.py [EPISODE] [--views 2] [--size 224] [--fit pad] [--version v3.0]
+    .venv/bin/python benchmarks/bench_export.py --synthetic   # the writer alone, on synthetic frames
 
-Synthetic: two hands (random wrist poses in the DF-2 world, random DexH13 joints), a 6-joint arm, 11 tactile pads
-and panning textured frames per view, generated lazily. The figure printed is the writer's wall time (it includes
-the lazy frame synthesis, which is also timed alone for reference).
-The lead wires the real episode (replay_on_robot + Painter) in place of ``synthetic_episode``.
+EPISODE defaults to the ``--full`` sample in the user cache (30 s, generated on first use, which takes long).
+The real pipeline is ``export_episodes`` as the CLI runs it: retargeting (both hands, tactile, metrics), the arm
+IK, painting each view over its clean plate, H.264 encoding, parquet and metadata. It runs twice: ``cold`` with
+an empty cache (clean plates and video indexes computed), then ``warm`` (what a re-export of a reviewed
+episode costs). The stage times come from the export's own progress reports.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import tempfile
 import time
 from collections.abc import Iterator
@@ -19,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from robopaint_studio.export import EpisodeData, HandArrays, LeRobotWriter
+BUDGET_S = 20.0
 
 
 def synth_frames(size: int, n: int, seed: int) -> Iterator[np.ndarray]:
@@ -34,8 +38,11 @@ def synth_frames(size: int, n: int, seed: int) -> Iterator[np.ndarray]:
         yield f
 
 
-def synthetic_episode(seconds: float, fps: float, views: int, size: int) -> EpisodeData:
-    n = int(round(seconds * fps))
+def synthetic(args: argparse.Namespace) -> None:
+    """The writer alone: two hands, a 6-joint arm, 11 pads and lazily generated frames per view."""
+    from robopaint_studio.export import EpisodeData, HandArrays, LeRobotWriter
+
+    n = int(round(args.seconds * 30))
     rng = np.random.default_rng(0)
     hands = {}
     for side in ("right", "left"):
@@ -43,48 +50,94 @@ def synthetic_episode(seconds: float, fps: float, views: int, size: int) -> Epis
         T[:, :3, :3] = Rotation.from_rotvec(rng.normal(0, 0.5, (n, 3))).as_matrix()
         T[:, :3, 3] = rng.normal(0, 0.2, (n, 3))
         hands[side] = HandArrays(T_world_wrist=T, q=rng.uniform(-1, 1, (n, 16)))
-    return EpisodeData(
+    data = EpisodeData(
         task="pour the cup",
-        fps=fps,
+        fps=30.0,
         hands=hands,
-        images={f"view{v}": synth_frames(size, n, v) for v in range(views)},
+        images={f"view{v}": synth_frames(args.size, n, v) for v in range(args.views)},
         T_world_robotbase=np.eye(4),
         arm_q=rng.uniform(-3, 3, (n, 6)),
         arm_joint_names=tuple(f"j{i}" for i in range(6)),
         tactile=rng.uniform(0, 5, (n, 11)),
         tactile_names=tuple(f"pad_{i}" for i in range(11)),
     )
+    with tempfile.TemporaryDirectory() as tmp:
+        w = LeRobotWriter(Path(tmp) / "ds", fps=30.0, codebase_version=args.version)
+        t = time.perf_counter()
+        res = w.add_episode(data, source="synthetic", params_hash="bench")
+        total = time.perf_counter() - t
+    print(f"writer alone, synthetic frames: {res.n_frames} frames x {args.views} views: {total:.2f} s")
+
+
+def real(args: argparse.Namespace) -> None:
+    from robopaint_studio.paths import cache_dir
+
+    path = args.episode
+    if path is None:
+        path = cache_dir("samples") / "bench_full_glove.hdf5"
+        if not path.exists():
+            from robopaint_studio.sample.generate import SampleOptions, generate_sample
+
+            print(f"generating a --full sample at {path} (once) ...", flush=True)
+            generate_sample(path, SampleOptions(seed=0, full=True, workers=os.cpu_count() or 1), progress=print)
+    path = Path(path).resolve()
+
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.export.run import export_episodes
+    from robopaint_studio.render.views import episode_views
+    from robopaint_studio.review.sidecar import EpisodeSidecar
+
+    with open_episode(path) as ep:
+        seconds, n = ep.duration_s, ep.n_frames
+        views = [v.name for v in episode_views(ep, EpisodeSidecar.load(path)) if v.has_video][: args.views]
+    print(f"episode {path.name}: {seconds:.1f} s, {n} frames; views {', '.join(views)} at {args.size} px ({args.fit})")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "episodes"
+        folder.mkdir()
+        try:  # the folder's own file (the catalog refuses symlinks that point out of it)
+            os.link(path, folder / path.name)
+        except OSError:
+            shutil.copy(path, folder / path.name)
+        os.environ["ROBOPAINT_CACHE"] = str(Path(tmp) / "cache")  # cold: no clean plates, no video indexes yet
+        for run in ("cold", "warm"):
+            marks: list[tuple[float, str]] = []
+
+            def progress(stage: str, done: int, total: int, marks: list = marks) -> None:
+                if done == total and stage != "episodes":
+                    marks.append((time.perf_counter(), stage))
+
+            out = Path(tmp) / f"out_{run}"
+            t0 = time.perf_counter()
+            report = export_episodes(folder, out, format="lerobot", status=None, views=views, size=args.size,
+                                     fit=args.fit, lerobot_version=args.version, progress=progress)  # fmt: skip
+            total = time.perf_counter() - t0
+            assert list(report.episodes.values()) == ["exported"], report.episodes
+            size_mb = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 2**20
+            stages, prev = [], t0
+            for t, stage in marks:
+                stages.append(f"{stage} {t - prev:.2f}")
+                prev = t
+            stages.append(f"arm IK + paint + encode + write {t0 + total - prev:.2f}")
+            verdict = "OK" if total <= BUDGET_S else "OVER"
+            print(f"{run}: export {total:.2f} s ({size_mb:.1f} MiB); budget {BUDGET_S:.0f} s -> {verdict}")
+            print("   " + "; ".join(stages))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=30.0)
-    ap.add_argument("--fps", type=float, default=30.0)
+    ap.add_argument("episode", nargs="?", type=Path, default=None)
     ap.add_argument("--views", type=int, default=2)
     ap.add_argument("--size", type=int, default=224)
+    ap.add_argument("--fit", choices=["pad", "crop", "stretch"], default="pad")
     ap.add_argument("--version", choices=["v3.0", "v2.1"], default="v3.0")
-    ap.add_argument("--threads", type=int, default=None, help="encoder threads (default: the encoder's choice)")
+    ap.add_argument("--synthetic", action="store_true", help="time the writer alone on synthetic frames")
+    ap.add_argument("--seconds", type=float, default=30.0, help="--synthetic: episode length")
     args = ap.parse_args()
-
-    n = int(round(args.seconds * args.fps))
-    t = time.perf_counter()
-    for v in range(args.views):
-        for _ in synth_frames(args.size, n, v):
-            pass
-    synth_s = time.perf_counter() - t
-
-    with tempfile.TemporaryDirectory() as tmp:
-        w = LeRobotWriter(Path(tmp) / "ds", fps=args.fps, codebase_version=args.version, encoder_threads=args.threads)
-        data = synthetic_episode(args.seconds, args.fps, args.views, args.size)
-        t = time.perf_counter()
-        res = w.add_episode(data, source="synthetic", params_hash="bench")
-        total = time.perf_counter() - t
-        size_mb = sum(p.stat().st_size for p in (Path(tmp) / "ds").rglob("*") if p.is_file()) / 2**20
-    print(
-        f"{args.version}: {res.n_frames} frames x {args.views} views {args.size}x{args.size}: export {total:.2f} s "
-        f"(frame synthesis alone {synth_s:.2f} s), {size_mb:.1f} MiB; budget 20 s -> "
-        f"{'OK' if total <= 20 else 'OVER'}"
-    )
+    if args.synthetic:
+        synthetic(args)
+    else:
+        real(args)
 
 
 if __name__ == "__main__":

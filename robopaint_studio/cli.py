@@ -8,6 +8,7 @@
     robopaint-studio render EPISODE --view NAME [--view NAME ...] -o OUT.mp4
                                           the robot painted into cameras or virtual views, to MP4
     robopaint-studio export PATH -o OUT --format lerobot|df2r|both [--status approved|any] [--view NAME ...]
+                     [--fps 30] [--size 224] [--fit pad|crop|stretch] [--lerobot-version 3.0|2.1] [--link-cameras]
                                           reviewed episodes to a LeRobot dataset and/or DF-2R files
     robopaint-studio log EPISODE -o OUT.rrd [--spawn] [--retarget]
                                           log the episode to Rerun
@@ -182,8 +183,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     bar = ProgressBar()
     status = None if args.status == "any" else args.status
     report = export_episodes(args.path, args.out, format=args.format, status=status, views=args.view or (),
-                             fps=args.fps, size=args.size, lerobot_version=version, link_cameras=args.link_cameras,
-                             progress=bar)  # fmt: skip
+                             fps=args.fps, size=args.size, fit=args.fit, lerobot_version=version,
+                             link_cameras=args.link_cameras, progress=bar)  # fmt: skip
     bar.finish()
     for name, state in report.episodes.items():
         print(f"{state:>9}  {name}" if not state.startswith("failed") else f"   FAILED  {name}: {state[8:]}")
@@ -320,6 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--view", action="append", help="a camera or virtual view painted into the dataset; repeatable")
     p.add_argument("--fps", type=float, default=None, help="must match the episodes' rate (no resampling)")
     p.add_argument("--size", type=int, default=224, help="image size of the dataset's views (square, px)")
+    p.add_argument("--fit", choices=["pad", "crop", "stretch"], default="pad",
+                   help="how a view fills the square: whole with black bars (pad, default), its centre (crop), "
+                        "or resized out of its aspect (stretch)")  # fmt: skip
     p.add_argument("--lerobot-version", choices=["3.0", "2.1"], default="3.0")
     p.add_argument("--link-cameras", action="store_true", help="DF-2R: link the source's cameras instead of copying")
     p.set_defaults(func=_cmd_export)

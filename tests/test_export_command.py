@@ -1,15 +1,25 @@
 """``robopaint-studio export``: a folder's approved episodes (the sample) to DF-2R and LeRobot v3.0; the
-review record lands in the DF-2R file; a re-run skips what is done; unreviewed episodes are left out."""
+review record lands in the DF-2R file; a re-run skips what is done; unreviewed episodes are left out; an export
+killed half-way and run again ends identical to an uninterrupted one."""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import av
 import h5py
+import numpy as np
 import pyarrow.parquet as pq
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
@@ -42,10 +52,18 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     n = info["total_frames"]
     table = pq.read_table(next((out / "lerobot" / "data").rglob("*.parquet")))
     assert table.num_rows == n and len(table["action"][0]) == 22
+    # the synthesised DexH13 tactile, per pad (right hand: the one on the robot), touches something
+    pads = info["features"]["observation.tactile"]["names"]
+    assert len(pads) == 11 and all(p.startswith("right_") and "tactile_link" in p for p in pads)
+    tactile = np.array(table["observation.tactile"].to_pylist(), dtype=np.float32)
+    assert tactile.shape == (n, 11) and (tactile >= 0).all() and tactile.max() > 0
     video = next((out / "lerobot" / "videos").rglob("*.mp4"))
     with av.open(str(video)) as c:
-        frames = sum(1 for _ in c.decode(video=0))
-        assert frames == n and c.streams.video[0].width == 96
+        frames = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
+        assert len(frames) == n and c.streams.video[0].width == 96 and c.streams.video[0].height == 96
+    # --fit pad (default): the whole 16:10 view, black bars above and below, the picture between them
+    rows = np.stack(frames).astype(int).mean(axis=(0, 2, 3))
+    assert rows[:10].max() < 12 and rows[-10:].max() < 12 and rows[30:66].min() > 30, rows
     manifest = json.loads((out / "lerobot" / "manifest.json").read_text())
     assert json.dumps(manifest).count(sample.name) >= 1
 
@@ -63,3 +81,57 @@ def test_nominal_fps_rounds_a_measured_rate() -> None:
 
     assert nominal_fps(30.000164850739004) == 30.0 and nominal_fps(29.998119580960495) == 30.0
     assert nominal_fps(12.5) == 12.5 and nominal_fps(29.0) == 29.0
+
+
+def _dataset_files(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.slow
+def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Path) -> None:
+    """Two approved episodes; the command is killed (SIGKILL) while it works on the second, then run again: the
+    dataset ends byte-identical to an uninterrupted export and the first episode is not redone."""
+    from robopaint_studio.review.store import ReviewStore
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    names = [sample.name, "episode_000002_000000_R3_S01_glove.hdf5"]
+    for name in names:
+        shutil.copy(sample, folder / name)
+    with ReviewStore.open(folder) as store:
+        for name in names:
+            store.set_status(name, "approved", user="alice", params_hash="p")
+    # two views: painted in two worker processes, which the kill takes down too
+    cmd = [sys.executable, "-m", "robopaint_studio", "export", str(folder), "--format", "lerobot", "--size", "64",
+           "--view", "RGB_Camera0", "--view", "RGB_Camera2"]  # fmt: skip
+    env = dict(os.environ)
+
+    ref = tmp_path / "ref"
+    done = subprocess.run([*cmd, "-o", str(ref)], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+    cut = tmp_path / "cut"
+    manifest = cut / "lerobot" / "manifest.json"
+    proc = subprocess.Popen([*cmd, "-o", str(cut)], cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and proc.poll() is None:
+            if manifest.exists() and len(json.loads(manifest.read_text())["episodes"]) == 1:
+                break
+            time.sleep(0.05)
+        time.sleep(1.0)  # into the second episode: retargeting, painting or encoding it
+        assert proc.poll() is None, "the export ended before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)  # the exporter and its view workers
+    finally:
+        proc.wait(30)
+    partial = json.loads(manifest.read_text())
+    assert [e["episode_index"] for e in partial["episodes"]] == [0]
+    first = {k: v for k, v in _dataset_files(cut / "lerobot").items() if k.startswith(("data/", "videos/"))}
+
+    again = subprocess.run([*cmd, "-o", str(cut)], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert f"skipped  {names[0]}" in again.stdout and f"exported  {names[1]}" in again.stdout
+    resumed = _dataset_files(cut / "lerobot")
+    assert all(resumed[k] == v for k, v in first.items())  # the first episode kept as it was
+    assert resumed == _dataset_files(ref / "lerobot")

@@ -1,16 +1,24 @@
-"""Adapter: a robot-replayed episode (:func:`~robopaint_studio.render.episode_video.replay_on_robot` +
+"""Adapter: a robot-replayed episode (:func:`~robopaint_studio.render.episode_video.replay_hand` +
 :class:`~robopaint_studio.render.preview.Painter`) as :class:`~robopaint_studio.export.lerobot.EpisodeData`.
 
 Frames: ``T_world_robotbase = inv(scene.T_robotbase_world)`` (robot base -> DF-2 world, 4x4, m) goes to the
-writer, which expresses the wrist in the base frame. Images are painted lazily (one view after the other, as the
-writer consumes them) and resized to ``size`` = (height, width) px with ``cv2.INTER_AREA`` (aspect not kept).
+writer, which expresses the wrist in the base frame. Images are painted lazily by :class:`PaintedFrames`, one
+source per view: picklable, so the writer paints the views in worker processes (MuJoCo holds the interpreter
+while it draws, so threads would take turns). Each is fitted to ``size`` = (height, width) px by ``fit``:
+
+* ``pad`` (default): the whole view at its own aspect, centred, black bars (what openpi's ``resize_with_pad``
+  does, so a policy that pads sees the same image);
+* ``crop``: the centre of the view filling the frame (the sides, or top and bottom, are cut);
+* ``stretch``: the whole view resized to the frame (its aspect changes).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Iterator
-from typing import Any
+from pathlib import Path
+from typing import Any, ClassVar, Literal
 
 import cv2
 import mujoco
@@ -21,7 +29,10 @@ from robopaint_studio.geometry import invert_transform
 from .features import HandArrays
 from .lerobot import EpisodeData
 
-__all__ = ["episode_data_from_playback"]
+__all__ = ["FITS", "PaintedFrames", "episode_data_from_playback", "fit_frame", "nominal_fps", "render_width"]
+
+Fit = Literal["pad", "crop", "stretch"]
+FITS: tuple[Fit, ...] = ("pad", "crop", "stretch")
 
 
 def nominal_fps(measured: float) -> float:
@@ -33,27 +44,85 @@ def nominal_fps(measured: float) -> float:
     return float(whole) if whole > 0 and abs(measured - whole) <= 0.005 * measured else measured
 
 
-def _painted(episode: Any, playback: Any, n: int, view: Any, size: tuple[int, int]) -> Iterator[np.ndarray]:
-    """The painted frames of one view at ``size``, from a painter of its own, created when the first frame is
-    asked for: views are encoded in parallel threads and GL contexts (and the MuJoCo state) must not be
-    shared between them. Rendered at the output height (the camera's aspect kept), then resized."""
-    from ..render.preview import Painter
+def render_width(view_size: tuple[int, int], size: tuple[int, int], fit: Fit) -> int:
+    """The width (px) to paint a ``view_size`` = (width, height) view at, for a ``size`` = (height, width)
+    frame fitted by ``fit`` (the view's aspect kept; :func:`fit_frame` finishes the job)."""
+    (vw, vh), (h, w) = view_size, size
+    if fit == "pad":
+        scale = min(w / vw, h / vh)
+    elif fit == "crop":
+        scale = max(w / vw, h / vh)
+    elif fit == "stretch":
+        scale = max(w / vw, h / vh)  # rendered at least as large as the frame both ways, then resized
+    else:
+        raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
+    return max(2, min(vw, math.ceil(vw * scale - 1e-9)))
 
-    kind = "real" if view.kind in ("rgb", "rgbd") else "virtual"
+
+def fit_frame(image: np.ndarray, size: tuple[int, int], fit: Fit) -> np.ndarray:
+    """(h, w, 3) uint8 ``image`` fitted into a ``size`` = (height, width) frame (see the module's ``fit``)."""
     h, w = size
-    own = dataclasses.replace(
-        playback, scene=dataclasses.replace(playback.scene, data=mujoco.MjData(playback.scene.model))
-    )
-    width = max(w, int(np.ceil(h * view.view.width / view.view.height)))
-    painter = Painter(episode, own, max_width=width)
-    try:
-        for i in range(n):
-            f = painter.frame(i, name=view.name, view=view.view, kind=kind)
-            if f.shape[:2] != (h, w):
-                f = cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA)
-            yield np.ascontiguousarray(f)
-    finally:
-        painter.close()
+    ih, iw = image.shape[:2]
+    if (ih, iw) == (h, w):
+        return np.ascontiguousarray(image)
+    if fit == "stretch":
+        return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+    scale = min(w / iw, h / ih) if fit == "pad" else max(w / iw, h / ih)
+    if abs(scale - 1.0) > 1e-9:
+        nw, nh = max(1, round(iw * scale)), max(1, round(ih * scale))
+        image = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+        ih, iw = image.shape[:2]
+    out = np.zeros((h, w, 3), dtype=np.uint8)
+    # centre the image in the frame (pad) or the frame in the image (crop)
+    y0, x0 = (h - ih) // 2, (w - iw) // 2
+    ys, xs = max(0, -y0), max(0, -x0)
+    yd, xd = max(0, y0), max(0, x0)
+    ch, cw = min(ih - ys, h - yd), min(iw - xs, w - xd)
+    out[yd : yd + ch, xd : xd + cw] = image[ys : ys + ch, xs : xs + cw]
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class PaintedFrames:
+    """The ``n`` painted frames of one view of an episode, each (h, w, 3) uint8 RGB at ``size`` = (h, w).
+
+    Iterating opens the episode at ``episode_path`` (with ``extrinsics_convention`` when given), paints with a
+    :class:`~robopaint_studio.render.preview.Painter` of its own on its own ``MjData`` (GL contexts and MuJoCo
+    state are never shared) and yields frames one by one. Picklable (``spawnable``): a writer may iterate it in
+    a worker process.
+    """
+
+    episode_path: Path
+    playback: Any  # RobotPlayback
+    view: Any  # ViewInfo
+    size: tuple[int, int]
+    fit: Fit = "pad"
+    extrinsics_convention: str | None = None
+    spawnable: ClassVar[bool] = True
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.playback.n_frames)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        from ..episode import open_episode
+        from ..render.preview import Painter
+
+        v = self.view
+        kind = "real" if v.kind in ("rgb", "rgbd") else "virtual"
+        own = dataclasses.replace(
+            self.playback, scene=dataclasses.replace(self.playback.scene, data=mujoco.MjData(self.playback.scene.model))
+        )
+        width = render_width((v.view.width, v.view.height), self.size, self.fit)
+        with open_episode(self.episode_path) as episode:
+            if self.extrinsics_convention is not None:
+                episode.set_extrinsics_convention(self.extrinsics_convention)  # type: ignore[arg-type]
+            painter = Painter(episode, own, max_width=width)
+            try:
+                for i in range(self.n_frames):
+                    yield fit_frame(painter.frame(i, name=v.name, view=v.view, kind=kind), self.size, self.fit)
+            finally:
+                painter.close()
 
 
 def episode_data_from_playback(
@@ -63,6 +132,7 @@ def episode_data_from_playback(
     *,
     side: str = "right",
     size: tuple[int, int] = (224, 224),
+    fit: Fit = "pad",
     tactile: np.ndarray | None = None,
     tactile_names: tuple[str, ...] = (),
     task: str | None = None,
@@ -70,11 +140,17 @@ def episode_data_from_playback(
     """``episode`` (an open :class:`~robopaint_studio.episode.reader.Episode`), its ``playback``
     (:class:`~robopaint_studio.render.playback.RobotPlayback` of hand ``side``) and the ``views``
     (:class:`~robopaint_studio.render.views.ViewInfo`) to export as ``observation.images.<name>`` (``/`` in a
-    name becomes ``_``), each painted by a painter of its own in the thread that encodes it. ``tactile``
-    (n, n_pads): per-pad totals, optional."""
-    n = playback.n_frames
+    name becomes ``_``), each a :class:`PaintedFrames` at ``size`` fitted by ``fit``. ``tactile``
+    (n, n_pads): per-pad totals of the DexH13 tactile signals, optional."""
+    if fit not in FITS:
+        raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
     scene = playback.scene
-    images = {v.name.replace("/", "_"): _painted(episode, playback, n, v, size) for v in views}
+    path = Path(episode.path)
+    convention = getattr(episode, "extrinsics_convention", None)
+    images = {
+        v.name.replace("/", "_"): PaintedFrames(path, playback, v, size, fit, convention)  # type: ignore[arg-type]
+        for v in views
+    }
     return EpisodeData(
         task=task if task is not None else (episode.instruction or ""),
         fps=nominal_fps(float(episode.fps)),

@@ -36,12 +36,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 import os
 import re
 import shutil
+import threading
 import time
 from collections.abc import Iterable, Iterator
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -57,7 +59,7 @@ from . import stats as st
 from .features import ROTATION_INFO, HandArrays, state_action, state_names
 from .manifest import Manifest, ManifestEntry, content_hash
 
-__all__ = ["CODEBASE_VERSIONS", "EpisodeData", "ExportResult", "LeRobotWriter"]
+__all__ = ["CODEBASE_VERSIONS", "EpisodeData", "ExportResult", "LeRobotWriter", "encode_view"]
 
 CODEBASE_VERSIONS = ("v3.0", "v2.1")
 Version = Literal["v3.0", "v2.1"]
@@ -143,7 +145,9 @@ class LeRobotWriter:
     """Append episodes to a LeRobot dataset at ``root`` (created if needed; resumed if it has a manifest).
 
     ``codec`` / ``crf`` / ``gop`` / ``preset``: video encoding (part of the export hash). ``robot_type`` is written to
-    ``info.json``. The features (state / action names, image sizes, tactile) are fixed by the first episode and
+    ``info.json``. ``content``: whatever else decides an episode's content (e.g. the views, image size and fit,
+    the arm), JSON-able; like the encoding, it is part of the export hash and a dataset reopened with another
+    one is refused. The features (state / action names, image sizes, tactile) are fixed by the first episode and
     every later one must match.
     """
 
@@ -160,6 +164,7 @@ class LeRobotWriter:
         preset: str = "ultrafast",
         chunks_size: int = DEFAULT_CHUNK_SIZE,
         encoder_threads: int | None = None,
+        content: dict[str, Any] | None = None,
     ) -> None:
         if codebase_version not in CODEBASE_VERSIONS:
             raise ValueError(f"codebase_version must be one of {CODEBASE_VERSIONS}, not {codebase_version!r}")
@@ -170,6 +175,7 @@ class LeRobotWriter:
         self.codec, self.crf, self.gop, self.preset = codec, int(crf), int(gop), preset
         self.chunks_size = int(chunks_size)
         self.encoder_threads = encoder_threads
+        self.content = json.loads(json.dumps(content or {}))  # as the manifest will read it back
         self.root.mkdir(parents=True, exist_ok=True)
         self.manifest = Manifest.load(self.root, codebase_version)
         settings = self._export_settings()
@@ -190,6 +196,7 @@ class LeRobotWriter:
             "gop": self.gop,
             "preset": self.preset,
             "chunks_size": self.chunks_size,
+            **({"content": self.content} if self.content else {}),
         }
 
     def export_hash(self, params_hash: str) -> str:
@@ -346,13 +353,12 @@ class LeRobotWriter:
         sample = st.image_sample_indices(n)
         image_sizes: dict[str, tuple[int, int]] = {}
         ep_stats: dict[str, dict[str, np.ndarray]] = {}
-        # one thread per view: rendering (MuJoCo, OpenCV) and encoding (x264) release the interpreter
         jobs = {}
-        with ThreadPoolExecutor(max_workers=max(1, min(len(data.images), os.cpu_count() or 1))) as pool:
+        with _view_pool(data.images) as pool:
             for view, frames in data.images.items():
                 key = f"observation.images.{view}"
                 rel = self.video_path(ep, key)
-                jobs[view] = (key, rel, pool.submit(self._encode, frames, staging / rel, n, sample))
+                jobs[view] = (key, rel, pool.submit(encode_view, frames, staging / rel, n, sample, self._encoding()))
             for view, (key, rel, job) in jobs.items():
                 acc, size = job.result()
                 image_sizes[view] = size
@@ -421,47 +427,10 @@ class LeRobotWriter:
         self._write_meta()
         return ExportResult(ep, False, n, time.perf_counter() - t0)
 
-    def _encode(
-        self, frames: Iterable[np.ndarray], out: Path, n: int, sample: np.ndarray
-    ) -> tuple[st.ImageStatsAccumulator, tuple[int, int]]:
-        """Encode exactly ``n`` frames to ``out`` (atomically); (stats of the ``sample`` frames, (H, W))."""
-        it: Iterator[np.ndarray] = iter(frames)
-        want = set(sample.tolist())
-        acc = st.ImageStatsAccumulator()
-        try:
-            first = np.asarray(next(it))
-        except StopIteration:
-            raise ValueError(f"{out.name}: no frames") from None
-        h, w = first.shape[:2]
-        count = 0
-        with atomic_path(out) as tmp:
-            enc = VideoEncoder(
-                tmp,
-                codec=self.codec,
-                container="mp4",
-                width=w,
-                height=h,
-                fps=self.fps,
-                gop=self.gop,
-                crf=self.crf,
-                preset=self.preset,
-                threads=self.encoder_threads,
-            )
-            try:
-                frame: np.ndarray | None = first
-                while frame is not None:
-                    if count >= n:
-                        raise ValueError(f"{out.name}: more than {n} frames")
-                    enc.add(frame)
-                    if count in want:
-                        acc.add(frame)
-                    count += 1
-                    frame = next(it, None)
-            finally:
-                enc.close()
-            if count != n:
-                raise ValueError(f"{out.name}: {count} frames, expected {n}")
-        return acc, (int(h), int(w))
+    def _encoding(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`~robopaint_studio.video.encode.VideoEncoder` for this dataset's videos."""
+        return {"codec": self.codec, "fps": self.fps, "gop": self.gop, "crf": self.crf, "preset": self.preset,
+                "threads": self.encoder_threads}  # fmt: skip
 
     # ------------------------------------------------------------------ meta
 
@@ -602,3 +571,60 @@ class LeRobotWriter:
         table = pa.Table.from_pylist(rows)
         with atomic_path(path) as tmp:
             pq.write_table(table, tmp)
+
+
+def encode_view(
+    frames: Iterable[np.ndarray], out: Path, n: int, sample: np.ndarray, encoding: dict[str, Any]
+) -> tuple[st.ImageStatsAccumulator, tuple[int, int]]:
+    """Encode exactly ``n`` frames to ``out`` (MP4, atomically) with ``encoding`` (VideoEncoder keywords);
+    returns (stats of the ``sample`` frames, (H, W)). Module-level so that a worker process can run it."""
+    it: Iterator[np.ndarray] = iter(frames)
+    want = set(np.asarray(sample).tolist())
+    acc = st.ImageStatsAccumulator()
+    try:
+        first = np.asarray(next(it))
+    except StopIteration:
+        raise ValueError(f"{out.name}: no frames") from None
+    h, w = first.shape[:2]
+    count = 0
+    with atomic_path(out) as tmp:
+        enc = VideoEncoder(tmp, container="mp4", width=w, height=h, **encoding)
+        try:
+            frame: np.ndarray | None = first
+            while frame is not None:
+                if count >= n:
+                    raise ValueError(f"{out.name}: more than {n} frames")
+                enc.add(frame)
+                if count in want:
+                    acc.add(frame)
+                count += 1
+                frame = next(it, None)
+        finally:
+            enc.close()
+        if count != n:
+            raise ValueError(f"{out.name}: {count} frames, expected {n}")
+    return acc, (int(h), int(w))
+
+
+def _view_pool(images: dict[str, Iterable[np.ndarray]]) -> Executor:
+    """Where the views are painted and encoded, one worker each (at most one per core): processes when every
+    frame source is ``spawnable`` (picklable, e.g. :class:`~robopaint_studio.export.episode.PaintedFrames`:
+    MuJoCo holds the interpreter while it draws, so threads would take turns), else threads (OpenCV and x264
+    release it)."""
+    workers = max(1, min(len(images), os.cpu_count() or 1))
+    if workers > 1 and all(getattr(f, "spawnable", False) for f in images.values()):
+        return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_orphan_guard,
+                                   initargs=(os.getpid(),))  # fmt: skip
+    return ThreadPoolExecutor(workers)
+
+
+def _orphan_guard(parent: int) -> None:
+    """In a view worker: exit as soon as the exporting process is gone (killed), so that no worker keeps
+    writing into a staging folder that the next export clears."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="orphan-guard", daemon=True).start()

@@ -5,8 +5,10 @@ then
 - DF-2R: ``OUT/df2r/<stem>_dh13.hdf5`` (the shared doc's layout; cameras carried over, copied or linked),
   with provenance (tool version, parameters and hash: the retargeting's own attributes) and the review
   record (``review_record`` root attribute, JSON);
-- LeRobot: the hand replayed on the arm (IK), painted into the ``views`` at ``size``, appended to the dataset
-  ``OUT/lerobot`` (v3.0 or v2.1) by :class:`~robopaint_studio.export.lerobot.LeRobotWriter`.
+- LeRobot: the hand replayed on the arm (IK), painted into the ``views`` at ``size`` (fitted by ``fit``), with
+  the per-pad totals of its synthesised DexH13 tactile signals, appended to the dataset ``OUT/lerobot`` (v3.0 or
+  v2.1) by :class:`~robopaint_studio.export.lerobot.LeRobotWriter`.
+One retargeting (:func:`~robopaint_studio.retarget.pipeline.retarget_episode`) serves both formats.
 Both are resumable: a DF-2R file is written under a temporary name and renamed; an episode already in the
 LeRobot manifest with the same source and parameters is skipped; a DF-2R file that exists is kept unless its
 parameter hash differs.
@@ -21,14 +23,16 @@ from pathlib import Path
 from typing import Any, Literal
 
 import h5py
+import numpy as np
 
 from ..episode import open_episode
 from ..episode.catalog import scan_folder
-from ..render.views import episode_views, find_view
-from ..retarget.pipeline import df2r_path_for, resolve_params, retarget_episode, write_df2r
+from ..episode.tactile import decode_pad
+from ..render.views import ViewInfo, episode_views, find_view
+from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode, write_df2r
 from ..review.sidecar import EpisodeSidecar
 from ..review.store import STATUSES, EpisodeReview, ReviewStore
-from .episode import nominal_fps
+from .episode import FITS, Fit, nominal_fps
 
 __all__ = ["ExportReport", "export_episodes"]
 
@@ -74,6 +78,7 @@ def export_episodes(
     views: Sequence[str] = (),
     fps: float | None = None,
     size: int = 224,
+    fit: Fit = "pad",
     lerobot_version: str = "v3.0",
     arm: str = "ur5",
     link_cameras: bool = False,
@@ -82,12 +87,16 @@ def export_episodes(
     """Export the episodes of ``path`` (a folder, or one episode file: its folder's review store applies)
     whose review status is ``status`` (None: any). ``views``: cameras or virtual views painted into the
     LeRobot dataset (default: the first colour camera). ``fps``: must equal the episodes' rate when given
-    (no resampling). A failing episode is reported and the export goes on with the next."""
+    (no resampling). ``size``: the square image side (px); ``fit``: how a view fills it (``pad``, ``crop``,
+    ``stretch``: :mod:`robopaint_studio.export.episode`). A failing episode is reported and the export goes on
+    with the next."""
     from .lerobot import LeRobotWriter
 
     src = Path(path).resolve()
     folder = src if src.is_dir() else src.parent
     only = None if src.is_dir() else src.name
+    if fit not in FITS:
+        raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
     if status is not None and status not in STATUSES:
         raise ValueError(f"status must be one of {', '.join(STATUSES)} (or None for any), not {status!r}")
     out = Path(out)
@@ -113,24 +122,27 @@ def export_episodes(
                 sidecar = EpisodeSidecar.load(file)
                 if sidecar.extrinsics_convention is not None:
                     episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
-                result = None
-                if report.df2r is not None:
-                    target = report.df2r / df2r_path_for(file).name
-                    params, preset = resolve_params([o.name for o in episode.objects])
-                    if target.exists() and _df2r_hash(target) == params.hash():
-                        report.episodes[entry.path] = "skipped"
-                    else:
-                        result = retarget_episode(episode, params=params, preset=preset, progress=progress)
-                        write_df2r(result, episode, target, link_cameras=link_cameras,
-                                   extra_attrs={"review_record": _review_json(review)})  # fmt: skip
-                        report.episodes[entry.path] = "exported"
-                if report.lerobot is not None:
-                    if writer is None:
-                        writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version)
-                    state = _lerobot_episode(writer, episode, sidecar, review, file, result, views=views, size=size,
-                                             arm=arm, progress=progress)  # fmt: skip
-                    if report.episodes.get(entry.path) != "exported":
-                        report.episodes[entry.path] = state
+                params, preset = resolve_params([o.name for o in episode.objects])
+                target = None if report.df2r is None else report.df2r / df2r_path_for(file).name
+                df2r_done = target is None or (target.exists() and _df2r_hash(target) == params.hash())
+                if report.lerobot is not None and writer is None:
+                    content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
+                    writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version, content=content)
+                lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
+                if df2r_done and lerobot_done:
+                    report.episodes[entry.path] = "skipped"
+                    continue
+                painted = [] if lerobot_done else _views(episode, sidecar, views, label=str(file))
+                # one retargeting serves both formats
+                result = retarget_episode(episode, params=params, preset=preset, progress=progress)
+                if not df2r_done:
+                    assert target is not None
+                    write_df2r(result, episode, target, link_cameras=link_cameras,
+                               extra_attrs={"review_record": _review_json(review)})  # fmt: skip
+                if not lerobot_done:
+                    _lerobot_episode(writer, episode, sidecar, review, file, result, views=painted, size=size,
+                                     fit=fit, arm=arm)  # fmt: skip
+                report.episodes[entry.path] = "exported"
         except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
             report.episodes[entry.path] = f"failed: {type(exc).__name__}: {exc}"
     if progress is not None:
@@ -153,35 +165,36 @@ def _df2r_hash(path: Path) -> str | None:
     return None if value is None else str(value)
 
 
+def _views(episode: Any, sidecar: EpisodeSidecar, names: Sequence[str], *, label: str) -> list[ViewInfo]:
+    """The views to paint, by name (none: the first colour camera with video); KeyError names what there is."""
+    every = episode_views(episode, sidecar)
+    names = list(names) or [next(v.name for v in every if v.has_video)]
+    return [find_view(every, n, label=label) for n in names]
+
+
 def _lerobot_episode(
     writer: Any,
     episode: Any,
     sidecar: EpisodeSidecar,
     review: EpisodeReview,
     file: Path,
-    result: Any,
+    result: RetargetResult,
     *,
-    views: Sequence[str],
+    views: list[ViewInfo],
     size: int,
+    fit: Fit,
     arm: str,
-    progress: Progress | None,
-) -> str:
-    from ..render.episode_video import replay_hand, replay_on_robot
+) -> None:
+    """Replay the retargeted right hand (else the only one) on ``arm``, paint ``views`` and add the episode."""
+    from ..overlay.frame_geometry import OverlayModels
+    from ..render.episode_video import replay_hand
     from .episode import episode_data_from_playback
 
-    if result is None:
-        solution, playback = replay_on_robot(episode, sidecar, arm=arm, progress=progress)
-        params_hash = next(iter(solution.values())).params_hash
-    else:
-        from ..overlay.frame_geometry import OverlayModels
-
-        playback = replay_hand(episode, sidecar, result.hands, models=OverlayModels.for_episode(episode), arm=arm)
-        params_hash = result.params_hash
-    if not writer.needs_export(str(file), params_hash):
-        return "skipped"
-    all_views = episode_views(episode, sidecar)
-    names = list(views) or [next(v.name for v in all_views if v.has_video)]
-    chosen = [find_view(all_views, n, label=str(file)) for n in names]
-    data = episode_data_from_playback(episode, playback, chosen, side=playback.scene.hand_side, size=(size, size))
-    writer.add_episode(data, source=str(file), params_hash=params_hash, review=review)
-    return "exported"
+    playback = replay_hand(episode, sidecar, result.hands, models=OverlayModels.for_episode(episode), arm=arm)
+    side = playback.scene.hand_side
+    hand = result.hands[side]
+    pads = hand.tactile_layout.pads
+    tactile = np.stack([decode_pad(hand.tactile, p).total for p in pads], axis=1).astype(np.float32)
+    data = episode_data_from_playback(episode, playback, views, side=side, size=(size, size), fit=fit,
+                                      tactile=tactile, tactile_names=tuple(p.name for p in pads))  # fmt: skip
+    writer.add_episode(data, source=str(file), params_hash=result.params_hash, review=review)
