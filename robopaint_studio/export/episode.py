@@ -29,7 +29,15 @@ from robopaint_studio.geometry import invert_transform
 from .features import HandArrays
 from .lerobot import EpisodeData
 
-__all__ = ["FITS", "PaintedFrames", "episode_data_from_playback", "fit_frame", "nominal_fps", "render_width"]
+__all__ = [
+    "FITS",
+    "PaintedFrames",
+    "episode_data_from_playback",
+    "fit_frame",
+    "nominal_fps",
+    "prepare_view",
+    "render_width",
+]
 
 Fit = Literal["pad", "crop", "stretch"]
 FITS: tuple[Fit, ...] = ("pad", "crop", "stretch")
@@ -89,7 +97,8 @@ class PaintedFrames:
     Iterating opens the episode at ``episode_path`` (with ``extrinsics_convention`` when given), paints with a
     :class:`~robopaint_studio.render.preview.Painter` of its own on its own ``MjData`` (GL contexts and MuJoCo
     state are never shared) and yields frames one by one. Picklable (``spawnable``): a writer may iterate it in
-    a worker process.
+    a worker process. ``offsamples``: MSAA samples (default 0: twice as fast on a CPU GL; the robot's outline is
+    feathered into the plate by the painting anyway, and training images are small).
     """
 
     episode_path: Path
@@ -98,6 +107,7 @@ class PaintedFrames:
     size: tuple[int, int]
     fit: Fit = "pad"
     extrinsics_convention: str | None = None
+    offsamples: int | None = 0
     spawnable: ClassVar[bool] = True
 
     @property
@@ -117,12 +127,27 @@ class PaintedFrames:
         with open_episode(self.episode_path) as episode:
             if self.extrinsics_convention is not None:
                 episode.set_extrinsics_convention(self.extrinsics_convention)  # type: ignore[arg-type]
-            painter = Painter(episode, own, max_width=width)
+            painter = Painter(episode, own, max_width=width, offsamples=self.offsamples)
             try:
                 for i in range(self.n_frames):
                     yield fit_frame(painter.frame(i, name=v.name, view=v.view, kind=kind), self.size, self.fit)
             finally:
                 painter.close()
+
+
+def prepare_view(episode_path: Path, view: Any, size: tuple[int, int], fit: Fit,
+                 extrinsics_convention: str | None = None) -> None:  # fmt: skip
+    """Make (and cache) the clean plate a :class:`PaintedFrames` of a calibrated ``view`` will paint over, ahead
+    of time: an exporter runs this in a worker while it retargets. Novel views need nothing."""
+    from ..episode import open_episode
+    from ..render.background import clean_plate
+
+    if view.kind not in ("rgb", "rgbd"):
+        return
+    with open_episode(episode_path) as episode:
+        if extrinsics_convention is not None:
+            episode.set_extrinsics_convention(extrinsics_convention)  # type: ignore[arg-type]
+        clean_plate(episode, view.name, max_width=render_width((view.view.width, view.view.height), size, fit))
 
 
 def episode_data_from_playback(

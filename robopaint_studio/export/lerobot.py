@@ -36,14 +36,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing
 import os
 import re
 import shutil
-import threading
 import time
 from collections.abc import Iterable, Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -58,6 +57,7 @@ from robopaint_studio.video.encode import VideoEncoder
 from . import stats as st
 from .features import ROTATION_INFO, HandArrays, state_action, state_names
 from .manifest import Manifest, ManifestEntry, content_hash
+from .workers import view_pool
 
 __all__ = ["CODEBASE_VERSIONS", "EpisodeData", "ExportResult", "LeRobotWriter", "encode_view"]
 
@@ -307,21 +307,27 @@ class LeRobotWriter:
         source: str | Path,
         params_hash: str,
         review: Any = None,
+        executor: Executor | None = None,
     ) -> ExportResult:
         """Export ``data`` (from ``source``, retargeted under ``params_hash``) unless already exported.
 
         ``review``: an :class:`~robopaint_studio.review.store.EpisodeReview` (or anything with ``status``,
         ``updated_by``, ``updated_at``) recorded in the manifest. A source already exported under another hash is
-        re-exported in place (same episode index; its frame count must not change).
+        re-exported in place (same episode index; its frame count must not change). ``executor``: worker
+        processes (:func:`~robopaint_studio.export.workers.view_pool`) to paint spawnable views in, kept open
+        across episodes by the caller (default: a pool per episode when there are several views).
         """
         try:
-            return self._add_episode(data, source=str(source), params_hash=params_hash, review=review)
+            return self._add_episode(data, source=str(source), params_hash=params_hash, review=review,
+                                     executor=executor)  # fmt: skip
         except BaseException:
             # a failed episode leaves nothing behind (a killed one: cleaned up when the next writer opens)
             shutil.rmtree(self.root / ".export" / "staging", ignore_errors=True)
             raise
 
-    def _add_episode(self, data: EpisodeData, *, source: str, params_hash: str, review: Any) -> ExportResult:
+    def _add_episode(
+        self, data: EpisodeData, *, source: str, params_hash: str, review: Any, executor: Executor | None
+    ) -> ExportResult:
         t0 = time.perf_counter()
         if abs(float(data.fps) - self.fps) > 1e-9:
             raise ValueError(f"episode fps {data.fps} != dataset fps {self.fps}")
@@ -354,7 +360,7 @@ class LeRobotWriter:
         image_sizes: dict[str, tuple[int, int]] = {}
         ep_stats: dict[str, dict[str, np.ndarray]] = {}
         jobs = {}
-        with _view_pool(data.images) as pool:
+        with _view_pool(data.images, executor) as pool:
             for view, frames in data.images.items():
                 key = f"observation.images.{view}"
                 rel = self.video_path(ep, key)
@@ -606,25 +612,14 @@ def encode_view(
     return acc, (int(h), int(w))
 
 
-def _view_pool(images: dict[str, Iterable[np.ndarray]]) -> Executor:
-    """Where the views are painted and encoded, one worker each (at most one per core): processes when every
-    frame source is ``spawnable`` (picklable, e.g. :class:`~robopaint_studio.export.episode.PaintedFrames`:
-    MuJoCo holds the interpreter while it draws, so threads would take turns), else threads (OpenCV and x264
-    release it)."""
+def _view_pool(images: dict[str, Iterable[np.ndarray]], executor: Executor | None) -> AbstractContextManager:
+    """Where the views are painted and encoded, one worker each (at most one per core): worker processes when
+    every frame source is ``spawnable`` (picklable, e.g. :class:`~robopaint_studio.export.episode.PaintedFrames`;
+    ``executor`` when given, else a pool of its own), else threads (OpenCV and x264 release the interpreter)."""
     workers = max(1, min(len(images), os.cpu_count() or 1))
-    if workers > 1 and all(getattr(f, "spawnable", False) for f in images.values()):
-        return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_orphan_guard,
-                                   initargs=(os.getpid(),))  # fmt: skip
+    if all(getattr(f, "spawnable", False) for f in images.values()):
+        if executor is not None:
+            return nullcontext(executor)
+        if workers > 1:
+            return view_pool(workers)
     return ThreadPoolExecutor(workers)
-
-
-def _orphan_guard(parent: int) -> None:
-    """In a view worker: exit as soon as the exporting process is gone (killed), so that no worker keeps
-    writing into a staging folder that the next export clears."""
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.2)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="orphan-guard", daemon=True).start()

@@ -16,8 +16,11 @@ parameter hash differs.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -32,7 +35,8 @@ from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode, write_df2r
 from ..review.sidecar import EpisodeSidecar
 from ..review.store import STATUSES, EpisodeReview, ReviewStore
-from .episode import FITS, Fit, nominal_fps
+from .episode import FITS, Fit, nominal_fps, prepare_view
+from .workers import view_pool
 
 __all__ = ["ExportReport", "export_episodes"]
 
@@ -106,6 +110,8 @@ def export_episodes(
         chosen = [(e, store.get(e.path)) for e in entries]
     chosen = [(e, r) for e, r in chosen if status is None or r.status == status]
     writer = None
+    workers = contextlib.ExitStack()  # the view workers, spawned for the first LeRobot episode, kept to the end
+    pool: Executor | None = None
     if format in ("lerobot", "both"):
         report.lerobot = out / "lerobot"
     if format in ("df2r", "both"):
@@ -113,6 +119,7 @@ def export_episodes(
     for k, (entry, review) in enumerate(chosen):
         if progress is not None:
             progress("episodes", k, len(chosen))
+        plates: list[Future] = []
         try:
             file = folder / entry.path
             with open_episode(file) as episode:
@@ -133,6 +140,12 @@ def export_episodes(
                     report.episodes[entry.path] = "skipped"
                     continue
                 painted = [] if lerobot_done else _views(episode, sidecar, views, label=str(file))
+                if painted:
+                    if pool is None:
+                        pool = workers.enter_context(view_pool(min(len(painted), os.cpu_count() or 1)))
+                    # the clean plates are made in the workers while this process retargets and solves the arm
+                    convention = episode.extrinsics_convention
+                    plates = [pool.submit(prepare_view, file, v, (size, size), fit, convention) for v in painted]
                 # one retargeting serves both formats
                 result = retarget_episode(episode, params=params, preset=preset, progress=progress)
                 if not df2r_done:
@@ -141,10 +154,13 @@ def export_episodes(
                                extra_attrs={"review_record": _review_json(review)})  # fmt: skip
                 if not lerobot_done:
                     _lerobot_episode(writer, episode, sidecar, review, file, result, views=painted, size=size,
-                                     fit=fit, arm=arm)  # fmt: skip
+                                     fit=fit, arm=arm, plates=plates, executor=pool)  # fmt: skip
                 report.episodes[entry.path] = "exported"
         except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
             report.episodes[entry.path] = f"failed: {type(exc).__name__}: {exc}"
+            for f in plates:
+                f.cancel()
+    workers.close()
     if progress is not None:
         progress("episodes", len(chosen), len(chosen))
     return report
@@ -184,8 +200,11 @@ def _lerobot_episode(
     size: int,
     fit: Fit,
     arm: str,
+    plates: Sequence[Future] = (),
+    executor: Executor | None = None,
 ) -> None:
-    """Replay the retargeted right hand (else the only one) on ``arm``, paint ``views`` and add the episode."""
+    """Replay the retargeted right hand (else the only one) on ``arm``, paint ``views`` (in ``executor``'s
+    workers, once their ``plates`` are made) and add the episode."""
     from ..overlay.frame_geometry import OverlayModels
     from ..render.episode_video import replay_hand
     from .episode import episode_data_from_playback
@@ -197,4 +216,6 @@ def _lerobot_episode(
     tactile = np.stack([decode_pad(hand.tactile, p).total for p in pads], axis=1).astype(np.float32)
     data = episode_data_from_playback(episode, playback, views, side=side, size=(size, size), fit=fit,
                                       tactile=tactile, tactile_names=tuple(p.name for p in pads))  # fmt: skip
-    writer.add_episode(data, source=str(file), params_hash=result.params_hash, review=review)
+    for f in plates:
+        f.result()
+    writer.add_episode(data, source=str(file), params_hash=result.params_hash, review=review, executor=executor)

@@ -111,6 +111,11 @@ def _plate_path(episode: Episode, camera: str, n: int, max_width: int | None, ma
     return cache_dir("clean_plates") / f"{episode.stem}_{safe}_{digest}.png"
 
 
+#: clean plates are made (and cached) at least this wide, so that one plate serves every smaller size: the
+#: workstation's preview, an export at 224 px, a render (decoding costs the same at any output width)
+PLATE_WIDTH = 640
+
+
 def clean_plate(
     episode: Episode,
     camera: str,
@@ -120,14 +125,27 @@ def clean_plate(
     cache: bool = True,
     mask_hands: bool = True,
 ) -> np.ndarray:
-    """Clean plate (h, w, 3) uint8 RGB of an episode's calibrated ``camera`` at preview size (``max_width``).
+    """Clean plate (h, w, 3) uint8 RGB of an episode's calibrated ``camera`` at most ``max_width`` wide (None:
+    the stream's size).
 
     Frames are sampled over the observation frames (through the camera's alignment, so the lead/tail of a
-    stream that runs longer is skipped). Cached per episode file (path, size, mtime), camera, ``n``, width.
+    stream that runs longer is skipped). Made at ``max(max_width, PLATE_WIDTH)`` and cached per episode file
+    (path, size, mtime), camera, ``n`` and that width; smaller sizes are resized from it (``INTER_AREA``).
     The plate's pixel scale is ``plate.shape[1] / camera.width`` of the calibration. ``mask_hands``: leave out
     each frame's projected hands and forearms (:func:`hand_mask`, from the glove tracking), which a plain
     median keeps wherever they linger for over half the episode.
     """
+    made = None if max_width is None else max(int(max_width), PLATE_WIDTH)
+    plate = _clean_plate_at(episode, camera, n=n, max_width=made, cache=cache, mask_hands=mask_hands)
+    if max_width is not None and plate.shape[1] > max_width:
+        h = max(1, round(plate.shape[0] * max_width / plate.shape[1]))
+        plate = cv2.resize(plate, (int(max_width), h), interpolation=cv2.INTER_AREA)
+    return plate
+
+
+def _clean_plate_at(
+    episode: Episode, camera: str, *, n: int, max_width: int | None, cache: bool, mask_hands: bool
+) -> np.ndarray:
     path = _plate_path(episode, camera, n, max_width, mask_hands) if cache else None
     if path is not None and path.exists():
         img = cv2.imread(str(path), cv2.IMREAD_COLOR)
