@@ -283,16 +283,26 @@ def test_export_from_the_gui(served) -> None:
 
     ws = served.workstation
     ws.review.approve.value = True
-    ws.episodes.export_format.value = "df2r"
+    ws.episodes.export_format.value = "both"
     ws.episodes.export_dir.value = "exported"
     thread = ws.export_async()
     assert thread is not None
-    thread.join(300)
+    seen = set()
+    while thread.is_alive():  # the bar moves while an episode is worked on
+        seen.add(ws.episodes.export_progress.value)
+        time.sleep(0.05)
     report = ws.last_export
     assert report is not None and not report.failed and list(report.episodes.values()) == ["exported"]
     assert "1 exported" in ws.episodes.export_status.content and ws.episodes.export_progress.value == 100.0
+    assert len({v for v in seen if 0 < v < 100}) >= 3
     files = list((ws.studio.folder / "exported" / "df2r").glob("*_dh13.hdf5"))
     assert len(files) == 1
+    # the LeRobot dataset: the cameras shown (two), painted in worker processes spawned from the server
+    info = json.loads((ws.studio.folder / "exported" / "lerobot" / "meta" / "info.json").read_text())
+    shown = [c.replace("/", "_") for c in ws.studio.cameras_shown[:2]]
+    assert [k for k in info["features"] if k.startswith("observation.images.")] == [
+        f"observation.images.{c}" for c in shown
+    ] and len(shown) == 2
     import h5py
 
     with h5py.File(files[0]) as f:

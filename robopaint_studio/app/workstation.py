@@ -170,9 +170,26 @@ class Workstation:
         fmt = h.export_format.value
         views = self.studio.cameras_shown[:2] if self.studio.current is not None else []
 
+        episodes = [0, 1]  # done, total
+        # where each stage of one episode starts and ends on its share of the bar (painting is most of it)
+        spans = {
+            "precompute": (0.0, 0.05),
+            "solve right": (0.05, 0.15),
+            "solve left": (0.15, 0.25),
+            "tactile + metrics right": (0.25, 0.3),
+            "tactile + metrics left": (0.3, 0.35),
+            "arm IK": (0.35, 1.0),
+        }
+
         def progress(stage: str, done: int, total: int) -> None:
             if stage == "episodes":
-                h.export_progress.value = 100.0 * done / max(total, 1)
+                episodes[:] = [done, max(total, 1)]
+                within = 0.0
+            else:
+                lo, hi = next((v for k, v in spans.items() if stage.startswith(k)), (0.0, 0.0))
+                within = lo + (hi - lo) * done / max(total, 1)
+                h.export_status.content = f"Episode {min(episodes[0] + 1, episodes[1])} of {episodes[1]}: {stage}"
+            h.export_progress.value = round(100.0 * min(1.0, (episodes[0] + within) / episodes[1]), 1)
 
         def work() -> None:
             from ..export.run import export_episodes

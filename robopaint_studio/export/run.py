@@ -153,8 +153,12 @@ def export_episodes(
                     write_df2r(result, episode, target, link_cameras=link_cameras,
                                extra_attrs={"review_record": _review_json(review)})  # fmt: skip
                 if not lerobot_done:
+                    if progress is not None:
+                        progress("arm IK, painting and encoding", 0, 1)
                     _lerobot_episode(writer, episode, sidecar, review, file, result, views=painted, size=size,
                                      fit=fit, arm=arm, plates=plates, executor=pool)  # fmt: skip
+                    if progress is not None:
+                        progress("arm IK, painting and encoding", 1, 1)
                 report.episodes[entry.path] = "exported"
         except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
             report.episodes[entry.path] = f"failed: {type(exc).__name__}: {exc}"
