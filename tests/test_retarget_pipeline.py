@@ -88,6 +88,20 @@ def test_result_both_hands_with_metrics(result, episode):
     assert np.abs(right.tactile).sum() > 0
 
 
+def test_frame_errors_are_evaluate_hands_own(result, episode):
+    """The workstation's cheap per-frame errors are the very figures the full evaluation reports."""
+    from robopaint_studio.retarget.pipeline import frame_errors
+
+    session = RetargetSession(episode)
+    solved = session.solve_episode(result.params)
+    for side, h in result.hands.items():
+        errors = frame_errors(session, side, solved[side], result.params)
+        np.testing.assert_allclose(errors.tip_pos_mm, h.frame_metrics["tip_pos_mm"], atol=1e-9)
+        np.testing.assert_allclose(errors.tip_dir_deg, h.frame_metrics["tip_dir_deg"], atol=1e-9)
+        np.testing.assert_allclose(errors.contact_error_mm, h.frame_metrics["contact_error_mm"], atol=1e-9)
+        assert errors.in_contact.sum(axis=1).tolist() == h.frame_metrics["contact_pairs"].tolist()
+
+
 def test_penetration_known_and_unknown_objects():
     n = 3
     taxels = np.full((n, 5, 3), 1.0)  # far away

@@ -40,7 +40,7 @@ from ..render.robot import RobotScene
 from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.jobs import RetargetSession, SolveHandle
 from ..retarget.params import RetargetParams
-from ..retarget.pipeline import evaluate_hand
+from ..retarget.pipeline import frame_errors
 from ..retarget.presets import load_preset, preset_for_object, save_preset
 from ..retarget.solver import FrameSolution
 from ..review.sidecar import EpisodeSidecar, VirtualView
@@ -403,9 +403,9 @@ class Studio:
         t = (ep.episode.timestamps_us - ep.episode.timestamps_us[0]) * 1e-6
         tips, contact, forces = {}, {}, {}
         for side, sol in handle.result.items():
-            result = evaluate_hand(ep.session, side, sol, handle.params)
-            tips[side] = np.nanmean(result.frame_metrics["tip_pos_mm"], axis=1)
-            contact[side] = result.frame_metrics["contact_error_mm"]
+            errors = frame_errors(ep.session, side, sol, handle.params)
+            tips[side] = np.nanmean(errors.tip_pos_mm, axis=1)
+            contact[side] = errors.contact_error_mm
             hand = ep.episode.hands[side]
             if hand.tactile_layout is not None:
                 forces[side] = {name: pad.total for name, pad in hand.tactile().items()}

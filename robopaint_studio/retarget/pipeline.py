@@ -365,6 +365,39 @@ def _penetration(
     return combined, per_object, how
 
 
+@dataclass(frozen=True)
+class FrameErrors:
+    """Per-frame errors of a solved hand against its glove targets: ``tip_pos_mm`` (n, 4) and ``tip_dir_deg``
+    (n, 4) per fingertip, ``contact_error_mm`` (n,) mean over in-contact taxel pairs (NaN: none),
+    ``in_contact`` (n, M) bool, and what they came from: ``fk`` (the DexH13 forward kinematics) and the
+    scaled taxel-pair targets ``pair_target`` (n, M, 3) / DexH13 taxels ``dex_pairs`` (n, M, 3), metres."""
+
+    tip_pos_mm: np.ndarray
+    tip_dir_deg: np.ndarray
+    contact_error_mm: np.ndarray
+    in_contact: np.ndarray
+    fk: dict[str, np.ndarray]
+    pair_target: np.ndarray
+    dex_pairs: np.ndarray
+
+
+def frame_errors(session: RetargetSession, side: str, sol: Any, params: RetargetParams) -> FrameErrors:
+    """The cheap part of :func:`evaluate_hand` (no tactile synthesis, no penetration): what the workstation
+    plots after every solve."""
+    inputs = session.inputs[side]
+    problem = inputs.problem
+    fk = problem.kin.batch_forward(sol.q, sol.T_world_wrist)
+    c = inputs.T_world_wrist[:, None, :3, 3]
+    s = float(params.hand_scale)
+    tip_target = c + s * (inputs.tip_pos - c)
+    pair_target = c + s * (inputs.pair_pos - c)
+    dex_pairs = fk["taxels"][:, problem.dex_flat]
+    tip_pos_mm, tip_dir_deg = fingertip_errors(tip_target, fk["tip_pos"], inputs.tip_dir, fk["tip_dir"])
+    in_contact = inputs.pair_force > CONTACT_THRESHOLD
+    contact_mm = tactile_contact_error(pair_target, dex_pairs, in_contact)
+    return FrameErrors(tip_pos_mm, tip_dir_deg, contact_mm, in_contact, fk, pair_target, dex_pairs)
+
+
 def evaluate_hand(
     session: RetargetSession,
     side: str,
@@ -384,15 +417,9 @@ def evaluate_hand(
     n = len(inputs)
     notes: list[str] = []
 
-    fk = problem.kin.batch_forward(sol.q, sol.T_world_wrist)
-    c = inputs.T_world_wrist[:, None, :3, 3]
-    s = float(params.hand_scale)
-    tip_target = c + s * (inputs.tip_pos - c)
-    pair_target = c + s * (inputs.pair_pos - c)
-    dex_pairs = fk["taxels"][:, problem.dex_flat]
-    tip_pos_mm, tip_dir_deg = fingertip_errors(tip_target, fk["tip_pos"], inputs.tip_dir, fk["tip_dir"])
-    in_contact = inputs.pair_force > CONTACT_THRESHOLD
-    contact_mm = tactile_contact_error(pair_target, dex_pairs, in_contact)
+    errors = frame_errors(session, side, sol, params)
+    fk, pair_target, dex_pairs, in_contact = errors.fk, errors.pair_target, errors.dex_pairs, errors.in_contact
+    tip_pos_mm, tip_dir_deg, contact_mm = errors.tip_pos_mm, errors.tip_dir_deg, errors.contact_error_mm
 
     # tactile synthesis
     layout = dex_tactile_layout(dex)
