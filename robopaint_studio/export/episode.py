@@ -82,9 +82,8 @@ def fit_frame(image: np.ndarray, size: tuple[int, int], fit: Fit) -> np.ndarray:
         ih, iw = image.shape[:2]
     out = np.zeros((h, w, 3), dtype=np.uint8)
     # centre the image in the frame (pad) or the frame in the image (crop)
-    y0, x0 = (h - ih) // 2, (w - iw) // 2
-    ys, xs = max(0, -y0), max(0, -x0)
-    yd, xd = max(0, y0), max(0, x0)
+    yd, ys = max(0, (h - ih) // 2), max(0, (ih - h) // 2)
+    xd, xs = max(0, (w - iw) // 2), max(0, (iw - w) // 2)
     ch, cw = min(ih - ys, h - yd), min(iw - xs, w - xd)
     out[yd : yd + ch, xd : xd + cw] = image[ys : ys + ch, xs : xs + cw]
     return out
