@@ -11,7 +11,6 @@ memory after opening and reading 100 random frames from 3 cameras (budget <= 400
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -37,16 +36,10 @@ def main() -> int:
     parser.add_argument("--no-proxy", dest="proxy", action="store_false", help="skip the MJPEG proxy figures")
     args = parser.parse_args()
 
+    from robopaint_studio.cli import full_sample_path
     from robopaint_studio.paths import cache_dir
 
-    path = args.episode
-    if path is None:
-        path = cache_dir("samples") / "bench_full_glove.hdf5"
-        if not path.exists():
-            from robopaint_studio.sample.generate import SampleOptions, generate_sample
-
-            print(f"generating a --full sample at {path} (once) ...", flush=True)
-            generate_sample(path, SampleOptions(seed=0, full=True, workers=os.cpu_count() or 1), progress=print)
+    path = args.episode or full_sample_path()
     print(f"episode: {path} ({path.stat().st_size / 1e9:.2f} GB)")
     if args.fresh_index:
         for f in cache_dir("video_index").glob("*"):

@@ -70,17 +70,9 @@ def synthetic(args: argparse.Namespace) -> None:
 
 
 def real(args: argparse.Namespace) -> None:
-    from robopaint_studio.paths import cache_dir
+    from robopaint_studio.cli import full_sample_path
 
-    path = args.episode
-    if path is None:
-        path = cache_dir("samples") / "bench_full_glove.hdf5"
-        if not path.exists():
-            from robopaint_studio.sample.generate import SampleOptions, generate_sample
-
-            print(f"generating a --full sample at {path} (once) ...", flush=True)
-            generate_sample(path, SampleOptions(seed=0, full=True, workers=os.cpu_count() or 1), progress=print)
-    path = Path(path).resolve()
+    path = Path(args.episode or full_sample_path()).resolve()
 
     from robopaint_studio.episode import open_episode
     from robopaint_studio.export.run import export_episodes

@@ -70,15 +70,27 @@ class ProgressBar:
             self._stage = None
 
 
-def bundled_sample_path() -> Path:
-    """The bundled sample episode, generated into the user cache on first use."""
+def _cached_sample(name: str, what: str, **options: Any) -> Path:
+    """A sample episode ``name`` in the user cache, generated with ``SampleOptions(**options)`` on first use."""
     from .sample.generate import SampleOptions, generate_sample
 
-    path = cache_dir("samples") / f"episode_000000_{BUNDLED_SAMPLE_SEED:06d}_R3_S01_glove.hdf5"
+    path = cache_dir("samples") / name
     if not path.exists():
-        print(f"Preparing the bundled sample episode in {path} (first run only) ...", file=sys.stderr)
-        generate_sample(path, SampleOptions(seed=BUNDLED_SAMPLE_SEED), progress=lambda m: print(m, file=sys.stderr))
+        print(f"Preparing {what} in {path} (first run only) ...", file=sys.stderr)
+        generate_sample(path, SampleOptions(**options), progress=lambda m: print(m, file=sys.stderr))
     return path
+
+
+def bundled_sample_path() -> Path:
+    """The bundled sample episode, generated into the user cache on first use."""
+    name = f"episode_000000_{BUNDLED_SAMPLE_SEED:06d}_R3_S01_glove.hdf5"
+    return _cached_sample(name, "the bundled sample episode", seed=BUNDLED_SAMPLE_SEED)
+
+
+def full_sample_path() -> Path:
+    """The near-real-size ``--full`` sample (30 s) the benchmarks run on, generated into the user cache on
+    first use (which takes long)."""
+    return _cached_sample("bench_full_glove.hdf5", "a --full sample", seed=0, full=True, workers=os.cpu_count() or 1)
 
 
 def _cmd_sample(args: argparse.Namespace) -> int:

@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from robopaint_studio.geometry import invert_transform
+from robopaint_studio.geometry import invert_transform, make_transform
 from robopaint_studio.models.dexh13 import DEXH13_ASSETS, DEXH13_JOINT_NAMES, DEXH13_TIP_NAMES, T_WRIST_PALM
 
 ARM_PREFIX = "arm/"
@@ -351,18 +351,12 @@ class RobotScene:
     def T_world_site(self, name: str) -> NDArray:
         """(4, 4) pose of a site (e.g. :data:`WRIST_SITE`, a fingertip) at the last ``set_state``."""
         s = self.data.site(name)
-        T = np.eye(4)
-        T[:3, :3] = s.xmat.reshape(3, 3)
-        T[:3, 3] = s.xpos
-        return T
+        return make_transform(s.xmat.reshape(3, 3), s.xpos)
 
     def T_world_body(self, name: str) -> NDArray:
         """(4, 4) pose of a body (e.g. ``arm/tool0``, ``hand/right_palm_link``) at the last ``set_state``."""
         b = self.data.body(name)
-        T = np.eye(4)
-        T[:3, :3] = b.xmat.reshape(3, 3)
-        T[:3, 3] = b.xpos
-        return T
+        return make_transform(b.xmat.reshape(3, 3), b.xpos)
 
 
 def default_T_flange_wrist() -> NDArray:
