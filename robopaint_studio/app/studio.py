@@ -12,7 +12,6 @@ nothing calls back into it except through events.
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 from collections.abc import Callable
@@ -21,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import mujoco
 import numpy as np
 
 from ..episode import open_episode
@@ -484,9 +482,7 @@ class Studio:
         solved = ep.session.cached(self.params)
         robot = self.robot if solved else None
         if robot is not None:  # its own MjData: the frame renderer poses the shared one meanwhile
-            robot = dataclasses.replace(
-                robot, scene=dataclasses.replace(robot.scene, data=mujoco.MjData(robot.scene.model))
-            )
+            robot = robot.with_own_data()
         result = log_episode(ep.path, out, solution=solved, robot=robot, progress=progress)
         assert result is not None
         return result

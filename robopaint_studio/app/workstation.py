@@ -342,8 +342,7 @@ class Workstation:
             self.preview_status.content = f"{name}: no such camera in this episode (frame {frame} not painted)"
             return
         t0 = time.perf_counter()
-        kind = "virtual" if cam.kind == "virtual" else "real"
-        image = self._painter.frame(frame, name=name, view=cam.view, kind=kind)
+        image = self._painter.frame(frame, name=name, view=cam.view, kind=cam.paint_kind)
         self.preview_image.image = image
         self.last_paint = image
         self.preview_status.content = f"{name}, frame {frame}: painted in {(time.perf_counter() - t0) * 1000:.0f} ms"

@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any, ClassVar, Literal
 
 import cv2
-import mujoco
 import numpy as np
 
 from robopaint_studio.geometry import invert_transform
@@ -32,6 +31,7 @@ from .lerobot import EpisodeData
 __all__ = [
     "FITS",
     "PaintedFrames",
+    "check_fit",
     "episode_data_from_playback",
     "fit_frame",
     "nominal_fps",
@@ -52,18 +52,20 @@ def nominal_fps(measured: float) -> float:
     return float(whole) if whole > 0 and abs(measured - whole) <= 0.005 * measured else measured
 
 
+def check_fit(fit: str) -> Fit:
+    """``fit`` when it is one of :data:`FITS`; else ValueError naming them."""
+    if fit not in FITS:
+        raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
+    return fit  # type: ignore[return-value]
+
+
 def render_width(view_size: tuple[int, int], size: tuple[int, int], fit: Fit) -> int:
     """The width (px) to paint a ``view_size`` = (width, height) view at, for a ``size`` = (height, width)
     frame fitted by ``fit`` (the view's aspect kept; :func:`fit_frame` finishes the job)."""
     (vw, vh), (h, w) = view_size, size
-    if fit == "pad":
-        scale = min(w / vw, h / vh)
-    elif fit == "crop":
-        scale = max(w / vw, h / vh)
-    elif fit == "stretch":
-        scale = max(w / vw, h / vh)  # rendered at least as large as the frame both ways, then resized
-    else:
-        raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
+    check_fit(fit)
+    # pad: the view inside the frame; crop and stretch: at least as large as the frame both ways
+    scale = min(w / vw, h / vh) if fit == "pad" else max(w / vw, h / vh)
     return max(2, min(vw, math.ceil(vw * scale - 1e-9)))
 
 
@@ -118,10 +120,7 @@ class PaintedFrames:
         from ..render.preview import Painter
 
         v = self.view
-        kind = "real" if v.kind in ("rgb", "rgbd") else "virtual"
-        own = dataclasses.replace(
-            self.playback, scene=dataclasses.replace(self.playback.scene, data=mujoco.MjData(self.playback.scene.model))
-        )
+        own = self.playback.with_own_data()
         width = render_width((v.view.width, v.view.height), self.size, self.fit)
         with open_episode(self.episode_path) as episode:
             if self.extrinsics_convention is not None:
@@ -129,7 +128,7 @@ class PaintedFrames:
             painter = Painter(episode, own, max_width=width, offsamples=self.offsamples)
             try:
                 for i in range(self.n_frames):
-                    yield fit_frame(painter.frame(i, name=v.name, view=v.view, kind=kind), self.size, self.fit)
+                    yield fit_frame(painter.frame(i, name=v.name, view=v.view, kind=v.paint_kind), self.size, self.fit)
             finally:
                 painter.close()
 
@@ -141,7 +140,7 @@ def prepare_view(episode_path: Path, view: Any, size: tuple[int, int], fit: Fit,
     from ..episode import open_episode
     from ..render.background import clean_plate
 
-    if view.kind not in ("rgb", "rgbd"):
+    if view.paint_kind != "real":
         return
     with open_episode(episode_path) as episode:
         if extrinsics_convention is not None:
@@ -166,8 +165,7 @@ def episode_data_from_playback(
     (:class:`~robopaint_studio.render.views.ViewInfo`) to export as ``observation.images.<name>`` (``/`` in a
     name becomes ``_``), each a :class:`PaintedFrames` at ``size`` fitted by ``fit``. ``tactile``
     (n, n_pads): per-pad totals of the DexH13 tactile signals, optional."""
-    if fit not in FITS:
-        raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
+    check_fit(fit)
     scene = playback.scene
     path = Path(episode.path)
     convention = getattr(episode, "extrinsics_convention", None)

@@ -35,7 +35,8 @@ from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode, write_df2r
 from ..review.sidecar import EpisodeSidecar
 from ..review.store import STATUSES, EpisodeReview, ReviewStore
-from .episode import FITS, Fit, nominal_fps, prepare_view
+from .episode import Fit, check_fit, nominal_fps, prepare_view
+from .lerobot import LeRobotWriter
 from .workers import view_pool
 
 __all__ = ["ExportReport", "export_episodes"]
@@ -94,13 +95,10 @@ def export_episodes(
     (no resampling). ``size``: the square image side (px); ``fit``: how a view fills it (``pad``, ``crop``,
     ``stretch``: :mod:`robopaint_studio.export.episode`). A failing episode is reported and the export goes on
     with the next."""
-    from .lerobot import LeRobotWriter
-
     src = Path(path).resolve()
     folder = src if src.is_dir() else src.parent
     only = None if src.is_dir() else src.name
-    if fit not in FITS:
-        raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
+    check_fit(fit)
     if status is not None and status not in STATUSES:
         raise ValueError(f"status must be one of {', '.join(STATUSES)} (or None for any), not {status!r}")
     out = Path(out)
@@ -109,62 +107,69 @@ def export_episodes(
     with ReviewStore.open(folder) as store:
         chosen = [(e, store.get(e.path)) for e in entries]
     chosen = [(e, r) for e, r in chosen if status is None or r.status == status]
-    writer = None
-    workers = contextlib.ExitStack()  # the view workers, spawned for the first LeRobot episode, kept to the end
+    writer: LeRobotWriter | None = None
     pool: Executor | None = None
     if format in ("lerobot", "both"):
         report.lerobot = out / "lerobot"
     if format in ("df2r", "both"):
         report.df2r = out / "df2r"
-    for k, (entry, review) in enumerate(chosen):
-        if progress is not None:
-            progress("episodes", k, len(chosen))
-        plates: list[Future] = []
-        try:
-            file = folder / entry.path
-            with open_episode(file) as episode:
-                rate = nominal_fps(float(episode.fps))
-                if fps is not None and abs(float(fps) - rate) > 1e-6:
-                    raise ValueError(f"--fps {fps} differs from the episode's {rate:g} Hz (no resampling)")
-                sidecar = EpisodeSidecar.load(file)
-                if sidecar.extrinsics_convention is not None:
-                    episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
-                params, preset = resolve_params([o.name for o in episode.objects])
-                target = None if report.df2r is None else report.df2r / df2r_path_for(file).name
-                df2r_done = target is None or (target.exists() and _df2r_hash(target) == params.hash())
-                if report.lerobot is not None and writer is None:
-                    content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
-                    writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version, content=content)
-                lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
-                if df2r_done and lerobot_done:
-                    report.episodes[entry.path] = "skipped"
-                    continue
-                painted = [] if lerobot_done else _views(episode, sidecar, views, label=str(file))
-                if painted:
-                    if pool is None:
-                        pool = workers.enter_context(view_pool(min(len(painted), os.cpu_count() or 1)))
-                    # the clean plates are made in the workers while this process retargets and solves the arm
-                    convention = episode.extrinsics_convention
-                    plates = [pool.submit(prepare_view, file, v, (size, size), fit, convention) for v in painted]
+
+    def export_one(file: Path, review: EpisodeReview, workers: contextlib.ExitStack) -> str:
+        """One episode in the formats asked for: ``exported`` or ``skipped`` (all there already)."""
+        nonlocal writer, pool
+        with open_episode(file) as episode:
+            rate = nominal_fps(float(episode.fps))
+            if fps is not None and abs(float(fps) - rate) > 1e-6:
+                raise ValueError(f"--fps {fps} differs from the episode's {rate:g} Hz (no resampling)")
+            sidecar = EpisodeSidecar.load(file)
+            if sidecar.extrinsics_convention is not None:
+                episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
+            params, preset = resolve_params([o.name for o in episode.objects])
+            target = None if report.df2r is None else report.df2r / df2r_path_for(file).name
+            df2r_done = target is None or (target.exists() and _df2r_hash(target) == params.hash())
+            if report.lerobot is not None and writer is None:
+                content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
+                writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version, content=content)
+            lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
+            if df2r_done and lerobot_done:
+                return "skipped"
+            painted = [] if lerobot_done else _views(episode, sidecar, views, label=str(file))
+            plates: list[Future] = []
+            if painted:
+                if pool is None:
+                    pool = workers.enter_context(view_pool(min(len(painted), os.cpu_count() or 1)))
+                # the clean plates are made in the workers while this process retargets and solves the arm
+                convention = episode.extrinsics_convention
+                plates = [pool.submit(prepare_view, file, v, (size, size), fit, convention) for v in painted]
+            try:
                 # one retargeting serves both formats
                 result = retarget_episode(episode, params=params, preset=preset, progress=progress)
                 if not df2r_done:
                     assert target is not None
                     write_df2r(result, episode, target, link_cameras=link_cameras,
                                extra_attrs={"review_record": _review_json(review)})  # fmt: skip
-                if not lerobot_done:
+                if writer is not None and not lerobot_done:
                     if progress is not None:
                         progress("arm IK, painting and encoding", 0, 1)
                     _lerobot_episode(writer, episode, sidecar, review, file, result, views=painted, size=size,
                                      fit=fit, arm=arm, plates=plates, executor=pool)  # fmt: skip
                     if progress is not None:
                         progress("arm IK, painting and encoding", 1, 1)
-                report.episodes[entry.path] = "exported"
-        except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
-            report.episodes[entry.path] = f"failed: {type(exc).__name__}: {exc}"
-            for f in plates:
-                f.cancel()
-    workers.close()
+            except BaseException:
+                for f in plates:
+                    f.cancel()
+                raise
+        return "exported"
+
+    # the view workers: spawned for the first LeRobot episode, kept to the end, shut down whatever happens
+    with contextlib.ExitStack() as workers:
+        for k, (entry, review) in enumerate(chosen):
+            if progress is not None:
+                progress("episodes", k, len(chosen))
+            try:
+                report.episodes[entry.path] = export_one(folder / entry.path, review, workers)
+            except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
+                report.episodes[entry.path] = f"failed: {type(exc).__name__}: {exc}"
     if progress is not None:
         progress("episodes", len(chosen), len(chosen))
     return report
@@ -193,7 +198,7 @@ def _views(episode: Any, sidecar: EpisodeSidecar, names: Sequence[str], *, label
 
 
 def _lerobot_episode(
-    writer: Any,
+    writer: LeRobotWriter,
     episode: Any,
     sidecar: EpisodeSidecar,
     review: EpisodeReview,

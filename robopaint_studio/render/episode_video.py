@@ -108,7 +108,7 @@ def render_episode_video(
         painter = Painter(episode, playback, max_width=max_width, background=swap)
         try:
             index = range(episode.n_frames)[frames or slice(None)]
-            tiles = [painter.frame(index[0], name=v.name, view=v.view, kind=_kind(v.kind)) for v in chosen]
+            tiles = [painter.frame(index[0], name=v.name, view=v.view, kind=v.paint_kind) for v in chosen]
             height = _even(min(t.shape[0] for t in tiles))
             widths = [_even(round(t.shape[1] * height / t.shape[0])) for t in tiles]
             with atomic_path(out) as tmp, VideoEncoder(
@@ -116,7 +116,7 @@ def render_episode_video(
             ) as enc:
                 for k, i in enumerate(index):
                     row = [
-                        cv2.resize(painter.frame(i, name=v.name, view=v.view, kind=_kind(v.kind)), (w, height),
+                        cv2.resize(painter.frame(i, name=v.name, view=v.view, kind=v.paint_kind), (w, height),
                                    interpolation=cv2.INTER_AREA)
                         for v, w in zip(chosen, widths, strict=True)
                     ]  # fmt: skip
@@ -126,7 +126,3 @@ def render_episode_video(
         finally:
             painter.close()
     return out
-
-
-def _kind(kind: str) -> str:
-    return "virtual" if kind == "virtual" else "real"

@@ -12,10 +12,11 @@ Frames: everything in the DF-2 world (the robot scene's MuJoCo world is the DF-2
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from ..episode.reader import Episode
@@ -88,6 +89,11 @@ class RobotPlayback:
             if obj.name in scene.object_names:
                 poses[obj.name], valid[obj.name] = obj.pose_and_valid(slice(None))
         return cls(scene, q_hand, T, arm, poses, valid)
+
+    def with_own_data(self) -> RobotPlayback:
+        """The same replay on a fresh ``MjData`` of the same model, for posing in another thread (or process)
+        while this one's scene is posed elsewhere."""
+        return replace(self, scene=replace(self.scene, data=mujoco.MjData(self.scene.model)))
 
     @property
     def n_frames(self) -> int:

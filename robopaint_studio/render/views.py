@@ -28,6 +28,12 @@ class ViewInfo:
     has_video: bool
     edited: bool = False
 
+    @property
+    def paint_kind(self) -> Literal["real", "virtual"]:
+        """How a :class:`~robopaint_studio.render.preview.Painter` paints it: over the camera's clean plate
+        (``real``) or over the re-projected static scene (``virtual``)."""
+        return "virtual" if self.kind == "virtual" else "real"
+
 
 def episode_views(episode: Episode, sidecar: EpisodeSidecar) -> list[ViewInfo]:
     """The colour cameras of ``episode`` (RGB-D eyes are left out), then the sidecar's virtual views."""
