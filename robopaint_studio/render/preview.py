@@ -23,7 +23,7 @@ from ..episode.reader import Episode
 from ..overlay.compose import camera_view
 from ..overlay.draw import CameraView
 from .background import clean_plate, splat_background, static_rgbd
-from .camera import CameraRenderer
+from .camera import CameraMaps, CameraRenderer
 from .paint import occluded, paint
 from .playback import RobotPlayback
 from .robot import GEOM_GROUPS
@@ -70,7 +70,7 @@ class Painter:
         self.background_swap = background
         self.renderer = CameraRenderer(playback.scene.model, offsamples=offsamples)
         self._backgrounds: dict[tuple[str, int, int], np.ndarray] = {}
-        self._table_depths: dict[tuple[int, ...], np.ndarray] = {}
+        self._table_depths: dict[tuple, np.ndarray] = {}
         self._rgbd_camera = rgbd_camera
         self._static: tuple[np.ndarray, np.ndarray, CameraView] | None = None
 
@@ -95,8 +95,7 @@ class Painter:
     def table_depth(self, view: CameraView) -> np.ndarray:
         """(h, w) float32 camera-z depth of the scene's table seen from ``view`` (inf where it is not seen):
         the table stands still, so it is rendered once per view."""
-        key = (*np.round(np.asarray(view.T_world_cam), 9).ravel().tolist(), *np.asarray(view.K).ravel().tolist(),
-               *np.asarray(view.dist).ravel().tolist(), view.width, view.height)  # fmt: skip
+        key = (CameraMaps.key(view), np.asarray(view.T_world_cam, dtype=np.float64).tobytes())
         depth = self._table_depths.get(key)
         if depth is None:
             r = self.renderer.render(
@@ -104,7 +103,9 @@ class Painter:
             )
             assert r.depth is not None and r.drawn is not None
             depth = np.where(r.drawn, r.depth, np.float32(np.inf)).astype(np.float32)
-            self._table_depths = {key: depth} if len(self._table_depths) > 8 else {**self._table_depths, key: depth}
+            if len(self._table_depths) >= 8:  # views being edited: keep a few, not every pose tried
+                self._table_depths.clear()
+            self._table_depths[key] = depth
         return depth
 
     def depth(self, i: int, *, view: CameraView) -> np.ndarray:
