@@ -110,7 +110,7 @@ def real(args: argparse.Namespace) -> None:
             for t, stage in marks:
                 stages.append(f"{stage} {t - prev:.2f}")
                 prev = t
-            stages.append(f"arm IK + paint + encode + write {t0 + total - prev:.2f}")
+            stages.append(f"metadata and the rest {t0 + total - prev:.2f}")
             verdict = "OK" if total <= BUDGET_S else "OVER"
             print(f"{run}: export {total:.2f} s ({size_mb:.1f} MiB); budget {BUDGET_S:.0f} s -> {verdict}")
             print("   " + "; ".join(stages))
