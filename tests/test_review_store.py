@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -274,3 +275,150 @@ def test_sigkill_loses_nothing_acknowledged(tmp_path: Path) -> None:
         assert set(acked) <= frames
         assert store.revision("e.hdf5") == len(frames) >= 25
         assert [c.frame for c in store.history("e.hdf5")] == sorted(frames)
+
+
+SERVER_LIKE = """
+import sys
+from robopaint_studio.review.store import ReviewStore
+store = ReviewStore.open(sys.argv[1])  # the server's store, open for the life of the process
+store.set_status("e.hdf5", "approved", user="server")
+print("approved", flush=True)
+ReviewStore.open(sys.argv[1]).close()  # a second open in the same process (the GUI's export does one)
+print("reopened", flush=True)
+sys.stdin.readline()  # meanwhile a program outside reads the database
+i = 0
+while True:
+    store.set_flag("e.hdf5", i, label="ack", user="server")
+    print(i, flush=True)  # acknowledged: committed and on disk
+    i += 1
+"""
+
+
+def _outside_reader(path: Path) -> None:
+    """A read of the database by another program (the sqlite3 shell where installed), as the bug report did."""
+    if shutil.which("sqlite3"):
+        out = subprocess.run(["sqlite3", str(path), "SELECT status FROM episodes"], capture_output=True, text=True,
+                             timeout=30, check=True)  # fmt: skip
+        assert "approved" in out.stdout
+    else:
+        code = "import sqlite3, sys; c = sqlite3.connect(sys.argv[1]); c.execute('SELECT 1'); c.close()"
+        subprocess.run([sys.executable, "-c", code, str(path)], check=True, timeout=30)
+
+
+def test_second_open_outside_reader_and_kill_lose_nothing(tmp_path: Path) -> None:
+    """The lost-decisions bug as it happened: the server process keeps the store open, opens it a second time
+    (export), an outside program reads the database and closes, the server goes on deciding, and is killed."""
+    child = _child(SERVER_LIKE, str(tmp_path))
+    assert child.stdout is not None and child.stdin is not None
+    assert child.stdout.readline().strip() == "approved"
+    assert child.stdout.readline().strip() == "reopened"
+    path = store_path(tmp_path)
+    _outside_reader(path)
+    assert path.with_name(path.name + "-wal").exists(), "the outside reader removed the live write-ahead log"
+    child.stdin.write("go\n")
+    child.stdin.flush()
+    acked = [int(child.stdout.readline()) for _ in range(20)]
+    os.kill(child.pid, signal.SIGKILL)
+    child.wait(timeout=30)
+    for stream in (child.stdout, child.stdin, child.stderr):
+        assert stream is not None
+        stream.close()
+    with ReviewStore.open(tmp_path) as store:
+        review = store.get("e.hdf5")
+    assert review.status == "approved"
+    assert set(acked) <= {f.frame for f in review.flags}
+
+
+def test_one_connection_per_process(tmp_path: Path) -> None:
+    first = ReviewStore.open(tmp_path)
+    second = ReviewStore.open(tmp_path / ".")  # the same file by another spelling
+    first.set_status("a.hdf5", "rejected", user="ana")
+    first.close()
+    assert second.get("a.hdf5").status == "rejected"  # the shared connection outlives the first handle
+    second.set_notes("a.hdf5", "still writable", user="ana")
+    first.close()  # idempotent: does not close the connection under ``second``
+    assert second.get("a.hdf5").notes == "still writable"
+    second.close()
+    with pytest.raises(ReviewStoreError, match="closed"):
+        second.get("a.hdf5")
+
+
+def test_a_deleted_log_is_never_reported_saved(tmp_path: Path) -> None:
+    """Should another program remove the live write-ahead log, the change is reported as not saved."""
+    with ReviewStore.open(tmp_path) as store:
+        store.set_status("a.hdf5", "approved", user="ana")
+        wal = store_path(tmp_path).with_name(store_path(tmp_path).name + "-wal")
+        wal.unlink()
+        with pytest.raises(ReviewStoreError, match="write-ahead log .* deleted"):
+            store.set_status("a.hdf5", "needs_work", user="ana")
+
+
+def test_the_decision_keeps_its_parameters_and_time(tmp_path: Path) -> None:
+    params = {"tactile_weight": 0.5, "tip_weight": 2.0}
+    with ReviewStore.open(tmp_path) as store:
+        store.set_status("a.hdf5", "approved", user="ana", params_hash="abc", params=params, preset="bottle")
+        store.set_notes("a.hdf5", "edited later", user="bob")
+        review = store.get("a.hdf5")
+    assert review.status_params == params and review.status_preset == "bottle"
+    assert review.status_params_hash == "abc" and review.status_by == "ana" and review.updated_by == "bob"
+    assert review.status_at is not None and review.updated_at is not None and review.status_at < review.updated_at
+    assert review.status_epoch is not None and review.updated_epoch is not None
+    assert review.status_epoch < review.updated_epoch
+
+
+SCHEMA_1 = [
+    "CREATE TABLE episodes (episode TEXT PRIMARY KEY, status TEXT NOT NULL DEFAULT 'unreviewed', notes TEXT NOT "
+    "NULL DEFAULT '', revision INTEGER NOT NULL DEFAULT 0, updated_by TEXT, updated_at TEXT, updated_epoch REAL, "
+    "params_hash TEXT, status_params_hash TEXT)",
+    "CREATE TABLE tags (episode TEXT NOT NULL, tag TEXT NOT NULL, PRIMARY KEY (episode, tag))",
+    "CREATE TABLE flags (episode TEXT NOT NULL, frame INTEGER NOT NULL, label TEXT NOT NULL, note TEXT NOT NULL "
+    "DEFAULT '', PRIMARY KEY (episode, frame))",
+    "CREATE TABLE history (id INTEGER PRIMARY KEY AUTOINCREMENT, episode TEXT NOT NULL, revision INTEGER NOT NULL,"
+    " action TEXT NOT NULL, frame INTEGER, before TEXT, after TEXT, user TEXT NOT NULL, at TEXT NOT NULL, "
+    "epoch REAL NOT NULL, params_hash TEXT)",
+    "INSERT INTO episodes VALUES ('a.hdf5', 'approved', 'n', 2, 'bob', '2026-01-02T00:00:00.000+00:00', 2.0, 'h', 'h')",
+    "INSERT INTO history (episode, revision, action, before, after, user, at, epoch, params_hash) VALUES "
+    "('a.hdf5', 1, 'status', '\"unreviewed\"', '\"approved\"', 'ana', '2026-01-01T00:00:00.000+00:00', 1.0, 'h')",
+    "PRAGMA user_version = 1",
+]
+
+
+def test_a_schema_1_store_is_migrated(tmp_path: Path) -> None:
+    path = store_path(tmp_path)
+    path.parent.mkdir()
+    db = sqlite3.connect(path)
+    for statement in SCHEMA_1:
+        db.execute(statement)
+    db.commit()
+    db.close()
+    with ReviewStore.open(tmp_path) as store:
+        review = store.get("a.hdf5")
+        assert review.status == "approved" and review.status_by == "ana" and review.status_epoch == 1.0
+        assert review.updated_by == "bob" and review.status_params is None
+    db = sqlite3.connect(path)
+    assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+    db.close()
+
+
+OPENER = """
+import sys
+from robopaint_studio.review.store import ReviewStore
+sys.stdin.readline()
+for i in range(int(sys.argv[2])):
+    ReviewStore.open(f"{sys.argv[1]}/{i}").close()
+print("ok", flush=True)
+"""
+
+
+def test_two_processes_create_new_stores_at_once(tmp_path: Path) -> None:
+    n = 20
+    for i in range(n):
+        (tmp_path / str(i)).mkdir()
+    children = [_child(OPENER, str(tmp_path), str(n)) for _ in range(2)]
+    for child in children:
+        assert child.stdin is not None
+        child.stdin.write("go\n")
+        child.stdin.flush()
+    for child in children:
+        out, err = child.communicate(timeout=120)
+        assert child.returncode == 0 and out.strip() == "ok", err

@@ -7,10 +7,19 @@ retargeting parameter hash, the value before and after); ``history`` is append-o
 DELETE). Each episode has a ``revision`` (its number of changes) and the store a global change counter
 (:meth:`ReviewStore.store_revision`, the last history id) that GUI clients poll to see that something changed.
 
+A status change also keeps what it was decided under: the retargeting parameters themselves (JSON), their
+preset's name, who and when (``status_*``), so an export can use exactly the approved parameters and report
+the approval time apart from the last edit.
+
 Concurrency: WAL journal, ``synchronous=FULL`` (a commit is on disk when the call returns), a busy timeout,
-and ``BEGIN IMMEDIATE`` for every write, so several processes can write at once; within a process one
-connection is shared under a lock, so any thread (viser callbacks) may call any method. WAL needs a local
-file system (not NFS/SMB).
+and ``BEGIN IMMEDIATE`` for every write, so several processes can write at once. Within a process there is
+one SQLite connection per store file, shared by every :meth:`ReviewStore.open` of it (reference counted) under
+one lock, so any thread (viser callbacks, an export) may call any method. Why one: SQLite's locks are POSIX
+advisory locks, and closing *any* descriptor of the database file drops every lock the process holds on it;
+a second connection closed, or the file opened with ``open()`` to sniff its header, left the live connection
+unlocked, and an outside reader then deleted its write-ahead log with the decisions in it. So the file is
+never opened here except through that one connection, and every commit checks that its log is still the one
+it writes to. WAL needs a local file system (not NFS/SMB).
 """
 
 from __future__ import annotations
@@ -18,10 +27,11 @@ from __future__ import annotations
 import contextlib
 import json
 import operator
+import os
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -32,12 +42,11 @@ Status = Literal["unreviewed", "approved", "rejected", "needs_work"]
 STATUSES: tuple[str, ...] = get_args(Status)
 Action = Literal["status", "tag_add", "tag_remove", "notes", "flag_set", "flag_clear"]
 
-#: ``PRAGMA user_version`` of the schema below.
-SCHEMA_VERSION = 1
+#: ``PRAGMA user_version`` of the schema below (1: before the ``status_*`` decision columns).
+SCHEMA_VERSION = 2
 STORE_DIR = ".robopaint"
 STORE_NAME = "review.sqlite"
 BUSY_TIMEOUT_MS = 15_000
-SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _SCHEMA = f"""
 CREATE TABLE episodes (
@@ -49,7 +58,12 @@ CREATE TABLE episodes (
     updated_at TEXT,
     updated_epoch REAL,
     params_hash TEXT,
-    status_params_hash TEXT
+    status_params_hash TEXT,
+    status_params TEXT,
+    status_preset TEXT,
+    status_by TEXT,
+    status_at TEXT,
+    status_epoch REAL
 );
 CREATE TABLE tags (
     episode TEXT NOT NULL REFERENCES episodes(episode),
@@ -81,6 +95,16 @@ CREATE TRIGGER history_no_update BEFORE UPDATE ON history BEGIN SELECT RAISE(ABO
 CREATE TRIGGER history_no_delete BEFORE DELETE ON history BEGIN SELECT RAISE(ABORT, 'history is append-only'); END;
 """
 _TABLES = {"episodes", "tags", "flags", "history"}
+# schema 1 -> 2: the decision's own columns, filled from the history for decisions made before
+_MIGRATE_1_2 = (
+    "ALTER TABLE episodes ADD COLUMN status_params TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_preset TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_by TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_at TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_epoch REAL",
+    "UPDATE episodes SET (status_by, status_at, status_epoch) = (SELECT h.user, h.at, h.epoch FROM history h "
+    "WHERE h.episode = episodes.episode AND h.action = 'status' ORDER BY h.id DESC LIMIT 1)",
+)
 
 
 class ReviewStoreError(Exception):
@@ -117,6 +141,11 @@ class EpisodeReview:
     updated_epoch: float | None = None
     params_hash: str | None = None
     status_params_hash: str | None = None
+    status_params: dict[str, Any] | None = None
+    status_preset: str | None = None
+    status_by: str | None = None
+    status_at: str | None = None
+    status_epoch: float | None = None
 
     def flag(self, frame: int) -> Flag | None:
         return next((f for f in self.flags if f.frame == frame), None)
@@ -168,21 +197,41 @@ def _check_user(user: str) -> str:
     return user
 
 
-def _check_header(path: Path) -> None:
-    """Refuse (and never touch) a file that is not a SQLite database."""
-    if not path.exists():
-        return
-    if not path.is_file():
+def _check_not_folder(path: Path) -> None:
+    """Refuse a store path that is not a file (stat only: the file itself is opened by SQLite alone, see the
+    module docstring; SQLite refuses a file that is not a database without writing to it)."""
+    if path.exists() and not path.is_file():
         raise ReviewStoreError(
             f"{path}: expected a SQLite review store file, found a {'folder' if path.is_dir() else 'non-file'}"
         )
-    with open(path, "rb") as f:
-        head = f.read(len(SQLITE_MAGIC))
-    if head and head != SQLITE_MAGIC:
-        raise ReviewStoreError(
-            f"{path}: not a SQLite database (the review store); it was left untouched - "
-            "move it aside to start a new store"
-        )
+
+
+def _file_id(path: Path) -> tuple[int, int] | None:
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return None
+    return st.st_dev, st.st_ino
+
+
+class _Connection:
+    """The one SQLite connection of this process to one store file, shared by its :class:`ReviewStore` handles.
+
+    ``wal``: (device, inode) of the write-ahead log it writes to, checked after every commit.
+    """
+
+    def __init__(self, key: str, path: Path, db: sqlite3.Connection) -> None:
+        self.key, self.path, self.db = key, path, db
+        self.lock = threading.RLock()
+        self.handles = 0
+        self.wal_path = Path(str(path) + "-wal")
+        self.wal = _file_id(self.wal_path)
+
+
+# The process's connections by the store file's real path (POSIX locks are per process and per file: see the
+# module docstring); guarded by _CONNECTIONS_LOCK.
+_CONNECTIONS: dict[str, _Connection] = {}
+_CONNECTIONS_LOCK = threading.Lock()
 
 
 class ReviewStore:
@@ -193,17 +242,18 @@ class ReviewStore:
     ``frame``) are keyword-only.
     """
 
-    def __init__(self, folder: Path, path: Path, connection: sqlite3.Connection) -> None:
+    def __init__(self, folder: Path, path: Path, connection: _Connection) -> None:
         self.folder = folder
         self.path = path
-        self._db: sqlite3.Connection | None = connection
-        self._lock = threading.RLock()
+        self._shared: _Connection | None = connection
+        self._lock = connection.lock
 
     # -- opening ---------------------------------------------------------------------------------------------
     @classmethod
     def open(cls, folder: str | Path) -> ReviewStore:
-        """Open (creating if needed) the store of ``folder``. Raises :class:`ReviewStoreError` naming the file
-        when it is not a usable review store; ``NotADirectoryError`` when ``folder`` is not a folder."""
+        """Open (creating if needed) the store of ``folder``: a handle on this process's one connection to it.
+        Raises :class:`ReviewStoreError` naming the file when it is not a usable review store;
+        ``NotADirectoryError`` when ``folder`` is not a folder."""
         folder = Path(folder)
         if not folder.is_dir():
             raise NotADirectoryError(f"{folder}: not a folder (the review store lives in <folder>/{STORE_DIR}/)")
@@ -211,27 +261,28 @@ class ReviewStore:
         if path.parent.exists() and not path.parent.is_dir():
             raise ReviewStoreError(f"{path.parent}: expected the folder of the review store, found a file")
         path.parent.mkdir(exist_ok=True)
-        _check_header(path)
-        try:
-            db = sqlite3.connect(path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False)
-        except sqlite3.Error as exc:
-            raise ReviewStoreError(f"{path}: cannot open the review store ({exc})") from exc
-        try:
-            _prepare(db, path)
-        except sqlite3.DatabaseError as exc:
-            db.close()
-            raise ReviewStoreError(f"{path}: not a usable review store ({exc}); it was left untouched") from exc
-        except BaseException:
-            db.close()
-            raise
-        return cls(folder, path, db)
+        _check_not_folder(path)
+        key = os.path.realpath(path)
+        with _CONNECTIONS_LOCK:
+            shared = _CONNECTIONS.get(key)
+            if shared is None:
+                shared = _Connection(key, path, _connect(path))
+                _CONNECTIONS[key] = shared
+            shared.handles += 1
+        return cls(folder, path, shared)
 
     def close(self) -> None:
-        """Close the connection (idempotent); later calls raise ``ReviewStoreError``."""
-        with self._lock:
-            if self._db is not None:
-                self._db.close()
-                self._db = None
+        """Close this handle (idempotent; later calls raise ``ReviewStoreError``); the connection closes with
+        the process's last handle on the store."""
+        with _CONNECTIONS_LOCK:
+            shared, self._shared = self._shared, None
+            if shared is None:
+                return
+            shared.handles -= 1
+            if shared.handles == 0:
+                del _CONNECTIONS[shared.key]
+                with shared.lock:
+                    shared.db.close()
 
     def __enter__(self) -> ReviewStore:
         return self
@@ -286,22 +337,35 @@ class ReviewStore:
 
     # -- writing ---------------------------------------------------------------------------------------------
     def set_status(
-        self, episode: str | PurePath, status: Status, *, user: str, params_hash: str | None = None
+        self,
+        episode: str | PurePath,
+        status: Status,
+        *,
+        user: str,
+        params_hash: str | None = None,
+        params: Mapping[str, Any] | None = None,
+        preset: str | None = None,
     ) -> Change | None:
         """Set the status (one of :data:`STATUSES`); raises ``ValueError`` naming them for anything else.
-        Setting the same status again is recorded when ``params_hash`` differs (a re-approval)."""
+        ``params`` (the retargeting parameter values, JSON-able) and ``preset`` (their preset's name) are kept
+        with the decision beside ``params_hash``. Setting the same status again is recorded when
+        ``params_hash`` differs (a re-approval)."""
         if status not in STATUSES:
             raise ValueError(f"status {status!r}: expected one of {', '.join(STATUSES)}")
+        params_json = None if params is None else json.dumps(dict(params), sort_keys=True, allow_nan=False)
         with self._write(episode, user) as (db, key):
             old, old_hash = db.execute(
                 "SELECT status, status_params_hash FROM episodes WHERE episode = ?", (key,)
             ).fetchone()
             if old == status and old_hash == params_hash:
                 return None
+            change = self._record(db, key, "status", None, old, status, user, params_hash)
             db.execute(
-                "UPDATE episodes SET status = ?, status_params_hash = ? WHERE episode = ?", (status, params_hash, key)
+                "UPDATE episodes SET status = ?, status_params_hash = ?, status_params = ?, status_preset = ?, "
+                "status_by = ?, status_at = ?, status_epoch = ? WHERE episode = ?",
+                (status, params_hash, params_json, preset, user, change.at, change.epoch, key),
             )
-            return self._record(db, key, "status", None, old, status, user, params_hash)
+            return change
 
     def add_tag(self, episode: str | PurePath, tag: str, *, user: str, params_hash: str | None = None) -> Change | None:
         """Add ``tag`` (non-empty, surrounding blanks stripped); ``None`` when it was already there."""
@@ -377,9 +441,22 @@ class ReviewStore:
 
     # -- internals -------------------------------------------------------------------------------------------
     def _conn(self) -> sqlite3.Connection:
-        if self._db is None:
+        if self._shared is None:
             raise ReviewStoreError(f"{self.path}: the review store is closed")
-        return self._db
+        return self._shared.db
+
+    def _check_log(self) -> None:
+        """After a commit: the write-ahead log it went to must still be the file on disk. Another program
+        that deletes or replaces it (the lost-decisions bug) makes the change unsaved: say so, never "saved"."""
+        shared = self._shared
+        assert shared is not None
+        if shared.wal is None:  # a log SQLite had not made yet when the store was opened
+            shared.wal = _file_id(shared.wal_path)
+        elif _file_id(shared.wal_path) != shared.wal:
+            raise ReviewStoreError(
+                f"{self.path}: its write-ahead log {shared.wal_path.name} was deleted or replaced by another "
+                "program, so the last change may not be on disk; restart the workstation and check it"
+            )
 
     @contextmanager
     def _read(self) -> Iterator[sqlite3.Connection]:
@@ -416,7 +493,13 @@ class ReviewStore:
                     raise ReviewStoreError(f"{self.path}: cannot write the review store ({exc})") from exc
                 raise
             else:
-                db.execute("COMMIT")
+                try:
+                    db.execute("COMMIT")
+                except sqlite3.DatabaseError as exc:
+                    with contextlib.suppress(sqlite3.Error):
+                        db.execute("ROLLBACK")
+                    raise ReviewStoreError(f"{self.path}: cannot write the review store ({exc})") from exc
+                self._check_log()
 
     def _record(
         self,
@@ -457,32 +540,75 @@ class ReviewStore:
         return _review(row, tags, flags)
 
 
+def _connect(path: Path) -> sqlite3.Connection:
+    """The connection to ``path``, checked and prepared (:func:`_prepare`); :class:`ReviewStoreError` naming
+    the file when it is not a usable review store."""
+    try:
+        db = sqlite3.connect(path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False)
+    except sqlite3.Error as exc:
+        raise ReviewStoreError(f"{path}: cannot open the review store ({exc})") from exc
+    try:
+        _prepare(db, path)
+    except sqlite3.DatabaseError as exc:
+        db.close()
+        raise ReviewStoreError(f"{path}: not a usable review store ({exc}); it was left untouched") from exc
+    except BaseException:
+        db.close()
+        raise
+    return db
+
+
 def _prepare(db: sqlite3.Connection, path: Path) -> None:
-    """Check the file (read only), then set WAL and create the schema if new (raises ``sqlite3.DatabaseError`` /
-    :class:`ReviewStoreError`). Nothing is written to a file that turns out not to be a review store."""
+    """Check the file (read only), then set WAL and create or migrate the schema (raises
+    ``sqlite3.DatabaseError`` / :class:`ReviewStoreError`). Nothing is written to a file that turns out not to
+    be a review store."""
     db.row_factory = sqlite3.Row
     db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
     problems = [str(r[0]) for r in db.execute("PRAGMA quick_check(5)")]
     if problems != ["ok"]:
         found = "; ".join(" ".join(p.split()) for p in problems)
         raise ReviewStoreError(f"{path}: the review store is damaged ({found}); it was left untouched")
-    _check_schema(db, path)
-    mode = db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+    db.execute("BEGIN")  # one snapshot: another process may be creating the schema right now
+    try:
+        _check_schema(db, path)
+    finally:
+        db.execute("COMMIT")
+    mode = _retry_busy(lambda: db.execute("PRAGMA journal_mode = WAL").fetchone()[0])
     if str(mode).lower() != "wal":
         raise ReviewStoreError(f"{path}: cannot use a write-ahead log here (journal mode {mode}); use a local folder")
     db.execute("PRAGMA synchronous = FULL")
     db.execute("PRAGMA foreign_keys = ON")
-    db.execute("BEGIN IMMEDIATE")
+    _retry_busy(lambda: db.execute("BEGIN IMMEDIATE"))
     try:
-        if _check_schema(db, path) == 0:  # new (checked again: another process may have created it meanwhile)
+        version = _check_schema(db, path)  # again: another process may have created it meanwhile
+        if version == 0:
             for statement in _statements(_SCHEMA):
                 db.execute(statement)
-            db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        elif version == 1:
+            for statement in _MIGRATE_1_2:
+                db.execute(statement)
+        db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         db.execute("COMMIT")
     except BaseException:
         with contextlib.suppress(sqlite3.Error):
             db.execute("ROLLBACK")
         raise
+
+
+def _retry_busy(fn: Any) -> Any:
+    """``fn()``, retried while SQLite answers "locked" / "busy" without waiting (switching the journal mode
+    and a first write on a new file do not always go through the busy handler), up to the busy timeout."""
+    deadline = time.monotonic() + BUSY_TIMEOUT_MS / 1000
+    delay = 0.005
+    while True:
+        try:
+            return fn()
+        except sqlite3.OperationalError as exc:
+            text = str(exc)
+            if ("locked" not in text and "busy" not in text) or time.monotonic() > deadline:
+                raise
+        time.sleep(delay)
+        delay = min(0.1, delay * 2)
 
 
 def _check_schema(db: sqlite3.Connection, path: Path) -> int:
@@ -495,7 +621,7 @@ def _check_schema(db: sqlite3.Connection, path: Path) -> int:
         raise ReviewStoreError(
             f"{path}: review store schema {version} is newer than this program's ({SCHEMA_VERSION}); update it"
         )
-    if version != SCHEMA_VERSION or not _TABLES.issubset(tables):
+    if version not in (1, SCHEMA_VERSION) or not _TABLES.issubset(tables):
         raise ReviewStoreError(
             f"{path}: a SQLite file that is not a review store (schema {version}, tables {sorted(tables)}); "
             "it was left untouched"
@@ -546,6 +672,11 @@ def _review(row: sqlite3.Row, tags: set[str], flags: list[Flag]) -> EpisodeRevie
         updated_epoch=row["updated_epoch"],
         params_hash=row["params_hash"],
         status_params_hash=row["status_params_hash"],
+        status_params=json.loads(row["status_params"]) if row["status_params"] else None,
+        status_preset=row["status_preset"],
+        status_by=row["status_by"],
+        status_at=row["status_at"],
+        status_epoch=row["status_epoch"],
     )
 
 
