@@ -18,6 +18,8 @@ from ..retarget.jobs import RetargetSession
 from ..retarget.presets import load_preset, preset_for_object
 from ..review.sidecar import EpisodeSidecar
 from ..video.encode import VideoEncoder
+from .base_choice import rank_robot_bases
+from .occlusion import ViewsArg
 from .paint import set_geom_appearance
 from .placement import episode_robot_base, estimate_table_pose
 from .playback import RobotPlayback, build_robot_scene
@@ -40,27 +42,42 @@ def replay_on_robot(
     preset: str | None = None,
     arm: str = "ur5",
     progress: Progress | None = None,
+    views: ViewsArg = (),
 ) -> tuple[dict[str, Any], RobotPlayback]:
     """Retarget ``episode`` (``preset``, default: by its object) and replay its right hand (else its only one)
-    on ``arm``, based where the sidecar says (else the default placement): (solution by side, playback)."""
+    on ``arm``, based where the sidecar says (else chosen for ``views``, else the default placement; see
+    :func:`replay_hand`): (solution by side, playback)."""
     session = RetargetSession(episode)
     params = load_preset(preset or preset_for_object([o.name for o in episode.objects]))
     solution = session.solve_episode(
         params, progress=None if progress is None else (lambda d, n: progress("retargeting", d, n))
     )
     models = OverlayModels.for_session(episode, session)
-    return solution, replay_hand(episode, sidecar, solution, models=models, arm=arm)
+    return solution, replay_hand(episode, sidecar, solution, models=models, arm=arm, views=views)
 
 
 def replay_hand(
-    episode: Any, sidecar: EpisodeSidecar, hands: dict[str, Any], *, models: OverlayModels, arm: str = "ur5"
+    episode: Any,
+    sidecar: EpisodeSidecar,
+    hands: dict[str, Any],
+    *,
+    models: OverlayModels,
+    arm: str = "ur5",
+    views: ViewsArg = (),
 ) -> RobotPlayback:
     """The right hand of ``hands`` (else its only one; anything with ``q`` (n, 16) and ``T_world_wrist``
     (n, 4, 4), e.g. an ``EpisodeSolution`` or a DF-2R ``HandResult``) replayed on ``arm``: the base where the
-    sidecar says, else the default placement behind the measured wrists on the estimated table."""
+    sidecar says, else the one that hides the least of the hand and objects in ``views`` (the views to be
+    painted; :func:`~robopaint_studio.render.base_choice.rank_robot_bases`), else without views the default
+    placement behind the measured wrists on the estimated table."""
     side = "right" if "right" in hands else next(iter(hands))
     T_table = estimate_table_pose(episode)
     T_base = sidecar.T_world_robotbase
+    if T_base is None and len(views):
+        best = rank_robot_bases(episode, side, T_table, views, hand=hands[side], models=models, arm=arm)[0]
+        if best.playback is not None:  # verified on this very replay: no need to solve it again
+            return best.playback
+        T_base = best.T_world_robotbase
     if T_base is None:
         T_base = episode_robot_base(episode, side, T_table)
     scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
@@ -84,7 +101,8 @@ def render_episode_video(
     return the path. ``preset``: retargeting parameters (default: chosen by the episode's object).
     ``frames``: a range of observation frames (default: all). ``background``: an image file drawn behind every
     view instead of its own (background swap); ``object_colors``: {object name: (r, g, b) in 0..1} recolours
-    those objects. ``progress(stage, done, total)``."""
+    those objects. ``progress(stage, done, total)``. The robot stands where the sidecar says, else where it
+    hides the least of the hand and the objects in ``views`` (:func:`replay_hand`)."""
     if not views:
         raise ValueError("give at least one --view")
     path, out = Path(episode_path), Path(out)
@@ -93,7 +111,7 @@ def render_episode_video(
         if sidecar.extrinsics_convention is not None:
             episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
         chosen = [find_view(episode_views(episode, sidecar), name, label=str(path)) for name in views]
-        _, playback = replay_on_robot(episode, sidecar, preset=preset, arm=arm, progress=progress)
+        _, playback = replay_on_robot(episode, sidecar, preset=preset, arm=arm, progress=progress, views=chosen)
         swap = None
         if background is not None:
             img = cv2.imread(str(background), cv2.IMREAD_COLOR)
