@@ -140,3 +140,70 @@ def test_resolve_arm_errors() -> None:
         resolve_arm(example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf")  # several leaves
     with pytest.raises(ValueError):
         RobotScene.build(flange="no_such_link")
+
+
+def _box(visual) -> trimesh.Trimesh:
+    """A 4 x 4 x 10 cm box standing on z = 0 dressed by ``visual`` (box -> a trimesh visual)."""
+    box = trimesh.creation.box(extents=[0.04, 0.04, 0.1])
+    box.apply_translation([0.0, 0.0, 0.05])
+    # unshared vertices per face: per-face UVs / colours without seams
+    box = trimesh.Trimesh(box.vertices[box.faces].reshape(-1, 3), np.arange(3 * len(box.faces)).reshape(-1, 3))
+    box.visual = visual(box)
+    return box
+
+
+def _side_view_colours(scene: RobotScene, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Median rendered colour (RGB uint8) of the upper and the lower half of object ``name`` (at the origin),
+    seen from the side."""
+    from robopaint_studio.geometry import look_at
+    from robopaint_studio.overlay.draw import CameraView
+    from robopaint_studio.render.camera import CameraRenderer
+
+    away = make_transform(translation=[0.0, 0.0, -5.0])  # the other objects out of sight
+    scene.set_state(T_world_objects={n: np.eye(4) if n == name else away for n in scene.object_names})
+    view = CameraView(look_at([0.4, 0.1, 0.05], [0.0, 0.0, 0.05]), np.array([[400.0, 0, 80], [0, 400, 80], [0, 0, 1]]),
+                      np.zeros(5), 160, 160)  # fmt: skip
+    with CameraRenderer(scene.model) as r:
+        out = r.render(scene.data, view, rgb=True, segmentation=True, groups=(GEOM_GROUPS["object"],))
+    mask = np.isin(out.segmentation, sorted(scene.object_geom_ids[name]))
+    rows = np.nonzero(mask.any(axis=1))[0]
+    mid = (rows[0] + rows[-1]) // 2
+    top, bottom = mask.copy(), mask.copy()
+    top[mid - 3 :], bottom[: mid + 4] = False, False
+    return np.median(out.rgb[top], axis=0), np.median(out.rgb[bottom], axis=0)
+
+
+def test_objects_wear_their_mesh_files_appearance(tmp_path) -> None:
+    """A textured OBJ (MTL + PNG) is drawn with its texture, the right way up; a PLY with face colours in its
+    colour; a mesh without either (the sample's bottle) in the neutral grey, listed as still to colour."""
+    from PIL import Image
+
+    from robopaint_studio.render.robot import UNSEEN_OBJECT_RGBA
+
+    image = np.zeros((64, 64, 3), np.uint8)
+    image[:32] = (220, 30, 30)  # top rows (v > 0.5): red
+    image[32:] = (30, 30, 220)  # bottom rows: blue
+
+    def textured(box: trimesh.Trimesh) -> trimesh.visual.TextureVisuals:
+        v = box.vertices[:, 2] / 0.1  # v runs up the box
+        u = (np.arctan2(box.vertices[:, 1], box.vertices[:, 0]) / (2 * np.pi)) % 1.0
+        return trimesh.visual.TextureVisuals(uv=np.stack([u, v], axis=1), image=Image.fromarray(image))
+
+    def coloured(box: trimesh.Trimesh) -> trimesh.visual.ColorVisuals:
+        return trimesh.visual.ColorVisuals(box, face_colors=np.tile([40, 160, 60, 255], (len(box.faces), 1)))
+
+    _box(textured).export(tmp_path / "label.obj")
+    assert list(tmp_path.glob("*.mtl")) and list(tmp_path.glob("*.png"))  # the texture beside its MTL
+    _box(coloured).export(tmp_path / "green.ply")
+    objects = {"label": tmp_path / "label.obj", "green": tmp_path / "green.ply", "bottle": OBJECTS["bottle"]}
+    s = RobotScene.build(objects=objects)
+    assert s.objects_without_appearance == ("bottle",)
+    (g_label,) = s.object_geom_ids["label"]
+    assert s.model.geom_matid[g_label] >= 0 and s.model.ntex >= 1
+    top, bottom = _side_view_colours(s, "label")
+    assert top[0] > 2 * top[2] and bottom[2] > 2 * bottom[0], (top, bottom)  # red above blue, as the image says
+    (g_green,) = s.object_geom_ids["green"]
+    np.testing.assert_allclose(s.model.geom_rgba[g_green], [40 / 255, 160 / 255, 60 / 255, 1.0], atol=1e-3)
+    (g_bottle,) = s.object_geom_ids["bottle"]
+    np.testing.assert_allclose(s.model.geom_rgba[g_bottle], UNSEEN_OBJECT_RGBA, atol=1e-6)
+    assert s.model.geom_matid[g_bottle] == -1

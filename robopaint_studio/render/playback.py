@@ -21,7 +21,9 @@ import numpy as np
 
 from ..episode.reader import Episode
 from ..geometry import invert_transform
+from .appearance import object_colours_from_cameras
 from .arm_ik import ArmIKParams, ArmTrajectory, solve_arm_ik
+from .paint import set_geom_appearance
 from .robot import RobotScene
 
 __all__ = ["TABLE_SIZE", "RobotPlayback", "build_robot_scene", "object_meshes"]
@@ -78,9 +80,15 @@ class RobotPlayback:
         hand_solution: Any,
         *,
         params: ArmIKParams | None = None,
+        colour_objects: bool = True,
     ) -> RobotPlayback:
         """Arm IK over every frame of ``hand_solution`` (an ``EpisodeSolution``: ``q`` (n, 16) and robot
-        ``T_world_wrist`` (n, 4, 4)); object poses read once (n x 4 x 4 per track)."""
+        ``T_world_wrist`` (n, 4, 4)); object poses read once (n x 4 x 4 per track).
+
+        ``colour_objects``: give the scene's objects whose mesh has no colour of its own the colour the
+        episode's cameras see (:func:`~.appearance.object_colours_from_cameras`, cached per episode and
+        object), so that every painter of this scene (workstation preview, ``render``, the export) paints
+        them as they look. It changes ``scene.model``; a later recolour (``set_geom_appearance``) wins."""
         q_hand = np.asarray(hand_solution.q, dtype=np.float64)
         T = np.asarray(hand_solution.T_world_wrist, dtype=np.float64)
         arm = solve_arm_ik(scene, T, params=params or ArmIKParams())
@@ -88,6 +96,10 @@ class RobotPlayback:
         for obj in episode.objects:
             if obj.name in scene.object_names:
                 poses[obj.name], valid[obj.name] = obj.pose_and_valid(slice(None))
+        if colour_objects:
+            unseen = [n for n in scene.objects_without_appearance if n in poses]
+            for name, rgb in object_colours_from_cameras(episode, scene, unseen, poses, valid).items():
+                set_geom_appearance(scene.model, sorted(scene.object_geom_ids[name]), rgba=(*rgb, 1.0))
         return cls(scene, q_hand, T, arm, poses, valid)
 
     def with_own_data(self) -> RobotPlayback:

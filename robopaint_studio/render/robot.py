@@ -6,7 +6,9 @@ Frames (4x4, metres):
 - ``T_flange_wrist``: the DexH13 wrist frame (the frame of DF-2R's ``T_world_wrist``) in the arm's flange frame
   (UR5 ``tool0``, Panda ``panda_link8``). The palm link is at ``T_flange_wrist @ T_WRIST_PALM``. A site
   :data:`WRIST_SITE` marks the wrist frame, and one site per fingertip sits on the tip links.
-- Objects are mocap bodies (no joints); ``set_state`` poses them with ``T_world_object``.
+- Objects are mocap bodies (no joints); ``set_state`` poses them with ``T_world_object``. They are drawn with
+  their mesh file's own colour or texture (:mod:`.appearance`); those without are coloured as the episode's
+  cameras see them once the episode is known (:meth:`~robopaint_studio.render.playback.RobotPlayback.solve`).
 
 Names: arm elements carry the prefix ``arm/`` and hand elements ``hand/`` (``hand/right_index_joint_0``).
 Geom groups: 0 table, 1 robot (arm + hand), 2 objects; :attr:`RobotScene.segment_ids` lists geom ids per class.
@@ -30,6 +32,7 @@ from numpy.typing import NDArray
 
 from robopaint_studio.geometry import invert_transform, make_transform
 from robopaint_studio.models.dexh13 import DEXH13_ASSETS, DEXH13_JOINT_NAMES, DEXH13_TIP_NAMES, T_WRIST_PALM
+from robopaint_studio.render.appearance import PaintedMesh, load_painted_mesh
 
 ARM_PREFIX = "arm/"
 HAND_PREFIX = "hand/"
@@ -41,6 +44,9 @@ WRIST_SITE = "wrist"
 GEOM_GROUPS: dict[str, int] = {"table": 0, "robot": 1, "object": 2}
 #: Mesh formats MuJoCo reads.
 _MJ_MESH_EXT = (".stl", ".obj", ".msh")
+#: An object whose mesh file gives no colour, until it is coloured as the cameras see it: a neutral grey says
+#: "colour unknown" rather than inventing one.
+UNSEEN_OBJECT_RGBA = (0.6, 0.6, 0.6, 1.0)
 
 
 @dataclass(frozen=True)
@@ -203,6 +209,9 @@ class RobotScene:
     (``DEXH13_JOINT_NAMES``, prefixed ``hand/``); ``tip_site_names``: (4,) index, middle, ring, thumb;
     ``segment_ids``: geom ids per class ``robot`` / ``object`` / ``table`` (disjoint; every geom is in one);
     ``object_geom_ids``: geom ids per object name. ``arm_velocity_limits``: rad/s per arm joint (URDF).
+    ``object_mesh_files``: mesh file per object name; ``objects_without_appearance``: objects whose mesh file
+    gives no colour or texture, drawn :data:`UNSEEN_OBJECT_RGBA` until coloured as the cameras see them
+    (:meth:`~robopaint_studio.render.playback.RobotPlayback.solve` does).
     """
 
     model: mujoco.MjModel
@@ -222,6 +231,8 @@ class RobotScene:
     _arm_qadr: NDArray = field(repr=False)
     _hand_qadr: NDArray = field(repr=False)
     _mocap: dict[str, int] = field(repr=False)
+    object_mesh_files: dict[str, Path] = field(default_factory=dict)
+    objects_without_appearance: tuple[str, ...] = ()
 
     @classmethod
     def build(
@@ -242,7 +253,8 @@ class RobotScene:
         ``arm``: a name in :data:`ARMS` or a URDF path (``flange`` names its flange link). ``hand_urdf``: a DexH13
         URDF (default ours, ``assets/dexh13/dexh13_{hand_side}.urdf``). ``T_flange_wrist``: default
         :func:`default_T_flange_wrist` (identity). ``T_robotbase_world``: default identity. ``objects``: name ->
-        mesh file (OBJ/STL, metres, object frame). ``table``: ``(T_world_table, (sx, sy, sz))`` with
+        mesh file (any format trimesh reads, metres, object frame), drawn with the file's own colour or texture
+        (see :mod:`.appearance`), else :data:`UNSEEN_OBJECT_RGBA`. ``table``: ``(T_world_table, (sx, sy, sz))`` with
         ``T_world_table`` the centre of the top face (z up) and the box's full extents (m), or None.
         ``tip_markers``: a 4 mm sphere geom ``<tip site>/marker`` on every fingertip site.
         """
@@ -269,10 +281,10 @@ class RobotScene:
                 body.add_geom(name=f"{tip}/marker", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.004, 0, 0],
                               rgba=[1, 0, 1, 1], contype=0, conaffinity=0)  # fmt: skip
 
+        unpainted = []
         for name, mesh_path in (objects or {}).items():
-            scene.add_mesh(name=f"{OBJECT_PREFIX}{name}", file=str(Path(mesh_path).resolve()))
-            body = scene.worldbody.add_body(name=OBJECT_PREFIX + name, mocap=True)
-            body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{OBJECT_PREFIX}{name}", rgba=[0.8, 0.3, 0.2, 1])
+            if not _add_object(scene, name, load_painted_mesh(mesh_path)):
+                unpainted.append(name)
         if table is not None:
             T_wt, size = np.asarray(table[0], dtype=np.float64), np.asarray(table[1], dtype=np.float64)
             pos, quat = _pos_quat_wxyz(T_wt)
@@ -309,6 +321,8 @@ class RobotScene:
             _arm_qadr=np.array([model.joint(n).qposadr[0] for n in arm_joints]),
             _hand_qadr=np.array([model.joint(n).qposadr[0] for n in hand_joints]),
             _mocap={n: int(model.body(OBJECT_PREFIX + n).mocapid[0]) for n in names},
+            object_mesh_files={n: Path(p).resolve() for n, p in (objects or {}).items()},
+            objects_without_appearance=tuple(unpainted),
         )
 
     @property
@@ -357,6 +371,31 @@ class RobotScene:
         """(4, 4) pose of a body (e.g. ``arm/tool0``, ``hand/right_palm_link``) at the last ``set_state``."""
         b = self.data.body(name)
         return make_transform(b.xmat.reshape(3, 3), b.xpos)
+
+
+def _add_object(scene: mujoco.MjSpec, name: str, mesh: PaintedMesh) -> bool:
+    """Add object ``name`` as a mocap body with ``mesh`` drawn in its own appearance; False when the mesh has
+    none (it gets :data:`UNSEEN_OBJECT_RGBA`)."""
+    key = OBJECT_PREFIX + name
+    look = mesh.appearance
+    textured = look is not None and look.texture is not None and mesh.uv is not None
+    # The arrays trimesh read (not the file): any format trimesh reads, and UVs that match the texture
+    spec_mesh = scene.add_mesh(name=key, uservert=mesh.vertices.ravel().tolist(), userface=mesh.faces.ravel().tolist())
+    body = scene.worldbody.add_body(name=key, mocap=True)
+    if not textured:
+        rgba = UNSEEN_OBJECT_RGBA if look is None else look.rgba
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=key, rgba=list(rgba))
+        return look is not None
+    assert look is not None and look.texture is not None and mesh.uv is not None
+    spec_mesh.usertexcoord = mesh.uv.ravel().tolist()
+    h, w = look.texture.shape[:2]
+    tex = scene.add_texture(name=key, type=mujoco.mjtTexture.mjTEXTURE_2D, width=w, height=h, nchannel=3)
+    # MuJoCo's texture rows run from v = 0 up; image files (and trimesh) store the v = 1 row first
+    tex.data = np.ascontiguousarray(look.texture[::-1]).tobytes()
+    mat = scene.add_material(name=key, rgba=list(look.rgba))
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = key
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=key, material=key)
+    return True
 
 
 def default_T_flange_wrist() -> NDArray:
