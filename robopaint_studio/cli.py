@@ -9,6 +9,7 @@
                                           the robot painted into cameras or virtual views, to MP4
     robopaint-studio export PATH -o OUT --format lerobot|df2r|both [--status approved|any] [--view NAME ...]
                      [--fps 30] [--size 224] [--fit pad|crop|stretch] [--lerobot-version 3.0|2.1] [--link-cameras]
+                     [--params approved|preset] [--dry-run]
                                           reviewed episodes to a LeRobot dataset and/or DF-2R files
     robopaint-studio log EPISODE -o OUT.rrd [--spawn] [--retarget]
                                           log the episode to Rerun
@@ -187,16 +188,21 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from .export.run import export_episodes
+    from .export.run import export_episodes, plan_export
 
     if not args.path.exists():
         raise UsageError(f"{args.path}: no such episode or folder")
     version = {"3.0": "v3.0", "2.1": "v2.1"}[args.lerobot_version]
-    bar = ProgressBar()
     status = None if args.status == "any" else args.status
-    report = export_episodes(args.path, args.out, format=args.format, status=status, views=args.view or (),
-                             fps=args.fps, size=args.size, fit=args.fit, lerobot_version=version,
-                             link_cameras=args.link_cameras, progress=bar)  # fmt: skip
+    # what will be written, said before it starts (episodes, parameters with their preset, views)
+    plan = plan_export(args.path, status=status, views=args.view or (), params=args.params)
+    print(plan.describe(), flush=True)
+    if args.dry_run:
+        return 1 if plan.refused else 0
+    bar = ProgressBar()
+    report = export_episodes(args.path, args.out, format=args.format, plan=plan, fps=args.fps, size=args.size,
+                             fit=args.fit, lerobot_version=version, link_cameras=args.link_cameras,
+                             progress=bar)  # fmt: skip
     bar.finish()
     for name, state in report.episodes.items():
         print(f"{state:>9}  {name}" if not state.startswith("failed") else f"   FAILED  {name}: {state[8:]}")
@@ -338,6 +344,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "or resized out of its aspect (stretch)")  # fmt: skip
     p.add_argument("--lerobot-version", choices=["3.0", "2.1"], default="3.0")
     p.add_argument("--link-cameras", action="store_true", help="DF-2R: link the source's cameras instead of copying")
+    p.add_argument("--params", choices=["approved", "preset"], default="approved",
+                   help="retarget each episode with the parameters it was approved with (default; an approval "
+                        "whose parameters are unknown is refused) or with its object's preset")  # fmt: skip
+    p.add_argument("--dry-run", action="store_true", help="print what would be exported, write nothing")
     p.set_defaults(func=_cmd_export)
 
     p = sub.add_parser("log", help="log an episode to Rerun (.rrd file and/or a spawned viewer)")

@@ -24,6 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     from robopaint_studio.cli import main
+    from robopaint_studio.retarget.presets import load_preset, preset_for_object
     from robopaint_studio.review.store import ReviewStore
 
     folder = tmp_path / "episodes"
@@ -33,8 +34,9 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "out"
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
     assert "no episodes" in capsys.readouterr().out  # nothing approved yet
+    preset = load_preset(preset_for_object("bottle"))
     with ReviewStore.open(folder) as store:
-        store.set_status(sample.name, "approved", user="alice", params_hash="p")
+        store.set_status(sample.name, "approved", user="alice", params_hash=preset.hash(), params=preset.to_dict())
         store.add_tag(sample.name, "good", user="alice")
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
     printed = capsys.readouterr().out
@@ -76,6 +78,50 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     assert contents() == before  # the same files, byte for byte (the dataset's meta is rebuilt identically)
 
 
+def test_export_uses_the_approved_parameters(sample: Path, tmp_path: Path, capsys) -> None:
+    """An episode approved with tuned parameters is exported with them, not its object's preset; the plan says
+    so before anything is written; an approval whose parameters are unknown is refused, not silently swapped."""
+    from robopaint_studio.cli import main
+    from robopaint_studio.retarget.presets import load_preset, preset_for_object
+    from robopaint_studio.review.store import ReviewStore
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    tuned_name, unknown_name = sample.name, "episode_000002_000000_R3_S01_glove.hdf5"
+    shutil.copy(sample, folder / tuned_name)
+    shutil.copy(sample, folder / unknown_name)
+    preset_name = preset_for_object("bottle")
+    tuned = load_preset(preset_name).replace(tactile_weight=0.123, lambda_pos=3.21)
+    with ReviewStore.open(folder) as store:
+        store.set_status(tuned_name, "approved", user="ana", params_hash=tuned.hash(), params=tuned.to_dict(),
+                         preset=f"{preset_name} (edited)")  # fmt: skip
+        store.add_tag(tuned_name, "later edit", user="bob")
+        store.set_status(unknown_name, "approved", user="ana", params_hash="9722f749deadbeef")
+    out = tmp_path / "out"
+    assert main(["export", str(folder), "-o", str(out), "--format", "df2r", "--dry-run"]) == 1
+    plan = capsys.readouterr().out
+    assert f"{tuned_name}  params {tuned.hash()} ({preset_name} (edited); approved)" in plan
+    assert f"REFUSED  {unknown_name}: approved with parameters 9722f749deadbeef" in plan and "--params preset" in plan
+    assert not out.exists()  # a dry run writes nothing
+
+    assert main(["export", str(folder), "-o", str(out), "--format", "df2r"]) == 1  # the refusal fails the run
+    printed = capsys.readouterr().out
+    assert printed.index(f"params {tuned.hash()}") < printed.index(f"exported  {tuned_name}")  # plan first
+    assert f"FAILED  {unknown_name}: refused" in printed
+    with h5py.File(out / "df2r" / tuned_name.replace("_glove.hdf5", "_dh13.hdf5")) as f:
+        root = f.get("dataset", f)
+        assert root.attrs["retarget_params_hash"] == tuned.hash() != load_preset(preset_name).hash()
+        record = json.loads(root.attrs["review_record"])
+        assert record["params_hash"] == tuned.hash() and record["decided_by"] == "ana"
+        assert record["updated_by"] == "bob" and record["decided_at"] < record["updated_at"]
+    assert not (out / "df2r" / unknown_name.replace("_glove.hdf5", "_dh13.hdf5")).exists()
+
+    # asked for plainly: the object's preset, with a warning that it is not what was decided
+    assert main(["export", str(folder), "-o", str(out), "--format", "df2r", "--params", "preset"]) == 0
+    printed = capsys.readouterr().out
+    assert "warning: decided with parameters 9722f749deadbeef" in printed and f"exported  {unknown_name}" in printed
+
+
 def test_nominal_fps_rounds_a_measured_rate() -> None:
     from robopaint_studio.export.episode import nominal_fps
 
@@ -100,7 +146,7 @@ def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Pat
         shutil.copy(sample, folder / name)
     with ReviewStore.open(folder) as store:
         for name in names:
-            store.set_status(name, "approved", user="alice", params_hash="p")
+            store.set_status(name, "approved", user="alice")  # no parameters recorded: the preset, with a warning
     # two views: painted in two worker processes, which the kill takes down too
     cmd = [sys.executable, "-m", "robopaint_studio", "export", str(folder), "--format", "lerobot", "--size", "64",
            "--view", "RGB_Camera0", "--view", "RGB_Camera2"]  # fmt: skip

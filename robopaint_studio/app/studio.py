@@ -146,6 +146,9 @@ class Studio:
         self.current: LoadedEpisode | None = None
         self.frame = 0
         self.params = RetargetParams()
+        #: the preset the parameters came from, and its hash (an edit since makes them "<preset> (edited)")
+        self.preset = "default"
+        self._preset_hash = self.params.hash()
         self.layers = OverlayLayers()
         self.cameras_shown: list[str] = []
         self.series: PlotSeries | None = None
@@ -209,11 +212,13 @@ class Studio:
         objects = tuple(o.name for o in episode.objects)
         preset = preset_for_object(objects)
         loaded = LoadedEpisode(rel, path, episode, session, models, sidecar, objects, preset, time.perf_counter() - t0)
+        params, label = self._decided_params(rel, preset)
         with self._lock:
             previous, self.current = self.current, loaded
             self._cancel_job()
             self.frame = 0
-            self.params = load_preset(preset)
+            self.params = params
+            self.preset, self._preset_hash = label, load_preset(preset).hash()
             self.series = None
             self.robot = None
             shown = [c.name for c in self.cameras() if c.has_video]
@@ -223,6 +228,23 @@ class Studio:
         self._emit("episode", loaded)
         self.start_episode_solve()
         return loaded
+
+    def _decided_params(self, relative: str, preset: str) -> tuple[RetargetParams, str]:
+        """The parameters an episode opens with: those its last decision was made under, when the store holds
+        them (so a reviewer sees, and an export writes, what was approved), else its object's preset."""
+        review = self.store.get(relative)
+        if review.status_params is not None:
+            try:
+                return RetargetParams.from_dict(review.status_params), review.status_preset or preset
+            except (TypeError, ValueError):
+                pass  # from an older or newer parameter set: the preset, and the decision shows its hash
+        return load_preset(preset), preset
+
+    def preset_label(self) -> str:
+        """The current parameters' preset name, "<name> (edited)" once they differ from it."""
+        if self.preset.endswith(" (edited)") or self.params.hash() == self._preset_hash:
+            return self.preset
+        return f"{self.preset} (edited)"
 
     def _require(self) -> LoadedEpisode:
         if self.current is None:
@@ -352,11 +374,16 @@ class Studio:
         )  # fmt: skip
 
     # -- retargeting ----------------------------------------------------------------------------------
-    def set_params(self, params: RetargetParams, *, solve_episode: bool = True) -> dict[str, FrameSolution]:
-        """New parameters: the current frame is re-solved at once (returned); the whole episode is
-        re-solved in the background (cancelling a solve still running) when ``solve_episode``."""
+    def set_params(
+        self, params: RetargetParams, *, solve_episode: bool = True, preset: str | None = None
+    ) -> dict[str, FrameSolution]:
+        """New parameters (``preset``: the name of the preset they are): the current frame is re-solved at once
+        (returned); the whole episode is re-solved in the background (cancelling a solve still running) when
+        ``solve_episode``."""
         with self._lock:
             self.params = params
+            if preset is not None:
+                self.preset, self._preset_hash = preset, params.hash()
         sol = self.solution_at(self.frame)
         if solve_episode:
             self.start_episode_solve()
@@ -489,10 +516,13 @@ class Studio:
 
     # -- presets --------------------------------------------------------------------------------------
     def load_preset(self, name: str) -> dict[str, FrameSolution]:
-        return self.set_params(load_preset(name))
+        return self.set_params(load_preset(name), preset=name)
 
     def save_preset(self, name: str, *, description: str = "") -> Path:
-        return save_preset(name, self.params, description=description)
+        path = save_preset(name, self.params, description=description)
+        with self._lock:
+            self.preset, self._preset_hash = name, self.params.hash()
+        return path
 
     # -- review ---------------------------------------------------------------------------------------
     def review(self) -> EpisodeReview:
@@ -504,7 +534,10 @@ class Studio:
         return review
 
     def set_status(self, status: str) -> EpisodeReview:
-        self.store.set_status(self._require().relative, status, user=self.user, params_hash=self.params.hash())
+        """Decide on the open episode; the decision keeps the current parameters (values, hash, preset)."""
+        params = self.params
+        self.store.set_status(self._require().relative, status, user=self.user, params_hash=params.hash(),
+                              params=params.to_dict(), preset=self.preset_label())  # fmt: skip
         return self._reviewed()
 
     def add_tag(self, tag: str) -> EpisodeReview:

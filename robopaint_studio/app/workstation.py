@@ -537,9 +537,9 @@ class Workstation:
             return
         self.apply_params(params, fill=False)
 
-    def apply_params(self, params: RetargetParams, *, fill: bool = True) -> None:
-        """Use ``params``: the hand at this frame is updated at once (3D), the images and the episode
-        solve follow in the background."""
+    def apply_params(self, params: RetargetParams, *, fill: bool = True, preset: str | None = None) -> None:
+        """Use ``params`` (``preset``: the preset they are): the hand at this frame is updated at once (3D),
+        the images and the episode solve follow in the background."""
         if self.studio.current is None:
             return
         if fill:
@@ -549,7 +549,7 @@ class Workstation:
             finally:
                 self._editing_fields = False
         t0 = time.perf_counter()
-        solution = self.studio.set_params(params, solve_episode=False)
+        solution = self.studio.set_params(params, solve_episode=False, preset=preset)
         ep = self.studio.current
         if self.scene is not None:
             last = self.last_view
@@ -565,7 +565,7 @@ class Workstation:
     def load_preset(self, name: str) -> None:
         from ..retarget.presets import load_preset
 
-        self.apply_params(load_preset(name))
+        self.apply_params(load_preset(name), preset=name)
 
     def save_preset(self, name: str) -> None:
         if not name:

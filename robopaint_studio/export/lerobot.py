@@ -426,8 +426,9 @@ class LeRobotWriter:
                 content_hash=content_hash(self.root, staged),
                 files=tuple(sorted(staged)),
                 review_status=getattr(review, "status", None),
-                review_user=getattr(review, "updated_by", None),
-                review_time=getattr(review, "updated_at", None),
+                # the decision's own who and when (a later note or tag edit is not the approval)
+                review_user=getattr(review, "status_by", None) or getattr(review, "updated_by", None),
+                review_time=getattr(review, "status_at", None) or getattr(review, "updated_at", None),
             )
         )
         self._write_meta()

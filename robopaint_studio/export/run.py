@@ -1,7 +1,8 @@
 """Exporting a folder's reviewed episodes: ``robopaint-studio export PATH -o OUT --format lerobot|df2r|both``.
 
-Per episode (those whose review status matches, default "approved"): retarget with the preset of its object,
-then
+Per episode (those whose review status matches, default "approved"): retarget with the parameters it was
+approved with (kept with the decision in the review store; ``params="preset"`` uses its object's preset
+instead), then
 - DF-2R: ``OUT/df2r/<stem>_dh13.hdf5`` (the shared doc's layout; cameras carried over, copied or linked),
   with provenance (tool version, parameters and hash: the retargeting's own attributes) and the review
   record (``review_record`` root attribute, JSON);
@@ -9,6 +10,9 @@ then
   the per-pad totals of its synthesised DexH13 tactile signals, appended to the dataset ``OUT/lerobot`` (v3.0 or
   v2.1) by :class:`~robopaint_studio.export.lerobot.LeRobotWriter`.
 One retargeting (:func:`~robopaint_studio.retarget.pipeline.retarget_episode`) serves both formats.
+:func:`plan_export` says, before anything is written, which episodes, parameters (hash and preset) and views an
+export will write, and which it refuses (an approval whose parameters are not known): the CLI prints it and the
+GUI shows it before it starts.
 Both are resumable: a DF-2R file is written under a temporary name and renamed; an episode already in the
 LeRobot manifest with the same source and parameters is skipped; a DF-2R file that exists is kept unless its
 parameter hash differs.
@@ -23,7 +27,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import h5py
 import numpy as np
@@ -32,6 +36,7 @@ from ..episode import open_episode
 from ..episode.catalog import scan_folder
 from ..episode.tactile import decode_pad
 from ..render.views import ViewInfo, episode_views, find_view
+from ..retarget.params import RetargetParams
 from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode, write_df2r
 from ..review.sidecar import EpisodeSidecar
 from ..review.store import STATUSES, EpisodeReview, ReviewStore
@@ -39,9 +44,12 @@ from .episode import Fit, check_fit, nominal_fps, prepare_view
 from .lerobot import LeRobotWriter
 from .workers import view_pool
 
-__all__ = ["ExportReport", "export_episodes"]
+__all__ = ["ExportPlan", "ExportReport", "PlannedEpisode", "export_episodes", "plan_export"]
 
 Format = Literal["lerobot", "df2r", "both"]
+#: which parameters an approved episode is exported with: those of the decision, or its object's preset
+ParamsSource = Literal["approved", "preset"]
+PARAMS_SOURCES: tuple[str, ...] = ("approved", "preset")
 Progress = Callable[[str, int, int], Any]
 
 
@@ -59,6 +67,138 @@ class ExportReport:
         return [k for k, v in self.episodes.items() if v.startswith("failed")]
 
 
+@dataclass(frozen=True)
+class PlannedEpisode:
+    """One episode an export is asked to write: ``path`` (relative to the folder), its review ``status``, the
+    ``params`` it will be retargeted with (their ``params_hash`` and ``preset``: the preset's name, with
+    " (edited)" when the approved values differ from it), where they come from (``source``: "approved", the
+    decision's own values, or "preset"), the ``views`` painted into a LeRobot dataset, a ``warning`` to show, and
+    ``refused``: why it will not be exported (``params`` is then None)."""
+
+    path: str
+    status: str
+    review: EpisodeReview
+    params: RetargetParams | None
+    params_hash: str | None
+    preset: str
+    source: str
+    views: tuple[str, ...] = ()
+    warning: str | None = None
+    refused: str | None = None
+
+
+@dataclass
+class ExportPlan:
+    """What :func:`export_episodes` will do, decided before anything is written."""
+
+    folder: Path
+    status: str | None
+    params_source: str
+    episodes: list[PlannedEpisode] = field(default_factory=list)
+
+    @property
+    def refused(self) -> list[PlannedEpisode]:
+        return [e for e in self.episodes if e.refused is not None]
+
+    def describe(self) -> str:
+        """The plan as text: one line per episode (what, with which parameters and views), then the refusals."""
+        wanted = "any status" if self.status is None else f"status {self.status!r}"
+        lines = [f"{len(self.episodes)} episode(s) with {wanted} under {self.folder}:"]
+        for e in self.episodes:
+            if e.refused is not None:
+                lines.append(f"  REFUSED  {e.path}: {e.refused}")
+                continue
+            views = ", ".join(e.views) or "-"
+            lines.append(f"  {e.path}  params {e.params_hash} ({e.preset}; {e.source})  views {views}")
+            if e.warning:
+                lines.append(f"           warning: {e.warning}")
+        return "\n".join(lines)
+
+
+class _ParamsChoice(NamedTuple):
+    """The parameters an episode is exported with (see :class:`PlannedEpisode`); ``params`` None: refused."""
+
+    params: RetargetParams | None
+    preset: str
+    source: str
+    warning: str | None = None
+    refused: str | None = None
+
+
+def _choose_params(review: EpisodeReview, objects: Sequence[str], source: str) -> _ParamsChoice:
+    """The parameters of the decision (or, with ``source`` "preset", of the object's preset)."""
+    preset_params, preset = resolve_params(objects)
+    decided = review.status_params_hash
+    if source == "preset":
+        differs = decided is not None and decided != preset_params.hash()
+        warning = f"decided with parameters {decided}; exported with its preset {preset!r}" if differs else None
+        return _ParamsChoice(preset_params, preset, "preset", warning)
+    if review.status_params is not None:
+        try:
+            params = RetargetParams.from_dict(review.status_params)
+        except (TypeError, ValueError) as exc:
+            return _ParamsChoice(None, preset, "approved", refused=f"the decision's parameters are unusable ({exc})")
+        if decided is not None and params.hash() != decided:
+            refused = f"the decision's parameters hash to {params.hash()}, not the approved {decided}"
+            return _ParamsChoice(None, preset, "approved", refused=refused)
+        return _ParamsChoice(params, review.status_preset or "approved values", "approved")
+    if decided is None:
+        return _ParamsChoice(preset_params, preset, "preset", "the decision recorded no parameters: its preset is used")
+    if decided == preset_params.hash():
+        return _ParamsChoice(preset_params, preset, "approved")
+    refused = (
+        f"approved with parameters {decided}, which the review store does not hold (decided before they were kept),"
+        f" and its preset {preset!r} is {preset_params.hash()}: re-approve it in the workstation, or export with"
+        " --params preset"
+    )
+    return _ParamsChoice(None, preset, "approved", refused=refused)
+
+
+def plan_export(
+    path: str | Path,
+    *,
+    status: str | None = "approved",
+    views: Sequence[str] = (),
+    params: ParamsSource = "approved",
+) -> ExportPlan:
+    """What an export of ``path`` (a folder, or one episode of it) will write: see :class:`ExportPlan`.
+    ``views``: the views asked for (none: each episode's first colour camera), checked per episode."""
+    if status is not None and status not in STATUSES:
+        raise ValueError(f"status must be one of {', '.join(STATUSES)} (or None for any), not {status!r}")
+    if params not in PARAMS_SOURCES:
+        raise ValueError(f"params must be one of {', '.join(PARAMS_SOURCES)}, not {params!r}")
+    src = Path(path).resolve()
+    folder = src if src.is_dir() else src.parent
+    only = None if src.is_dir() else src.name
+    entries = [e for e in scan_folder(folder) if e.ok and e.kind == "DF-2" and (only is None or e.path == only)]
+    with ReviewStore.open(folder) as store:
+        chosen = [(e, store.get(e.path)) for e in entries]
+    plan = ExportPlan(folder, status, params)
+    for entry, review in chosen:
+        if status is not None and review.status != status:
+            continue
+        choice = _choose_params(review, entry.objects, params)
+        names: tuple[str, ...] = ()
+        refused = choice.refused
+        if refused is None:
+            try:
+                names = _view_names(folder / entry.path, views)
+            except (KeyError, OSError, ValueError) as exc:
+                refused = f"views: {exc.args[0] if isinstance(exc, KeyError) and exc.args else exc}"
+        values = choice.params if refused is None else None
+        plan.episodes.append(PlannedEpisode(
+            entry.path, review.status, review, values, None if values is None else values.hash(), choice.preset,
+            choice.source, names, choice.warning, refused,
+        ))  # fmt: skip
+    return plan
+
+
+def _view_names(file: Path, names: Sequence[str]) -> tuple[str, ...]:
+    """The views an episode's LeRobot export paints (KeyError naming those there are for a missing one)."""
+    with open_episode(file) as episode:
+        return tuple(v.name for v in _views(episode, EpisodeSidecar.load(file), names, label=str(file)))
+
+
 def _review_json(review: EpisodeReview) -> str:
     return json.dumps(
         {
@@ -68,7 +208,10 @@ def _review_json(review: EpisodeReview) -> str:
             "flags": [{"frame": f.frame, "label": f.label, "note": f.note} for f in review.flags],
             "updated_by": review.updated_by,
             "updated_at": review.updated_at,
+            "decided_by": review.status_by,
+            "decided_at": review.status_at,
             "params_hash": review.status_params_hash,
+            "preset": review.status_preset,
         },
         ensure_ascii=False,
     )
@@ -81,6 +224,8 @@ def export_episodes(
     format: Format = "lerobot",
     status: str | None = "approved",
     views: Sequence[str] = (),
+    params: ParamsSource = "approved",
+    plan: ExportPlan | None = None,
     fps: float | None = None,
     size: int = 224,
     fit: Fit = "pad",
@@ -90,23 +235,19 @@ def export_episodes(
     progress: Progress | None = None,
 ) -> ExportReport:
     """Export the episodes of ``path`` (a folder, or one episode file: its folder's review store applies)
-    whose review status is ``status`` (None: any). ``views``: cameras or virtual views painted into the
-    LeRobot dataset (default: the first colour camera). ``fps``: must equal the episodes' rate when given
-    (no resampling). ``size``: the square image side (px); ``fit``: how a view fills it (``pad``, ``crop``,
-    ``stretch``: :mod:`robopaint_studio.export.episode`). A failing episode is reported and the export goes on
-    with the next."""
-    src = Path(path).resolve()
-    folder = src if src.is_dir() else src.parent
-    only = None if src.is_dir() else src.name
+    whose review status is ``status`` (None: any), each with the parameters it was approved with (``params``:
+    "approved"; "preset" for its object's preset). ``plan``: the :func:`plan_export` of the same arguments
+    when the caller already showed it. ``views``: cameras or virtual views painted into the LeRobot dataset
+    (default: the first colour camera). ``fps``: must equal the episodes' rate when given (no resampling).
+    ``size``: the square image side (px); ``fit``: how a view fills it (``pad``, ``crop``, ``stretch``:
+    :mod:`robopaint_studio.export.episode`). A refused or failing episode is reported ("failed: ...") and the
+    export goes on with the next."""
     check_fit(fit)
-    if status is not None and status not in STATUSES:
-        raise ValueError(f"status must be one of {', '.join(STATUSES)} (or None for any), not {status!r}")
+    if plan is None:
+        plan = plan_export(path, status=status, views=views, params=params)
+    folder = plan.folder
     out = Path(out)
     report = ExportReport()
-    entries = [e for e in scan_folder(folder) if e.ok and e.kind == "DF-2" and (only is None or e.path == only)]
-    with ReviewStore.open(folder) as store:
-        chosen = [(e, store.get(e.path)) for e in entries]
-    chosen = [(e, r) for e, r in chosen if status is None or r.status == status]
     writer: LeRobotWriter | None = None
     pool: Executor | None = None
     if format in ("lerobot", "both"):
@@ -114,9 +255,11 @@ def export_episodes(
     if format in ("df2r", "both"):
         report.df2r = out / "df2r"
 
-    def export_one(file: Path, review: EpisodeReview, workers: contextlib.ExitStack) -> str:
+    def export_one(file: Path, planned: PlannedEpisode, workers: contextlib.ExitStack) -> str:
         """One episode in the formats asked for: ``exported`` or ``skipped`` (all there already)."""
         nonlocal writer, pool
+        review, params, preset = planned.review, planned.params, planned.preset
+        assert params is not None
         with open_episode(file) as episode:
             rate = nominal_fps(float(episode.fps))
             if fps is not None and abs(float(fps) - rate) > 1e-6:
@@ -124,7 +267,6 @@ def export_episodes(
             sidecar = EpisodeSidecar.load(file)
             if sidecar.extrinsics_convention is not None:
                 episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
-            params, preset = resolve_params([o.name for o in episode.objects])
             target = None if report.df2r is None else report.df2r / df2r_path_for(file).name
             df2r_done = target is None or (target.exists() and _df2r_hash(target) == params.hash())
             if report.lerobot is not None and writer is None:
@@ -133,7 +275,7 @@ def export_episodes(
             lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
             if df2r_done and lerobot_done:
                 return "skipped"
-            painted = [] if lerobot_done else _views(episode, sidecar, views, label=str(file))
+            painted = [] if lerobot_done else _views(episode, sidecar, planned.views, label=str(file))
             plates: list[Future] = []
             if painted:
                 if pool is None:
@@ -162,14 +304,18 @@ def export_episodes(
         return "exported"
 
     # the view workers: spawned for the first LeRobot episode, kept to the end, shut down whatever happens
+    chosen = plan.episodes
     with contextlib.ExitStack() as workers:
-        for k, (entry, review) in enumerate(chosen):
+        for k, planned in enumerate(chosen):
             if progress is not None:
                 progress("episodes", k, len(chosen))
+            if planned.refused is not None:
+                report.episodes[planned.path] = f"failed: refused: {planned.refused}"
+                continue
             try:
-                report.episodes[entry.path] = export_one(folder / entry.path, review, workers)
+                report.episodes[planned.path] = export_one(folder / planned.path, planned, workers)
             except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
-                report.episodes[entry.path] = f"failed: {type(exc).__name__}: {exc}"
+                report.episodes[planned.path] = f"failed: {type(exc).__name__}: {exc}"
     if progress is not None:
         progress("episodes", len(chosen), len(chosen))
     return report
