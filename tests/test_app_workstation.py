@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robopaint_studio.app.panels.episodes import short_name
+from robopaint_studio.app.text import md_text
 from tests.browser import free_port
 
 
@@ -62,7 +64,8 @@ def test_opens_the_episode_and_renders_the_first_frame(served) -> None:
     assert ws.catalog_ready.wait(60)
     entries = {e.path: e for e in ws.studio.entries}
     assert entries["broken_glove.hdf5"].error and entries[ep.relative].error is None
-    assert "unreadable" in ws.episodes.table.content and ep.relative in ws.episodes.table.content
+    table = ws.episodes.table.content
+    assert "unreadable" in table and md_text(short_name(ep.relative)) in table
     assert served.url.startswith("http://localhost:")
 
 
@@ -309,3 +312,113 @@ def test_export_from_the_gui(served) -> None:
         assert json.loads(f.get("dataset", f).attrs["review_record"])["updated_by"] == "tester"
     ws.episodes.export_dir.value = "../outside"
     assert ws.export_async() is None and "plain folder name" in ws.episodes.export_status.content
+
+
+def test_anomalies_are_one_list_listed_marked_and_jumped_to(served) -> None:
+    """The Episodes table counts what ``inspect`` finds (it showed 0 while inspect found 2); the Review tab lists
+    them with jump-to-frame, and their frames are marks on the timeline with previous / next."""
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.episode.inspect import inspect_episode
+
+    ws = served.workstation
+    ep = ws.studio.current
+    with open_episode(ep.path) as episode:
+        expected = inspect_episode(episode, check_video=False).anomalies
+    assert len(expected) >= 2 and {a.kind for a in expected} >= {"stuck_pad", "invalid_object"}
+    assert ws.catalog_ready.wait(60)
+    ws.refresh_episode_list()
+    entry = next(e for e in ws.studio.entries if e.path == ep.relative)
+    assert entry.anomalies == len(expected) == len(ep.anomalies)
+    row = next(line for line in ws.episodes.table.content.splitlines() if md_text(short_name(ep.relative)) in line)
+    assert row.rstrip().endswith(f"| {len(expected)} |"), row
+    assert f"**{len(expected)} anomalies**" in ws.review.anomalies.content
+    assert f"[{md_text('stuck_pad')}]" in ws.review.anomalies.content
+    invalid = next(a for a in expected if a.kind == "invalid_object")
+    key = next(k for k in ws.review.anomaly.options if "invalid_object" in k)
+    ws.review.anomaly.value = key
+    ws.review.goto_anomaly.value = True
+    assert ws.studio.frame == invalid.frames[0] and ws.timeline.frame.value == invalid.frames[0]
+    # the anomaly frames are timeline marks ("A"), stepped through with previous / next mark
+    marks = dict(ws.timeline.frame.marks or ())
+    assert "A" in marks.get(invalid.frames[0], ""), marks
+    assert "A anomaly" in ws.timeline.marks.content
+    marked = ws.studio.timeline_marks().every()
+    assert set(invalid.frames) <= set(marked)
+    ws.set_frame(invalid.frames[0])
+    ws.timeline.next_mark.value = True
+    assert ws.studio.frame == invalid.frames[1]  # consecutive invalid frames: each is a mark
+    ws.timeline.previous_mark.value = True
+    assert ws.studio.frame == invalid.frames[0]
+
+
+def test_flags_land_on_the_frame_typed_and_are_marked(served) -> None:
+    ws = served.workstation
+    ws.review.flag_frame.value = 65  # typed into the Review tab's frame field
+    assert ws.studio.frame == 65 and ws.timeline.frame.value == 65
+    ws.review.flag_label.value = "grip"
+    ws.review.flag.value = True
+    assert [(f.frame, f.label) for f in ws.studio.review().flags] == [(65, "grip")]
+    assert "F flagged" in ws.timeline.marks.content
+    ws.timeline.frame.value = 12  # the field follows the timeline
+    assert int(ws.review.flag_frame.value) == 12
+
+
+def test_review_tab_names_the_episode_and_keeps_the_decision_apart_from_edits(served) -> None:
+    from robopaint_studio.review.store import ReviewStore
+
+    ws = served.workstation
+    ep = ws.studio.current
+    assert md_text(ep.relative) in ws.review.episode.content
+    ws.review.needs_work.value = True
+    with ReviewStore.open(ws.studio.folder) as store:
+        decided = store.get(ep.relative)
+    assert decided.status == "needs_work" and decided.status_params == ws.studio.params.to_dict()
+    assert decided.status_preset == ws.studio.preset_label()
+    time.sleep(0.01)
+    ws.review.tag.value = "later"
+    ws.review.add_tag.value = True
+    status = ws.review.status.content
+    assert "**needs_work** by tester at" in status
+    assert "last edit by tester at" in status
+    with ReviewStore.open(ws.studio.folder) as store:
+        review = store.get(ep.relative)
+    assert review.status_at == decided.status_at and review.updated_at > review.status_at
+
+
+def test_next_unreviewed_goes_through_the_folder(served) -> None:
+    ws = served.workstation
+    folder = ws.studio.folder
+    first = ws.studio.current.relative
+    for name in ("episode_000001_000000_R3_S01_glove.hdf5", "episode_000002_000000_R3_S01_glove.hdf5"):
+        shutil.copy(folder / first, folder / name)
+    ws.rescan()
+    ws.set_status("rejected")  # the open one is done: next goes to the following unreviewed file
+    opened = ws.open_next_unreviewed()
+    assert opened is not None
+    opened.join(120)
+    assert ws.studio.current.relative == "episode_000001_000000_R3_S01_glove.hdf5"
+    ws.set_status("approved")
+    ws.open_next_unreviewed().join(120)
+    assert ws.studio.current.relative == "episode_000002_000000_R3_S01_glove.hdf5"
+
+
+def test_the_broken_file_shows_its_full_error(served) -> None:
+    ws = served.workstation
+    assert ws.catalog_ready.wait(60)
+    ws.refresh_episode_list()
+    entry = next(e for e in ws.studio.entries if e.path == "broken_glove.hdf5")
+    assert len(entry.error) > 40
+    ws.episodes.episode.value = "broken_glove.hdf5"
+    assert "cannot be opened" in ws.episodes.details.content
+    assert entry.error[-30:] in ws.episodes.details.content  # whole, not cut at 80 characters
+
+
+def test_export_plan_is_shown_before_it_starts(served) -> None:
+    ws = served.workstation
+    ws.set_status("approved")
+    ws.show_export_plan_async().join(120)
+    plan = ws.last_plan
+    assert [e.path for e in plan.episodes] == [ws.studio.current.relative]
+    assert plan.episodes[0].params_hash == ws.studio.params.hash()
+    text = ws.episodes.export_status.content
+    assert "Will export 1 of 1" in text and ws.studio.params.hash() in text and "views" in text

@@ -18,12 +18,14 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
 from ..episode import open_episode
 from ..episode.catalog import EpisodeEntry, resolve_inside, scan_folder
+from ..episode.errors import Anomaly
+from ..episode.inspect import episode_anomalies
 from ..episode.reader import Episode
 from ..overlay.compose import (
     OverlayLayers,
@@ -32,7 +34,9 @@ from ..overlay.compose import (
     render_camera_thumbnail,
 )
 from ..overlay.frame_geometry import FrameGeometry, OverlayModels, frame_geometry
-from ..render.placement import episode_robot_base, estimate_table_pose
+from ..render.base_choice import choose_robot_base
+from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
+from ..render.placement import estimate_table_pose
 from ..render.playback import RobotPlayback, build_robot_scene
 from ..render.robot import RobotScene
 from ..render.views import ViewInfo, episode_views, find_view
@@ -43,8 +47,9 @@ from ..retarget.presets import load_preset, preset_for_object, save_preset
 from ..retarget.solver import FrameSolution
 from ..review.sidecar import EpisodeSidecar, VirtualView
 from ..review.store import STATUSES, EpisodeReview, ReviewStore
+from .marks import TimelineMarks
 
-__all__ = ["CameraInfo", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
+__all__ = ["CameraInfo", "ExtrinsicsState", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
 
 
 StudioEvent = Literal[
@@ -56,6 +61,7 @@ StudioEvent = Literal[
     "review",  # the open episode's review changed: payload EpisodeReview
     "cameras",  # camera poses or the view set changed: payload None
     "robot",  # the robot replay (arm IK over the episode) is ready: payload RobotPlayback
+    "occlusion",  # how much the arm hides the hand and objects in the shown views: payload OcclusionReport
 ]
 
 
@@ -77,8 +83,12 @@ class LoadedEpisode:
     objects: tuple[str, ...]
     preset: str
     seconds: float
+    #: the episode's anomalies (:func:`~robopaint_studio.episode.inspect.episode_anomalies`: inspect's list)
+    anomalies: tuple[Anomaly, ...] = ()
     #: ``T_world_table`` estimated from the objects, on first use
     table: np.ndarray | None = None
+    #: the default robot base, chosen once (for the views shown then) so tuning never moves the robot
+    default_base: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -111,6 +121,17 @@ class PlotSeries:
     tip_error_mm: dict[str, np.ndarray]
     contact_error_mm: dict[str, np.ndarray]
     pad_force: dict[str, dict[str, np.ndarray]]
+
+
+class ExtrinsicsState(NamedTuple):
+    """How an episode's camera extrinsics are read: ``convention``; ``source`` "sidecar" (chosen by a person),
+    "probe" (the reader's probe) or "fixed"; ``detail`` for people (the probe's verdict); ``doubtful``: the
+    probe could not tell, so the overlays may be far off until a person chooses."""
+
+    convention: str
+    source: Literal["sidecar", "probe", "fixed"]
+    detail: str
+    doubtful: bool = False
 
 
 class Studio:
@@ -158,6 +179,10 @@ class Studio:
         self.arm: str = "ur5"
         #: the episode replayed on the robot for the current parameters (None until solved)
         self.robot: RobotPlayback | None = None
+        #: how much the arm hides the hand and objects in the shown cameras (None until measured)
+        self.occlusion: OcclusionReport | None = None
+        #: frames where the arm hides more than this fraction of the hand or an object are marked
+        self.occlusion_threshold = 0.3
         self._robot_scenes: dict[tuple, RobotScene] = {}
 
     # -- events ---------------------------------------------------------------------------------------
@@ -211,7 +236,8 @@ class Studio:
             raise
         objects = tuple(o.name for o in episode.objects)
         preset = preset_for_object(objects)
-        loaded = LoadedEpisode(rel, path, episode, session, models, sidecar, objects, preset, time.perf_counter() - t0)
+        loaded = LoadedEpisode(rel, path, episode, session, models, sidecar, objects, preset, time.perf_counter() - t0,
+                               anomalies=tuple(episode_anomalies(episode)))  # fmt: skip
         params, label = self._decided_params(rel, preset)
         with self._lock:
             previous, self.current = self.current, loaded
@@ -221,6 +247,7 @@ class Studio:
             self.preset, self._preset_hash = label, load_preset(preset).hash()
             self.series = None
             self.robot = None
+            self.occlusion = None
             shown = [c.name for c in self.cameras() if c.has_video]
             self.cameras_shown = shown[:4]
         if previous is not None:
@@ -441,12 +468,21 @@ class Studio:
         ep = self._require()
         return "right" if "right" in ep.session.sides else ep.session.sides[0]
 
-    def T_world_robotbase(self) -> np.ndarray:
-        """Where the robot stands: the sidecar's placement, else the default behind the measured wrists."""
+    def T_world_robotbase(self, hand: Any = None) -> np.ndarray:
+        """Where the robot stands: the sidecar's placement, else the default chosen (once per episode) so that
+        the arm hides the least of the hand and objects in the cameras shown (``hand``: the replayed hand, for
+        that choice)."""
         ep = self._require()
         if ep.sidecar.T_world_robotbase is not None:
             return np.asarray(ep.sidecar.T_world_robotbase)
-        return episode_robot_base(ep.episode, self.robot_side(), self.table_pose())
+        if ep.default_base is None:
+            views = [c for c in self.cameras() if c.name in self.cameras_shown[:2]]
+            hand_urdf = ep.session.hand_urdfs.get(self.robot_side())
+            ep.default_base = choose_robot_base(
+                ep.episode, self.robot_side(), self.table_pose(), views, hand=hand, models=ep.models, arm=self.arm,
+                hand_urdf=None if hand_urdf in (None, "bundled") else hand_urdf,
+            )  # fmt: skip
+        return ep.default_base
 
     def table_pose(self) -> np.ndarray:
         ep = self._require()
@@ -476,14 +512,31 @@ class Studio:
         side = self.robot_side()
         if not solution or side not in solution:
             return None
-        scene = self.robot_scene(self.T_world_robotbase())
+        scene = self.robot_scene(self.T_world_robotbase(solution[side]))
         playback = RobotPlayback.solve(scene, ep.episode, solution[side])
         with self._lock:
             if self.current is not ep:
                 return None
             self.robot = playback
         self._emit("robot", playback)
+        self.measure_occlusion(playback)
         return playback
+
+    def measure_occlusion(self, playback: RobotPlayback | None = None, *, stride: int = 3) -> OcclusionReport | None:
+        """How much the arm hides the hand and objects in the cameras shown, every ``stride``-th frame (its own
+        MuJoCo renderer: safe beside the painter); emits ``occlusion``."""
+        ep = self._require()
+        playback = playback if playback is not None else self.robot
+        views = [(c.name, c.view) for c in self.cameras() if c.name in self.cameras_shown]
+        if playback is None or not views:
+            return None
+        report = measure_occlusion(playback.with_own_data(), views, stride=stride)
+        with self._lock:
+            if self.current is not ep or self.robot is not playback:
+                return None
+            self.occlusion = report
+        self._emit("occlusion", report)
+        return report
 
     def set_robot_base(self, T_world_robotbase: np.ndarray | None) -> RobotPlayback | None:
         """Place the robot (None: the default placement), saved in the sidecar; the arm is re-solved."""
@@ -562,6 +615,39 @@ class Studio:
         i = self.frame if frame is None else int(frame)
         self.store.clear_flag(self._require().relative, i, user=self.user, params_hash=self.params.hash())
         return self._reviewed()
+
+    def timeline_marks(self) -> TimelineMarks:
+        """The frames worth a look: flags, anomaly frames, out-of-reach and arm-occluded frames."""
+        ep = self._require()
+        robot, occlusion = self.robot, self.occlusion
+        n = ep.n_frames
+        return TimelineMarks.of(
+            flag=(f.frame for f in self.review().flags),
+            anomaly=(f for a in ep.anomalies for f in a.frames if 0 <= f < n),
+            unreachable=() if robot is None else np.flatnonzero(~robot.arm.reachable).tolist(),
+            occluded=() if occlusion is None else flag_frames(occlusion, self.occlusion_threshold).tolist(),
+        )
+
+    def next_unreviewed(self) -> str | None:
+        """The first unreviewed, readable DF-2 episode after the open one in folder order (wrapping)."""
+        rows = [e.path for e, r in self.episodes(status="unreviewed") if e.ok and e.kind == "DF-2"]
+        current = self.current.relative if self.current is not None else None
+        rows = [p for p in rows if p != current]
+        if not rows:
+            return None
+        later = [p for p in rows if current is None or p > current]
+        return later[0] if later else rows[0]
+
+    def extrinsics_state(self) -> ExtrinsicsState:
+        """How the open episode's camera extrinsics are read, and whether a person should check it: a
+        convention set by hand (sidecar) is trusted; the probe's only when it was decisive."""
+        ep = self._require()
+        probe = ep.episode.extrinsics_probe
+        if ep.sidecar.extrinsics_convention is not None:
+            return ExtrinsicsState(ep.sidecar.extrinsics_convention, "sidecar", "set by hand, saved beside the episode")
+        if probe is None:
+            return ExtrinsicsState(ep.episode.extrinsics_convention, "fixed", "fixed when the episode was opened")
+        return ExtrinsicsState(probe.chosen, "probe", probe.describe(), doubtful=not probe.decisive)
 
     def next_flagged(self, frame: int | None = None) -> int | None:
         """The first flagged frame after ``frame`` (default: the current one), wrapping around; None: none."""

@@ -25,18 +25,35 @@ from ..overlay.compose import OverlayLayers
 from ..overlay.frame_geometry import frame_geometry, with_solution
 from ..render.preview import Painter
 from ..retarget.params import RetargetParams
-from .panels.cameras import CameraHandles, build_cameras, fill_pose_fields, fill_shown, show_pose
+from .panels.cameras import AUTO, CameraHandles, build_cameras, fill_pose_fields, fill_shown, show_pose
 from .panels.episodes import EpisodeHandles, build_episodes, fill_episodes
-from .panels.review import ReviewHandles, build_review, fill_review
-from .panels.robot import RobotHandles, build_robot, fill_reach, unreachable_ranges
-from .panels.timeline import Player, TimelineHandles, build_timeline
+from .panels.review import ReviewHandles, anomaly_key, build_review, fill_anomalies, fill_review
+from .panels.robot import RobotHandles, build_robot, fill_occlusion, fill_reach
+from .panels.timeline import Player, TimelineHandles, build_timeline, fill_marks
 from .panels.tuning import TuningHandles, build_tuning, fill_fields, fill_plots, params_from_fields
 from .renderer import LatestWorker
 from .robot_view import RobotView
 from .scene import EpisodeScene
 from .studio import FrameView, LoadedEpisode, Studio
+from .text import md_text
 
 __all__ = ["Workstation"]
+
+
+def _plan_markdown(plan: Any) -> str:
+    """An export plan (``export.run.ExportPlan``) for the Episodes tab, every name from a file escaped."""
+    if not plan.episodes:
+        return f"Nothing to export: no episode with status {md_text(plan.status)}."
+    lines = [f"**Will export {len(plan.episodes) - len(plan.refused)} of {len(plan.episodes)} approved episodes:**"]
+    for e in plan.episodes:
+        if e.refused is not None:
+            lines.append(f"- **refused** {md_text(e.path)}: {md_text(e.refused)}")
+            continue
+        views = ", ".join(md_text(v) for v in e.views) or "-"
+        lines.append(f"- {md_text(e.path)}: params `{md_text(e.params_hash)}` ({md_text(e.preset)}), views {views}"
+                     + (f"; warning: {md_text(e.warning)}" if e.warning else ""))  # fmt: skip
+    return "\n".join(lines)
+
 
 #: plots are redrawn at most this often while scrubbing or playing (seconds)
 PLOT_PERIOD_S = 0.25
@@ -57,8 +74,9 @@ class Workstation:
         self.edit_latency = 0.0
         #: the last Rerun recording written from the GUI
         self.last_rerun: Path | None = None
-        #: the last export's report (``export.run.ExportReport``)
+        #: the last export's report (``export.run.ExportReport``) and plan (``export.run.ExportPlan``)
         self.last_export: Any = None
+        self.last_plan: Any = None
         self._editing_fields = False
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
@@ -74,6 +92,10 @@ class Workstation:
         gui = server.gui
         gui.configure_theme(control_width="large", show_share_button=False)
         server.scene.configure_environment_map(hdri=None)  # software WebGL: no environment-map compile
+        # warnings about the open episode a reviewer must not miss (an unclear camera convention), on top
+        self.banner = gui.add_markdown("", visible=False)
+        self.banner_choice = gui.add_button_group("Its extrinsics are", ("T_world_cam", "T_cam_world"), visible=False)
+        self.banner_choice.on_click(lambda _: self.set_convention(self.banner_choice.value))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Episodes"):
             self.episodes: EpisodeHandles = build_episodes(gui, self)
@@ -106,6 +128,7 @@ class Workstation:
         studio.on("review", guard(lambda review: self._refresh_review()))
         studio.on("cameras", guard(lambda _: self._on_cameras()))
         studio.on("robot", guard(self._on_robot))
+        studio.on("occlusion", guard(self._on_occlusion))
         studio.on("catalog", guard(lambda _: fill_episodes(self.episodes, self)))
         #: set once the folder listing is in the episode browser (it is scanned in the background)
         self.catalog_ready = threading.Event()
@@ -158,17 +181,45 @@ class Workstation:
         t.start()
         return t
 
-    def export_async(self) -> threading.Thread | None:
-        """Export the folder's approved episodes (format and folder from the Episodes tab) in a worker
-        thread, with a progress bar; the output folder is inside the served folder."""
+    def _export_request(self) -> tuple[Path, str, list[str]] | None:
+        """(output folder inside the served folder, format, views) from the Episodes tab; None when invalid."""
         h = self.episodes
         name = h.export_dir.value.strip()
         if not name or "/" in name or name.startswith("."):
             h.export_status.content = "The export folder must be a plain folder name inside the served folder."
             return None
-        out = self.studio.folder / name
-        fmt = h.export_format.value
         views = self.studio.cameras_shown[:2] if self.studio.current is not None else []
+        return self.studio.folder / name, h.export_format.value, views
+
+    def show_export_plan_async(self) -> threading.Thread | None:
+        """Say what an export would write (episodes, parameters and their preset, views), writing nothing."""
+        request = self._export_request()
+        if request is None:
+            return None
+        _, _, views = request
+
+        def work() -> None:
+            from ..export.run import plan_export
+
+            try:
+                self.last_plan = plan_export(self.studio.folder, views=views)
+            except Exception as exc:  # noqa: BLE001 - reported, the server keeps running
+                self._report(exc)
+                return
+            self.episodes.export_status.content = _plan_markdown(self.last_plan)
+
+        t = threading.Thread(target=work, name="export-plan", daemon=True)
+        t.start()
+        return t
+
+    def export_async(self) -> threading.Thread | None:
+        """Export the folder's approved episodes (format and folder from the Episodes tab) in a worker
+        thread, with a progress bar; the plan (what will be written) is shown before it starts."""
+        request = self._export_request()
+        if request is None:
+            return None
+        out, fmt, views = request
+        h = self.episodes
 
         episodes = [0, 1]  # done, total
         # where each stage of one episode starts and ends on its share of the bar (painting is most of it)
@@ -180,6 +231,7 @@ class Workstation:
             "tactile + metrics left": (0.3, 0.35),
             "arm IK": (0.35, 1.0),
         }
+        plan_text = [""]
 
         def progress(stage: str, done: int, total: int) -> None:
             if stage == "episodes":
@@ -188,28 +240,35 @@ class Workstation:
             else:
                 lo, hi = next((v for k, v in spans.items() if stage.startswith(k)), (0.0, 0.0))
                 within = lo + (hi - lo) * done / max(total, 1)
-                h.export_status.content = f"Episode {min(episodes[0] + 1, episodes[1])} of {episodes[1]}: {stage}"
+                h.export_status.content = (
+                    f"Episode {min(episodes[0] + 1, episodes[1])} of {episodes[1]}: {md_text(stage)}  \n{plan_text[0]}"
+                )
             h.export_progress.value = round(100.0 * min(1.0, (episodes[0] + within) / episodes[1]), 1)
 
         def work() -> None:
-            from ..export.run import export_episodes
+            from ..export.run import export_episodes, plan_export
 
-            h.export_status.content = f"Exporting approved episodes to `{out}` ..."
             try:
-                report = export_episodes(self.studio.folder, out, format=fmt, views=views,  # type: ignore[arg-type]
+                plan = plan_export(self.studio.folder, views=views)
+                self.last_plan = plan
+                plan_text[0] = _plan_markdown(plan)
+                h.export_status.content = f"Exporting to `{md_text(out)}` ...  \n{plan_text[0]}"
+                report = export_episodes(self.studio.folder, out, format=fmt, plan=plan,  # type: ignore[arg-type]
                                          progress=progress)  # fmt: skip
             except Exception as exc:  # noqa: BLE001 - reported, the server keeps running
                 self._report(exc)
-                h.export_status.content = f"Export failed: {exc}"
+                h.export_status.content = f"Export failed: {md_text(exc)}"
                 return
             done = sum(1 for v in report.episodes.values() if v == "exported")
             skipped = sum(1 for v in report.episodes.values() if v == "skipped")
             failed = report.failed
             h.export_progress.value = 100.0
             h.export_status.content = (
-                f"{done} exported, {skipped} already there, {len(failed)} failed into `{out}`"
-                + (f"  \nfailed: {', '.join(failed)}" if failed else "")
-            )
+                f"{done} exported, {skipped} already there, {len(failed)} failed into `{md_text(out)}`"
+                + (f"  \nfailed: {', '.join(md_text(f) + ': ' + md_text(report.episodes[f]) for f in failed)}"
+                   if failed else "")
+                + f"  \n{plan_text[0]}"
+            )  # fmt: skip
             self.last_export = report
 
         t = threading.Thread(target=work, name="export", daemon=True)
@@ -229,6 +288,15 @@ class Workstation:
 
     def refresh_episode_list(self) -> None:
         fill_episodes(self.episodes, self)
+
+    def open_next_unreviewed(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None:
+        """Open the next unreviewed episode of the folder (a reviewer goes through it with the keyboard)."""
+        nxt = self.studio.next_unreviewed()
+        if nxt is None:
+            for c in [client] if client is not None else self.server.get_clients().values():
+                c.add_notification("Review", "No unreviewed episode left in this folder.", auto_close_seconds=5.0)
+            return None
+        return self.open_episode_async(nxt, client=client)
 
     def _on_episode(self, ep: LoadedEpisode) -> None:
         self.player.stop()
@@ -254,6 +322,9 @@ class Workstation:
                 self.tuning.preset.value = ep.preset
             self._fill_camera_panel()
             fill_episodes(self.episodes, self)
+            fill_anomalies(self.review, ep.anomalies)
+            self._refresh_banner()
+            fill_occlusion(self.robot, None, threshold=self.studio.occlusion_threshold)
             self._refresh_review()
         self._on_cameras()
         self.renderer.submit(0)
@@ -274,10 +345,39 @@ class Workstation:
         i = self.studio.set_frame(frame)
         if not from_slider and self.timeline.frame.value != i:
             self.timeline.frame.value = i  # fires the slider callback, which lands here again (no-op)
+        if int(self.review.flag_frame.value) != i:
+            self.review.flag_frame.value = i
         self.renderer.submit(i)
+
+    def go_to_frame(self, frame: int) -> None:
+        """A frame typed in a field: shown, unless it is the one shown already."""
+        if self.studio.current is not None and int(frame) != self.studio.frame:
+            self.set_frame(int(frame))
 
     def step(self, delta: int) -> None:
         self.set_frame(self.studio.frame + delta)
+
+    def jump_mark(self, direction: int) -> None:
+        """To the previous (``direction`` < 0) or next marked frame of any kind (see :mod:`.marks`)."""
+        if self.studio.current is None:
+            return
+        target = self.studio.timeline_marks().step(self.studio.frame, direction)
+        if target is not None:
+            self.set_frame(target)
+
+    def goto_anomaly(self, key: str) -> None:
+        """To the first frame of the anomaly chosen in the Review tab (matched against the server's options)."""
+        ep = self.studio.current
+        if ep is None:
+            return
+        for i, anomaly in enumerate(ep.anomalies):
+            if anomaly_key(i, anomaly) == key and anomaly.frames:
+                self.set_frame(anomaly.frames[0])
+                return
+
+    def _refresh_marks(self) -> None:
+        if self.studio.current is not None:
+            fill_marks(self.timeline, self.studio.timeline_marks())
 
     def jump_next_flag(self) -> None:
         if self.studio.current is None:
@@ -406,8 +506,36 @@ class Workstation:
         self.select_camera(name)
 
     def set_convention(self, convention: str | None) -> None:
+        """Read the episode's extrinsics one way (None: the probe's choice); saved in its sidecar."""
         self.act(lambda s: s.set_extrinsics_convention(convention))
         self.select_camera(self.cameras.camera.value)
+        self._refresh_banner()
+
+    def _refresh_banner(self) -> None:
+        """The camera convention in use and how it was chosen; a warning banner with a one-click choice when
+        the probe could not tell (the overlays are then likely far off)."""
+        if self.studio.current is None:
+            self.banner.visible = self.banner_choice.visible = False
+            return
+        state = self.studio.extrinsics_state()
+        self.cameras.convention_info.content = f"In use: **{state.convention}** ({md_text(state.detail)})"
+        shown = AUTO if state.source == "probe" else state.convention
+        if self.cameras.convention.value != shown:
+            self._editing_fields = True  # showing the state is not a choice
+            try:
+                self.cameras.convention.value = shown
+            finally:
+                self._editing_fields = False
+        self.banner.content = (
+            "**Check the camera convention.** The probe could not tell how this episode stores its camera"
+            f" extrinsics and guessed **{state.convention}**; if the overlays are off, choose the other one below"
+            f" (saved beside the episode). Probe: {md_text(state.detail)}"
+        )
+        self.banner.visible = self.banner_choice.visible = state.doubtful
+
+    def on_convention_field(self, convention: str | None) -> None:
+        if not self._editing_fields:
+            self.set_convention(convention)
 
     def show_gizmo(self, on: bool) -> None:
         """A transform gizmo at the selected camera; dragging it moves (and saves) that camera's pose."""
@@ -472,13 +600,17 @@ class Workstation:
                 self.robot_view = RobotView(self.server, playback.scene)
                 self.robot_view.visible = bool(self.robot.show.value)
             fill_reach(self.robot, playback)
-            self.timeline.frame.marks = tuple(float(a) for a, _ in unreachable_ranges(playback.arm.reachable)[:50])
+            self._refresh_marks()
             show_pose(self.robot.position, self.robot.rpy_deg, playback.scene.T_world_robotbase)
             if self.scene is not None:
                 self.scene.set_robot_base(playback.scene.T_world_robotbase)
         if self._base_gizmo is not None:
             self.show_base_gizmo(True)
         self.renderer.submit(self.studio.frame)
+
+    def _on_occlusion(self, report: Any) -> None:
+        fill_occlusion(self.robot, report, threshold=self.studio.occlusion_threshold)
+        self._refresh_marks()
 
     def show_robot(self, on: bool) -> None:
         if self.robot_view is not None:
@@ -600,11 +732,18 @@ class Workstation:
         self.act(lambda s: s.set_status(status))
 
     def flag_current(self) -> None:
+        """Flag the frame shown (the Review tab's frame field, which follows the timeline)."""
         label = self.review.flag_label.value.strip() or "flag"
-        self.act(lambda s: s.flag_frame(label=label))
+        frame = int(self.review.flag_frame.value)
+        self.act(lambda s: s.flag_frame(frame, label=label))
 
     def _refresh_review(self) -> None:
-        fill_review(self.review, self.studio.review() if self.studio.current is not None else None)
+        ep = self.studio.current
+        if ep is None:
+            fill_review(self.review, None)
+        else:
+            fill_review(self.review, self.studio.review(), title=ep.relative, task=ep.episode.instruction)
+            self._refresh_marks()
         fill_episodes(self.episodes, self)
 
     # -- plumbing -------------------------------------------------------------------------------------

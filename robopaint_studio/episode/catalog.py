@@ -22,10 +22,11 @@ from typing import Any
 
 from ..atomic import atomic_write_text
 from ..paths import cache_dir
+from .inspect import episode_anomalies
 from .reader import open_episode
 
 #: Bump when :class:`EpisodeEntry` or the way it is computed changes: older cache files are then ignored.
-CATALOG_VERSION = 1
+CATALOG_VERSION = 2
 EPISODE_SUFFIXES = (".hdf5", ".h5")
 
 Progress = Callable[[int, int], None]
@@ -39,7 +40,8 @@ class EpisodeEntry:
     (ns since the epoch). ``kind``: ``"DF-2"`` (glove) or ``"DF-2R"`` (robot hand). ``duration_s`` (seconds) and
     ``frames`` are of the reference clock. ``task``: the spoken instruction (``audio`` ``txt``), else the meta
     ``task_name``. ``cameras``: camera groups (``RGB_Camera{i}``, ``RGBD_{i}``); ``streams``: their video
-    streams. ``anomalies``: how many the reader found on opening (the full scan is ``inspect``).
+    streams. ``anomalies``: how many :func:`~robopaint_studio.episode.inspect.episode_anomalies` finds (what
+    ``inspect`` lists, less the video payload checks).
     ``params_hash``: a DF-2R file's retargeting parameter hash. ``error``: why the file could not be opened
     (every other field then keeps its default).
     """
@@ -123,6 +125,7 @@ def describe_file(folder: Path, relative: str, *, size: int, mtime_ns: int) -> E
         path = resolve_inside(folder, relative)
         # A fixed convention skips the extrinsics probe (it reads poses and adds no anomalies).
         with open_episode(path, extrinsics="T_world_cam") as ep:
+            anomalies = episode_anomalies(ep)
             objects = tuple(dict.fromkeys(o.name for o in ep.objects))
             if not objects and ep.meta.get("objects"):
                 objects = tuple(s.strip() for s in ep.meta["objects"].replace("，", ",").split(",") if s.strip())
@@ -140,7 +143,7 @@ def describe_file(folder: Path, relative: str, *, size: int, mtime_ns: int) -> E
                 hands=tuple(sorted(ep.hands)),
                 cameras=len(ep.layout.cameras),
                 streams=len(ep.cameras),
-                anomalies=len(ep.anomalies),
+                anomalies=len(anomalies),
                 params_hash=params_hash or None,
             )
     except Exception as exc:  # one bad file must not fail the listing: its error is reported instead

@@ -158,6 +158,13 @@ def inspect_episode(episode: Episode, *, check_video: bool = True) -> Report:
     return report
 
 
+def episode_anomalies(episode: Episode, *, check_video: bool = False) -> list[Anomaly]:
+    """The anomalies of ``episode``: the one list ``inspect``, the episode browser, the workstation's anomaly
+    list and timeline and the export all show (``check_video``: also index every video payload, which reads
+    all of them; without it a corrupt video shows once the episode is opened and its videos are indexed)."""
+    return inspect_episode(episode, check_video=check_video).anomalies
+
+
 def format_report(report: Report) -> str:
     """The report as text for a terminal."""
     lines = [

@@ -44,6 +44,7 @@ class CameraHandles:
     gizmo: viser.GuiCheckboxHandle
     reset: viser.GuiButtonHandle
     convention: viser.GuiDropdownHandle[str]
+    convention_info: viser.GuiMarkdownHandle
     view_name: viser.GuiTextHandle
     new_view: viser.GuiButtonHandle
     remove_view: viser.GuiButtonHandle
@@ -66,18 +67,19 @@ def build_cameras(gui: viser.GuiApi, ws: Workstation) -> CameraHandles:
     gizmo = gui.add_checkbox("Gizmo on frustum", initial_value=False)
     reset = gui.add_button("Reset camera")
     convention = gui.add_dropdown("Extrinsics", CONVENTIONS, initial_value=AUTO)
+    convention_info = gui.add_markdown("")
     view_name = gui.add_text("New view name", initial_value="view_1")
     new_view = gui.add_button("New view from the current viewport")
     remove_view = gui.add_button("Remove this virtual view")
     info = gui.add_markdown("")
-    h = CameraHandles({}, layers, camera, position, rpy, apply, gizmo, reset, convention, view_name, new_view,
-                      remove_view, info, shown_folder)  # fmt: skip
+    h = CameraHandles({}, layers, camera, position, rpy, apply, gizmo, reset, convention, convention_info, view_name,
+                      new_view, remove_view, info, shown_folder)  # fmt: skip
 
     camera.on_update(lambda _: ws.select_camera(camera.value))
     apply.on_click(lambda _: ws.set_camera_pose(camera.value, pose_from_fields(h)))
     gizmo.on_update(lambda _: ws.show_gizmo(gizmo.value))
     reset.on_click(lambda _: ws.reset_camera(camera.value))
-    convention.on_update(lambda _: ws.set_convention(None if convention.value == AUTO else convention.value))
+    convention.on_update(lambda _: ws.on_convention_field(None if convention.value == AUTO else convention.value))
     new_view.on_click(lambda event: ws.new_view_from_viewport(view_name.value.strip(), event.client))
     remove_view.on_click(lambda _: ws.remove_view(camera.value))
     return h

@@ -1,4 +1,5 @@
-"""Episode browser: the folder's episodes with review status, duration, task, object and anomaly count."""
+"""Episode browser: the folder's episodes with review status, length, task, object and anomaly count; the full
+error of an unreadable file; and the export of the approved episodes, with its plan shown before it starts."""
 
 from __future__ import annotations
 
@@ -8,11 +9,17 @@ from typing import TYPE_CHECKING
 import viser
 
 from ...review.store import STATUSES
+from ..text import md_block, md_text, shorten
 
 if TYPE_CHECKING:
+    from ...episode.catalog import EpisodeEntry
+    from ...review.store import EpisodeReview
     from ..workstation import Workstation
 
 ALL = "all"
+NONE = "(none)"
+#: the file name's tail every DF-2 episode shares, left out of the table to keep it narrow
+_GLOVE_SUFFIX = "_glove.hdf5"
 
 
 @dataclass
@@ -20,68 +27,91 @@ class EpisodeHandles:
     status_filter: viser.GuiDropdownHandle[str]
     episode: viser.GuiDropdownHandle[str]
     open: viser.GuiButtonHandle
+    next_unreviewed: viser.GuiButtonHandle
     refresh: viser.GuiButtonHandle
     rerun: viser.GuiButtonHandle
     table: viser.GuiMarkdownHandle
+    details: viser.GuiMarkdownHandle
     export_format: viser.GuiDropdownHandle[str]
     export_dir: viser.GuiTextHandle
+    export_plan: viser.GuiButtonHandle
     export: viser.GuiButtonHandle
     export_progress: viser.GuiProgressBarHandle
     export_status: viser.GuiMarkdownHandle
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+def short_name(path: str) -> str:
+    return path[: -len(_GLOVE_SUFFIX)] if path.endswith(_GLOVE_SUFFIX) else path
 
 
-def episode_table(ws: Workstation, status: str | None) -> tuple[list[str], str]:
-    """(episode paths, a markdown table of them) for the status filter (None: all)."""
-    rows = ws.studio.episodes(status=status)
-    lines = ["| episode | status | s | task | object | anomalies |", "|---|---|---|---|---|---|"]
+def episode_table(rows: list[tuple[EpisodeEntry, EpisodeReview]], *, current: str | None = None) -> str:
+    """A markdown table of ``rows`` (every cell from a file escaped), narrow enough for the control panel;
+    the open episode in bold."""
+    lines = ["| episode | review | length | task · object | anomalies |", "|---|---|---|---|---|"]
     for entry, review in rows:
+        name = md_text(shorten(short_name(entry.path), 34))
+        if entry.path == current:
+            name = f"**{name}**"
         if entry.error is not None:
-            lines.append(f"| {_cell(entry.path)} | unreadable | | {_cell(entry.error[:80])} | | |")
+            lines.append(f"| {name} | unreadable | | {md_text(shorten(entry.error, 40))} (select it to see why) | |")
             continue
-        lines.append(
-            f"| {_cell(entry.path)} | {review.status} | {entry.duration_s:.1f} | {_cell(entry.task or entry.task_name)}"
-            f" | {_cell(', '.join(entry.objects))} | {entry.anomalies} |"
-        )
+        task = shorten(entry.task or entry.task_name or "-", 24)
+        objects = shorten(", ".join(entry.objects) or "-", 16)
+        lines.append(f"| {name} | {review.status} | {entry.duration_s:.1f} s | {md_text(task)} · {md_text(objects)}"
+                     f" | {entry.anomalies or ''} |")  # fmt: skip
     if not rows:
-        lines.append("| (none) | | | | | |")
-    return [e.path for e, _ in rows if e.error is None], "\n".join(lines)
+        lines.append("| (none) | | | | |")
+    return "\n".join(lines)
 
 
 def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
     status_filter = gui.add_dropdown("Show", (ALL, *STATUSES), initial_value=ALL)
-    episode = gui.add_dropdown("Episode", ("(none)",), initial_value="(none)")
+    episode = gui.add_dropdown("Episode", (NONE,), initial_value=NONE)
     open_ = gui.add_button("Open episode")
+    next_unreviewed = gui.add_button("Next unreviewed episode (U)")
     refresh = gui.add_button("Rescan folder")
     rerun = gui.add_button("Write Rerun recording (.rrd)")
     table = gui.add_markdown("")
+    details = gui.add_markdown("")
     with gui.add_folder("Export approved episodes"):
         export_format = gui.add_dropdown("Format", ("lerobot", "df2r", "both"), initial_value="lerobot")
         export_dir = gui.add_text("Into (folder name)", initial_value="robopaint_export")
+        export_plan = gui.add_button("Show what will be exported")
         export = gui.add_button("Export")
         export_progress = gui.add_progress_bar(0.0, animated=False)
         export_status = gui.add_markdown("")
-    h = EpisodeHandles(status_filter, episode, open_, refresh, rerun, table, export_format, export_dir, export,
-                       export_progress, export_status)  # fmt: skip
+    h = EpisodeHandles(status_filter, episode, open_, next_unreviewed, refresh, rerun, table, details, export_format,
+                       export_dir, export_plan, export, export_progress, export_status)  # fmt: skip
+    export_plan.on_click(lambda _: ws.show_export_plan_async())
     export.on_click(lambda _: ws.export_async())
 
     status_filter.on_update(lambda _: ws.refresh_episode_list())
+    episode.on_update(lambda _: fill_details(h, ws))
     open_.on_click(lambda event: ws.open_episode_async(episode.value, client=event.client))
+    next_unreviewed.on_click(lambda event: ws.open_next_unreviewed(client=event.client))
     refresh.on_click(lambda _: ws.rescan())
     rerun.on_click(lambda event: ws.write_rerun_async(client=event.client))
     return h
 
 
+def fill_details(h: EpisodeHandles, ws: Workstation) -> None:
+    """Under the table: the full error of the selected file when it cannot be read."""
+    entry = next((e for e in ws.studio.entries if e.path == h.episode.value), None)
+    if entry is None or entry.error is None:
+        h.details.content = ""
+        return
+    h.details.content = f"**{md_text(entry.path)} cannot be opened:**\n\n{md_block(entry.error)}"
+
+
 def fill_episodes(h: EpisodeHandles, ws: Workstation) -> None:
-    """Refresh the dropdown and table from the store and the catalog (keeps the selection if listed)."""
+    """Refresh the dropdown and table from the store and the catalog (keeps the selection if listed).
+    Unreadable files are listed too, so that their full error can be seen."""
     status = None if h.status_filter.value == ALL else h.status_filter.value
-    paths, table = episode_table(ws, status)
+    rows = ws.studio.episodes(status=status)
     current = ws.studio.current.relative if ws.studio.current is not None else None
-    options = tuple(paths) or ("(none)",)
+    options = tuple(e.path for e, _ in rows) or (NONE,)
     keep = h.episode.value if h.episode.value in options else (current if current in options else options[0])
     h.episode.options = options
     h.episode.value = keep
-    h.table.content = table
+    h.table.content = episode_table(rows, current=current)
+    fill_details(h, ws)

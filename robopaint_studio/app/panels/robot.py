@@ -4,15 +4,17 @@ and the frames the arm cannot reach."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
 
 from ...render.robot import ARMS
+from ..text import md_text
 from .cameras import pose_fields_matrix
 
 if TYPE_CHECKING:
+    from ...render.occlusion import OcclusionReport
     from ...render.playback import RobotPlayback
     from ..workstation import Workstation
 
@@ -28,6 +30,7 @@ class RobotHandles:
     default: viser.GuiButtonHandle
     reach: viser.GuiMarkdownHandle
     next_unreachable: viser.GuiButtonHandle
+    occlusion: viser.GuiMarkdownHandle
 
 
 def build_robot(gui: viser.GuiApi, ws: Workstation) -> RobotHandles:
@@ -40,7 +43,8 @@ def build_robot(gui: viser.GuiApi, ws: Workstation) -> RobotHandles:
     default = gui.add_button("Default placement")
     reach = gui.add_markdown("The arm is solved once the episode is retargeted.")
     next_unreachable = gui.add_button("Next out-of-reach frame")
-    h = RobotHandles(show, arm, position, rpy, apply, gizmo, default, reach, next_unreachable)
+    occlusion = gui.add_markdown("")
+    h = RobotHandles(show, arm, position, rpy, apply, gizmo, default, reach, next_unreachable, occlusion)
     show.on_update(lambda _: ws.show_robot(show.value))
     arm.on_update(lambda _: ws.set_arm(arm.value))
     apply.on_click(lambda _: ws.set_robot_base(pose_fields_matrix(position.value, rpy.value)))
@@ -72,3 +76,26 @@ def fill_reach(h: RobotHandles, playback: RobotPlayback) -> None:
         shown = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in ranges[:12])
         text += f"  \nout of reach: {shown}{' ...' if len(ranges) > 12 else ''}"
     h.reach.content = text
+
+
+def fill_occlusion(h: RobotHandles, report: OcclusionReport | None, *, threshold: float) -> None:
+    """Per view: how much of the hand and of the objects the arm hides (mean / worst over the frames measured)
+    and which frames are over ``threshold`` (marked "O" on the timeline)."""
+    if report is None:
+        h.occlusion.content = "How much the arm hides the hand and objects is measured once the arm is solved."
+        return
+    lines = [f"**The arm hides** (segmentation, {len(report.frames)} frames measured; those over {threshold:.0%}"
+             " are marked O on the timeline):", "", "| view | hand mean / max | objects max | frames over |",
+             "|---|---|---|---|"]  # fmt: skip
+    for name in report.view_names:
+        hand, objects = report.view(name)
+        over = int(np.sum((np.nan_to_num(hand) > threshold) | (np.nan_to_num(objects) > threshold)))
+        lines.append(f"| {md_text(name)} | {_pct(hand, np.mean)} / {_pct(hand, np.max)} | {_pct(objects, np.max)} |"
+                     f" {over} |")  # fmt: skip
+    h.occlusion.content = "\n".join(lines)
+
+
+def _pct(values: np.ndarray, reduce: Any) -> str:
+    """``reduce`` of the fractions in view (NaN: not in view), as a percentage."""
+    seen = values[np.isfinite(values)]
+    return f"{100 * float(reduce(seen)):.0f} %" if seen.size else "not in view"

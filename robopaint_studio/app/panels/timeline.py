@@ -1,4 +1,5 @@
-"""Timeline: frame slider, play / pause, speed, step, jump to the next flagged frame; keyboard shortcuts."""
+"""Timeline: frame slider with marks (flags, anomalies, out-of-reach and arm-occluded frames), play / pause,
+speed, step, previous / next mark, next flagged frame; keyboard shortcuts."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import viser
+
+from ..marks import MARK_KINDS, TimelineMarks
 
 if TYPE_CHECKING:
     from ..workstation import Workstation
@@ -24,6 +27,9 @@ class TimelineHandles:
     back: viser.GuiButtonHandle
     forward: viser.GuiButtonHandle
     next_flag: viser.GuiButtonHandle
+    previous_mark: viser.GuiButtonHandle
+    next_mark: viser.GuiButtonHandle
+    marks: viser.GuiMarkdownHandle
 
 
 class Player:
@@ -79,7 +85,10 @@ def build_timeline(gui: viser.GuiApi, ws: Workstation) -> TimelineHandles:
     back = gui.add_button("Step back")
     forward = gui.add_button("Step forward")
     next_flag = gui.add_button("Next flagged frame")
-    h = TimelineHandles(frame, time_label, play, speed, back, forward, next_flag)
+    previous_mark = gui.add_button("Previous mark")
+    next_mark = gui.add_button("Next mark")
+    marks = gui.add_markdown("")
+    h = TimelineHandles(frame, time_label, play, speed, back, forward, next_flag, previous_mark, next_mark, marks)
 
     frame.on_update(lambda _: ws.set_frame(int(frame.value), from_slider=True))
     play.on_click(lambda _: ws.toggle_play())
@@ -87,6 +96,8 @@ def build_timeline(gui: viser.GuiApi, ws: Workstation) -> TimelineHandles:
     back.on_click(lambda _: ws.step(-1))
     forward.on_click(lambda _: ws.step(+1))
     next_flag.on_click(lambda _: ws.jump_next_flag())
+    previous_mark.on_click(lambda _: ws.jump_mark(-1))
+    next_mark.on_click(lambda _: ws.jump_mark(+1))
 
     # keyboard shortcuts (viser's command palette binds hotkeys)
     for label, key, fn in (
@@ -94,9 +105,25 @@ def build_timeline(gui: viser.GuiApi, ws: Workstation) -> TimelineHandles:
         ("Step forward", "L", lambda: ws.step(+1)),
         ("Step back", "J", lambda: ws.step(-1)),
         ("Next flagged frame", "N", ws.jump_next_flag),
+        ("Next mark", "M", lambda: ws.jump_mark(+1)),
+        ("Previous mark", "B", lambda: ws.jump_mark(-1)),
         ("Flag this frame", "F", ws.flag_current),
         ("Approve episode", "A", lambda: ws.set_status("approved")),
+        ("Reject episode", "R", lambda: ws.set_status("rejected")),
+        ("Episode needs work", "W", lambda: ws.set_status("needs_work")),
+        ("Next unreviewed episode", "U", lambda: ws.open_next_unreviewed()),
     ):
         cmd = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
         cmd.on_trigger(lambda _, fn=fn: fn())
     return h
+
+
+def fill_marks(h: TimelineHandles, marks: TimelineMarks) -> None:
+    """The slider's marks (first frame of each run, lettered by kind) and the legend with counts."""
+    h.frame.marks = marks.slider_marks() or None
+    counts = marks.counts()
+    if not counts:
+        h.marks.content = "No marked frames."
+        return
+    legend = (f"{MARK_KINDS[k][0]} {MARK_KINDS[k][1]} ({n})" for k, n in counts.items())
+    h.marks.content = "marks: " + ", ".join(legend)
