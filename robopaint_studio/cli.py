@@ -199,13 +199,19 @@ def _cmd_export(args: argparse.Namespace) -> int:
     print(plan.describe(), flush=True)
     if args.dry_run:
         return 1 if plan.refused else 0
+    if not 0.0 <= args.occlusion_threshold <= 1.0:
+        raise UsageError(f"--occlusion-threshold must be in 0..1, not {args.occlusion_threshold}")
     bar = ProgressBar()
     report = export_episodes(args.path, args.out, format=args.format, plan=plan, fps=args.fps, size=args.size,
                              fit=args.fit, lerobot_version=version, link_cameras=args.link_cameras,
+                             occlusion_threshold=args.occlusion_threshold, refuse_occluded=args.refuse_occluded,
                              progress=bar)  # fmt: skip
     bar.finish()
     for name, state in report.episodes.items():
         print(f"{state:>9}  {name}" if not state.startswith("failed") else f"   FAILED  {name}: {state[8:]}")
+        if not state.startswith("failed: occluded"):  # a refusal already says which views and frames
+            for warning in report.warnings.get(name, ()):
+                print(f"           warning: {warning}")
     if not report.episodes:
         print(f"no episodes with review status {args.status!r} under {args.path}")
     for label, where in (("LeRobot dataset", report.lerobot), ("DF-2R files", report.df2r)):
@@ -230,10 +236,18 @@ def _cmd_log(args: argparse.Namespace) -> int:
             from .episode import open_episode
             from .render.episode_video import replay_on_robot
             from .render.preview import Painter
+            from .render.views import episode_views, find_view
             from .review.sidecar import EpisodeSidecar
 
             episode = stack.enter_context(open_episode(args.episode))
-            solution, robot = replay_on_robot(episode, EpisodeSidecar.load(args.episode), progress=bar)
+            sidecar = EpisodeSidecar.load(args.episode)
+            # the base chosen for the painted cameras, so the arm does not hide the hand in them
+            every = episode_views(episode, sidecar)
+            try:
+                views = [find_view(every, name, label=str(args.episode)) for name in args.paint or ()]
+            except KeyError as exc:
+                raise UsageError(str(exc.args[0]) if exc.args else str(exc)) from None
+            solution, robot = replay_on_robot(episode, sidecar, progress=bar, views=views)
             for name in args.paint or ():
                 painter = Painter(episode, robot, max_width=640)
                 stack.callback(painter.close)
@@ -347,6 +361,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", choices=["approved", "preset"], default="approved",
                    help="retarget each episode with the parameters it was approved with (default; an approval "
                         "whose parameters are unknown is refused) or with its object's preset")  # fmt: skip
+    p.add_argument("--occlusion-threshold", type=float, default=0.3, metavar="FRACTION",
+                   help="warn about frames where the arm hides more than this fraction of the hand or an object in "
+                        "a painted view (default 0.3; measured every 3rd frame)")  # fmt: skip
+    p.add_argument("--refuse-occluded", action="store_true",
+                   help="fail an episode with such frames instead of writing it")  # fmt: skip
     p.add_argument("--dry-run", action="store_true", help="print what would be exported, write nothing")
     p.set_defaults(func=_cmd_export)
 

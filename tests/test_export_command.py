@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import av
 import h5py
@@ -181,3 +182,130 @@ def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Pat
     resumed = _dataset_files(cut / "lerobot")
     assert all(resumed[k] == v for k, v in first.items())  # the first episode kept as it was
     assert resumed == _dataset_files(ref / "lerobot")
+
+
+def _approve(folder: Path, name: str) -> None:
+    from robopaint_studio.retarget.presets import load_preset, preset_for_object
+    from robopaint_studio.review.store import ReviewStore
+
+    preset = load_preset(preset_for_object("bottle"))
+    with ReviewStore.open(folder) as store:
+        store.set_status(name, "approved", user="alice", params_hash=preset.hash(), params=preset.to_dict())
+
+
+def test_export_chooses_a_base_the_arm_does_not_hide_the_scene_from(sample: Path, tmp_path: Path, capsys) -> None:
+    """No base in the sidecar: the exported view gets a base where the arm hides (almost) nothing, and the
+    manifest records the occlusion measured in that view (every 3rd frame), with no frame flagged."""
+    from robopaint_studio.cli import main
+    from robopaint_studio.export.run import OCCLUSION_STRIDE
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    shutil.copy(sample, folder / sample.name)
+    _approve(folder, sample.name)
+    out = tmp_path / "out"
+    args = ["export", str(folder), "-o", str(out), "--size", "64", "--view", "RGB_Camera0"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert f"exported  {sample.name}" in printed and "warning" not in printed
+    entry = json.loads((out / "lerobot" / "manifest.json").read_text())["episodes"][0]
+    record = entry["occlusion"]["RGB_Camera0"]
+    assert record["stride"] == OCCLUSION_STRIDE and record["threshold"] == 0.3
+    assert record["measured_frames"] == len(range(0, entry["n_frames"], OCCLUSION_STRIDE))
+    assert record["flagged_frames"] == [] and record["hand_hidden_mean"] < 0.03 and record["hand_hidden_max"] < 0.3
+    assert record["object_hidden_max"] is not None and record["object_hidden_max"] < 0.3
+
+
+def test_a_base_that_hides_the_hand_is_flagged_or_refused(sample: Path, tmp_path: Path, capsys) -> None:
+    """The sidecar puts the robot at the old default base, where the UR5 stands between RGB_Camera0 and the
+    hand: the export warns which frames the arm hides the hand or the bottle in (manifest and output, also when
+    a re-run skips it), and ``--refuse-occluded`` fails the episode, naming the view and frames, writing none
+    of it."""
+    from robopaint_studio.cli import main
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.render.placement import episode_robot_base, estimate_table_pose
+    from robopaint_studio.review.sidecar import EpisodeSidecar
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    file = folder / sample.name
+    shutil.copy(sample, file)
+    _approve(folder, sample.name)
+    with open_episode(file) as episode:
+        T_old = episode_robot_base(episode, "right", estimate_table_pose(episode))
+    sidecar = EpisodeSidecar.load(file)
+    sidecar.set_robot_base(T_old)
+    sidecar.save()
+    out = tmp_path / "out"
+    args = ["export", str(folder), "-o", str(out), "--size", "64", "--view", "RGB_Camera0"]
+
+    assert main([*args, "--refuse-occluded"]) == 1
+    printed = capsys.readouterr().out
+    failed = next(line for line in printed.splitlines() if "FAILED" in line)
+    assert f"{sample.name}: occluded: RGB_Camera0: the arm hides > 30 % of the hand or an object in" in failed
+    assert "frames measured (every 3rd): " in failed and failed.rstrip()[-1].isdigit()  # the frames, as runs
+    assert not [p for p in out.rglob("*") if p.is_file()]  # nothing of it written
+
+    assert main(args) == 0  # without --refuse-occluded: written, with the warning
+    printed = capsys.readouterr().out
+    assert f"exported  {sample.name}" in printed
+    warning = next(line for line in printed.splitlines() if "warning: RGB_Camera0: the arm hides > 30 %" in line)
+    entry = json.loads((out / "lerobot" / "manifest.json").read_text())["episodes"][0]
+    record = entry["occlusion"]["RGB_Camera0"]
+    assert len(record["flagged_frames"]) > 0.3 * record["measured_frames"]  # measured: 35 of 50
+    assert record["hand_hidden_mean"] > 0.15 and record["object_hidden_max"] > 0.5
+    assert f"in {len(record['flagged_frames'])} of {record['measured_frames']} frames" in warning
+    assert main(args) == 0  # a re-run skips it and still says so
+    printed = capsys.readouterr().out
+    assert f"skipped  {sample.name}" in printed and warning in printed.splitlines()
+
+
+def test_occlusion_record_and_warnings() -> None:
+    """Per view: rounded fractions (None: never in view) and the frames over the threshold, told as runs of
+    the measured frames; a manifest entry without the record (an older export) loads and is written as before."""
+    from robopaint_studio.export.manifest import ManifestEntry
+    from robopaint_studio.export.run import occlusion_record, occlusion_warnings
+    from robopaint_studio.render.occlusion import OcclusionReport
+
+    nan = float("nan")
+    frames = np.arange(0, 24, 3)
+    hand = np.array([[0.0, 0.1, 0.4, 0.5, 0.2, 0.0, 0.35, 0.1], [nan] * 8])
+    obj = np.array([[nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    zeros = np.zeros((2, 8), dtype=np.int64)
+    report = OcclusionReport(("A", "B"), frames, hand, obj, zeros, zeros, 160)
+    record = occlusion_record(report, 0.3, stride=3)
+    a = record["A"]
+    assert a["hand_hidden_mean"] == pytest.approx(0.2062, abs=1e-4) and a["hand_hidden_max"] == 0.5
+    assert a["object_hidden_max"] == 0.0 and a["flagged_frames"] == [6, 9, 18]
+    assert (a["measured_frames"], a["threshold"], a["stride"]) == (8, 0.3, 3)
+    assert record["B"]["hand_hidden_mean"] is None and record["B"]["flagged_frames"] == []
+    assert occlusion_warnings(record) == [
+        "A: the arm hides > 30 % of the hand or an object in 3 of 8 frames measured (every 3rd): 6-9, 18"
+    ]
+    old = {"episode_index": 0, "source": "x", "task": "t", "n_frames": 3, "params_hash": "p", "export_hash": "e",
+           "content_hash": "c", "files": ["a"]}  # fmt: skip
+    entry = ManifestEntry.from_json(old)
+    assert entry.occlusion is None and "occlusion" not in entry.to_json()
+    again = ManifestEntry.from_json({**old, "occlusion": record})
+    assert again.occlusion == record and again.to_json()["occlusion"] == record
+
+
+def test_log_robot_chooses_the_base_for_the_painted_cameras(sample: Path, tmp_path: Path, monkeypatch) -> None:
+    """``log --robot --paint CAMERA`` replays the hand with the base chosen for the cameras it paints."""
+    from robopaint_studio.cli import main
+    from robopaint_studio.render import episode_video
+
+    seen: list[Any] = []
+
+    class Stop(Exception):
+        pass
+
+    def replay(episode: Any, sidecar: Any, **kw: Any) -> None:
+        seen.append(kw.get("views"))
+        raise Stop  # what follows (retargeting, logging) is not this test's
+
+    monkeypatch.setattr(episode_video, "replay_on_robot", replay)
+    with pytest.raises(Stop):
+        main(["log", str(sample), "-o", str(tmp_path / "x.rrd"), "--robot", "--paint", "RGB_Camera0"])
+    assert [v.name for v in seen[0]] == ["RGB_Camera0"]
+    assert main(["log", str(sample), "-o", str(tmp_path / "x.rrd"), "--robot", "--paint", "NoSuchCamera"]) == 2

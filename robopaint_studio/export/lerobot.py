@@ -308,6 +308,7 @@ class LeRobotWriter:
         params_hash: str,
         review: Any = None,
         executor: Executor | None = None,
+        occlusion: dict[str, dict[str, Any]] | None = None,
     ) -> ExportResult:
         """Export ``data`` (from ``source``, retargeted under ``params_hash``) unless already exported.
 
@@ -315,18 +316,26 @@ class LeRobotWriter:
         ``updated_by``, ``updated_at``) recorded in the manifest. A source already exported under another hash is
         re-exported in place (same episode index; its frame count must not change). ``executor``: worker
         processes (:func:`~robopaint_studio.export.workers.view_pool`) to paint spawnable views in, kept open
-        across episodes by the caller (default: a pool per episode when there are several views).
+        across episodes by the caller (default: a pool per episode when there are several views). ``occlusion``:
+        the per-view occlusion record kept in the episode's manifest entry (see :mod:`.manifest`).
         """
         try:
             return self._add_episode(data, source=str(source), params_hash=params_hash, review=review,
-                                     executor=executor)  # fmt: skip
+                                     executor=executor, occlusion=occlusion)  # fmt: skip
         except BaseException:
             # a failed episode leaves nothing behind (a killed one: cleaned up when the next writer opens)
             shutil.rmtree(self.root / ".export" / "staging", ignore_errors=True)
             raise
 
     def _add_episode(
-        self, data: EpisodeData, *, source: str, params_hash: str, review: Any, executor: Executor | None
+        self,
+        data: EpisodeData,
+        *,
+        source: str,
+        params_hash: str,
+        review: Any,
+        executor: Executor | None,
+        occlusion: dict[str, dict[str, Any]] | None = None,
     ) -> ExportResult:
         t0 = time.perf_counter()
         if abs(float(data.fps) - self.fps) > 1e-9:
@@ -429,6 +438,7 @@ class LeRobotWriter:
                 # the decision's own who and when (a later note or tag edit is not the approval)
                 review_user=getattr(review, "status_by", None) or getattr(review, "updated_by", None),
                 review_time=getattr(review, "status_at", None) or getattr(review, "updated_at", None),
+                occlusion=occlusion,
             )
         )
         self._write_meta()

@@ -3,7 +3,10 @@
 One entry per exported episode (ordered by ``episode_index``): the source path, the review status / user / time
 it was exported under, the retargeting ``params_hash``, the ``export_hash`` (params hash + export settings: what
 decides whether a re-run can skip it), ``n_frames``, the relative paths of its files and a ``content_hash``
-(SHA-256 over those files' names and bytes). Written atomically (temporary file + rename); an episode counts as
+(SHA-256 over those files' names and bytes), and ``occlusion``: how much the arm hid of the hand and the objects
+in each painted view, measured before painting (``{view: {"hand_hidden_mean", "hand_hidden_max",
+"object_hidden_max", "flagged_frames", "threshold", "stride"}}``; absent in manifests written before it was
+recorded, and then None). Written atomically (temporary file + rename); an episode counts as
 exported only once its entry is in the manifest, so a killed export loses at most the episode in progress.
 No wall-clock time is recorded by the exporter itself, so a resumed export ends byte-identical to an
 uninterrupted one.
@@ -40,6 +43,9 @@ class ManifestEntry:
     review_status: str | None = None
     review_user: str | None = None
     review_time: str | None = None
+    #: per painted view: hidden fractions (mean / max, None: never in view) and the frames over ``threshold``,
+    #: measured every ``stride``-th frame; None: not measured (older manifests)
+    occlusion: dict[str, dict[str, Any]] | None = None
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> ManifestEntry:
@@ -48,6 +54,8 @@ class ManifestEntry:
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         d["files"] = list(self.files)
+        if d["occlusion"] is None:
+            del d["occlusion"]  # an entry without it is written as before the field existed
         return d
 
 

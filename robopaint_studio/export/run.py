@@ -10,6 +10,12 @@ instead), then
   the per-pad totals of its synthesised DexH13 tactile signals, appended to the dataset ``OUT/lerobot`` (v3.0 or
   v2.1) by :class:`~robopaint_studio.export.lerobot.LeRobotWriter`.
 One retargeting (:func:`~robopaint_studio.retarget.pipeline.retarget_episode`) serves both formats.
+The robot base, unless the episode's sidecar places it, is chosen for the views painted
+(:func:`~robopaint_studio.render.base_choice.rank_robot_bases`: where the arm hides the least of the hand and the
+objects); then, before anything of the episode is written, the arm's occlusion is measured in those views every
+``OCCLUSION_STRIDE``-th frame (:func:`~robopaint_studio.render.occlusion.measure_occlusion`): frames where it
+hides more than ``occlusion_threshold`` of the hand or an object are flagged in the manifest and the report's
+warnings, and with ``refuse_occluded`` such an episode fails instead of being written.
 :func:`plan_export` says, before anything is written, which episodes, parameters (hash and preset) and views an
 export will write, and which it refuses (an approval whose parameters are not known): the CLI prints it and the
 GUI shows it before it starts.
@@ -21,6 +27,7 @@ parameter hash differs.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 from collections.abc import Callable, Sequence
@@ -35,6 +42,8 @@ import numpy as np
 from ..episode import open_episode
 from ..episode.catalog import scan_folder
 from ..episode.tactile import decode_pad
+from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
+from ..render.playback import RobotPlayback
 from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode, write_df2r
@@ -44,21 +53,41 @@ from .episode import Fit, check_fit, nominal_fps, prepare_view
 from .lerobot import LeRobotWriter
 from .workers import view_pool
 
-__all__ = ["ExportPlan", "ExportReport", "PlannedEpisode", "export_episodes", "plan_export"]
+__all__ = [
+    "OCCLUSION_STRIDE",
+    "ExportPlan",
+    "ExportReport",
+    "OccludedEpisode",
+    "PlannedEpisode",
+    "export_episodes",
+    "occlusion_record",
+    "occlusion_warnings",
+    "plan_export",
+]
 
 Format = Literal["lerobot", "df2r", "both"]
 #: which parameters an approved episode is exported with: those of the decision, or its object's preset
 ParamsSource = Literal["approved", "preset"]
 PARAMS_SOURCES: tuple[str, ...] = ("approved", "preset")
 Progress = Callable[[str, int, int], Any]
+#: occlusion is measured every this many frames: at 30 fps 10 Hz, enough to catch the arm passing in front of the
+#: hand, and at 5-7 ms a view and frame (two 160 px draws, CPU GL) about 0.3 s for the 5 s sample's view and 2 s
+#: per view of a 30 s episode, beside the ~11 s a warm export of two such views takes (every frame: three times)
+OCCLUSION_STRIDE = 3
+
+
+class OccludedEpisode(Exception):
+    """An episode refused by ``refuse_occluded``: the arm hides too much of the hand or an object in a view."""
 
 
 @dataclass
 class ExportReport:
     """What an export did: per episode (path relative to the folder) ``"exported"``, ``"skipped"`` (already
-    there) or ``"failed: ..."``; the dataset and DF-2R folders."""
+    there) or ``"failed: ..."``; ``warnings`` per episode (those with any): the views where the arm hides too much
+    of the hand or an object, and in which frames; the dataset and DF-2R folders."""
 
     episodes: dict[str, str] = field(default_factory=dict)
+    warnings: dict[str, list[str]] = field(default_factory=dict)
     lerobot: Path | None = None
     df2r: Path | None = None
 
@@ -232,6 +261,8 @@ def export_episodes(
     lerobot_version: str = "v3.0",
     arm: str = "ur5",
     link_cameras: bool = False,
+    occlusion_threshold: float = 0.3,
+    refuse_occluded: bool = False,
     progress: Progress | None = None,
 ) -> ExportReport:
     """Export the episodes of ``path`` (a folder, or one episode file: its folder's review store applies)
@@ -240,9 +271,13 @@ def export_episodes(
     when the caller already showed it. ``views``: cameras or virtual views painted into the LeRobot dataset
     (default: the first colour camera). ``fps``: must equal the episodes' rate when given (no resampling).
     ``size``: the square image side (px); ``fit``: how a view fills it (``pad``, ``crop``, ``stretch``:
-    :mod:`robopaint_studio.export.episode`). A refused or failing episode is reported ("failed: ...") and the
-    export goes on with the next."""
+    :mod:`robopaint_studio.export.episode`). ``occlusion_threshold``: the hidden fraction of the hand or an
+    object over which a frame is flagged (manifest and ``report.warnings``); ``refuse_occluded``: an episode
+    with flagged frames fails ("failed: occluded: ...") and nothing of it is written. A refused or failing
+    episode is reported ("failed: ...") and the export goes on with the next."""
     check_fit(fit)
+    if not 0.0 <= occlusion_threshold <= 1.0:
+        raise ValueError(f"occlusion_threshold must be in [0, 1], not {occlusion_threshold}")
     if plan is None:
         plan = plan_export(path, status=status, views=views, params=params)
     folder = plan.folder
@@ -273,6 +308,12 @@ def export_episodes(
                 content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
                 writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version, content=content)
             lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
+            if writer is not None and lerobot_done:
+                # already in the dataset: its warnings as measured when it was written
+                kept = writer.manifest.find(str(file))
+                kept_warnings = [] if kept is None or not kept.occlusion else occlusion_warnings(kept.occlusion)
+                if kept_warnings:
+                    report.warnings[planned.path] = kept_warnings
             if df2r_done and lerobot_done:
                 return "skipped"
             painted = [] if lerobot_done else _views(episode, sidecar, planned.views, label=str(file))
@@ -286,17 +327,35 @@ def export_episodes(
             try:
                 # one retargeting serves both formats
                 result = retarget_episode(episode, params=params, preset=preset, progress=progress)
+                playback, record = None, None
+                if writer is not None and not lerobot_done:
+                    # the replay and its occlusion first: a refused episode leaves nothing written
+                    if progress is not None:
+                        progress("robot base and arm IK", 0, 1)
+                    playback = _replay(episode, sidecar, result, views=painted, arm=arm)
+                    if progress is not None:
+                        progress("robot base and arm IK", 1, 1)
+                        progress("occlusion", 0, 1)
+                    measured = measure_occlusion(playback, painted, stride=OCCLUSION_STRIDE)
+                    record = occlusion_record(measured, occlusion_threshold, stride=OCCLUSION_STRIDE)
+                    warnings = occlusion_warnings(record)
+                    if warnings:
+                        report.warnings[planned.path] = warnings
+                    if refuse_occluded and warnings:
+                        raise OccludedEpisode("; ".join(warnings))
+                    if progress is not None:
+                        progress("occlusion", 1, 1)
                 if not df2r_done:
                     assert target is not None
                     write_df2r(result, episode, target, link_cameras=link_cameras,
                                extra_attrs={"review_record": _review_json(review)})  # fmt: skip
-                if writer is not None and not lerobot_done:
+                if writer is not None and playback is not None:
                     if progress is not None:
-                        progress("arm IK, painting and encoding", 0, 1)
-                    _lerobot_episode(writer, episode, sidecar, review, file, result, views=painted, size=size,
-                                     fit=fit, arm=arm, plates=plates, executor=pool)  # fmt: skip
+                        progress("painting and encoding", 0, 1)
+                    _lerobot_episode(writer, episode, playback, review, file, result, views=painted, size=size,
+                                     fit=fit, plates=plates, executor=pool, occlusion=record)  # fmt: skip
                     if progress is not None:
-                        progress("arm IK, painting and encoding", 1, 1)
+                        progress("painting and encoding", 1, 1)
             except BaseException:
                 for f in plates:
                     f.cancel()
@@ -314,6 +373,8 @@ def export_episodes(
                 continue
             try:
                 report.episodes[planned.path] = export_one(folder / planned.path, planned, workers)
+            except OccludedEpisode as exc:
+                report.episodes[planned.path] = f"failed: occluded: {exc}"
             except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
                 report.episodes[planned.path] = f"failed: {type(exc).__name__}: {exc}"
     if progress is not None:
@@ -343,10 +404,79 @@ def _views(episode: Any, sidecar: EpisodeSidecar, names: Sequence[str], *, label
     return [find_view(every, n, label=label) for n in names]
 
 
+def _replay(episode: Any, sidecar: EpisodeSidecar, result: RetargetResult, *, views: list[ViewInfo],
+            arm: str) -> RobotPlayback:  # fmt: skip
+    """The retargeted right hand (else the only one) replayed on ``arm``, based where the sidecar says, else where
+    it hides the least of the hand and the objects in ``views`` (the views to be painted)."""
+    from ..overlay.frame_geometry import OverlayModels
+    from ..render.episode_video import replay_hand
+
+    models = OverlayModels.for_episode(episode)
+    return replay_hand(episode, sidecar, result.hands, models=models, arm=arm, views=views)
+
+
+def _finite(x: np.ndarray, how: Callable[[np.ndarray], Any]) -> float | None:
+    """``how`` of the finite values of ``x`` rounded to 4 decimals (the manifest's JSON stays stable and short),
+    None when there are none (never in view)."""
+    x = x[np.isfinite(x)]
+    return round(float(how(x)), 4) if len(x) else None
+
+
+def occlusion_record(report: OcclusionReport, threshold: float, *, stride: int) -> dict[str, dict[str, Any]]:
+    """The manifest's per-view occlusion record of ``report`` (see :mod:`.manifest`): hidden fractions and the
+    frames over ``threshold`` (hand or an object) in that view."""
+    out: dict[str, dict[str, Any]] = {}
+    for k, name in enumerate(report.view_names):
+        one = dataclasses.replace(report, view_names=(name,), hand_hidden=report.hand_hidden[k : k + 1],
+                                  object_hidden=report.object_hidden[k : k + 1])  # fmt: skip
+        hand, obj = report.hand_hidden[k], report.object_hidden[k]
+        out[name] = {
+            "hand_hidden_mean": _finite(hand, np.mean),
+            "hand_hidden_max": _finite(hand, np.max),
+            "object_hidden_max": _finite(obj, np.max),
+            "flagged_frames": [int(f) for f in flag_frames(one, threshold)],
+            "measured_frames": len(report.frames),
+            "threshold": float(threshold),
+            "stride": int(stride),
+        }
+    return out
+
+
+def _runs(frames: Sequence[int], stride: int) -> str:
+    """Frames measured every ``stride``-th as runs: ``40-52, 70``."""
+    runs: list[list[int]] = []
+    for f in frames:
+        if runs and f - runs[-1][1] <= stride:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+
+
+def occlusion_warnings(record: dict[str, dict[str, Any]]) -> list[str]:
+    """One line per view of an :func:`occlusion_record` with flagged frames, e.g. ``"RGB_Camera0: the arm hides
+    > 30 % of the hand or an object in 5 of 50 frames measured (every 3rd): 40-52"``."""
+    out = []
+    for name, r in record.items():
+        flagged = r.get("flagged_frames") or []
+        if not flagged:
+            continue
+        stride = int(r.get("stride", 1))
+        every = "every frame" if stride == 1 else f"every {_ordinal(stride)}"
+        of = f" of {r['measured_frames']}" if "measured_frames" in r else ""
+        out.append(f"{name}: the arm hides > {100 * float(r['threshold']):g} % of the hand or an object in "
+                   f"{len(flagged)}{of} frames measured ({every}): {_runs(flagged, stride)}")  # fmt: skip
+    return out
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
+
+
 def _lerobot_episode(
     writer: LeRobotWriter,
     episode: Any,
-    sidecar: EpisodeSidecar,
+    playback: RobotPlayback,
     review: EpisodeReview,
     file: Path,
     result: RetargetResult,
@@ -354,17 +484,14 @@ def _lerobot_episode(
     views: list[ViewInfo],
     size: int,
     fit: Fit,
-    arm: str,
     plates: Sequence[Future] = (),
     executor: Executor | None = None,
+    occlusion: dict[str, dict[str, Any]] | None = None,
 ) -> None:
-    """Replay the retargeted right hand (else the only one) on ``arm``, paint ``views`` (in ``executor``'s
-    workers, once their ``plates`` are made) and add the episode."""
-    from ..overlay.frame_geometry import OverlayModels
-    from ..render.episode_video import replay_hand
+    """Paint ``views`` of ``playback`` (the replay of :func:`_replay`; in ``executor``'s workers, once their
+    ``plates`` are made) and add the episode, with its ``occlusion`` record."""
     from .episode import episode_data_from_playback
 
-    playback = replay_hand(episode, sidecar, result.hands, models=OverlayModels.for_episode(episode), arm=arm)
     side = playback.scene.hand_side
     hand = result.hands[side]
     pads = hand.tactile_layout.pads
@@ -373,4 +500,5 @@ def _lerobot_episode(
                                       tactile=tactile, tactile_names=tuple(p.name for p in pads))  # fmt: skip
     for f in plates:
         f.result()
-    writer.add_episode(data, source=str(file), params_hash=result.params_hash, review=review, executor=executor)
+    writer.add_episode(data, source=str(file), params_hash=result.params_hash, review=review, executor=executor,
+                       occlusion=occlusion)  # fmt: skip
