@@ -8,8 +8,9 @@ with the reason instead of failing.
 The selectors come from viser 1.x's client (Mantine components), read from its DOM, not guessed:
 
 - every labelled GUI input renders ``<label for=UUID>LABEL</label>`` and its control carries ``id=UUID`` (slider
-  root div, number ``<input>``, checkbox ``<input>``, dropdown combobox ``<input>``); a slider's thumb inside its root
-  is ``[role=slider]`` with ``aria-valuenow/min/max``;
+  root div, number ``<input>``, checkbox ``<input>``, dropdown combobox ``<input>``), except a text input, which is
+  the ``<input>`` / ``<textarea>`` in the label's row; a slider's thumb inside its root is ``[role=slider]`` with
+  ``aria-valuenow/min/max``;
 - a GUI button is ``<button id=UUID>`` whose text is the label (no ``<label>`` element);
 - the websocket is connected while the panel header shows the ``.tabler-icon-cloud-check`` icon;
 - the 3D view is the ``canvas[data-engine^="three.js"]``, kept at opacity 0.05 until the environment map has loaded
@@ -321,7 +322,12 @@ def gui_control(page: Page, label: str) -> Locator:
         raise AssertionError(f"{n} viser GUI labels read {label!r}; need exactly one")
     uuid = labels.get_attribute("for")
     assert uuid is not None
-    return page.locator(f'[id="{uuid}"]')
+    by_id = page.locator(f'[id="{uuid}"]')
+    if by_id.count():
+        return by_id
+    # viser's text inputs carry no id: the input or textarea in the label's row
+    row = labels.locator("xpath=ancestor::div[2]/..")
+    return row.locator("input, textarea").first
 
 
 def click_button(page: Page, label: str) -> None:

@@ -5,7 +5,14 @@ and the approve button clicked in the page lands in the review store. Screenshot
 
 from __future__ import annotations
 
+import json
+import os
+import re
 import shutil
+import signal
+import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -16,15 +23,18 @@ from tests.browser import (
     browser_page,
     click_button,
     free_port,
+    gui_control,
     poll_until,
     require_browser,
     scene_image,
     screenshot_not_blank,
+    select_dropdown,
     set_slider,
     wait_for_viser_scene,
 )
 
 pytestmark = pytest.mark.slow
+REPO = Path(__file__).resolve().parents[1]
 
 
 def open_tab(page, name: str) -> None:
@@ -70,7 +80,7 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
 
             # approve through the page
             open_tab(page, "Review")
-            click_button(page, "Approve")
+            click_button(page, "Approve (A)")
             rel = studio.current.relative
 
             def approved() -> bool:
@@ -105,3 +115,126 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
     finally:
         running.stop()
     assert (shots / "workstation.png").stat().st_size > 10_000
+
+
+def _serve_process(path: Path, port: int) -> subprocess.Popen[str]:
+    """``robopaint-studio serve`` as a real process (its own session, so a kill takes all of it); returns once
+    it says it is ready."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robopaint_studio", "serve", str(path), "--port", str(port), "--user", "e2e"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+    )  # fmt: skip
+    assert proc.stdout is not None
+    deadline = time.monotonic() + 240
+    for line in proc.stdout:
+        if line.startswith("robopaint studio: http"):
+            # keep draining its output so the server never blocks on a full pipe
+            threading.Thread(target=proc.stdout.read, daemon=True).start()
+            return proc
+        if time.monotonic() > deadline:
+            break
+    proc.kill()
+    raise AssertionError("the studio did not start")
+
+
+def _outside_read(store: Path) -> None:
+    """A read of the review database by another program, as the bug report did (the sqlite3 shell where
+    installed, else Python's sqlite3 in another process)."""
+    if shutil.which("sqlite3"):
+        out = subprocess.run(["sqlite3", str(store), "SELECT status FROM episodes"], capture_output=True,
+                             text=True, check=True, timeout=30)  # fmt: skip
+        assert "approved" in out.stdout
+    else:
+        code = "import sqlite3, sys; c = sqlite3.connect(sys.argv[1]); c.execute('SELECT 1'); c.close()"
+        subprocess.run([sys.executable, "-c", code, str(store)], check=True, timeout=30)
+
+
+def test_decisions_survive_an_export_an_outside_reader_and_a_kill(sample: Path, tmp_path: Path) -> None:
+    """The lost-decisions bug, the way it broke: the studio in its own process, a decision in the page, the
+    GUI's export (a second open of the store), a read of the database by another program, more decisions in
+    the page, then SIGKILL: every decision the page showed as saved is on disk, and the export wrote the
+    approved parameters."""
+    require_browser()
+    import h5py
+
+    from robopaint_studio.review.store import ReviewStore, store_path
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    shutil.copy(sample, folder / sample.name)
+    shots = tmp_path / "screenshots"
+    port = free_port()
+    proc = _serve_process(folder / sample.name, port)
+    try:
+        with browser_page(f"http://localhost:{port}", screenshot_dir=shots, viewport=(1600, 1000)) as page:
+            wait_for_viser_scene(page, timeout_s=120, nodes=["/episode"])
+            open_tab(page, "Review")
+            click_button(page, "Approve (A)")
+            page.locator("strong").filter(has_text="approved").first.wait_for(timeout=30_000)
+
+            open_tab(page, "Episodes")
+            select_dropdown(page, "Format", "df2r")
+            click_button(page, "Export")
+            page.get_by_text(re.compile(r"1 exported, 0 already there, 0 failed")).wait_for(timeout=300_000)
+
+            _outside_read(store_path(folder))
+
+            open_tab(page, "Review")
+            click_button(page, "Needs work (W)")
+            page.locator("strong").filter(has_text="needs_work").first.wait_for(timeout=30_000)
+            gui_control(page, "Tag").fill("after export")
+            click_button(page, "Add tag")
+            page.get_by_text("tags: after export").first.wait_for(timeout=30_000)
+            screenshot_not_blank(page, shots / "before_kill.png")
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(30)
+    with ReviewStore.open(folder) as store:
+        review = store.get(sample.name)
+        history = [c.after for c in store.history(sample.name) if c.action == "status"]
+    assert review.status == "needs_work" and review.tags == {"after export"}, review
+    assert history == ["approved", "needs_work"]
+    df2r = folder / "robopaint_export" / "df2r" / sample.name.replace("_glove.hdf5", "_dh13.hdf5")
+    with h5py.File(df2r) as f:
+        root = f.get("dataset", f)
+        assert root.attrs["retarget_params_hash"] == json.loads(root.attrs["review_record"])["params_hash"]
+
+
+def test_the_chinese_task_name_renders(sample: Path, tmp_path: Path) -> None:
+    """Real task names are Chinese: the Review tab shows the sample's, drawn with real glyphs (distinct shapes,
+    not the one "missing glyph" box every character gets without a CJK font)."""
+    require_browser()
+    from robopaint_studio.app.server import start_studio
+    from robopaint_studio.episode import open_episode
+
+    with open_episode(sample) as ep:
+        task = ep.instruction
+    assert any("\u4e00" <= ch <= "\u9fff" for ch in task)
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    shutil.copy(sample, folder / sample.name)
+    running = start_studio(folder / sample.name, port=free_port(), user="e2e")
+    try:
+        with browser_page(running.url, screenshot_dir=tmp_path / "shots") as page:
+            wait_for_viser_scene(page, timeout_s=120, nodes=["/episode"])
+            open_tab(page, "Review")
+            element = page.get_by_text(f"task: {task}").first  # the Review tab's heading
+            element.wait_for(timeout=30_000)
+            distinct = element.evaluate(_JS_DISTINCT_GLYPHS, task[:4])
+            assert distinct == 4, f"{4 - distinct} of the first 4 characters of {task!r} drew the same shape"
+            screenshot_not_blank(page, tmp_path / "shots" / "task.png")
+    finally:
+        running.stop()
+
+
+# each character drawn alone in the element's own font: with no font that has it, every one is the same box
+_JS_DISTINCT_GLYPHS = """(el, text) => {
+  const font = getComputedStyle(el).font;
+  const shapes = new Set();
+  for (const ch of text) {
+    const c = document.createElement('canvas'); c.width = 64; c.height = 64;
+    const ctx = c.getContext('2d'); ctx.font = font.replace(/\\d+(\\.\\d+)?px/, '40px'); ctx.fillText(ch, 4, 48);
+    shapes.add(c.toDataURL());
+  }
+  return shapes.size;
+}"""

@@ -422,3 +422,50 @@ def test_export_plan_is_shown_before_it_starts(served) -> None:
     assert plan.episodes[0].params_hash == ws.studio.params.hash()
     text = ws.episodes.export_status.content
     assert "Will export 1 of 1" in text and ws.studio.params.hash() in text and "views" in text
+
+
+def _roll_cameras(path: Path, *, degrees: tuple[float, float] = (10.0, 20.0), seed: int = 3) -> None:
+    """Roll every camera of an episode file about its optical axis (as a hand-placed camera is): the rig's
+    level-horizon cue then no longer decides the extrinsics convention, and the probe says so."""
+    import h5py
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    with h5py.File(path, "r+") as f:
+        names: list[str] = []
+        f.visit(lambda n: names.append(n) if n.endswith("extrinsics") else None)
+        for name in names:
+            roll = np.eye(4)
+            angle = rng.uniform(*degrees) * rng.choice([-1.0, 1.0])
+            roll[:3, :3] = Rotation.from_euler("z", angle, degrees=True).as_matrix()
+            f[name][...] = f[name][()] @ roll  # T_world_cam @ T_cam_rolled
+
+
+def test_an_unclear_camera_convention_is_shown_and_chosen_in_one_click(sample: Path, tmp_path: Path) -> None:
+    from robopaint_studio.app.server import start_studio
+    from robopaint_studio.review.sidecar import EpisodeSidecar
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    path = folder / sample.name
+    shutil.copy(sample, path)
+    _roll_cameras(path)
+    running = start_studio(path, port=free_port(), user="tester")
+    try:
+        ws = running.workstation
+        state = ws.studio.extrinsics_state()
+        assert state.source == "probe" and state.doubtful and "UNCLEAR" in state.detail
+        assert ws.banner.visible and ws.banner_choice.visible and "Check the camera convention" in ws.banner.content
+        assert "UNCLEAR" in ws.cameras.convention_info.content
+        ws.banner_choice.value = "T_world_cam"  # the one click
+        assert EpisodeSidecar.load(path).extrinsics_convention == "T_world_cam"
+        assert not ws.banner.visible and ws.cameras.convention.value == "T_world_cam"
+        assert ws.studio.extrinsics_state() == ("T_world_cam", "sidecar", ws.studio.extrinsics_state().detail, False)
+    finally:
+        running.stop()
+    running = start_studio(path, port=free_port(), user="tester")  # the choice is kept with the episode
+    try:
+        assert not running.workstation.banner.visible
+        assert running.workstation.studio.current.episode.extrinsics_convention == "T_world_cam"
+    finally:
+        running.stop()

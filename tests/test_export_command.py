@@ -96,6 +96,7 @@ def test_export_uses_the_approved_parameters(sample: Path, tmp_path: Path, capsy
     with ReviewStore.open(folder) as store:
         store.set_status(tuned_name, "approved", user="ana", params_hash=tuned.hash(), params=tuned.to_dict(),
                          preset=f"{preset_name} (edited)")  # fmt: skip
+        time.sleep(0.01)  # the stored times have millisecond resolution
         store.add_tag(tuned_name, "later edit", user="bob")
         store.set_status(unknown_name, "approved", user="ana", params_hash="9722f749deadbeef")
     out = tmp_path / "out"

@@ -54,7 +54,7 @@ def build_review(gui: viser.GuiApi, ws: Workstation) -> ReviewHandles:
     notes = gui.add_text("Notes", initial_value="", multiline=True)
     save_notes = gui.add_button("Save notes")
     # the frame a flag goes on, shown and editable: a flag never lands on a frame the reviewer did not see
-    flag_frame = gui.add_number("Frame", initial_value=0, min=0, step=1)
+    flag_frame = gui.add_number("Flag on frame", initial_value=0, min=0, step=1)
     flag_label = gui.add_text("Flag label", initial_value="check")
     flag = gui.add_button("Flag this frame (F)")
     unflag = gui.add_button("Clear flag on this frame")
