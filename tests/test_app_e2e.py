@@ -24,6 +24,7 @@ from tests.browser import (
     click_button,
     free_port,
     gui_control,
+    gui_value,
     poll_until,
     require_browser,
     scene_image,
@@ -112,6 +113,28 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
             view = EpisodeSidecar.load(folder / sample.name).view("view_1")
             assert view.width == 640 and view.height > 100 and view.K[0, 0] > 0
             poll_until(lambda: "view_1" in ws.scene.frustums, timeout_s=10, what="the view's frustum")
+            # a fresh name is offered, the page's camera stepped back so the frustum does not cover the view,
+            # the frustum is labelled, and only a virtual view can be removed
+            poll_until(lambda: gui_value(page, "New view name") == "view_2", timeout_s=10, what="a fresh view name")
+            client = next(iter(ws.server.get_clients().values()))
+            poll_until(lambda: np.linalg.norm(client.camera.position - view.T_world_cam[:3, 3]) > 0.3, timeout_s=10,
+                       what="the viewport stepping back")  # fmt: skip
+            assert ws.scene.frustum_labels["view_1"].text == "view_1"
+            page.locator("button[id]").filter(has_text="Remove this virtual view").wait_for(timeout=10_000)
+            select_dropdown(page, "Camera", "RGB_Camera0")
+            page.locator("button[id]").filter(has_text="Remove this virtual view").wait_for(state="hidden")
+            # an edited camera says so, on its frustum and its view
+            moved = studio.camera("RGB_Camera0").view.T_world_cam.copy()
+            moved[:3, 3] += [0.0, 0.0, 0.01]
+            ws.set_camera_pose("RGB_Camera0", moved)
+            poll_until(lambda: ws.scene.frustum_labels["RGB_Camera0"].text == "RGB_Camera0 (edited)", timeout_s=10,
+                       what="the edited label")  # fmt: skip
+            # a camera enlarged in a floating panel, readable
+            open_tab(page, "Timeline")
+            select_dropdown(page, "Enlarge", "RGB_Camera0")
+            widest = "() => Math.max(0, ...[...document.querySelectorAll('img')].map((e) => e.clientWidth))"
+            page.wait_for_function(f"({widest})() >= 450", timeout=20_000)  # the thumbnails are ~226 px
+            screenshot_not_blank(page, shots / "enlarged.png")
     finally:
         running.stop()
     assert (shots / "workstation.png").stat().st_size > 10_000
@@ -238,3 +261,52 @@ _JS_DISTINCT_GLYPHS = """(el, text) => {
   }
   return shapes.size;
 }"""
+
+
+def _frame_input(page):
+    """The number box beside the timeline's Frame slider (where a reviewer types a frame)."""
+    return gui_control(page, "Frame").locator("xpath=ancestor::div[3]").locator("input:not([type=hidden])").first
+
+
+def test_a_reviewer_goes_through_a_folder_with_the_keyboard(sample: Path, tmp_path: Path) -> None:
+    """Type a frame, flag it (F), needs work (W), next unreviewed episode (U), approve (A): all keys, in Chromium;
+    the flag lands on the typed frame (65 + Enter once landed a flag on frame 0)."""
+    require_browser()
+    from robopaint_studio.app.server import start_studio
+    from robopaint_studio.review.store import ReviewStore
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    names = [sample.name, "episode_000001_000000_R3_S01_glove.hdf5"]
+    for name in names:
+        shutil.copy(sample, folder / name)
+    running = start_studio(folder / names[0], port=free_port(), user="keys")
+    ws = running.workstation
+    try:
+        assert ws.catalog_ready.wait(120)
+        with browser_page(running.url, screenshot_dir=tmp_path / "shots", viewport=(1600, 1000)) as page:
+            wait_for_viser_scene(page, timeout_s=120, nodes=["/episode"])
+            box = _frame_input(page)
+            box.click()
+            box.fill("65")
+            box.press("Enter")
+            poll_until(lambda: ws.studio.frame == 65, timeout_s=20, what="the typed frame on the server")
+            page.mouse.click(800, 600)  # out of the field, onto the 3D view: keys are shortcuts again
+            page.keyboard.press("f")
+            poll_until(lambda: [f.frame for f in ws.studio.review().flags] == [65], timeout_s=20, what="the flag")
+            page.keyboard.press("w")
+            poll_until(lambda: ws.studio.review().status == "needs_work", timeout_s=20, what="needs work")
+            page.keyboard.press("u")
+            poll_until(lambda: ws.studio.current.relative == names[1], timeout_s=120, what="the next episode")
+            open_tab(page, "Review")
+            page.get_by_text(names[1]).first.wait_for(timeout=30_000)  # the Review tab names it
+            page.mouse.click(800, 600)
+            page.keyboard.press("a")
+            poll_until(lambda: ws.studio.review().status == "approved", timeout_s=20, what="the approval")
+            screenshot_not_blank(page, tmp_path / "shots" / "keyboard.png")
+    finally:
+        running.stop()
+    with ReviewStore.open(folder) as store:
+        first, second = store.get(names[0]), store.get(names[1])
+    assert first.status == "needs_work" and [(f.frame, f.label) for f in first.flags] == [(65, "check")]
+    assert second.status == "approved" and second.status_by == "keys"

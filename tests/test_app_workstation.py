@@ -330,7 +330,7 @@ def test_anomalies_are_one_list_listed_marked_and_jumped_to(served) -> None:
     entry = next(e for e in ws.studio.entries if e.path == ep.relative)
     assert entry.anomalies == len(expected) == len(ep.anomalies)
     row = next(line for line in ws.episodes.table.content.splitlines() if md_text(short_name(ep.relative)) in line)
-    assert row.rstrip().endswith(f"| {len(expected)} |"), row
+    assert f" · {len(expected)} anomalies" in row, row
     assert f"**{len(expected)} anomalies**" in ws.review.anomalies.content
     assert f"[{md_text('stuck_pad')}]" in ws.review.anomalies.content
     invalid = next(a for a in expected if a.kind == "invalid_object")

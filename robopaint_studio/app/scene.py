@@ -21,7 +21,7 @@ FK pose): one message per hand per update where a node per link would cost ~150 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -205,6 +205,8 @@ class EpisodeScene:
             api.set_up_direction(self.T_world_table[:3, 2])
 
         self.frustums: dict[str, viser.CameraFrustumHandle] = {}
+        #: each frustum's name label (a child node: it follows the frustum), "(edited)" once its pose is
+        self.frustum_labels: dict[str, viser.LabelHandle] = {}
         #: names of the frustums of virtual views (added by :meth:`set_camera_poses`)
         self.virtual: set[str] = set()
         self.frustum_scale = float(frustum_scale)
@@ -219,6 +221,7 @@ class EpisodeScene:
                 thickness_units="screen",
                 color=(40, 40, 40) if cam.kind == "rgb" else (40, 90, 160),
             )
+            self._add_label(cam.name)
         self.refresh_cameras()
 
         self.hand_boxes: dict[tuple[str, str], viser.BatchedMeshHandle] = {}
@@ -265,6 +268,9 @@ class EpisodeScene:
                 f"{r}/wrist_axes/{kind}_{side}", axes_length=0.05 if kind == "glove" else 0.035, axes_radius=0.003,
                 visible=False,
             )  # fmt: skip
+            # which hand is which, at its wrist (a child node: it moves with the wrist at no cost per frame)
+            api.add_label(f"{r}/wrist_axes/{kind}_{side}/label", f"{'glove' if kind == 'glove' else 'DexH13'} {side}",
+                          font_screen_scale=0.8, anchor="top-right" if kind == "glove" else "bottom-left")  # fmt: skip
 
         #: mesh visuals per hand (vendor URDFs given by path; ours are boxes): (link mesh, handle) pairs
         self.link_meshes: dict[tuple[str, str], list[tuple[LinkMesh, viser.MeshHandle]]] = {}
@@ -342,9 +348,10 @@ class EpisodeScene:
         self.T_world_robotbase = np.asarray(T_world_robotbase, dtype=np.float64)
         self.robot_base_frame.position, self.robot_base_frame.wxyz = _pose(self.T_world_robotbase)
 
-    def set_camera_poses(self, views: Mapping[str, CameraView]) -> None:
-        """Pose the frustums from ``{camera name: CameraView}`` (edited poses included); names that are not
-        episode cameras are virtual views: their frustums are added, and removed once no longer listed."""
+    def set_camera_poses(self, views: Mapping[str, CameraView], *, edited: Collection[str] = ()) -> None:
+        """Pose the frustums from ``{camera name: CameraView}`` (edited poses included; their names in
+        ``edited`` are labelled so); names that are not episode cameras are virtual views: their frustums are
+        added, and removed once no longer listed."""
         with self._atomic():
             for name, view in views.items():
                 handle = self.frustums.get(name)
@@ -356,11 +363,21 @@ class EpisodeScene:
                     )  # fmt: skip
                     self.frustums[name] = handle
                     self.virtual.add(name)
+                    self._add_label(name)
                 handle.position, handle.wxyz = _pose(view.T_world_cam)
                 handle.visible = True
+                label = name + (" (edited)" if name in edited else "")
+                if self.frustum_labels[name].text != label:
+                    self.frustum_labels[name].text = label
             for name in [n for n in self.virtual if n not in views]:
+                self.frustum_labels.pop(name).remove()
                 self.frustums.pop(name).remove()
                 self.virtual.discard(name)
+
+    def _add_label(self, name: str) -> None:
+        self.frustum_labels[name] = self.api.add_label(
+            f"{self.root_name}/cameras/{_node_name(name)}/label", name, font_screen_scale=0.8, anchor="bottom-left"
+        )
 
     def update(
         self,

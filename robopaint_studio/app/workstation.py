@@ -39,6 +39,19 @@ from .text import md_text
 
 __all__ = ["Workstation"]
 
+NONE = "(none)"
+#: the 3D scene's colours (scene.py): what is measured (the glove) and what is computed (the DexH13)
+KEY_HTML = """<div style="font-size: 0.85em; line-height: 1.6">
+<b>In the 3D view</b> (each hand is labelled at its wrist)<br>
+<b>glove</b>: the human hand as measured: opaque boxes, gold skeleton<br>
+<b>DexH13</b>: the retargeted robot hand: see-through boxes, pink skeleton<br>
+<span style="color:#3cc86e">&#9632;</span> objects at their tracked pose;
+<span style="color:#96704b">&#9632;</span> table<br>
+<span style="color:#282828">&#9632;</span> colour camera; <span style="color:#285aa0">&#9632;</span> RGB-D camera;
+<span style="color:#e67814">&#9632;</span> virtual view (labelled; "(edited)": its pose was changed here)<br>
+taxels coloured by force; red arrows: per-pad force; white lines: glove-to-DexH13 taxel pairs
+</div>"""
+
 
 def _plan_markdown(plan: Any) -> str:
     """An export plan (``export.run.ExportPlan``) for the Episodes tab, every name from a file escaped."""
@@ -87,6 +100,8 @@ class Workstation:
         self.robot_view: RobotView | None = None
         self._opening = threading.Lock()
         self._image_handles: dict[str, viser.GuiImageHandle] = {}
+        #: cameras whose pose was edited here (their views and frustums say so)
+        self._edited: set[str] = set()
         self.renderer = LatestWorker(self._render, name="frame-render", on_error=self._report)
 
         gui = server.gui
@@ -116,6 +131,13 @@ class Workstation:
                 self.preview_image = gui.add_image(np.zeros((2, 2, 3), np.uint8), label="painted", format="jpeg")
                 self.preview_status = gui.add_markdown("The robot is painted once the arm is solved.")
             self.views_folder = gui.add_folder("Camera views")
+            with self.views_folder:
+                self.enlarge = gui.add_dropdown("Enlarge", (NONE,), initial_value=NONE)
+        with self.views_panel.add_tab("3D key"):
+            self.key = gui.add_html(KEY_HTML)
+        self.enlarge.on_update(lambda _: self.show_enlarged(self.enlarge.value))
+        #: the floating panel showing one camera large (None: none)
+        self._enlarged: tuple[str, viser.PanelHandle, viser.GuiImageHandle] | None = None
         self.preview_on.on_update(lambda _: self.renderer.submit(self.studio.frame))
         self.preview_camera.on_update(lambda _: self.renderer.submit(self.studio.frame))
         self.views_panel.dock_left()
@@ -452,13 +474,35 @@ class Workstation:
         for name in stale:
             self._image_handles.pop(name).remove()
         for name, img in images.items():
+            label = name + (" (edited)" if name in self._edited else "")
             h = self._image_handles.get(name)
             if h is None:
                 with self.views_folder:
-                    self._image_handles[name] = self.server.gui.add_image(img, label=name, format="jpeg",
+                    self._image_handles[name] = self.server.gui.add_image(img, label=label, format="jpeg",
                                                                           jpeg_quality=80)  # fmt: skip
             else:
                 h.image = img
+                if h.label != label:
+                    h.label = label
+        if self._enlarged is not None and self._enlarged[0] in images:
+            self._enlarged[2].image = images[self._enlarged[0]]
+        options = (NONE, *images)
+        if tuple(self.enlarge.options) != options:
+            self.enlarge.options = options
+
+    def show_enlarged(self, name: str) -> None:
+        """One camera view large, in a floating panel that follows the timeline (``(none)``: closed)."""
+        if self._enlarged is not None:
+            self._enlarged[1].remove()
+            self._enlarged = None
+        last = self.last_view
+        if name == NONE or last is None or name not in last.images:
+            return
+        panel = self.server.gui.add_panel()
+        with panel.add_tab(name):
+            image = self.server.gui.add_image(last.images[name], label=None, format="jpeg", jpeg_quality=85)
+        panel.float(width=720)
+        self._enlarged = (name, panel, image)
 
     # -- overlays and cameras -------------------------------------------------------------------------
     def set_layers(self, layers: OverlayLayers) -> None:
@@ -490,6 +534,7 @@ class Workstation:
         except KeyError:
             return
         fill_pose_fields(self.cameras, cam.view.T_world_cam)
+        self.cameras.remove_view.visible = cam.kind == "virtual"  # only a virtual view can be removed
         K = cam.view.K
         self.cameras.info.content = (
             f"**{cam.name}** ({cam.kind}{', edited' if cam.edited else ''}) {cam.view.width}x{cam.view.height},"
@@ -563,20 +608,33 @@ class Workstation:
         self._gizmo = gizmo
 
     def new_view_from_viewport(self, name: str, client: viser.ClientHandle | None) -> None:
-        """A virtual camera at the browser's current viewpoint (pose, vertical fov, the canvas aspect)."""
-        if client is None or not name:
+        """A virtual camera at the browser's current viewpoint (pose, vertical fov, the canvas aspect). The
+        browser's camera then steps back along its view, so the new frustum is seen rather than covering the
+        3D view, and the name field offers the next free name."""
+        if client is None or not name or self.studio.current is None:
             return
         from ..geometry import pose7_wxyz_to_matrix
 
+        if name in {c.name for c in self.studio.cameras()}:
+            self._report(ValueError(f"a camera or view named {name!r} exists already; choose another name"))
+            self.cameras.view_name.value = self._free_view_name()
+            return
         cam = client.camera
         T = pose7_wxyz_to_matrix(np.concatenate([cam.position, cam.wxyz])[None])[0]  # viser: OpenCV axes
         width = 640
         height = max(2, round(width / max(cam.aspect, 1e-3)))
         f = 0.5 * height / np.tan(0.5 * cam.fov)
         K = np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
-        self.act(lambda s: s.add_view(name, T_world_cam=T, K=K, width=width, height=height))
+        if self.act(lambda s: s.add_view(name, T_world_cam=T, K=K, width=width, height=height)) is None:
+            return
         if name in self.cameras.camera.options:
             self.cameras.camera.value = name
+        self.cameras.view_name.value = self._free_view_name()
+        client.camera.position = np.asarray(cam.position) - 0.35 * T[:3, 2]  # OpenCV axes: +z looks ahead
+
+    def _free_view_name(self) -> str:
+        taken = {c.name for c in self.studio.cameras()} if self.studio.current is not None else set()
+        return next(f"view_{k}" for k in range(1, len(taken) + 2) if f"view_{k}" not in taken)
 
     def remove_view(self, name: str) -> None:
         self.act(lambda s: s.remove_view(name))
@@ -587,7 +645,8 @@ class Workstation:
         cameras = self.studio.cameras()
         if tuple(c.name for c in cameras) != tuple(self.cameras.camera.options):
             self._fill_camera_panel()  # a view was added or removed
-        self.scene.set_camera_poses({c.name: c.view for c in cameras})
+        self.scene.set_camera_poses({c.name: c.view for c in cameras}, edited={c.name for c in cameras if c.edited})
+        self._edited = {c.name for c in cameras if c.edited}
         self.renderer.submit(self.studio.frame)
 
     # -- the robot ------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Episode browser: the folder's episodes with review status, length, task, object and anomaly count; the full
+"""Episode browser: the folder's episodes with review status, length, task, objects and anomaly count; the full
 error of an unreadable file; and the export of the approved episodes, with its plan shown before it starts."""
 
 from __future__ import annotations
@@ -45,23 +45,22 @@ def short_name(path: str) -> str:
 
 
 def episode_table(rows: list[tuple[EpisodeEntry, EpisodeReview]], *, current: str | None = None) -> str:
-    """A markdown table of ``rows`` (every cell from a file escaped), narrow enough for the control panel;
-    the open episode in bold."""
-    lines = ["| episode | review | length | task · object | anomalies |", "|---|---|---|---|---|"]
+    """``rows`` as a markdown list, two short lines per episode (name, review status, length, anomalies; then
+    task and objects), so it never needs horizontal scrolling; every text from a file escaped; the open
+    episode marked."""
+    lines = []
     for entry, review in rows:
-        name = md_text(shorten(short_name(entry.path), 34))
-        if entry.path == current:
-            name = f"**{name}**"
+        name = f"**{md_text(shorten(short_name(entry.path), 40))}**"
+        mark = " (open)" if entry.path == current else ""
         if entry.error is not None:
-            lines.append(f"| {name} | unreadable | | {md_text(shorten(entry.error, 40))} (select it to see why) | |")
+            lines.append(f"- {name}{mark} · unreadable  \n  {md_text(shorten(entry.error, 60))} (select it to see why)")
             continue
-        task = shorten(entry.task or entry.task_name or "-", 24)
-        objects = shorten(", ".join(entry.objects) or "-", 16)
-        lines.append(f"| {name} | {review.status} | {entry.duration_s:.1f} s | {md_text(task)} · {md_text(objects)}"
-                     f" | {entry.anomalies or ''} |")  # fmt: skip
-    if not rows:
-        lines.append("| (none) | | | | |")
-    return "\n".join(lines)
+        anomalies = {0: "no anomalies", 1: "1 anomaly"}.get(entry.anomalies, f"{entry.anomalies} anomalies")
+        task = md_text(shorten(entry.task or entry.task_name or "no task", 40))
+        objects = md_text(shorten(", ".join(entry.objects) or "no object", 30))
+        lines.append(f"- {name}{mark} · {review.status} · {entry.duration_s:.1f} s · {anomalies}  \n"
+                     f"  {task} · {objects}")  # fmt: skip
+    return "\n".join(lines) or "No episodes."
 
 
 def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
