@@ -13,6 +13,7 @@ import pytest
 
 from robopaint_studio.episode import catalog, open_episode
 from robopaint_studio.episode.catalog import catalog_cache_path, describe_file, resolve_inside, scan_folder
+from robopaint_studio.episode.inspect import episode_anomalies
 from tests.df2_factory import write_tiny_episode
 
 
@@ -63,7 +64,7 @@ def test_listing(folder: Path, tiny: Path) -> None:
     ]  # fmt: skip
     a = by_path["a_glove.hdf5"]
     with open_episode(tiny) as ep:
-        expected_anomalies = len(ep.anomalies)
+        expected_anomalies = len(episode_anomalies(ep))  # what inspect lists, less the video checks
         assert a.frames == ep.n_frames == 20 and a.duration_s == pytest.approx(ep.duration_s)
     assert a.ok and a.kind == "DF-2" and a.size == tiny.stat().st_size
     assert a.task == "把水倒进杯子里" and a.task_name == "倒水" and a.objects == ("bottle",)
@@ -74,7 +75,9 @@ def test_listing(folder: Path, tiny: Path) -> None:
     assert c.kind == "DF-2R" and c.params_hash == "0123abcd"
     vendor = by_path["vendor_dh13.h5"]
     assert vendor.ok and vendor.kind == "DF-2R" and vendor.hands == ("right",) and vendor.objects == ()
-    assert vendor.anomalies > a.anomalies  # the missing left hand is reported
+    with open_episode(folder / "vendor_dh13.h5", extrinsics="T_world_cam") as ep:
+        found = episode_anomalies(ep)
+    assert vendor.anomalies == len(found) and any("left" in str(x) for x in found)  # the missing left hand
     for bad, words in (
         ("corrupt.hdf5", "readable HDF5"),
         ("not_an_episode.hdf5", "/dataset/observation"),
@@ -187,5 +190,5 @@ def test_sample_entry_and_open_cost(sample: Path) -> None:
         assert entry.task == ep.instruction != "" and entry.task_name == "倒水"
         assert entry.objects == tuple(o.name for o in ep.objects) and len(entry.objects) >= 1
         assert entry.hands == ("left", "right") and entry.cameras == len(ep.layout.cameras) >= 2
-        assert entry.streams == len(ep.cameras) and entry.anomalies == len(ep.anomalies)
+        assert entry.streams == len(ep.cameras) and entry.anomalies == len(episode_anomalies(ep)) >= 2
     assert min(times) < 1.0

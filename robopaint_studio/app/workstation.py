@@ -141,6 +141,9 @@ class Workstation:
         self.preview_on.on_update(lambda _: self.renderer.submit(self.studio.frame))
         self.preview_camera.on_update(lambda _: self.renderer.submit(self.studio.frame))
         self.views_panel.dock_left()
+        # one review session per server: every tab follows the same timeline and panels (documented follow mode)
+        server.on_client_connect(lambda _: self._count_tabs())
+        server.on_client_disconnect(lambda _: self._count_tabs())
 
         guard = self._guarded
         studio.on("episode", guard(self._on_episode))
@@ -350,6 +353,13 @@ class Workstation:
             self._refresh_review()
         self._on_cameras()
         self.renderer.submit(0)
+
+    def _count_tabs(self) -> None:
+        n = len(self.server.get_clients())
+        self.timeline.shared.content = (
+            f"{n} browser tabs are open on this studio: they share one timeline and review session (each"
+            " keeps its own 3D viewpoint)." if n > 1 else ""
+        )
 
     def _aim_viewports(self, T_world_table: np.ndarray) -> None:
         """Look at the table from above one of its corners (new and connected clients)."""

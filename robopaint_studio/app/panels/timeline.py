@@ -30,6 +30,7 @@ class TimelineHandles:
     previous_mark: viser.GuiButtonHandle
     next_mark: viser.GuiButtonHandle
     marks: viser.GuiMarkdownHandle
+    shared: viser.GuiMarkdownHandle
 
 
 class Player:
@@ -88,7 +89,9 @@ def build_timeline(gui: viser.GuiApi, ws: Workstation) -> TimelineHandles:
     previous_mark = gui.add_button("Previous mark")
     next_mark = gui.add_button("Next mark")
     marks = gui.add_markdown("")
-    h = TimelineHandles(frame, time_label, play, speed, back, forward, next_flag, previous_mark, next_mark, marks)
+    shared = gui.add_markdown("")
+    h = TimelineHandles(frame, time_label, play, speed, back, forward, next_flag, previous_mark, next_mark, marks,
+                        shared)  # fmt: skip
 
     frame.on_update(lambda _: ws.set_frame(int(frame.value), from_slider=True))
     play.on_click(lambda _: ws.toggle_play())
