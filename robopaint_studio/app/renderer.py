@@ -41,6 +41,11 @@ class LatestWorker:
             self._submitted_at = time.perf_counter()
             self._cond.notify_all()
 
+    @property
+    def has_pending(self) -> bool:
+        """A newer request waits: work for the current one that the user would not see can be skipped."""
+        return self._has_pending
+
     def flush(self, timeout: float | None = 10.0) -> bool:
         """Wait until nothing is pending or running; False on timeout."""
         deadline = None if timeout is None else time.monotonic() + timeout

@@ -70,6 +70,8 @@ def _plan_markdown(plan: Any) -> str:
 
 #: plots are redrawn at most this often while scrubbing or playing (seconds)
 PLOT_PERIOD_S = 0.25
+#: the episode is re-solved once parameter edits have paused this long (seconds)
+SOLVE_DELAY_S = 0.4
 
 
 class Workstation:
@@ -91,6 +93,7 @@ class Workstation:
         self.last_export: Any = None
         self.last_plan: Any = None
         self._editing_fields = False
+        self._solve_timer: threading.Timer | None = None
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
         self._base_gizmo: viser.TransformControlsHandle | None = None
@@ -107,6 +110,8 @@ class Workstation:
         gui = server.gui
         gui.configure_theme(control_width="large", show_share_button=False)
         server.scene.configure_environment_map(hdri=None)  # software WebGL: no environment-map compile
+        # no shadow-map pass: with software WebGL (SwiftShader) it was a large share of each 3D frame
+        server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         # warnings about the open episode a reviewer must not miss (an unclear camera convention), on top
         self.banner = gui.add_markdown("", visible=False)
         self.banner_choice = gui.add_button_group("Its extrinsics are", ("T_world_cam", "T_cam_world"), visible=False)
@@ -442,16 +447,20 @@ class Workstation:
         view = self.studio.frame_view(frame)
         ep = self.studio.current
         playback, robot_view = self.studio.robot, self.robot_view
+        # scrubbing: a newer frame waits, so the frustum textures and the painted preview (seen only once the
+        # timeline rests) are left for it; the hands, images and label of this one are shown at once
+        settled = not self.renderer.has_pending
         with self.server.atomic():
             self._show_images(view.images)
-            self.scene.update(view.geometry, camera_images=view.images)
+            self.scene.update(view.geometry, camera_images=view.images if settled else None)
             if playback is not None and robot_view is not None and robot_view.scene is playback.scene:
                 playback.set_frame(frame)
                 robot_view.update()
             t = (ep.episode.timestamps_us[frame] - ep.episode.timestamps_us[0]) * 1e-6
             self.timeline.time_label.content = f"t = {t:.2f} s / {ep.episode.duration_s:.2f} s, frame {frame}"
         self.last_view = view
-        self._paint(frame)
+        if not self.renderer.has_pending:
+            self._paint(frame)
         now = time.perf_counter()
         if now - self._plot_at > PLOT_PERIOD_S:
             self._plot_at = now
@@ -760,8 +769,15 @@ class Workstation:
                 geometry = frame_geometry(ep.episode, self.studio.frame, models=ep.models, solution=solution)
             self.scene.update(geometry, robot_only=True)
         self.edit_latency = time.perf_counter() - t0
-        self.studio.start_episode_solve()  # after the hand is shown: its worker competes for the interpreter
         self.renderer.submit(self.studio.frame)
+        # the whole-episode re-solve waits until the edits pause: while a slider is dragged, its worker (and
+        # the arm IK after it) would take the CPU from the browser drawing the new hand
+        if self._solve_timer is not None:
+            self._solve_timer.cancel()
+        self._solve_timer = threading.Timer(SOLVE_DELAY_S, self._guarded(lambda _: self.studio.start_episode_solve()),
+                                            args=(None,))  # fmt: skip
+        self._solve_timer.daemon = True
+        self._solve_timer.start()
 
     def load_preset(self, name: str) -> None:
         from ..retarget.presets import load_preset
@@ -846,6 +862,8 @@ class Workstation:
             client.add_notification("Error", text, color="red", auto_close_seconds=10.0)
 
     def close(self) -> None:
+        if self._solve_timer is not None:
+            self._solve_timer.cancel()
         self.player.stop()
         self.renderer.stop()
         self.studio.close()
