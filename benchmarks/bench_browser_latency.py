@@ -1,28 +1,40 @@
 """Workstation responsiveness measured in the browser (issue 10 item 10), on the bundled sample.
 
     python benchmarks/bench_browser_latency.py [EPISODE] [--edits 8] [--steps 10] [--slider "λ_pos"]
-                                               [--no-trace] [--out DIR]
+        [--no-trace] [--no-tabs] [--dpr 0.5] [--experiment no-shadows ...] [--render-probe] [--out DIR]
 
-Starts the workstation as deployed (``robopaint-studio serve`` in a new process; with tracing, the same CLI
-entry point run by this file with wrappers around the server's methods installed first), opens it in headless
-Chromium with SwiftShader WebGL through the test harness (``tests/browser.py``) and measures with timestamps
-taken in the page (``performance.timeOrigin + performance.now()``, epoch milliseconds, the same clock as the
-server's ``time.time()``):
+Starts the workstation as deployed (``robopaint-studio serve`` in a new process, from the tree this file is in;
+with tracing, the same CLI entry point run by this file with wrappers around the server's methods installed
+first), opens it in headless Chromium with SwiftShader WebGL through the test harness (``tests/browser.py``,
+1600x1000 window) and measures with timestamps taken in the page (``performance.timeOrigin +
+performance.now()``, epoch milliseconds: the same clock as the server's ``time.time()``):
 
-(a) edit to visible: from the pointerdown on a Tuning slider's track to the end of the first animation frame
-    that rendered the DexH13 hand's nodes changed (an in-page ``requestAnimationFrame`` wrapper compares a
-    signature of the nodes' three.js objects -- poses, instance matrices, geometry -- whenever
+(a) edit to visible: from the click on a Tuning slider's track (a new value each time) to the end of the first
+    animation frame that rendered the DexH13 hand's nodes changed (an in-page ``requestAnimationFrame`` wrapper
+    compares a signature of the nodes' three.js objects -- poses, instance matrices, geometry -- whenever
     ``__viserTestpoints.rendererInfo.render.frame`` advanced) (budget <= 0.5 s);
-(b) drag: the timeline "Frame" slider moved ``--steps`` steps with ArrowRight, one every ``--interval`` s, and
-    per step the time until the page shows that frame: the time label's "frame N" in the DOM, the camera
-    ``<img>`` sources replaced, and the glove's nodes rendered moved (budget <= 0.3 s per step);
+(b) drag: the timeline "Frame" slider moved ``--steps`` steps with ArrowRight keydowns, one every ``--interval``
+    s, dispatched in the page at the user's moments (not waiting for the page), and per step the time until the
+    page shows that frame: the time label's "frame N" in the DOM, the camera ``<img>`` sources replaced and the
+    glove's nodes rendered moved (budget <= 0.3 s per step);
 (c) two tabs: whether a frame step in one tab moves the other tab's frame.
 
-Also the breakdown (server side from the trace of wrapped Workstation / Studio / EpisodeScene methods, viser's
-incoming-message handling and websocket sends, per-thread CPU and the event loop's lag; browser side from the
-worker's message batches (types, bytes), the rendered frames and long tasks). ``--no-trace`` runs the real
-``python -m robopaint_studio.cli serve`` without any wrapper (browser figures only). Writes ``trace.jsonl``
-(server), ``page_*.json`` (browser) and screenshots under ``--out`` (default: a new temp folder).
+Also the breakdown: server side from the trace (wrapped Workstation / Studio / EpisodeScene methods, the episode
+solve, image encoding, viser's incoming messages and websocket sends, per-thread CPU, the event loop's lag);
+browser side from the websocket worker's decoded batches (message kinds, bytes), the rendered frames (their
+animation-frame callback times), animation frames asked for and not given, long tasks, and the CPU time of each
+Chromium process (SwiftShader runs WebGL and the page's compositing in the GPU process). ``--no-trace`` runs the
+real ``python -m robopaint_studio.cli serve`` without any wrapper (browser figures only).
+
+What a fix would gain, without changing the project: ``--dpr 0.5`` opens the page with viser's ``?fixedDpr=0.5``
+(the 3D view at half resolution); ``--experiment`` applies a benchmark-only change to the served workstation
+(``no-shadows``, ``no-frustum-images``, ``no-gui-images``); ``--render-probe`` only measures the software-WebGL
+cost per 3D frame (viser's default lights casting shadows or not, frustum images, an empty scene; full and half
+resolution). Writes ``trace.jsonl`` (server), ``page_main.json`` (browser), ``results.json`` and screenshots
+under ``--out`` (default: a new temp folder).
+
+The machine matters: on a small one the browser's GPU process, the server and anything else running share the
+cores, so compare runs made side by side, and read the CPU lines (they say what the other processes took).
 """
 
 from __future__ import annotations
