@@ -282,6 +282,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     except (PermissionError, FileNotFoundError, NotADirectoryError) as exc:
         raise UsageError(str(exc)) from None
     print(f"robopaint studio: {running.url}  (ready in {running.seconds:.1f} s; Ctrl+C stops)", flush=True)
+    # a browser without a GPU draws the 3D view in software; at half resolution each frame costs half
+    print(f"  (a browser without a GPU: {running.url}/?fixedDpr=0.5 draws the 3D view faster)", flush=True)
     try:
         while True:
             time.sleep(3600)

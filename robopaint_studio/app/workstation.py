@@ -70,7 +70,7 @@ def _plan_markdown(plan: Any) -> str:
 
 #: plots are redrawn at most this often while scrubbing or playing (seconds)
 PLOT_PERIOD_S = 0.25
-#: the episode is re-solved once parameter edits have paused this long (seconds)
+#: the camera images are redrawn and the episode re-solved once parameter edits have paused this long (s)
 SOLVE_DELAY_S = 0.4
 
 
@@ -438,7 +438,10 @@ class Workstation:
         self.player.speed = speed
 
     def flush(self, timeout: float = 30.0) -> bool:
-        """Wait until the requested frame is rendered (tests, benchmarks)."""
+        """Wait until the requested frame is rendered, a pending post-edit refresh included (tests, benchmarks)."""
+        timer = self._solve_timer
+        if timer is not None and timer.is_alive():
+            timer.join(timeout)
         return self.renderer.flush(timeout)
 
     def _render(self, frame: int) -> None:
@@ -769,15 +772,18 @@ class Workstation:
                 geometry = frame_geometry(ep.episode, self.studio.frame, models=ep.models, solution=solution)
             self.scene.update(geometry, robot_only=True)
         self.edit_latency = time.perf_counter() - t0
-        self.renderer.submit(self.studio.frame)
-        # the whole-episode re-solve waits until the edits pause: while a slider is dragged, its worker (and
-        # the arm IK after it) would take the CPU from the browser drawing the new hand
+        # the camera images (their DexH13 overlay) and the whole-episode re-solve wait until the edits pause:
+        # sent at once, they and the solver's worker (and the arm IK after it) took the CPU and the browser's
+        # next 3D frames from the new hand, which is what the person tuning looks at
         if self._solve_timer is not None:
             self._solve_timer.cancel()
-        self._solve_timer = threading.Timer(SOLVE_DELAY_S, self._guarded(lambda _: self.studio.start_episode_solve()),
-                                            args=(None,))  # fmt: skip
+        self._solve_timer = threading.Timer(SOLVE_DELAY_S, self._guarded(self._after_edits), args=(None,))
         self._solve_timer.daemon = True
         self._solve_timer.start()
+
+    def _after_edits(self, _: Any) -> None:
+        self.renderer.submit(self.studio.frame)
+        self.studio.start_episode_solve()
 
     def load_preset(self, name: str) -> None:
         from ..retarget.presets import load_preset
