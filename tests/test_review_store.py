@@ -38,6 +38,20 @@ def _child(code: str, *args: str) -> subprocess.Popen[str]:
     )
 
 
+def _start_together(children: list[subprocess.Popen[str]]) -> list[str]:
+    """Tell waiting children to go (a line on stdin), then their output once each has exited 0."""
+    for child in children:
+        assert child.stdin is not None
+        child.stdin.write("go\n")
+        child.stdin.flush()
+    outs = []
+    for child in children:
+        out, err = child.communicate(timeout=120)
+        assert child.returncode == 0, err
+        outs.append(out)
+    return outs
+
+
 def test_state_history_and_revisions(tmp_path: Path) -> None:
     with ReviewStore.open(tmp_path) as store:
         assert store.path == store_path(tmp_path) and store.path.is_file()
@@ -226,13 +240,7 @@ def test_two_processes_write_at_once(tmp_path: Path) -> None:
     children = [_child(WRITER, str(tmp_path), who, str(n)) for who in ("a", "b")]
     for child in children:
         assert child.stdout is not None and child.stdout.readline().strip() == "ready"
-    for child in children:
-        assert child.stdin is not None
-        child.stdin.write("go\n")
-        child.stdin.flush()
-    for child in children:
-        out, err = child.communicate(timeout=120)
-        assert child.returncode == 0, err
+    for out in _start_together(children):
         assert out.strip() == "done"
     with ReviewStore.open(tmp_path) as store:
         shared = store.get("shared.hdf5")
@@ -415,10 +423,4 @@ def test_two_processes_create_new_stores_at_once(tmp_path: Path) -> None:
     for i in range(n):
         (tmp_path / str(i)).mkdir()
     children = [_child(OPENER, str(tmp_path), str(n)) for _ in range(2)]
-    for child in children:
-        assert child.stdin is not None
-        child.stdin.write("go\n")
-        child.stdin.flush()
-    for child in children:
-        out, err = child.communicate(timeout=120)
-        assert child.returncode == 0 and out.strip() == "ok", err
+    assert [out.strip() for out in _start_together(children)] == ["ok", "ok"]
