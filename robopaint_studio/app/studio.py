@@ -549,6 +549,8 @@ class Studio:
     def set_arm(self, arm: str) -> RobotPlayback | None:
         with self._lock:
             self.arm = arm
+            if self.current is not None:
+                self.current.default_base = None  # chosen for the arm's reach: choose again for this one
         return self.solve_robot()
 
     # -- exports --------------------------------------------------------------------------------------
