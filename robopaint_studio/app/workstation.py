@@ -444,7 +444,12 @@ class Workstation:
             timer.join(timeout)
         return self.renderer.flush(timeout)
 
-    def _render(self, frame: int) -> None:
+    def _render(self, frame: int | None) -> None:
+        if frame is None:  # shutting down
+            if self._painter is not None:
+                self._painter.close()
+                self._painter = None
+            return
         if self.studio.current is None or self.scene is None:
             return
         view = self.studio.frame_view(frame)
@@ -871,5 +876,7 @@ class Workstation:
         if self._solve_timer is not None:
             self._solve_timer.cancel()
         self.player.stop()
+        self.renderer.submit(None)  # the painter's GL contexts are closed on the thread that made them
+        self.renderer.flush(10.0)
         self.renderer.stop()
         self.studio.close()
