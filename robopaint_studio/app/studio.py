@@ -238,13 +238,14 @@ class Studio:
         preset = preset_for_object(objects)
         loaded = LoadedEpisode(rel, path, episode, session, models, sidecar, objects, preset, time.perf_counter() - t0,
                                anomalies=tuple(episode_anomalies(episode)))  # fmt: skip
-        params, label = self._decided_params(rel, preset)
+        preset_params = load_preset(preset)
+        params, label = self._decided_params(rel, preset, preset_params)
         with self._lock:
             previous, self.current = self.current, loaded
             self._cancel_job()
             self.frame = 0
             self.params = params
-            self.preset, self._preset_hash = label, load_preset(preset).hash()
+            self.preset, self._preset_hash = label, preset_params.hash()
             self.series = None
             self.robot = None
             self.occlusion = None
@@ -256,7 +257,9 @@ class Studio:
         self.start_episode_solve()
         return loaded
 
-    def _decided_params(self, relative: str, preset: str) -> tuple[RetargetParams, str]:
+    def _decided_params(
+        self, relative: str, preset: str, preset_params: RetargetParams
+    ) -> tuple[RetargetParams, str]:
         """The parameters an episode opens with: those its last decision was made under, when the store holds
         them (so a reviewer sees, and an export writes, what was approved), else its object's preset."""
         review = self.store.get(relative)
@@ -265,7 +268,7 @@ class Studio:
                 return RetargetParams.from_dict(review.status_params), review.status_preset or preset
             except (TypeError, ValueError):
                 pass  # from an older or newer parameter set: the preset, and the decision shows its hash
-        return load_preset(preset), preset
+        return preset_params, preset
 
     def preset_label(self) -> str:
         """The current parameters' preset name, "<name> (edited)" once they differ from it."""
