@@ -34,6 +34,7 @@ from ..overlay.compose import (
     render_camera_thumbnail,
 )
 from ..overlay.frame_geometry import FrameGeometry, OverlayModels, frame_geometry
+from ..render.arm_ik import ArmIKCancelled
 from ..render.base_choice import choose_robot_base
 from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
 from ..render.placement import estimate_table_pose
@@ -378,14 +379,20 @@ class Studio:
         t1 = time.perf_counter()
         geometry = frame_geometry(ep.episode, i, models=ep.models, solution=solution)
         t2 = time.perf_counter()
+        images = self.camera_images(i, geometry, cameras=cameras)
+        t3 = time.perf_counter()
+        return FrameView(i, geometry, solution, images, {"solve": t1 - t0, "geometry": t2 - t1, "images": t3 - t2})
+
+    def camera_images(
+        self, frame: int, geometry: FrameGeometry | None, *, cameras: list[str] | None = None
+    ) -> dict[str, np.ndarray]:
+        """``{name: image}`` of ``cameras`` (default: those shown) at ``frame`` with the overlays of ``geometry``."""
         names = self.cameras_shown if cameras is None else cameras
         infos = {c.name: c for c in self.cameras()}
         shown = [infos[name] for name in names if name in infos]
         # one thread per camera: JPEG / video decoding and OpenCV drawing release the interpreter
-        futures = [self._pool.submit(self.camera_image, cam, i, geometry) for cam in shown]
-        images = {cam.name: f.result() for cam, f in zip(shown, futures, strict=True)}
-        t3 = time.perf_counter()
-        return FrameView(i, geometry, solution, images, {"solve": t1 - t0, "geometry": t2 - t1, "images": t3 - t2})
+        futures = [self._pool.submit(self.camera_image, cam, frame, geometry) for cam in shown]
+        return {cam.name: f.result() for cam, f in zip(shown, futures, strict=True)}
 
     def camera_image(self, camera: CameraInfo, frame: int, geometry: FrameGeometry | None) -> np.ndarray:
         """One camera's picture at ``frame`` with the overlays (a virtual view: overlays on a dark canvas)."""
@@ -414,6 +421,9 @@ class Studio:
             self.params = params
             if preset is not None:
                 self.preset, self._preset_hash = preset, params.hash()
+            # the running episode solve (and the arm IK after it) is for parameters no longer shown: stopped
+            # now, it does not take the CPU from this frame's solve and the browser drawing it
+            self._cancel_job()
         sol = self.solution_at(self.frame)
         if solve_episode:
             self.start_episode_solve()
@@ -439,7 +449,7 @@ class Studio:
                     if self.current is ep and self.params == params:
                         self.series = series
                 self._emit("series", series)
-                self.solve_robot(handle.result)
+                self.solve_robot(handle.result, should_stop=lambda: handle.cancel_requested)
 
         with self._lock:
             self._cancel_job()
@@ -507,16 +517,24 @@ class Studio:
             self._robot_scenes = {key: scene}  # one at a time: a model holds its meshes
         return scene
 
-    def solve_robot(self, solution: dict[str, Any] | None = None) -> RobotPlayback | None:
+    def solve_robot(
+        self, solution: dict[str, Any] | None = None, *, should_stop: Callable[[], bool] | None = None
+    ) -> RobotPlayback | None:
         """Arm IK over the episode for the complete solution of the current parameters (default: the cached
-        one); emits ``robot``. None when the episode is not solved yet."""
+        one); emits ``robot``. None when the episode is not solved yet, or ``should_stop`` said so (new
+        parameters came)."""
         ep = self._require()
         solution = solution if solution is not None else ep.session.cached(self.params)
         side = self.robot_side()
         if not solution or side not in solution:
             return None
         scene = self.robot_scene(self.T_world_robotbase(solution[side]))
-        playback = RobotPlayback.solve(scene, ep.episode, solution[side])
+        try:
+            playback = RobotPlayback.solve(scene, ep.episode, solution[side], should_stop=should_stop)
+        except ArmIKCancelled:
+            return None
+        if should_stop is not None and should_stop():
+            return None
         with self._lock:
             if self.current is not ep:
                 return None

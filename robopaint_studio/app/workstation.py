@@ -15,6 +15,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +73,8 @@ def _plan_markdown(plan: Any) -> str:
 PLOT_PERIOD_S = 0.25
 #: the camera images are redrawn and the episode re-solved once parameter edits have paused this long (s)
 SOLVE_DELAY_S = 0.4
+#: the episode solve's progress bar moves at most this often (seconds)
+PROGRESS_PERIOD_S = 0.5
 
 
 class Workstation:
@@ -94,6 +97,7 @@ class Workstation:
         self.last_plan: Any = None
         self._editing_fields = False
         self._solve_timer: threading.Timer | None = None
+        self._progress_at = 0.0
         self._plot_at = 0.0
         self._gizmo: viser.TransformControlsHandle | None = None
         self._base_gizmo: viser.TransformControlsHandle | None = None
@@ -452,23 +456,34 @@ class Workstation:
             return
         if self.studio.current is None or self.scene is None:
             return
-        view = self.studio.frame_view(frame)
+        # the 3D scene and the time label first (cheap), the camera images after (decoding and drawing them
+        # takes longer): while scrubbing, a newer frame that waits by then gets the images instead
+        view = self.studio.frame_view(frame, cameras=[])
         ep = self.studio.current
         playback, robot_view = self.studio.robot, self.robot_view
-        # scrubbing: a newer frame waits, so the frustum textures and the painted preview (seen only once the
-        # timeline rests) are left for it; the hands, images and label of this one are shown at once
-        settled = not self.renderer.has_pending
         with self.server.atomic():
-            self._show_images(view.images)
-            self.scene.update(view.geometry, camera_images=view.images if settled else None)
+            self.scene.update(view.geometry)
             if playback is not None and robot_view is not None and robot_view.scene is playback.scene:
                 playback.set_frame(frame)
                 robot_view.update()
             t = (ep.episode.timestamps_us[frame] - ep.episode.timestamps_us[0]) * 1e-6
             self.timeline.time_label.content = f"t = {t:.2f} s / {ep.episode.duration_s:.2f} s, frame {frame}"
+        if self.renderer.has_pending:
+            self.last_view = view
+            return
+        images = self.studio.camera_images(frame, view.geometry)
+        view = replace(view, images=images)
+        # scrubbing: a newer frame waits, so the frustum textures, the painted preview and the plots' marker
+        # (seen once the timeline rests) are left for it
+        settled = not self.renderer.has_pending
+        with self.server.atomic():
+            self._show_images(images)
+            if settled and self.scene.layers.camera_images:
+                self.scene.set_camera_images(images)
         self.last_view = view
-        if not self.renderer.has_pending:
-            self._paint(frame)
+        if not settled:
+            return
+        self._paint(frame)
         now = time.perf_counter()
         if now - self._plot_at > PLOT_PERIOD_S:
             self._plot_at = now
@@ -812,6 +827,11 @@ class Workstation:
 
     def _on_progress(self, progress: tuple[int, int]) -> None:
         done, total = progress
+        now = time.perf_counter()
+        # every change of the page costs a repaint; with software WebGL ten a second took the CPU the 3D view needs
+        if done < total and now - self._progress_at < PROGRESS_PERIOD_S:
+            return
+        self._progress_at = now
         self.tuning.progress.value = 100.0 * done / max(total, 1)
 
     def _on_solved(self, handle: Any) -> None:

@@ -14,6 +14,7 @@ has no velocity limit and more steps, to converge from the start posture.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mink
@@ -141,12 +142,21 @@ def _best_of(ik: ArmIK, T: NDArray, starts: list[NDArray], params: ArmIKParams) 
     return best
 
 
+class ArmIKCancelled(Exception):
+    """``should_stop`` answered True: the trajectory was left unfinished (its parameters are stale)."""
+
+
 def solve_arm_ik(
-    scene: RobotScene, T_world_wrist: NDArray, *, q0: NDArray | None = None, params: ArmIKParams = ArmIKParams()
+    scene: RobotScene,
+    T_world_wrist: NDArray,
+    *,
+    q0: NDArray | None = None,
+    params: ArmIKParams = ArmIKParams(),
+    should_stop: Callable[[], bool] | None = None,
 ) -> ArmTrajectory:
     """A trajectory: ``T_world_wrist`` (n, 4, 4) DF-2 world -> :class:`ArmTrajectory`. Frame 0 starts from ``q0``
     (default ``scene.home()``); frame t warm-starts from frame t-1. Non-finite targets keep the previous q and
-    are unreachable."""
+    are unreachable. ``should_stop`` is asked every few frames; True raises :class:`ArmIKCancelled`."""
     T_all = np.asarray(T_world_wrist, dtype=np.float64).reshape(-1, 4, 4)
     n = len(T_all)
     ik = ArmIK(scene, params)
@@ -156,6 +166,8 @@ def solve_arm_ik(
     q_prev = home if q0 is None else np.asarray(q0, dtype=np.float64)
     first, lost = True, False
     for t in range(n):
+        if should_stop is not None and t % 8 == 0 and should_stop():
+            raise ArmIKCancelled(f"arm IK stopped at frame {t} of {n}")
         if not np.isfinite(T_all[t]).all():
             q[t] = q_prev
             continue

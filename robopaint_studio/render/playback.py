@@ -12,6 +12,7 @@ Frames: everything in the DF-2 world (the robot scene's MuJoCo world is the DF-2
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -81,6 +82,7 @@ class RobotPlayback:
         *,
         params: ArmIKParams | None = None,
         colour_objects: bool = True,
+        should_stop: Callable[[], bool] | None = None,
     ) -> RobotPlayback:
         """Arm IK over every frame of ``hand_solution`` (an ``EpisodeSolution``: ``q`` (n, 16) and robot
         ``T_world_wrist`` (n, 4, 4)); object poses read once (n x 4 x 4 per track).
@@ -88,10 +90,11 @@ class RobotPlayback:
         ``colour_objects``: give the scene's objects whose mesh has no colour of its own the colour the
         episode's cameras see (:func:`~.appearance.object_colours_from_cameras`, cached per episode and
         object), so that every painter of this scene (workstation preview, ``render``, the export) paints
-        them as they look. It changes ``scene.model``; a later recolour (``set_geom_appearance``) wins."""
+        them as they look. It changes ``scene.model``; a later recolour (``set_geom_appearance``) wins.
+        ``should_stop``: see :func:`~.arm_ik.solve_arm_ik` (raises :class:`~.arm_ik.ArmIKCancelled`)."""
         q_hand = np.asarray(hand_solution.q, dtype=np.float64)
         T = np.asarray(hand_solution.T_world_wrist, dtype=np.float64)
-        arm = solve_arm_ik(scene, T, params=params or ArmIKParams())
+        arm = solve_arm_ik(scene, T, params=params or ArmIKParams(), should_stop=should_stop)
         poses, valid = {}, {}
         for obj in episode.objects:
             if obj.name in scene.object_names:
