@@ -1,7 +1,7 @@
 """``robopaint-studio``: the command line.
 
     robopaint-studio                      serve the bundled sample episode in the browser
-    robopaint-studio serve [EPISODE | FOLDER] [--host 127.0.0.1] [--port 8080] [--allow-remote]
+    robopaint-studio serve [EPISODE | FOLDER] [--host 127.0.0.1] [--port 8080] [--allow-remote] [--allow-origin URL]
                                           the review workstation (viser) on a folder of episodes
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
@@ -278,8 +278,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     path = args.path if args.path is not None else bundled_sample_path()
     try:
         running = start_studio(path, host=args.host, port=args.port, allow_remote=args.allow_remote,
-                               user=args.user, hand_urdf=args.hand_urdf, glove_urdf=args.glove_urdf)  # fmt: skip
-    except (PermissionError, FileNotFoundError, NotADirectoryError) as exc:
+                               allow_origins=args.allow_origin, user=args.user, hand_urdf=args.hand_urdf,
+                               glove_urdf=args.glove_urdf)  # fmt: skip
+    except (PermissionError, FileNotFoundError, NotADirectoryError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     print(f"robopaint studio: {running.url}  (ready in {running.seconds:.1f} s; Ctrl+C stops)", flush=True)
     # a browser without a GPU draws the 3D view in software; at half resolution each frame costs half
@@ -294,6 +295,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 def _cmd_default(args: argparse.Namespace) -> int:
     args.path, args.host, args.port, args.allow_remote, args.user = None, "127.0.0.1", 8080, False, None
     args.hand_urdf = args.glove_urdf = None
+    args.allow_origin = []
     return _cmd_serve(args)
 
 
@@ -326,6 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default="127.0.0.1", help="interface to listen on (default: loopback only)")
     p.add_argument("--port", type=int, default=8080, help="port (the next free one if taken)")
     p.add_argument("--allow-remote", action="store_true", help="allow a --host other than loopback")
+    p.add_argument("--allow-origin", action="append", default=[], metavar="ORIGIN",
+                   help="also let pages from ORIGIN (scheme://host[:port], e.g. a reverse proxy's address) connect;"
+                        " by default only the served address may (repeatable)")
     p.add_argument("--user", default=None, help="reviewer name recorded with every review (default: login name)")
     p.add_argument("--hand-urdf", type=Path, action="append", default=None, help="another DexH13 URDF")
     p.add_argument("--glove-urdf", type=Path, action="append", default=None, help="another glove URDF")

@@ -167,13 +167,15 @@ def browser_page(
     viewport: tuple[int, int] = (1280, 800),
     timeout_s: float = 60.0,
     user_data_dir: Path | None = None,
+    extra_args: Sequence[str] = (),
 ) -> Iterator[Page]:
     """Open url in a fresh headless Chromium and yield its page; always close the browser, even on failure.
 
     screenshot_dir receives console.txt (the page's console and errors) and, when the block raises, failure.png:
     what a failed CI run needs to be understood. The profile is a new temp dir, removed after, unless user_data_dir
     names one (new or empty; kept), e.g. to find this browser's processes with `chromium_pids`. Raises if Chromium
-    processes outlive the close (after killing them).
+    processes outlive the close (after killing them). ``extra_args``: more Chromium switches (e.g.
+    ``--host-resolver-rules=MAP evil.example 127.0.0.1`` for a page on another origin).
     """
     chromium = require_browser()
     from playwright.sync_api import sync_playwright
@@ -195,7 +197,7 @@ def browser_page(
                 str(user_data_dir),
                 executable_path=chromium,
                 headless=True,
-                args=list(CHROMIUM_ARGS),
+                args=[*CHROMIUM_ARGS, *extra_args],
                 viewport={"width": viewport[0], "height": viewport[1]},
                 # Debian's Chromium keeps its crash-report database under $XDG_CONFIG_HOME, not the profile: pointing
                 # that into the temp dir keeps ~/.config untouched and names the dir on every process it starts.

@@ -1,7 +1,8 @@
 """Starting the workstation: ``robopaint-studio serve [EPISODE | FOLDER]``.
 
 Binds to loopback unless told otherwise (viser alone would listen on every interface); only files under the
-served folder can be opened from the browser (an episode path serves its folder and opens it).
+served folder can be opened from the browser (an episode path serves its folder and opens it); only pages of
+the served address (and ``allow_origins``) may open its websocket (:mod:`.origin`).
 """
 
 from __future__ import annotations
@@ -10,9 +11,13 @@ import getpass
 import ipaddress
 import socket
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from .origin import allow_origins as _allow_origins
+from .origin import normalise_origin, served_origins, serving_with_origins
 
 __all__ = ["RunningStudio", "is_loopback", "start_studio"]
 
@@ -39,6 +44,8 @@ class RunningStudio:
     workstation: Any
     url: str
     seconds: float
+    #: the ``Origin`` values whose pages may connect (``None``: clients that send none)
+    origins: list[str | None]
 
     def stop(self) -> None:
         self.workstation.close()
@@ -51,6 +58,7 @@ def start_studio(
     host: str = "127.0.0.1",
     port: int = 8080,
     allow_remote: bool = False,
+    allow_origins: Sequence[str] = (),
     user: str | None = None,
     hand_urdf: Any = None,
     glove_urdf: Any = None,
@@ -58,13 +66,15 @@ def start_studio(
     timeout_s: float = 120.0,
 ) -> RunningStudio:
     """Serve ``path`` (an episode file: its folder, with it open; or a folder). ``allow_remote`` is required
-    for a non-loopback ``host``. ``wait_ready``: return once the initial episode is open and its first frame
-    rendered (else at once)."""
+    for a non-loopback ``host``. ``allow_origins``: origins (``scheme://host[:port]``) of other pages that may
+    connect besides the served address, e.g. a reverse proxy's. ``wait_ready``: return once the initial
+    episode is open and its first frame rendered (else at once)."""
     if not is_loopback(host) and not allow_remote:
         raise PermissionError(
             f"refusing to listen on {host}: the workstation serves your data to anyone who can reach it;"
             " pass --allow-remote to do it anyway"
         )
+    extra = [normalise_origin(o) for o in allow_origins]  # a bad one is refused before anything starts
     t0 = time.perf_counter()
     path = Path(path).expanduser().resolve()
     if path.is_dir():
@@ -80,7 +90,11 @@ def start_studio(
     from .workstation import Workstation
 
     studio = Studio(folder, user=user or getpass.getuser(), hand_urdf=hand_urdf, glove_urdf=glove_urdf)
-    server = viser.ViserServer(host=host, port=port, label="robopaint studio", verbose=False)
+    origins: list[str | None] = []
+    with serving_with_origins(origins):
+        server = viser.ViserServer(host=host, port=port, label="robopaint studio", verbose=False)
+    origins += served_origins(host, server.get_port())
+    _allow_origins(origins, extra)
     try:
         ws = Workstation(server, studio, initial=None)
         if initial is not None:
@@ -93,4 +107,4 @@ def start_studio(
         studio.close()
         raise
     url = f"http://{'localhost' if is_loopback(host) else host}:{server.get_port()}"
-    return RunningStudio(server, ws, url, time.perf_counter() - t0)
+    return RunningStudio(server, ws, url, time.perf_counter() - t0, origins)

@@ -39,7 +39,7 @@ from ..render.base_choice import choose_robot_base
 from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
 from ..render.placement import estimate_table_pose
 from ..render.playback import RobotPlayback, build_robot_scene
-from ..render.robot import RobotScene
+from ..render.robot import ARMS, RobotScene
 from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.jobs import RetargetSession, SolveHandle
 from ..retarget.params import RetargetParams
@@ -568,6 +568,10 @@ class Studio:
         return self.solve_robot()
 
     def set_arm(self, arm: str) -> RobotPlayback | None:
+        """Use the bundled arm named ``arm`` (a name in :data:`~..render.robot.ARMS`: a page chooses among
+        those; a path from a client is never opened)."""
+        if arm not in ARMS:
+            raise ValueError(f"arm {str(arm)[:80]!r} is not one of the arms offered: {', '.join(ARMS)}")
         with self._lock:
             self.arm = arm
             if self.current is not None:
