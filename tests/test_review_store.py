@@ -14,9 +14,12 @@ from pathlib import Path
 
 import pytest
 
+import robopaint_studio.review.store as store_module
 from robopaint_studio.review.store import (
+    MAX_TAGS,
     SCHEMA_VERSION,
     STATUSES,
+    TEXT_LIMITS,
     ReviewStore,
     ReviewStoreError,
     episode_key,
@@ -138,6 +141,52 @@ def test_bad_arguments(tmp_path: Path) -> None:
     assert episode_key("./a/b.hdf5") == "a/b.hdf5" == episode_key(Path("a/b.hdf5"))
     with pytest.raises(ReviewStoreError, match="closed"):
         store.get("a.hdf5")
+
+
+def test_text_sizes_are_limited_in_the_store(tmp_path: Path) -> None:
+    """A page (or a crafted client) can send a 5 MB note: the store refuses it, and writes nothing."""
+    with ReviewStore.open(tmp_path) as store:
+        store.set_notes("a.hdf5", "n" * TEXT_LIMITS["notes"], user="ana")  # the limit itself is kept
+        revision = store.store_revision()
+        big = "x" * (5 * 1024 * 1024)
+        for call in (
+            lambda: store.set_notes("a.hdf5", big, user="ana"),
+            lambda: store.set_flag("a.hdf5", 3, label=big, user="ana"),
+            lambda: store.set_flag("a.hdf5", 3, label="ok", note=big, user="ana"),
+            lambda: store.add_tag("a.hdf5", big, user="ana"),
+            lambda: store.set_status("a.hdf5", "approved", user=big),
+            lambda: store.set_status("a.hdf5", "approved", user="ana", preset=big),
+        ):
+            with pytest.raises(ValueError, match="at most"):
+                call()
+        for k in range(MAX_TAGS):
+            store.add_tag("a.hdf5", f"t{k}", user="ana")
+        with pytest.raises(ValueError, match=f"at most {MAX_TAGS}"):
+            store.add_tag("a.hdf5", "one-more", user="ana")
+        assert store.store_revision() == revision + MAX_TAGS
+        assert store.get("a.hdf5").flags == () and len(store.get("a.hdf5").tags) == MAX_TAGS
+    assert store_path(tmp_path).stat().st_size < 2 * 1024 * 1024
+
+
+def test_an_episode_history_is_bounded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """History is append-only, so its growth is bounded per episode: past the limit a change is refused
+    (and nothing of it written), other episodes are unaffected."""
+    monkeypatch.setattr(store_module, "HISTORY_LIMIT_ROWS", 5)
+    with ReviewStore.open(tmp_path) as store:
+        for k in range(5):
+            store.set_notes("a.hdf5", f"v{k}", user="ana")
+        with pytest.raises(ReviewStoreError, match="history of 'a.hdf5' is full.*not saved"):
+            store.set_flag("a.hdf5", 1, label="late", user="ana")
+        assert store.get("a.hdf5").notes == "v4" and store.get("a.hdf5").flags == ()
+        assert len(store.history("a.hdf5")) == 5
+        store.set_notes("b.hdf5", "fine", user="ana")
+    monkeypatch.setattr(store_module, "HISTORY_LIMIT_ROWS", 1000)
+    monkeypatch.setattr(store_module, "HISTORY_LIMIT_BYTES", 50_000)
+    with ReviewStore.open(tmp_path) as store:
+        store.set_notes("c.hdf5", "y" * 20_000, user="ana")
+        with pytest.raises(ReviewStoreError, match="full"):
+            store.set_notes("c.hdf5", "z" * 20_000, user="ana")  # before + after: 60 kB
+        assert store.get("c.hdf5").notes == "y" * 20_000
 
 
 @pytest.mark.parametrize("content", [os.urandom(4096), b"not a database, just text\n" * 10])

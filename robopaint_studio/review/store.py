@@ -47,6 +47,14 @@ SCHEMA_VERSION = 2
 STORE_DIR = ".robopaint"
 STORE_NAME = "review.sqlite"
 BUSY_TIMEOUT_MS = 15_000
+#: the longest text kept per field, in characters: a page (or a crafted client) can send any length, and
+#: every change is kept for ever in the history
+TEXT_LIMITS: dict[str, int] = {"tag": 64, "label": 128, "note": 2_000, "notes": 20_000, "user": 64, "preset": 128}
+#: most tags one episode may carry
+MAX_TAGS = 100
+#: an episode's history takes no more changes past this many rows or this many bytes of values
+HISTORY_LIMIT_ROWS = 20_000
+HISTORY_LIMIT_BYTES = 16 * 1024 * 1024
 
 _SCHEMA = f"""
 CREATE TABLE episodes (
@@ -193,7 +201,8 @@ def _now() -> tuple[str, float]:
 
 def _check_user(user: str) -> str:
     if not isinstance(user, str) or not user.strip():
-        raise ValueError(f"user: expected a non-empty user name, got {user!r}")
+        raise ValueError(f"user: expected a non-empty user name, got {str(user)[:80]!r}")
+    _check_text("user", user, empty=False, strip=False)
     return user
 
 
@@ -352,6 +361,8 @@ class ReviewStore:
         ``params_hash`` differs (a re-approval)."""
         if status not in STATUSES:
             raise ValueError(f"status {status!r}: expected one of {', '.join(STATUSES)}")
+        if preset is not None:
+            _check_text("preset", preset, empty=False)
         params_json = None if params is None else json.dumps(dict(params), sort_keys=True, allow_nan=False)
         with self._write(episode, user) as (db, key):
             old, old_hash = db.execute(
@@ -373,6 +384,9 @@ class ReviewStore:
         with self._write(episode, user) as (db, key):
             if db.execute("SELECT 1 FROM tags WHERE episode = ? AND tag = ?", (key, tag)).fetchone():
                 return None
+            (n_tags,) = db.execute("SELECT COUNT(*) FROM tags WHERE episode = ?", (key,)).fetchone()
+            if n_tags >= MAX_TAGS:
+                raise ValueError(f"tag: {key!r} has {n_tags} tags already, at most {MAX_TAGS} are kept")
             db.execute("INSERT INTO tags (episode, tag) VALUES (?, ?)", (key, tag))
             return self._record(db, key, "tag_add", None, None, tag, user, params_hash)
 
@@ -512,6 +526,18 @@ class ReviewStore:
         user: str,
         params_hash: str | None,
     ) -> Change:
+        before_json, after_json = json.dumps(before), json.dumps(after)
+        rows, size = db.execute(
+            "SELECT COUNT(*), COALESCE(SUM(LENGTH(CAST(before AS BLOB)) + LENGTH(CAST(after AS BLOB))), 0) "
+            "FROM history WHERE episode = ?",
+            (key,),
+        ).fetchone()
+        if rows >= HISTORY_LIMIT_ROWS or size + len(before_json) + len(after_json) > HISTORY_LIMIT_BYTES:
+            raise ReviewStoreError(
+                f"{self.path}: the history of {key!r} is full ({rows} changes, {size / 2**20:.1f} MiB; at most "
+                f"{HISTORY_LIMIT_ROWS} changes and {HISTORY_LIMIT_BYTES / 2**20:.0f} MiB are kept per episode): "
+                "this change was not saved"
+            )
         at, epoch = _now()
         db.execute(
             "UPDATE episodes SET revision = revision + 1, updated_by = ?, updated_at = ?, updated_epoch = ?, "
@@ -522,7 +548,7 @@ class ReviewStore:
         cur = db.execute(
             "INSERT INTO history (episode, revision, action, frame, before, after, user, at, epoch, params_hash) "
             "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (key, revision, action, frame, json.dumps(before), json.dumps(after), user, at, epoch, params_hash),
+            (key, revision, action, frame, before_json, after_json, user, at, epoch, params_hash),
         )
         return Change(cur.lastrowid or 0, key, revision, action, frame, before, after, user, at, epoch, params_hash)
 
@@ -646,6 +672,9 @@ def _check_text(name: str, value: str, *, empty: bool, strip: bool = True) -> st
     text = value.strip() if strip else value
     if not empty and not text:
         raise ValueError(f"{name}: expected a non-empty string")
+    limit = TEXT_LIMITS[name]
+    if len(text) > limit:
+        raise ValueError(f"{name}: {len(text)} characters, at most {limit} are kept")
     return text
 
 
