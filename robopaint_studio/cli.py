@@ -34,6 +34,8 @@ from typing import Any
 
 from .episode.errors import EpisodeError
 from .paths import cache_dir
+from .review.store import ReviewStoreError
+from .video.errors import VideoError
 
 BUNDLED_SAMPLE_SEED = 0
 
@@ -407,7 +409,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (EpisodeError, UsageError) as exc:
+    except (EpisodeError, VideoError, ReviewStoreError, UsageError) as exc:
+        # bad input or a bad request: one line naming the file (and HDF5 path) and what was expected
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

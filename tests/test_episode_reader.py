@@ -206,6 +206,19 @@ def test_nan_poses_and_invalid_objects_reported(tiny, tmp_path):
     assert inv and inv[0].frames == (5, 6, 7) and "bottle" in inv[0].message
 
 
+def test_zero_length_quaternion_is_a_nan_pose(tiny, tmp_path):
+    """An all-zero wrist quaternion is finite but no rotation: the reader gives NaN rotations there, and
+    the anomaly names those frames (it once passed as a good pose)."""
+    path = _copy(tiny, tmp_path)
+    with h5py.File(path, "a") as f:
+        f["dataset/observation/righthand/handpose/data"][7:9, 3:7] = 0.0
+    with open_episode(path) as ep:
+        assert not np.isfinite(ep.hands["right"].T_world_wrist()[7:9]).all()
+        report = inspect_episode(ep)
+    bad = [a for a in report.anomalies if a.kind == "nan_pose"]
+    assert len(bad) == 1 and bad[0].frames == (7, 8) and "zero length" in bad[0].message
+
+
 def test_stuck_pad_reported(tiny, tmp_path):
     path = _copy(tiny, tmp_path)
     with h5py.File(path, "a") as f:

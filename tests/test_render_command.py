@@ -60,3 +60,33 @@ def test_background_swap_and_object_colour(sample: Path, tmp_path: Path) -> None
     assert blue.sum() > 20  # the recoloured bottle
     assert main(["render", str(sample), "--view", "RGB_Camera0", "-o", str(tmp_path / "y.mp4"),
                  "--object-color", "bottle=2,0,0"]) == 2  # fmt: skip
+
+
+def test_bad_requests_are_refused_before_the_work(sample: Path, tmp_path: Path, capsys) -> None:
+    """Frames outside the episode, an output that is a folder, a corrupt video: one line each, before the
+    retargeting starts (no progress printed), nothing written."""
+    import h5py
+
+    from robopaint_studio.cli import main
+
+    broken = tmp_path / sample.name
+    shutil.copy(sample, broken)
+    with h5py.File(broken, "r+") as f:
+        data = f["dataset/observation/image/RGB_Camera0/data"]
+        payload = data[...]
+        payload[:] = 7  # no keyframe left
+        data[...] = payload
+    out = tmp_path / "x.mp4"
+    cases = [
+        ([str(sample), "--frames", "500:600"], "selects no frame"),
+        ([str(sample), "--frames", "10:5"], "START < STOP"),
+        ([str(broken)], "RGB_Camera0/data: unrecognised video payload"),
+    ]
+    for args, why in cases:
+        assert main(["render", *args, "--view", "RGB_Camera0", "-o", str(out)]) == 2, args
+        err = capsys.readouterr().err
+        assert why in err and "Traceback" not in err and "retargeting" not in err, err
+    (tmp_path / "folder.mp4").mkdir()
+    assert main(["render", str(sample), "--view", "RGB_Camera0", "-o", str(tmp_path / "folder.mp4")]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert not out.exists()

@@ -297,6 +297,30 @@ def test_cli_bad_inputs(short_sample, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["junk_glove.hdf5"]
 
 
+@pytest.mark.parametrize("damage", ["nan_joints", "zero_quaternion"])
+def test_cli_retarget_of_broken_frames(short_sample, tmp_path, capsys, damage):
+    """Non-finite joints or a zero-length wrist quaternion in a few frames (once a numba LinAlgError
+    traceback): those frames reuse the last good frame's inputs, the run says which, the output is finite."""
+    src = tmp_path / short_sample.name
+    src.write_bytes(short_sample.read_bytes())
+    with h5py.File(src, "r+") as f:
+        if damage == "nan_joints":
+            path, columns = "dataset/observation/righthand/joints/data", slice(None)
+        else:
+            path, columns = "dataset/observation/righthand/handpose/data", slice(3, 7)
+        rows = f[path][...]
+        rows[20:22, columns] = np.nan if damage == "nan_joints" else 0.0
+        f[path][...] = rows
+    out = tmp_path / "o_dh13.hdf5"
+    assert cli_main(["retarget", str(src), "-o", str(out)]) == 0
+    captured = capsys.readouterr()
+    said = captured.out + captured.err
+    assert "Traceback" not in said and f"20-21 (/{path})" in said and "reuse the last good frame" in said, said
+    with h5py.File(out, "r") as f:
+        for name in ("joints", "handpose"):
+            assert np.isfinite(f[f"dataset/observation/righthand/{name}/data"][...]).all()
+
+
 def test_cli_retarget_writes_and_summarises(short_sample, tmp_path, capsys):
     out = tmp_path / "o_dh13.hdf5"
     assert (

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..video.errors import VideoError
 from .errors import Anomaly, EpisodeError
-from .reader import Episode
+from .reader import Episode, Hand
 
 BLOCK = 256
 
@@ -60,20 +60,33 @@ def _frame_ranges(frames: np.ndarray) -> str:
     return ", ".join(parts[:6]) + (f", ... ({len(parts)} runs)" if len(parts) > 6 else "")
 
 
-def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> dict[str, object]:
-    hand = episode.hands[side]
-    info: dict[str, object] = {"description": hand.description, "joints": len(hand.joint_names)}
-    n = episode.n_frames
+def hand_input_anomalies(hand: Hand) -> list[Anomaly]:
+    """Frames of ``hand`` whose wrist pose or joints cannot be used: NaN, or a quaternion of zero length
+    (kinds ``nan_pose`` and ``nan_joints``, with the frames)."""
+    anomalies = []
     for kind, path, read, what in (
         ("nan_pose", hand.paths.handpose, hand.handpose, "wrist pose"),
         ("nan_joints", hand.paths.joints, hand.joints, "joints"),
     ):
         if path is None:
             continue
-        bad = np.flatnonzero(~np.isfinite(read()).all(axis=1))
+        rows = read()
+        broken = ~np.isfinite(rows).all(axis=1)
+        if kind == "nan_pose":  # [x, y, z, qw, qx, qy, qz]: a zero-length quaternion is no rotation at all
+            broken |= np.linalg.norm(np.nan_to_num(rows[:, 3:7]), axis=1) < 1e-6
+            what = "wrist pose (NaN, or a quaternion of zero length)"
+        bad = np.flatnonzero(broken)
         if bad.size:
             anomalies.append(Anomaly(kind, path, f"{bad.size} frames with non-finite {what}: {_frame_ranges(bad)}",
                                      tuple(int(x) for x in bad)))
+    return anomalies
+
+
+def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> dict[str, object]:
+    hand = episode.hands[side]
+    info: dict[str, object] = {"description": hand.description, "joints": len(hand.joint_names)}
+    n = episode.n_frames
+    anomalies += hand_input_anomalies(hand)
     layout = hand.tactile_layout
     if layout is not None:
         info["pads"] = {p.name: p.taxels if p.taxels is not None else "total only" for p in layout.pads}

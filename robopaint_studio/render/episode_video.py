@@ -111,6 +111,19 @@ def render_episode_video(
         if sidecar.extrinsics_convention is not None:
             episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
         chosen = [find_view(episode_views(episode, sidecar), name, label=str(path)) for name in views]
+        # everything that can be wrong with the request is checked before the minutes of work
+        index = range(episode.n_frames)[frames or slice(None)]
+        if not index:
+            asked = ":".join("" if v is None else str(v) for v in (frames.start, frames.stop)) if frames else ":"
+            raise ValueError(f"--frames {asked}: selects no frame of {path.name}, which has {episode.n_frames} "
+                             f"(0..{episode.n_frames - 1}); expected START:STOP with START < STOP")  # fmt: skip
+        if out.is_dir():
+            raise ValueError(f"{out}: is a folder; expected the path of an .mp4 file to write")
+        if not out.parent.is_dir():
+            raise ValueError(f"{out}: its folder {out.parent} does not exist")
+        for v in chosen:  # a corrupt stream is found now, not after the retargeting
+            if v.paint_kind == "real" and v.has_video:
+                episode.camera(v.name).video().ensure_index()
         _, playback = replay_on_robot(episode, sidecar, preset=preset, arm=arm, progress=progress, views=chosen)
         swap = None
         if background is not None:
@@ -125,7 +138,6 @@ def render_episode_video(
             set_geom_appearance(playback.scene.model, sorted(ids), rgba=(*rgb, 1.0))
         painter = Painter(episode, playback, max_width=max_width, background=swap)
         try:
-            index = range(episode.n_frames)[frames or slice(None)]
             tiles = [painter.frame(index[0], name=v.name, view=v.view, kind=v.paint_kind) for v in chosen]
             height = _even(min(t.shape[0] for t in tiles))
             widths = [_even(round(t.shape[1] * height / t.shape[0])) for t in tiles]

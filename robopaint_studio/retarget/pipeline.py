@@ -37,6 +37,7 @@ import h5py
 import numpy as np
 
 from robopaint_studio.episode.errors import EpisodeError
+from robopaint_studio.episode.inspect import hand_input_anomalies
 from robopaint_studio.episode.tactile import TactileLayout, encode_pads
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES
 from robopaint_studio.models.frames import T_WRIST_BASE
@@ -415,7 +416,7 @@ def evaluate_hand(
     corr = problem.correspondence
     hand = episode.hands[side]
     n = len(inputs)
-    notes: list[str] = []
+    notes = [f"{a.message} ({a.where}): those frames reuse the last good frame's" for a in hand_input_anomalies(hand)]
 
     errors = frame_errors(session, side, sol, params)
     fk, pair_target, dex_pairs, in_contact = errors.fk, errors.pair_target, errors.dex_pairs, errors.in_contact

@@ -220,13 +220,15 @@ class EpisodeInputs:
         cls, episode: Any, problem: RetargetProblem, *, frames: slice | None = None, key: str | None = None
     ) -> EpisodeInputs:
         """Read one hand of a DF-2 :class:`~robopaint_studio.episode.Episode` (the problem's side): joints by
-        name, wrist poses, per-taxel tactile (normal component) of the correspondence's pads. Non-finite wrist
-        poses are carried forward from the last finite one."""
+        name, wrist poses, per-taxel tactile (normal component) of the correspondence's pads. A frame whose
+        joints or wrist pose are not finite (a NaN, a quaternion of zero length) takes the last good frame's
+        (the episode's anomalies name those frames); non-finite forces count as no contact."""
         hand = episode.hands[problem.side]
         sel = slice(None) if frames is None else frames
-        Q = hand.joints_by_name(list(GLOVE_JOINT_NAMES), sel)
-        T = hand.T_world_wrist(sel)
-        T = _fill_poses(T)
+        where = f"{getattr(episode, 'path', 'episode')}:{hand.paths.joints}"
+        Q = _carry_forward(hand.joints_by_name(list(GLOVE_JOINT_NAMES), sel), where, "joint angles")
+        where = f"{getattr(episode, 'path', 'episode')}:{hand.paths.handpose}"
+        T = _carry_forward(hand.T_world_wrist(sel), where, "wrist poses")
         force = None
         if hand.tactile_layout is not None and problem.correspondence is not None:
             from robopaint_studio.retarget.tactile import gather_glove_forces
@@ -234,24 +236,30 @@ class EpisodeInputs:
             corr = problem.correspondence
             pads = [p for p in dict.fromkeys(corr.glove_pad.tolist()) if p in hand.tactile_layout.names]
             per_pad = hand.tactile(sel, pads=pads)
-            force = np.abs(gather_glove_forces(per_pad, problem.correspondence)[..., 2])
+            force = np.nan_to_num(np.abs(gather_glove_forces(per_pad, problem.correspondence)[..., 2]),
+                                  nan=0.0, posinf=0.0, neginf=0.0)  # fmt: skip
         k = key if key is not None else f"{getattr(episode, 'path', 'episode')}:{problem.side}:{sel}"
         return cls.from_arrays(problem, Q, T, force, key=k)
 
 
-def _fill_poses(T: np.ndarray) -> np.ndarray:
-    good = np.isfinite(T).all(axis=(1, 2))
+def _carry_forward(rows: np.ndarray, where: str, what: str) -> np.ndarray:
+    """``rows`` (n, ...) with every non-finite row replaced by the last finite one before it (the first finite
+    one for leading rows): the solver's linear algebra must never meet a NaN. ``RetargetInputError`` (naming
+    ``where``, the file and HDF5 path) when no row is finite."""
+    good = np.isfinite(rows.reshape(len(rows), -1)).all(axis=1)
     if good.all():
-        return T
+        return rows
     if not good.any():
-        raise ValueError("no finite wrist pose in the episode")
-    T = T.copy()
+        from .pipeline import RetargetInputError
+
+        raise RetargetInputError(f"{where}: no frame has finite {what} (expected at least one)")
+    rows = rows.copy()
     first = int(np.argmax(good))
-    T[:first] = T[first]
-    for i in range(first + 1, len(T)):
+    rows[:first] = rows[first]
+    for i in range(first + 1, len(rows)):
         if not good[i]:
-            T[i] = T[i - 1]
-    return T
+            rows[i] = rows[i - 1]
+    return rows
 
 
 def pair_weights(pair_force: np.ndarray, problem: RetargetProblem, params: Any) -> np.ndarray:
