@@ -9,7 +9,7 @@
                                           the robot painted into cameras or virtual views, to MP4
     robopaint-studio export PATH -o OUT --format lerobot|df2r|both [--status approved|any] [--view NAME ...]
                      [--fps 30] [--size 224] [--fit pad|crop|stretch] [--lerobot-version 3.0|2.1] [--link-cameras]
-                     [--params approved|preset] [--dry-run]
+                     [--params approved|preset] [--skip-bad-frames] [--overwrite] [--dry-run]
                                           reviewed episodes to a LeRobot dataset and/or DF-2R files
     robopaint-studio log EPISODE -o OUT.rrd [--spawn] [--retarget]
                                           log the episode to Rerun
@@ -117,7 +117,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 def _cmd_retarget(args: argparse.Namespace) -> int:
     from .episode.reader import open_episode
-    from .retarget.pipeline import RetargetInputError, resolve_params, retarget_episode, write_df2r
+    from .export.outputs import OutputError, check_folder, check_space, estimate_df2r_bytes, write_df2r_isolated
+    from .retarget.pipeline import RetargetInputError, resolve_params, retarget_episode
 
     src, out = Path(args.episode), Path(args.out)
     try:
@@ -128,6 +129,8 @@ def _cmd_retarget(args: argparse.Namespace) -> int:
         raise UsageError(f"{out}: the output would overwrite the input episode; choose another -o")
     if out.suffix not in (".hdf5", ".h5"):
         raise UsageError(f"{out}: the output should be an .hdf5 file (e.g. …_dh13.hdf5)")
+    if out.is_dir():
+        raise UsageError(f"{out}: a folder is in the way (expected the DF-2R file, or nothing)")
     for label, paths in (("--hand-urdf", args.hand_urdf), ("--glove-urdf", args.glove_urdf)):
         for path in paths or ():
             if not Path(path).is_file():
@@ -140,10 +143,14 @@ def _cmd_retarget(args: argparse.Namespace) -> int:
         except RetargetInputError as exc:
             raise UsageError(str(exc)) from None
         try:
+            # the output's folder and room for the file, before minutes of solving
+            check_folder(out.parent, "DF-2R file")
+            check_space(out, estimate_df2r_bytes(episode, link_cameras=args.link_cameras), "DF-2R file")
             result = retarget_episode(episode, params=params, preset=preset, hand_urdf=args.hand_urdf,
                                       glove_urdf=args.glove_urdf, progress=bar)
-            write_df2r(result, episode, out, link_cameras=args.link_cameras, progress=bar)
-        except RetargetInputError as exc:
+            # in a child process: HDF5 cannot close a file it failed to write (disk full) without crashing
+            write_df2r_isolated(result, episode, out, link_cameras=args.link_cameras, progress=bar)
+        except (RetargetInputError, OutputError) as exc:
             raise UsageError(str(exc)) from None
         finally:
             bar.finish()
@@ -190,6 +197,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
+    from .export.outputs import OutputError
     from .export.run import export_episodes, plan_export
 
     if not args.path.exists():
@@ -204,22 +212,41 @@ def _cmd_export(args: argparse.Namespace) -> int:
     if not 0.0 <= args.occlusion_threshold <= 1.0:
         raise UsageError(f"--occlusion-threshold must be in 0..1, not {args.occlusion_threshold}")
     bar = ProgressBar()
-    report = export_episodes(args.path, args.out, format=args.format, plan=plan, fps=args.fps, size=args.size,
-                             fit=args.fit, lerobot_version=version, link_cameras=args.link_cameras,
-                             occlusion_threshold=args.occlusion_threshold, refuse_occluded=args.refuse_occluded,
-                             progress=bar)  # fmt: skip
+    try:
+        report = export_episodes(args.path, args.out, format=args.format, plan=plan, fps=args.fps, size=args.size,
+                                 fit=args.fit, lerobot_version=version, link_cameras=args.link_cameras,
+                                 occlusion_threshold=args.occlusion_threshold, refuse_occluded=args.refuse_occluded,
+                                 skip_bad_frames=args.skip_bad_frames, overwrite=args.overwrite,
+                                 progress=bar)  # fmt: skip
+    except OutputError as exc:  # found before any work: nothing written
+        bar.finish()
+        raise UsageError(str(exc)) from None
     bar.finish()
     for name, state in report.episodes.items():
         print(f"{state:>9}  {name}" if not state.startswith("failed") else f"   FAILED  {name}: {state[8:]}")
         if not state.startswith("failed: occluded"):  # a refusal already says which views and frames
             for warning in report.warnings.get(name, ()):
                 print(f"           warning: {warning}")
+    for line in plan.describe_skipped():
+        print(line)
     if not report.episodes:
         print(f"no episodes with review status {args.status!r} under {args.path}")
     for label, where in (("LeRobot dataset", report.lerobot), ("DF-2R files", report.df2r)):
         if where is not None:
             print(f"{label}: {where}")
+    print(_export_totals(report, plan))
+    if report.stopped is not None:  # the one line that says why (the summary above says what was done)
+        print(f"error: {report.stopped}", file=sys.stderr)
     return 1 if report.failed else 0
+
+
+def _export_totals(report: Any, plan: Any) -> str:
+    """Every input counted: ``"3 file(s): 1 exported, 1 skipped, 1 failed"``."""
+    states = list(report.episodes.values())
+    exported = sum(1 for s in states if s == "exported")
+    failed = sum(1 for s in states if s.startswith("failed"))
+    skipped = len(states) - exported - failed + len(plan.skipped)
+    return f"{len(states) + len(plan.skipped)} file(s): {exported} exported, {skipped} skipped, {failed} failed"
 
 
 def _cmd_log(args: argparse.Namespace) -> int:
@@ -375,6 +402,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "a painted view (default 0.3; measured every 3rd frame)")  # fmt: skip
     p.add_argument("--refuse-occluded", action="store_true",
                    help="fail an episode with such frames instead of writing it")  # fmt: skip
+    p.add_argument("--skip-bad-frames", action="store_true",
+                   help="export an episode whose retargeted values are not finite (NaN) in some frames without "
+                        "those frames (LeRobot; the DF-2R file keeps and lists them) instead of refusing it")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace DF-2R files at the output paths that robopaint_studio did not write (refused "
+                        "otherwise)")  # fmt: skip
     p.add_argument("--dry-run", action="store_true", help="print what would be exported, write nothing")
     p.set_defaults(func=_cmd_export)
 

@@ -99,7 +99,8 @@ class PaintedFrames:
     :class:`~robopaint_studio.render.preview.Painter` of its own on its own ``MjData`` (GL contexts and MuJoCo
     state are never shared) and yields frames one by one. Picklable (``spawnable``): a writer may iterate it in
     a worker process. ``offsamples``: MSAA samples (default 0: twice as fast on a CPU GL; the robot's outline is
-    feathered into the plate by the painting anyway, and training images are small).
+    feathered into the plate by the painting anyway, and training images are small). ``frames``: the playback
+    frames painted, in order (None: all); the others are left out of the episode (non-finite values).
     """
 
     episode_path: Path
@@ -109,11 +110,15 @@ class PaintedFrames:
     fit: Fit = "pad"
     extrinsics_convention: str | None = None
     offsamples: int | None = 0
+    frames: tuple[int, ...] | None = None
     spawnable: ClassVar[bool] = True
 
     @property
     def n_frames(self) -> int:
-        return int(self.playback.n_frames)
+        return int(self.playback.n_frames) if self.frames is None else len(self.frames)
+
+    def _indices(self) -> Iterator[int]:
+        return iter(range(int(self.playback.n_frames)) if self.frames is None else self.frames)
 
     def __iter__(self) -> Iterator[np.ndarray]:
         from ..episode import open_episode
@@ -127,7 +132,7 @@ class PaintedFrames:
                 episode.set_extrinsics_convention(self.extrinsics_convention)  # type: ignore[arg-type]
             painter = Painter(episode, own, max_width=width, offsamples=self.offsamples)
             try:
-                for i in range(self.n_frames):
+                for i in self._indices():
                     yield fit_frame(painter.frame(i, name=v.name, view=v.view, kind=v.paint_kind), self.size, self.fit)
             finally:
                 painter.close()
@@ -159,28 +164,34 @@ def episode_data_from_playback(
     tactile: np.ndarray | None = None,
     tactile_names: tuple[str, ...] = (),
     task: str | None = None,
+    keep: np.ndarray | None = None,
 ) -> EpisodeData:
     """``episode`` (an open :class:`~robopaint_studio.episode.reader.Episode`), its ``playback``
     (:class:`~robopaint_studio.render.playback.RobotPlayback` of hand ``side``) and the ``views``
     (:class:`~robopaint_studio.render.views.ViewInfo`) to export as ``observation.images.<name>`` (``/`` in a
     name becomes ``_``), each a :class:`PaintedFrames` at ``size`` fitted by ``fit``. ``tactile``
-    (n, n_pads): per-pad totals of the DexH13 tactile signals, optional."""
+    (n, n_pads): per-pad totals of the DexH13 tactile signals, optional. ``keep``: the frames exported, in order
+    (None: all); the others are left out of every feature and view alike."""
     check_fit(fit)
     scene = playback.scene
     path = Path(episode.path)
     convention = getattr(episode, "extrinsics_convention", None)
+    frames = None if keep is None else tuple(int(i) for i in keep)
+    sel = slice(None) if keep is None else np.asarray(keep, dtype=np.int64)
     images = {
-        v.name.replace("/", "_"): PaintedFrames(path, playback, v, size, fit, convention)  # type: ignore[arg-type]
+        v.name.replace("/", "_"): PaintedFrames(path, playback, v, size, fit, convention,  # type: ignore[arg-type]
+                                                frames=frames)
         for v in views
-    }
+    }  # fmt: skip
     return EpisodeData(
         task=task if task is not None else (episode.instruction or ""),
         fps=nominal_fps(float(episode.fps)),
-        hands={side: HandArrays(T_world_wrist=playback.T_world_wrist, q=playback.q_hand)},
+        hands={side: HandArrays(T_world_wrist=np.asarray(playback.T_world_wrist)[sel],
+                                q=np.asarray(playback.q_hand)[sel])},  # fmt: skip
         images=images,
         T_world_robotbase=invert_transform(np.asarray(scene.T_robotbase_world)),
-        arm_q=np.asarray(playback.arm.q),
+        arm_q=np.asarray(playback.arm.q)[sel],
         arm_joint_names=tuple(scene.arm_joint_names),
-        tactile=tactile,
+        tactile=None if tactile is None else np.asarray(tactile)[sel],
         tactile_names=tactile_names,
     )

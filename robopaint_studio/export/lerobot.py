@@ -51,7 +51,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from robopaint_studio.atomic import atomic_path, atomic_write_text
+from robopaint_studio.atomic import atomic_path, atomic_write_text, remove_stale_temporaries_under
 from robopaint_studio.video.encode import VideoEncoder
 
 from . import stats as st
@@ -128,7 +128,8 @@ class ExportResult:
 
 
 def _jdump(obj: Any) -> str:
-    return json.dumps(obj, indent=4, ensure_ascii=False) + "\n"
+    # strict JSON: a NaN that got this far is an error, not a file other readers reject
+    return json.dumps(obj, indent=4, ensure_ascii=False, allow_nan=False) + "\n"
 
 
 def _fixed_list(a: np.ndarray) -> pa.FixedSizeListArray:
@@ -229,8 +230,10 @@ class LeRobotWriter:
         return None if m is None else int(m.group(1))
 
     def _recover(self) -> None:
-        """Drop staged work and episode files not committed to the manifest; rebuild ``meta/`` from it."""
+        """Drop staged work, episode files not committed to the manifest and the temporary files of killed writers
+        (meta files, the manifest); rebuild ``meta/`` from the manifest."""
         shutil.rmtree(self.root / ".export" / "staging", ignore_errors=True)
+        remove_stale_temporaries_under(self.root)
         n = len(self.manifest.entries)
         for top in ("data", "videos", ".export/episodes"):
             base = self.root / top
@@ -309,6 +312,7 @@ class LeRobotWriter:
         review: Any = None,
         executor: Executor | None = None,
         occlusion: dict[str, dict[str, Any]] | None = None,
+        dropped_frames: list[int] | None = None,
     ) -> ExportResult:
         """Export ``data`` (from ``source``, retargeted under ``params_hash``) unless already exported.
 
@@ -318,10 +322,13 @@ class LeRobotWriter:
         processes (:func:`~robopaint_studio.export.workers.view_pool`) to paint spawnable views in, kept open
         across episodes by the caller (default: a pool per episode when there are several views). ``occlusion``:
         the per-view occlusion record kept in the episode's manifest entry (see :mod:`.manifest`).
+        ``dropped_frames``: the source frames left out of ``data`` (non-finite values), kept in the manifest.
+        Non-finite state, action or tactile values are refused (ValueError naming the frames).
         """
         try:
             return self._add_episode(data, source=str(source), params_hash=params_hash, review=review,
-                                     executor=executor, occlusion=occlusion)  # fmt: skip
+                                     executor=executor, occlusion=occlusion,
+                                     dropped_frames=dropped_frames)  # fmt: skip
         except BaseException:
             # a failed episode leaves nothing behind (a killed one: cleaned up when the next writer opens)
             shutil.rmtree(self.root / ".export" / "staging", ignore_errors=True)
@@ -336,6 +343,7 @@ class LeRobotWriter:
         review: Any,
         executor: Executor | None,
         occlusion: dict[str, dict[str, Any]] | None = None,
+        dropped_frames: list[int] | None = None,
     ) -> ExportResult:
         t0 = time.perf_counter()
         if abs(float(data.fps) - self.fps) > 1e-9:
@@ -356,6 +364,7 @@ class LeRobotWriter:
             tactile = np.asarray(data.tactile, dtype=np.float32)
             if tactile.shape != (n, len(data.tactile_names)):
                 raise ValueError(f"expected tactile ({n}, {len(data.tactile_names)}), got {tactile.shape}")
+        _check_finite(source, {"observation.state": state, "action": action, "observation.tactile": tactile})
 
         tasks = self._tasks(exclude=ep)
         task_index = tasks.index(data.task) if data.task in tasks else len(tasks)
@@ -439,6 +448,7 @@ class LeRobotWriter:
                 review_user=getattr(review, "status_by", None) or getattr(review, "updated_by", None),
                 review_time=getattr(review, "status_at", None) or getattr(review, "updated_at", None),
                 occlusion=occlusion,
+                dropped_frames=dropped_frames or None,
             )
         )
         self._write_meta()
@@ -495,7 +505,12 @@ class LeRobotWriter:
         )
         meta = self.root / "meta"
         per_ep = [st.from_json(r["stats"]) for r in records]
-        atomic_write_text(meta / "stats.json", _jdump(st.to_json(st.aggregate_stats(per_ep))))
+        try:
+            stats = _jdump(st.to_json(st.aggregate_stats(per_ep)))
+        except ValueError as exc:  # an episode recorded by an older version with non-finite values
+            raise ValueError(f"{self.root}: {exc}: an episode's record holds non-finite statistics; export into a "
+                             "new folder") from None  # fmt: skip
+        atomic_write_text(meta / "stats.json", stats)
         if self.version == "v2.1":
             atomic_write_text(
                 meta / "tasks.jsonl",
@@ -588,6 +603,18 @@ class LeRobotWriter:
         table = pa.Table.from_pylist(rows)
         with atomic_path(path) as tmp:
             pq.write_table(table, tmp)
+
+
+def _check_finite(source: str, arrays: dict[str, np.ndarray | None]) -> None:
+    """ValueError naming ``source``, the feature and its frames when any of ``arrays`` is not finite."""
+    for name, values in arrays.items():
+        if values is None:
+            continue
+        rows = np.flatnonzero(~np.isfinite(np.asarray(values, dtype=np.float64)).all(axis=1))
+        if rows.size:
+            more = ", ..." if rows.size > 10 else ""
+            raise ValueError(f"{source}: {name} is not finite in {rows.size} frame(s) (frames {rows[:10].tolist()}"
+                             f"{more}): refused, the dataset statistics would be NaN")  # fmt: skip
 
 
 def encode_view(

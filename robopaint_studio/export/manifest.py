@@ -6,7 +6,8 @@ decides whether a re-run can skip it), ``n_frames``, the relative paths of its f
 (SHA-256 over those files' names and bytes), and ``occlusion``: how much the arm hid of the hand and the objects
 in each painted view, measured before painting (``{view: {"hand_hidden_mean", "hand_hidden_max",
 "object_hidden_max", "flagged_frames", "threshold", "stride"}}``; absent in manifests written before it was
-recorded, and then None). Written atomically (temporary file + rename); an episode counts as
+recorded, and then None); ``dropped_frames``: the source frames left out for non-finite values
+(``--skip-bad-frames``; absent when none). Written atomically (temporary file + rename); an episode counts as
 exported only once its entry is in the manifest, so a killed export loses at most the episode in progress.
 No wall-clock time is recorded by the exporter itself, so a resumed export ends byte-identical to an
 uninterrupted one.
@@ -46,6 +47,8 @@ class ManifestEntry:
     #: per painted view: hidden fractions (mean / max, None: never in view) and the frames over ``threshold``,
     #: measured every ``stride``-th frame; None: not measured (older manifests)
     occlusion: dict[str, dict[str, Any]] | None = None
+    #: the source frames left out of the episode (non-finite values, ``--skip-bad-frames``); None: none
+    dropped_frames: list[int] | None = None
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> ManifestEntry:
@@ -54,8 +57,9 @@ class ManifestEntry:
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         d["files"] = list(self.files)
-        if d["occlusion"] is None:
-            del d["occlusion"]  # an entry without it is written as before the field existed
+        for optional in ("occlusion", "dropped_frames"):
+            if d[optional] is None:
+                del d[optional]  # an entry without it is written as before the field existed
         return d
 
 

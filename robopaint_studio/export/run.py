@@ -22,6 +22,12 @@ GUI shows it before it starts.
 Both are resumable: a DF-2R file is written under a temporary name and renamed; an episode already in the
 LeRobot manifest with the same source and parameters is skipped; a DF-2R file that exists is kept unless its
 parameter hash differs.
+
+Every file under the folder is accounted for: in the plan (exported, or refused: unreadable, unknown
+parameters), or skipped with its reason (another review status, not a DF-2 episode). An episode whose exported
+values are not finite in some frames is refused (:mod:`.finite`), unless ``skip_bad_frames``. The outputs are
+checked before any work (:func:`check_outputs`); a write that fails for the disk (full, quota, read-only) stops
+the export at once with one line naming the output (:mod:`.outputs`), nothing partial left behind.
 """
 
 from __future__ import annotations
@@ -46,11 +52,23 @@ from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
 from ..render.playback import RobotPlayback
 from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.params import RetargetParams
-from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode, write_df2r
+from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode
 from ..review.sidecar import EpisodeSidecar
 from ..review.store import STATUSES, EpisodeReview, ReviewStore
 from .episode import Fit, check_fit, nominal_fps, prepare_view
+from .finite import BadFrames, BadFramesError, find_bad_frames, frame_runs
 from .lerobot import LeRobotWriter
+from .manifest import MANIFEST_NAME, Manifest
+from .outputs import (
+    OutputError,
+    check_file_target,
+    check_folder,
+    check_space,
+    estimate_df2r_bytes,
+    write_df2r_isolated,
+    write_failure,
+    writing,
+)
 from .workers import view_pool
 
 __all__ = [
@@ -59,6 +77,8 @@ __all__ = [
     "ExportReport",
     "OccludedEpisode",
     "PlannedEpisode",
+    "SkippedInput",
+    "check_outputs",
     "export_episodes",
     "occlusion_record",
     "occlusion_warnings",
@@ -84,12 +104,15 @@ class OccludedEpisode(Exception):
 class ExportReport:
     """What an export did: per episode (path relative to the folder) ``"exported"``, ``"skipped"`` (already
     there) or ``"failed: ..."``; ``warnings`` per episode (those with any): the views where the arm hides too much
-    of the hand or an object, and in which frames; the dataset and DF-2R folders."""
+    of the hand or an object, and in which frames, and the frames dropped for non-finite values; the dataset and
+    DF-2R folders; ``stopped``: why the export stopped before the end (a write failure: one line naming the
+    output), None when it ran to the end."""
 
     episodes: dict[str, str] = field(default_factory=dict)
     warnings: dict[str, list[str]] = field(default_factory=dict)
     lerobot: Path | None = None
     df2r: Path | None = None
+    stopped: str | None = None
 
     @property
     def failed(self) -> list[str]:
@@ -102,7 +125,8 @@ class PlannedEpisode:
     ``params`` it will be retargeted with (their ``params_hash`` and ``preset``: the preset's name, with
     " (edited)" when the approved values differ from it), where they come from (``source``: "approved", the
     decision's own values, or "preset"), the ``views`` painted into a LeRobot dataset, a ``warning`` to show, and
-    ``refused``: why it will not be exported (``params`` is then None)."""
+    ``refused``: why it will not be exported (``params`` is then None); ``error``: why the file could not be
+    read, when that is the refusal."""
 
     path: str
     status: str
@@ -114,16 +138,29 @@ class PlannedEpisode:
     views: tuple[str, ...] = ()
     warning: str | None = None
     refused: str | None = None
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class SkippedInput:
+    """A file under the folder that the export leaves out, and why (``status``: its review status when that is
+    the reason)."""
+
+    path: str
+    reason: str
+    status: str | None = None
 
 
 @dataclass
 class ExportPlan:
-    """What :func:`export_episodes` will do, decided before anything is written."""
+    """What :func:`export_episodes` will do, decided before anything is written: ``episodes`` to export (or
+    refused), and every other file under the folder in ``skipped``."""
 
     folder: Path
     status: str | None
     params_source: str
     episodes: list[PlannedEpisode] = field(default_factory=list)
+    skipped: list[SkippedInput] = field(default_factory=list)
 
     @property
     def refused(self) -> list[PlannedEpisode]:
@@ -141,7 +178,20 @@ class ExportPlan:
             lines.append(f"  {e.path}  params {e.params_hash} ({e.preset}; {e.source})  views {views}")
             if e.warning:
                 lines.append(f"           warning: {e.warning}")
+        lines += self.describe_skipped()
         return "\n".join(lines)
+
+    def describe_skipped(self) -> list[str]:
+        """One line per skipped file, except those of another review status: one line counting them by status."""
+        lines = [f"  skipped  {s.path}: {s.reason}" for s in self.skipped if s.status is None]
+        by_status: dict[str, int] = {}
+        for s in self.skipped:
+            if s.status is not None:
+                by_status[s.status] = by_status.get(s.status, 0) + 1
+        if by_status:
+            counts = ", ".join(f"{k} {v}" for k, v in sorted(by_status.items()))
+            lines.append(f"  skipped  {sum(by_status.values())} file(s) of another review status ({counts})")
+        return lines
 
 
 class _ParamsChoice(NamedTuple):
@@ -199,13 +249,19 @@ def plan_export(
     src = Path(path).resolve()
     folder = src if src.is_dir() else src.parent
     only = None if src.is_dir() else src.name
-    entries = [e for e in scan_folder(folder) if e.ok and e.kind == "DF-2" and (only is None or e.path == only)]
+    entries = [e for e in scan_folder(folder) if only is None or e.path == only]
     with ReviewStore.open(folder) as store:
         chosen = [(e, store.get(e.path)) for e in entries]
     plan = ExportPlan(folder, status, params)
     for entry, review in chosen:
-        if status is not None and review.status != status:
+        skipped = _skip_reason(entry, review, status)
+        if skipped is not None:
+            plan.skipped.append(skipped)
             continue
+        if not entry.ok:  # its status is asked for, but it cannot be read: a failure, not a silent omission
+            plan.episodes.append(PlannedEpisode(entry.path, review.status, review, None, None, "", "",
+                                                refused=f"unreadable: {entry.error}", error=entry.error))
+            continue  # fmt: skip
         choice = _choose_params(review, entry.objects, params)
         names: tuple[str, ...] = ()
         refused = choice.refused
@@ -220,6 +276,48 @@ def plan_export(
             choice.source, names, choice.warning, refused,
         ))  # fmt: skip
     return plan
+
+
+def _skip_reason(entry: Any, review: EpisodeReview, status: str | None) -> SkippedInput | None:
+    """Why the export leaves ``entry`` (a catalog entry) out, None when it is to be exported."""
+    if entry.ok and entry.kind != "DF-2":
+        return SkippedInput(entry.path, f"a {entry.kind} file, not a DF-2 episode")
+    if status is not None and review.status != status:
+        unreadable = "" if entry.ok else f" (and unreadable: {entry.error})"
+        return SkippedInput(entry.path, f"review status {review.status!r}{unreadable}", review.status)
+    return None
+
+
+def check_outputs(plan: ExportPlan, out: str | Path, *, format: Format, lerobot_version: str = "v3.0",
+                  overwrite: bool = False) -> None:  # fmt: skip
+    """Before any work: ``out`` and its ``lerobot`` / ``df2r`` folders are folders that can be written, an existing
+    dataset there is one of ours (of ``lerobot_version``), and no planned DF-2R file is blocked by a folder or by a
+    file this program did not write (``overwrite``: such a file is replaced). OutputError (one line) if not."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: not a folder (expected the export's output folder)")
+    if format in ("lerobot", "both"):
+        _check_dataset(check_folder(out / "lerobot", "LeRobot dataset"), lerobot_version)
+    if format in ("df2r", "both"):
+        folder = check_folder(out / "df2r", "DF-2R files")
+        for e in plan.episodes:
+            if e.refused is None:
+                check_file_target(folder / df2r_path_for(plan.folder / e.path).name, "DF-2R file",
+                                  overwrite=overwrite)  # fmt: skip
+
+
+def _check_dataset(root: Path, version: str) -> None:
+    """``root`` is empty or a LeRobot dataset this exporter wrote (its manifest, of ``version``)."""
+    if not (root / MANIFEST_NAME).exists():
+        foreign = [p.name for p in root.iterdir() if p.name != ".export"]
+        if foreign:
+            raise OutputError(f"{root}: holds files not written by this exporter (no {MANIFEST_NAME}; e.g. "
+                              f"{sorted(foreign)[0]}): not written into; choose another -o")  # fmt: skip
+        return
+    try:
+        Manifest.load(root, version)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise OutputError(f"{root}: cannot resume this dataset: {exc}") from None
 
 
 def _view_names(file: Path, names: Sequence[str]) -> tuple[str, ...]:
@@ -263,6 +361,8 @@ def export_episodes(
     link_cameras: bool = False,
     occlusion_threshold: float = 0.3,
     refuse_occluded: bool = False,
+    skip_bad_frames: bool = False,
+    overwrite: bool = False,
     progress: Progress | None = None,
 ) -> ExportReport:
     """Export the episodes of ``path`` (a folder, or one episode file: its folder's review store applies)
@@ -273,8 +373,13 @@ def export_episodes(
     ``size``: the square image side (px); ``fit``: how a view fills it (``pad``, ``crop``, ``stretch``:
     :mod:`robopaint_studio.export.episode`). ``occlusion_threshold``: the hidden fraction of the hand or an
     object over which a frame is flagged (manifest and ``report.warnings``); ``refuse_occluded``: an episode
-    with flagged frames fails ("failed: occluded: ...") and nothing of it is written. A refused or failing
-    episode is reported ("failed: ...") and the export goes on with the next."""
+    with flagged frames fails ("failed: occluded: ...") and nothing of it is written. ``skip_bad_frames``: an
+    episode with non-finite values in some frames is exported without them (LeRobot; the DF-2R file keeps every
+    frame, aligned with its cameras, and lists them in its ``bad_frames`` attribute) instead of being refused.
+    ``overwrite``: replace DF-2R files at the output paths that this program did not write. A refused or failing
+    episode is reported ("failed: ...") and the export goes on with the next; a failed write to the outputs (disk
+    full, ...) stops it (``report.stopped``). Raises :class:`~.outputs.OutputError` before any work when the
+    outputs cannot be written (see :func:`check_outputs`)."""
     check_fit(fit)
     if not 0.0 <= occlusion_threshold <= 1.0:
         raise ValueError(f"occlusion_threshold must be in [0, 1], not {occlusion_threshold}")
@@ -282,6 +387,7 @@ def export_episodes(
         plan = plan_export(path, status=status, views=views, params=params)
     folder = plan.folder
     out = Path(out)
+    check_outputs(plan, out, format=format, lerobot_version=lerobot_version, overwrite=overwrite)
     report = ExportReport()
     writer: LeRobotWriter | None = None
     pool: Executor | None = None
@@ -304,9 +410,15 @@ def export_episodes(
                 episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
             target = None if report.df2r is None else report.df2r / df2r_path_for(file).name
             df2r_done = target is None or (target.exists() and _df2r_hash(target) == params.hash())
+            if not df2r_done:
+                assert target is not None
+                # known before retargeting: a disk without room for it stops the export here, not half-way
+                check_space(target, estimate_df2r_bytes(episode, link_cameras=link_cameras), "DF-2R file")
             if report.lerobot is not None and writer is None:
                 content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
-                writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version, content=content)
+                with writing(report.lerobot, "the LeRobot dataset"):
+                    writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version,
+                                           content=content)  # fmt: skip
             lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
             if writer is not None and lerobot_done:
                 # already in the dataset: its warnings as measured when it was written
@@ -327,12 +439,16 @@ def export_episodes(
             try:
                 # one retargeting serves both formats
                 result = retarget_episode(episode, params=params, preset=preset, progress=progress)
+                bad = find_bad_frames(episode, result)
+                if bad and not skip_bad_frames:
+                    raise BadFramesError(bad.describe(file))
                 playback, record = None, None
                 if writer is not None and not lerobot_done:
                     # the replay and its occlusion first: a refused episode leaves nothing written
                     if progress is not None:
                         progress("robot base and arm IK", 0, 1)
                     playback = _replay(episode, sidecar, result, views=painted, arm=arm)
+                    bad = _with_playback(bad, playback, file, skip_bad_frames)
                     if progress is not None:
                         progress("robot base and arm IK", 1, 1)
                         progress("occlusion", 0, 1)
@@ -345,15 +461,22 @@ def export_episodes(
                         raise OccludedEpisode("; ".join(warnings))
                     if progress is not None:
                         progress("occlusion", 1, 1)
+                if bad:
+                    report.warnings.setdefault(planned.path, []).append(_dropped_warning(bad, report))
                 if not df2r_done:
                     assert target is not None
-                    write_df2r(result, episode, target, link_cameras=link_cameras,
-                               extra_attrs={"review_record": _review_json(review)})  # fmt: skip
+                    attrs = {"review_record": _review_json(review)}
+                    if bad:
+                        attrs["bad_frames"] = json.dumps(bad.to_json())
+                    # in a child process: HDF5 cannot close a file it failed to write (disk full) without crashing
+                    write_df2r_isolated(result, episode, target, link_cameras=link_cameras, extra_attrs=attrs)
                 if writer is not None and playback is not None:
                     if progress is not None:
                         progress("painting and encoding", 0, 1)
-                    _lerobot_episode(writer, episode, playback, review, file, result, views=painted, size=size,
-                                     fit=fit, plates=plates, executor=pool, occlusion=record)  # fmt: skip
+                    with writing(writer.root, "the LeRobot dataset"):
+                        _lerobot_episode(writer, episode, playback, review, file, result, views=painted, size=size,
+                                         fit=fit, plates=plates, executor=pool, occlusion=record,
+                                         dropped=bad.frames)  # fmt: skip
                     if progress is not None:
                         progress("painting and encoding", 1, 1)
             except BaseException:
@@ -368,18 +491,53 @@ def export_episodes(
         for k, planned in enumerate(chosen):
             if progress is not None:
                 progress("episodes", k, len(chosen))
+            if report.stopped is not None:
+                report.episodes[planned.path] = "failed: not attempted (the export stopped)"
+                continue
             if planned.refused is not None:
-                report.episodes[planned.path] = f"failed: refused: {planned.refused}"
+                why = planned.refused if planned.error is not None else f"refused: {planned.refused}"
+                report.episodes[planned.path] = f"failed: {why}"
                 continue
             try:
                 report.episodes[planned.path] = export_one(folder / planned.path, planned, workers)
             except OccludedEpisode as exc:
                 report.episodes[planned.path] = f"failed: occluded: {exc}"
+            except BadFramesError as exc:
+                report.episodes[planned.path] = f"failed: {exc}"
             except Exception as exc:  # noqa: BLE001 - one bad episode does not stop the export
-                report.episodes[planned.path] = f"failed: {type(exc).__name__}: {exc}"
+                stop = _stop_reason(exc, out)
+                report.episodes[planned.path] = f"failed: {stop or f'{type(exc).__name__}: {exc}'}"
+                report.stopped = stop  # a full disk fails every later episode too: stop at the first
     if progress is not None:
         progress("episodes", len(chosen), len(chosen))
     return report
+
+
+def _stop_reason(exc: Exception, out: Path) -> str | None:
+    """The one-line reason to stop the export when ``exc`` is a failed write to the outputs, else None."""
+    if isinstance(exc, OutputError):
+        return str(exc)
+    failure = write_failure(exc)
+    return None if failure is None else f"{out}: {os.strerror(failure.errno or 0).lower()} while writing the export"
+
+
+def _with_playback(bad: BadFrames, playback: RobotPlayback, label: Any, skip: bool) -> BadFrames:
+    """``bad`` with the frames where the replay on the arm (hand state, arm joints) is not finite; refused
+    (BadFramesError) unless ``skip``."""
+    more = bad.merged({"replayed wrist pose": np.asarray(playback.T_world_wrist),
+                       "replayed hand joints": np.asarray(playback.q_hand), "arm joints": np.asarray(playback.arm.q)})
+    if more.frames != bad.frames and not skip:  # fmt: skip
+        raise BadFramesError(more.describe(label))
+    return more
+
+
+def _dropped_warning(bad: BadFrames, report: ExportReport) -> str:
+    what = "left out of the LeRobot episode" if report.lerobot is not None else "listed in the DF-2R file"
+    if report.lerobot is not None and report.df2r is not None:
+        what += " (kept, and listed, in the DF-2R file)"
+    n = len(bad.frames)
+    return (f"{n} frame{'s' if n != 1 else ''} with non-finite values {what} (--skip-bad-frames): "
+            f"{frame_runs(bad.frames)}: {bad.where()}")  # fmt: skip
 
 
 def _df2r_hash(path: Path) -> str | None:
@@ -487,18 +645,25 @@ def _lerobot_episode(
     plates: Sequence[Future] = (),
     executor: Executor | None = None,
     occlusion: dict[str, dict[str, Any]] | None = None,
+    dropped: Sequence[int] = (),
 ) -> None:
     """Paint ``views`` of ``playback`` (the replay of :func:`_replay`; in ``executor``'s workers, once their
-    ``plates`` are made) and add the episode, with its ``occlusion`` record."""
+    ``plates`` are made) and add the episode, with its ``occlusion`` record, less the ``dropped`` frames."""
     from .episode import episode_data_from_playback
 
     side = playback.scene.hand_side
     hand = result.hands[side]
     pads = hand.tactile_layout.pads
     tactile = np.stack([decode_pad(hand.tactile, p).total for p in pads], axis=1).astype(np.float32)
+    keep = None
+    if dropped:
+        keep = np.setdiff1d(np.arange(playback.n_frames), np.asarray(dropped, dtype=np.int64))
+        if not keep.size:
+            raise BadFramesError(f"{file}: every frame has non-finite values: nothing left to export")
     data = episode_data_from_playback(episode, playback, views, side=side, size=(size, size), fit=fit,
-                                      tactile=tactile, tactile_names=tuple(p.name for p in pads))  # fmt: skip
+                                      tactile=tactile, tactile_names=tuple(p.name for p in pads),
+                                      keep=keep)  # fmt: skip
     for f in plates:
         f.result()
     writer.add_episode(data, source=str(file), params_hash=result.params_hash, review=review, executor=executor,
-                       occlusion=occlusion)  # fmt: skip
+                       occlusion=occlusion, dropped_frames=[int(i) for i in dropped] or None)  # fmt: skip

@@ -20,6 +20,7 @@ __all__ = [
     "aggregate_stats",
     "feature_stats",
     "image_sample_indices",
+    "check_finite",
     "image_stats",
     "to_json",
 ]
@@ -29,10 +30,13 @@ Stats = dict[str, np.ndarray]
 
 
 def feature_stats(values: np.ndarray) -> Stats:
-    """Stats of (n, dim) values over axis 0 (float64 results, shapes (dim,); ``count`` (1,))."""
+    """Stats of (n, dim) values over axis 0 (float64 results, shapes (dim,); ``count`` (1,)). Raises ValueError for
+    non-finite values: one NaN would make the whole dataset's aggregated statistics NaN (the exporter refuses, or
+    drops, such frames before it gets here)."""
     v = np.asarray(values, dtype=np.float64)
     if v.ndim == 1:
         v = v[:, None]
+    check_finite(v)
     out: Stats = {
         "min": v.min(axis=0),
         "max": v.max(axis=0),
@@ -43,6 +47,15 @@ def feature_stats(values: np.ndarray) -> Stats:
     for k, q in QUANTILES.items():
         out[k] = np.quantile(v, q, axis=0)
     return out
+
+
+def check_finite(v: np.ndarray) -> None:
+    """ValueError naming the frames (rows) and columns of (n, dim) ``v`` that hold non-finite values."""
+    bad = ~np.isfinite(v)
+    if bad.any():
+        rows, cols = np.flatnonzero(bad.any(axis=1)), np.flatnonzero(bad.any(axis=0))
+        raise ValueError(f"non-finite values in {len(rows)} frame(s) {rows[:10].tolist()} (columns "
+                         f"{cols[:10].tolist()}): statistics would be NaN")  # fmt: skip
 
 
 def image_sample_indices(n: int, min_samples: int = 100, max_samples: int = 10_000, power: float = 0.75) -> np.ndarray:
@@ -138,7 +151,12 @@ def aggregate_stats(per_episode: list[dict[str, Stats]]) -> dict[str, Stats]:
 
 
 def to_json(stats: dict[str, Stats]) -> dict[str, dict[str, Any]]:
-    """Nested lists (JSON-ready) of ``{feature: {stat: array}}``."""
+    """Nested lists (JSON-ready) of ``{feature: {stat: array}}``; ValueError naming the feature if any is not
+    finite (strict JSON has no NaN)."""
+    for f, s in stats.items():
+        for k, v in s.items():
+            if not np.isfinite(np.asarray(v, dtype=np.float64)).all():
+                raise ValueError(f"statistics {f}/{k} are not finite")
     return {f: {k: np.asarray(v).tolist() for k, v in s.items()} for f, s in stats.items()}
 
 
