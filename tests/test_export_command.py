@@ -310,3 +310,135 @@ def test_log_robot_chooses_the_base_for_the_painted_cameras(sample: Path, tmp_pa
         main(["log", str(sample), "-o", str(tmp_path / "x.rrd"), "--robot", "--paint", "RGB_Camera0"])
     assert [v.name for v in seen[0]] == ["RGB_Camera0"]
     assert main(["log", str(sample), "-o", str(tmp_path / "x.rrd"), "--robot", "--paint", "NoSuchCamera"]) == 2
+
+
+def test_every_input_is_accounted_for(sample: Path, tmp_path: Path, capsys) -> None:
+    """An unreadable file is a failure with its error (exit 1), not left out: alone, it used to say "no episodes
+    with review status 'any'" and exit 0. Files of another review status are counted as skipped."""
+    from robopaint_studio.cli import main
+    from robopaint_studio.review.store import ReviewStore
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    broken = folder / "episode_000007_000000_R3_S01_glove.hdf5"
+    broken.write_bytes(b"not an HDF5 file at all")
+    out = tmp_path / "out"
+    assert main(["export", str(folder), "-o", str(out), "--format", "df2r", "--status", "any"]) == 1
+    printed = capsys.readouterr().out
+    assert f"FAILED  {broken.name}: unreadable: {broken.name}" in printed and "no episodes" not in printed
+    assert "1 file(s): 0 exported, 0 skipped, 1 failed" in printed
+
+    shutil.copy(sample, folder / sample.name)  # left unreviewed
+    with ReviewStore.open(folder) as store:
+        store.set_status(broken.name, "approved", user="alice")
+    assert main(["export", str(folder), "-o", str(out), "--format", "df2r", "--dry-run"]) == 1
+    plan = capsys.readouterr().out
+    assert f"REFUSED  {broken.name}: unreadable" in plan
+    assert "skipped  1 file(s) of another review status (unreviewed 1)" in plan
+
+
+def _strict_json(text: str) -> Any:
+    def refuse(constant: str) -> None:
+        raise AssertionError(f"{constant} in strict JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.slow
+def test_non_finite_tactile_is_refused_or_its_frames_dropped(sample: Path, tmp_path: Path, capsys) -> None:
+    """NaN tactile in 3 frames: the episode is refused, naming the file, the HDF5 path and the frames (before, the
+    dataset's tactile statistics became NaN); ``--skip-bad-frames`` exports it without those frames, says so, and
+    the dataset's statistics are finite, strict JSON."""
+    from robopaint_studio.cli import main
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    episode = folder / sample.name
+    shutil.copy(sample, episode)
+    tactile = "/dataset/observation/righthand/tactile/data"
+    with h5py.File(episode, "r+") as f:
+        rows = f[tactile][...]
+        rows[40:43] = np.nan
+        f[tactile][...] = rows
+        n = len(rows)
+    _approve(folder, sample.name)
+    out = tmp_path / "out"
+    args = ["export", str(folder), "-o", str(out), "--format", "both", "--size", "64"]
+    assert main(args) == 1
+    printed = capsys.readouterr().out
+    assert f"FAILED  {sample.name}: {episode}: non-finite values in 3 frames (40-42): {tactile}" in printed
+    assert "--skip-bad-frames" in printed
+    assert not (out / "df2r" / sample.name.replace("_glove.hdf5", "_dh13.hdf5")).exists()
+    assert not (out / "lerobot" / "manifest.json").exists()
+
+    assert main([*args, "--skip-bad-frames"]) == 0
+    printed = capsys.readouterr().out
+    assert f"exported  {sample.name}" in printed and "3 frames with non-finite values left out" in printed
+    root = out / "lerobot"
+    stats = _strict_json((root / "meta" / "stats.json").read_text())
+    assert np.isfinite(stats["observation.tactile"]["mean"]).all() and np.isfinite(stats["action"]["q99"]).all()
+    assert _strict_json((root / "meta" / "info.json").read_text())["total_frames"] == n - 3
+    assert json.loads((root / "manifest.json").read_text())["episodes"][0]["dropped_frames"] == [40, 41, 42]
+    table = pq.read_table(next((root / "data").rglob("*.parquet")))
+    assert np.isfinite(np.array(table["observation.tactile"].to_pylist())).all()
+    with h5py.File(out / "df2r" / sample.name.replace("_glove.hdf5", "_dh13.hdf5")) as f:
+        assert json.loads(f["dataset"].attrs["bad_frames"])["sources"] == {tactile: [40, 41, 42]}
+
+
+def _h5_content(path: Path) -> dict[str, Any]:
+    """Every object's attributes and data (hashed), less the write time: a DF-2R file's content."""
+    import hashlib
+
+    def value(v: Any) -> bytes:
+        v = np.asarray(v)
+        return repr(v.tolist()).encode() if v.dtype.kind == "O" else v.tobytes()  # objects: not their addresses
+
+    out: dict[str, Any] = {}
+    with h5py.File(path, "r") as f:
+        def add(name: str, item: Any) -> None:
+            attrs = {k: value(v) for k, v in item.attrs.items() if k != "retarget_time"}
+            data = hashlib.sha256(value(item[()])).hexdigest() if isinstance(item, h5py.Dataset) else None
+            out[name] = (attrs, data)
+
+        add("/", f)
+        f.visititems(add)
+    return out
+
+
+@pytest.mark.slow
+def test_a_kill_while_a_file_is_half_written_is_cleaned_by_the_resume(sample: Path, tmp_path: Path) -> None:
+    """SIGKILL the export while its DF-2R file is half-written (its hidden temporary is there): the re-run removes
+    the dead writer's temporary and ends with the same outputs as an uninterrupted export (LeRobot byte for byte;
+    the DF-2R file but for its write time)."""
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    shutil.copy(sample, folder / sample.name)
+    _approve(folder, sample.name)
+    cmd = [sys.executable, "-m", "robopaint_studio", "export", str(folder), "--format", "both", "--size", "64"]
+    ref = tmp_path / "ref"
+    done = subprocess.run([*cmd, "-o", str(ref)], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([*cmd, "-o", str(cut)], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and proc.poll() is None:
+            if any(".tmp-" in p.name for p in (cut / "df2r").glob(".*")):
+                break
+            time.sleep(0.005)
+        assert proc.poll() is None, "the export ended before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)  # the exporter and its writer and view processes
+    finally:
+        proc.wait(30)
+    left = [p for p in cut.rglob("*") if ".tmp-" in p.name]
+    assert left, "the kill did not land while a file was half-written"
+
+    again = subprocess.run([*cmd, "-o", str(cut)], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert not [p for p in cut.rglob("*") if ".tmp-" in p.name]
+    assert _dataset_files(cut / "lerobot") == _dataset_files(ref / "lerobot")
+    name = sample.name.replace("_glove.hdf5", "_dh13.hdf5")
+    assert sorted(p.name for p in (cut / "df2r").iterdir()) == [name]
+    assert _h5_content(cut / "df2r" / name) == _h5_content(ref / "df2r" / name)
