@@ -378,7 +378,7 @@ def test_review_tab_names_the_episode_and_keeps_the_decision_apart_from_edits(se
     ws.review.tag.value = "later"
     ws.review.add_tag.value = True
     status = ws.review.status.content
-    assert "**needs_work** by tester at" in status
+    assert f"**{md_text('needs_work')}** by tester at" in status
     assert "last edit by tester at" in status
     with ReviewStore.open(ws.studio.folder) as store:
         review = store.get(ep.relative)

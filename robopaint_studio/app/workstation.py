@@ -36,7 +36,7 @@ from .renderer import LatestWorker
 from .robot_view import RobotView
 from .scene import EpisodeScene
 from .studio import FrameView, LoadedEpisode, Studio
-from .text import md_text
+from .text import md_code, md_text
 
 __all__ = ["Workstation"]
 
@@ -64,7 +64,7 @@ def _plan_markdown(plan: Any) -> str:
             lines.append(f"- **refused** {md_text(e.path)}: {md_text(e.refused)}")
             continue
         views = ", ".join(md_text(v) for v in e.views) or "-"
-        lines.append(f"- {md_text(e.path)}: params `{md_text(e.params_hash)}` ({md_text(e.preset)}), views {views}"
+        lines.append(f"- {md_text(e.path)}: params {md_code(e.params_hash)} ({md_text(e.preset)}), views {views}"
                      + (f"; warning: {md_text(e.warning)}" if e.warning else ""))  # fmt: skip
     return "\n".join(lines)
 
@@ -286,7 +286,7 @@ class Workstation:
                 plan = plan_export(self.studio.folder, views=views)
                 self.last_plan = plan
                 plan_text[0] = _plan_markdown(plan)
-                h.export_status.content = f"Exporting to `{md_text(out)}` ...  \n{plan_text[0]}"
+                h.export_status.content = f"Exporting to {md_code(out)} ...  \n{plan_text[0]}"
                 report = export_episodes(self.studio.folder, out, format=fmt, plan=plan,  # type: ignore[arg-type]
                                          progress=progress)  # fmt: skip
             except Exception as exc:  # noqa: BLE001 - reported, the server keeps running
@@ -298,7 +298,7 @@ class Workstation:
             failed = report.failed
             h.export_progress.value = 100.0
             h.export_status.content = (
-                f"{done} exported, {skipped} already there, {len(failed)} failed into `{md_text(out)}`"
+                f"{done} exported, {skipped} already there, {len(failed)} failed into {md_code(out)}"
                 + (f"  \nfailed: {', '.join(md_text(f) + ': ' + md_text(report.episodes[f]) for f in failed)}"
                    if failed else "")
                 + f"  \n{plan_text[0]}"
@@ -503,13 +503,14 @@ class Workstation:
         try:
             cam = self.studio.camera(name)
         except KeyError:
-            self.preview_status.content = f"{name}: no such camera in this episode (frame {frame} not painted)"
+            self.preview_status.content = f"{md_text(name)}: no such camera in this episode (frame {frame} not painted)"
             return
         t0 = time.perf_counter()
         image = self._painter.frame(frame, name=name, view=cam.view, kind=cam.paint_kind)
         self.preview_image.image = image
         self.last_paint = image
-        self.preview_status.content = f"{name}, frame {frame}: painted in {(time.perf_counter() - t0) * 1000:.0f} ms"
+        ms = (time.perf_counter() - t0) * 1000
+        self.preview_status.content = f"{md_text(name)}, frame {frame}: painted in {ms:.0f} ms"
 
     def _show_images(self, images: dict[str, np.ndarray]) -> None:
         stale = set(self._image_handles) - set(images)
@@ -579,8 +580,8 @@ class Workstation:
         self.cameras.remove_view.visible = cam.kind == "virtual"  # only a virtual view can be removed
         K = cam.view.K
         self.cameras.info.content = (
-            f"**{cam.name}** ({cam.kind}{', edited' if cam.edited else ''}) {cam.view.width}x{cam.view.height},"
-            f" fx {K[0, 0]:.1f} fy {K[1, 1]:.1f}"
+            f"**{md_text(cam.name)}** ({cam.kind}{', edited' if cam.edited else ''})"
+            f" {cam.view.width}x{cam.view.height}, fx {K[0, 0]:.1f} fy {K[1, 1]:.1f}"
         )
         if self._gizmo is not None:
             self.show_gizmo(True)
@@ -823,7 +824,7 @@ class Workstation:
         names = tuple(p.name for p in list_presets())
         self.tuning.preset.options = names
         self.tuning.preset.value = name
-        self.tuning.status.content = f"Saved preset **{name}** to `{path}`"
+        self.tuning.status.content = f"Saved preset **{md_text(name)}** to {md_code(path)}"
 
     def _on_progress(self, progress: tuple[int, int]) -> None:
         done, total = progress
@@ -836,7 +837,7 @@ class Workstation:
 
     def _on_solved(self, handle: Any) -> None:
         if handle.error is not None:
-            self.tuning.status.content = f"Episode solve failed: {handle.error}"
+            self.tuning.status.content = f"Episode solve failed: {md_text(handle.error)}"
         elif handle.cancelled:
             return
         else:

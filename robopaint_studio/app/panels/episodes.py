@@ -58,7 +58,7 @@ def episode_table(rows: list[tuple[EpisodeEntry, EpisodeReview]], *, current: st
         anomalies = {0: "no anomalies", 1: "1 anomaly"}.get(entry.anomalies, f"{entry.anomalies} anomalies")
         task = md_text(shorten(entry.task or entry.task_name or "no task", 40))
         objects = md_text(shorten(", ".join(entry.objects) or "no object", 30))
-        lines.append(f"- {name}{mark} · {review.status} · {entry.duration_s:.1f} s · {anomalies}  \n"
+        lines.append(f"- {name}{mark} · {md_text(review.status)} · {entry.duration_s:.1f} s · {anomalies}  \n"
                      f"  {task} · {objects}")  # fmt: skip
     return "\n".join(lines) or "No episodes."
 

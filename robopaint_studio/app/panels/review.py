@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import viser
 
-from ..text import md_text, shorten
+from ..text import md_code, md_text, shorten
 
 if TYPE_CHECKING:
     from ...episode.errors import Anomaly
@@ -95,11 +95,11 @@ def fill_review(h: ReviewHandles, review: EpisodeReview | None, *, title: str = 
     decided = ""
     if review.status != "unreviewed" or review.status_by:
         preset = f" ({md_text(review.status_preset)})" if review.status_preset else ""
-        ph = f", params `{md_text(review.status_params_hash)}`{preset}" if review.status_params_hash else ""
+        ph = f", params {md_code(review.status_params_hash)}{preset}" if review.status_params_hash else ""
         decided = f" {_who(review.status_by, review.status_at)}{ph}"
     edit = f"  \nlast edit {_who(review.updated_by, review.updated_at)}" if review.updated_by else ""
     tags = ", ".join(md_text(t) for t in sorted(review.tags)) or "none"
-    h.status.content = f"**{review.status}**{decided}{edit}  \ntags: {tags}"
+    h.status.content = f"**{md_text(review.status)}**{decided}{edit}  \ntags: {tags}"
     if h.notes.value != review.notes:
         h.notes.value = review.notes
     flags = "\n".join(f"- frame {f.frame}: {md_text(f.label)}" + (f" ({md_text(f.note)})" if f.note else "")
