@@ -325,7 +325,8 @@ def test_every_input_is_accounted_for(sample: Path, tmp_path: Path, capsys) -> N
     out = tmp_path / "out"
     assert main(["export", str(folder), "-o", str(out), "--format", "df2r", "--status", "any"]) == 1
     printed = capsys.readouterr().out
-    assert f"FAILED  {broken.name}: unreadable: {broken.name}" in printed and "no episodes" not in printed
+    assert f"FAILED  {broken.name}: unreadable: {broken}: /: expected a readable HDF5 file" in printed
+    assert "no episodes" not in printed
     assert "1 file(s): 0 exported, 0 skipped, 1 failed" in printed
 
     shutil.copy(sample, folder / sample.name)  # left unreviewed

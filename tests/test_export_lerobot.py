@@ -373,3 +373,25 @@ def test_mismatched_features_rejected(tmp_path: Path) -> None:
     assert not (tmp_path / ".export/staging").exists()
     with pytest.raises(ValueError, match="v2.1 export"):
         LeRobotWriter(tmp_path, fps=FPS, codebase_version="v3.0")
+
+
+def test_non_finite_values_are_refused_not_written_into_the_stats(tmp_path: Path) -> None:
+    """NaN tactile in 3 frames: the writer refuses the episode naming the source, the feature and the frames (it
+    used to write it, and the dataset's tactile mean, std, q01 and q99 became NaN: invalid strict JSON); nothing of
+    it is left; the statistics themselves refuse non-finite values."""
+    from robopaint_studio.export.stats import feature_stats
+
+    writer = LeRobotWriter(tmp_path, fps=FPS)
+    writer.add_episode(make_episode(0), source="ep0", params_hash="p")
+    before = _tree(tmp_path)
+    bad = make_episode(1)
+    assert bad.tactile is not None
+    bad.tactile[[3, 4, 5], 2] = np.nan
+    refused = r"ep1: observation.tactile is not finite in 3 frame\(s\) \(frames \[3, 4, 5\]"
+    with pytest.raises(ValueError, match=refused):
+        writer.add_episode(bad, source="ep1", params_hash="p")
+    assert _tree(tmp_path) == before
+    stats = json.loads((tmp_path / "meta/stats.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    assert np.isfinite(stats["observation.tactile"]["mean"]).all()
+    with pytest.raises(ValueError, match="non-finite values in 1 frame"):
+        feature_stats(np.array([[0.0, 1.0], [np.inf, 2.0], [1.0, 1.0]]))
