@@ -309,10 +309,12 @@ def check_outputs(plan: ExportPlan, out: str | Path, *, format: Format, lerobot_
 def _check_dataset(root: Path, version: str) -> None:
     """``root`` is empty or a LeRobot dataset this exporter wrote (its manifest, of ``version``)."""
     if not (root / MANIFEST_NAME).exists():
-        foreign = [p.name for p in root.iterdir() if p.name != ".export"]
-        if foreign:
+        names = {p.name for p in root.iterdir()}
+        # a kill while the first episode was moved into place leaves its data/ and videos/, and our .export/
+        ours = ".export" in names and names <= {".export", "data", "videos"}
+        if names and not ours:
             raise OutputError(f"{root}: holds files not written by this exporter (no {MANIFEST_NAME}; e.g. "
-                              f"{sorted(foreign)[0]}): not written into; choose another -o")  # fmt: skip
+                              f"{sorted(names - {'.export'})[0]}): not written into; choose another -o")  # fmt: skip
         return
     try:
         Manifest.load(root, version)
