@@ -42,6 +42,10 @@ class ViserWireClient:
         )
         #: every message received so far, in order
         self.messages: list[dict[str, Any]] = []
+        # viser counts a client as connected (its inputs' callbacks run) from its first camera report
+        self.send({"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (0.0, 0.0, 1.0),
+                   "fov": 1.0, "near": 0.01, "far": 100.0, "image_height": 600, "image_width": 800,
+                   "look_at": (0.0, 0.0, 0.0), "up_direction": (0.0, 0.0, 1.0)})  # fmt: skip
 
     def read(self, seconds: float) -> list[dict[str, Any]]:
         """Receive for ``seconds``; returns the messages that came in."""
@@ -75,10 +79,13 @@ class ViserWireClient:
             raise KeyError(f"no GUI element labelled {label!r} among {len(self.messages)} messages")
         return found
 
+    def send(self, message: dict[str, Any]) -> None:
+        """Send any message (a dict with its ``type``), as a page or anything else could."""
+        self.connection.send(msgspec.msgpack.encode(message))
+
     def send_value(self, uuid: str, value: Any) -> None:
         """Set a GUI input's value, as a page would when the person changes it."""
-        message = {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}}
-        self.connection.send(msgspec.msgpack.encode(message))
+        self.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
 
     def click(self, uuid: str) -> None:
         """Press a button (viser's client sends its value as True)."""

@@ -26,6 +26,7 @@ from ..overlay.compose import OverlayLayers
 from ..overlay.frame_geometry import frame_geometry, with_solution
 from ..render.preview import Painter
 from ..retarget.params import RetargetParams
+from .offered import Choice
 from .panels.cameras import AUTO, CameraHandles, build_cameras, fill_pose_fields, fill_shown, show_pose
 from .panels.episodes import EpisodeHandles, build_episodes, fill_episodes
 from .panels.review import ReviewHandles, anomaly_key, build_review, fill_anomalies, fill_review
@@ -118,7 +119,8 @@ class Workstation:
         server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         # warnings about the open episode a reviewer must not miss (an unclear camera convention), on top
         self.banner = gui.add_markdown("", visible=False)
-        self.banner_choice = gui.add_button_group("Its extrinsics are", ("T_world_cam", "T_cam_world"), visible=False)
+        self.banner_choice = Choice(gui.add_button_group("Its extrinsics are", ("T_world_cam", "T_cam_world"),
+                                                         visible=False), on_refused=self.report_refused)  # fmt: skip
         self.banner_choice.on_click(lambda _: self.set_convention(self.banner_choice.value))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Episodes"):
@@ -136,12 +138,14 @@ class Workstation:
             self.timeline: TimelineHandles = build_timeline(gui, self)
             with gui.add_folder("Painted preview"):
                 self.preview_on = gui.add_checkbox("Show painted preview", initial_value=True)
-                self.preview_camera = gui.add_dropdown("Preview camera", ("(none)",), initial_value="(none)")
+                self.preview_camera = Choice(gui.add_dropdown("Preview camera", ("(none)",), initial_value="(none)"),
+                                             on_refused=self.report_refused)
                 self.preview_image = gui.add_image(np.zeros((2, 2, 3), np.uint8), label="painted", format="jpeg")
                 self.preview_status = gui.add_markdown("The robot is painted once the arm is solved.")
             self.views_folder = gui.add_folder("Camera views")
             with self.views_folder:
-                self.enlarge = gui.add_dropdown("Enlarge", (NONE,), initial_value=NONE)
+                self.enlarge = Choice(gui.add_dropdown("Enlarge", (NONE,), initial_value=NONE),
+                                      on_refused=self.report_refused)
         with self.views_panel.add_tab("3D key"):
             self.key = gui.add_html(KEY_HTML)
         self.enlarge.on_update(lambda _: self.show_enlarged(self.enlarge.value))
@@ -885,6 +889,13 @@ class Workstation:
                 return None
 
         return run
+
+    def report_refused(self, message: str) -> None:
+        """A client sent a value the server never offered (a crafted client: the page cannot): refused."""
+        self.errors.append(message)
+        print(f"refused: {message}", flush=True)
+        for client in self.server.get_clients().values():
+            client.add_notification("Refused", message, color="red", auto_close_seconds=10.0)
 
     def _report(self, exc: BaseException) -> None:
         text = f"{type(exc).__name__}: {exc}"

@@ -11,6 +11,7 @@ import viser
 from scipy.spatial.transform import Rotation
 
 from ...overlay.compose import OverlayLayers
+from ..offered import Choice
 
 if TYPE_CHECKING:
     from ..workstation import Workstation
@@ -37,13 +38,13 @@ LAYER_LABELS = {
 class CameraHandles:
     shown: dict[str, viser.GuiCheckboxHandle]
     layers: dict[str, viser.GuiCheckboxHandle]
-    camera: viser.GuiDropdownHandle[str]
+    camera: Choice
     position: viser.GuiVector3Handle
     rpy_deg: viser.GuiVector3Handle
     apply: viser.GuiButtonHandle
     gizmo: viser.GuiCheckboxHandle
     reset: viser.GuiButtonHandle
-    convention: viser.GuiDropdownHandle[str]
+    convention: Choice
     convention_info: viser.GuiMarkdownHandle
     view_name: viser.GuiTextHandle
     new_view: viser.GuiButtonHandle
@@ -60,13 +61,13 @@ def build_cameras(gui: viser.GuiApi, ws: Workstation) -> CameraHandles:
         for name, label in LAYER_LABELS.items():
             layers[name] = gui.add_checkbox(label, initial_value=getattr(defaults, name))
             layers[name].on_update(lambda _: ws.set_layers(layers_from(layers)))
-    camera = gui.add_dropdown("Camera", ("(none)",), initial_value="(none)")
+    camera = Choice(gui.add_dropdown("Camera", ("(none)",), initial_value="(none)"), on_refused=ws.report_refused)
     position = gui.add_vector3("Position (m)", initial_value=(0.0, 0.0, 0.0), step=0.001)
     rpy = gui.add_vector3("Roll/pitch/yaw (deg)", initial_value=(0.0, 0.0, 0.0), step=0.1)
     apply = gui.add_button("Apply pose")
     gizmo = gui.add_checkbox("Gizmo on frustum", initial_value=False)
     reset = gui.add_button("Reset camera")
-    convention = gui.add_dropdown("Extrinsics", CONVENTIONS, initial_value=AUTO)
+    convention = Choice(gui.add_dropdown("Extrinsics", CONVENTIONS, initial_value=AUTO), on_refused=ws.report_refused)
     convention_info = gui.add_markdown("")
     view_name = gui.add_text("New view name", initial_value="view_1")
     new_view = gui.add_button("New view from the current viewport")

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import viser
 
 from ...review.store import STATUSES
+from ..offered import Choice
 from ..text import md_block, md_text, shorten
 
 if TYPE_CHECKING:
@@ -24,15 +25,15 @@ _GLOVE_SUFFIX = "_glove.hdf5"
 
 @dataclass
 class EpisodeHandles:
-    status_filter: viser.GuiDropdownHandle[str]
-    episode: viser.GuiDropdownHandle[str]
+    status_filter: Choice
+    episode: Choice
     open: viser.GuiButtonHandle
     next_unreviewed: viser.GuiButtonHandle
     refresh: viser.GuiButtonHandle
     rerun: viser.GuiButtonHandle
     table: viser.GuiMarkdownHandle
     details: viser.GuiMarkdownHandle
-    export_format: viser.GuiDropdownHandle[str]
+    export_format: Choice
     export_dir: viser.GuiTextHandle
     export_plan: viser.GuiButtonHandle
     export: viser.GuiButtonHandle
@@ -64,8 +65,8 @@ def episode_table(rows: list[tuple[EpisodeEntry, EpisodeReview]], *, current: st
 
 
 def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
-    status_filter = gui.add_dropdown("Show", (ALL, *STATUSES), initial_value=ALL)
-    episode = gui.add_dropdown("Episode", (NONE,), initial_value=NONE)
+    status_filter = Choice(gui.add_dropdown("Show", (ALL, *STATUSES), initial_value=ALL), on_refused=ws.report_refused)
+    episode = Choice(gui.add_dropdown("Episode", (NONE,), initial_value=NONE), on_refused=ws.report_refused)
     open_ = gui.add_button("Open episode")
     next_unreviewed = gui.add_button("Next unreviewed episode (U)")
     refresh = gui.add_button("Rescan folder")
@@ -73,7 +74,8 @@ def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
     table = gui.add_markdown("")
     details = gui.add_markdown("")
     with gui.add_folder("Export approved episodes"):
-        export_format = gui.add_dropdown("Format", ("lerobot", "df2r", "both"), initial_value="lerobot")
+        export_format = Choice(gui.add_dropdown("Format", ("lerobot", "df2r", "both"), initial_value="lerobot"),
+                               on_refused=ws.report_refused)
         export_dir = gui.add_text("Into (folder name)", initial_value="robopaint_export")
         export_plan = gui.add_button("Show what will be exported")
         export = gui.add_button("Export")

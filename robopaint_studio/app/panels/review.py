@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import viser
 
+from ..offered import Choice
 from ..text import md_code, md_text, shorten
 
 if TYPE_CHECKING:
@@ -36,7 +37,7 @@ class ReviewHandles:
     flag: viser.GuiButtonHandle
     unflag: viser.GuiButtonHandle
     flags: viser.GuiMarkdownHandle
-    anomaly: viser.GuiDropdownHandle[str]
+    anomaly: Choice
     goto_anomaly: viser.GuiButtonHandle
     anomalies: viser.GuiMarkdownHandle
 
@@ -59,7 +60,7 @@ def build_review(gui: viser.GuiApi, ws: Workstation) -> ReviewHandles:
     flag = gui.add_button("Flag this frame (F)")
     unflag = gui.add_button("Clear flag on this frame")
     flags = gui.add_markdown("")
-    anomaly = gui.add_dropdown("Anomaly", (NO_ANOMALY,), initial_value=NO_ANOMALY)
+    anomaly = Choice(gui.add_dropdown("Anomaly", (NO_ANOMALY,), initial_value=NO_ANOMALY), on_refused=ws.report_refused)
     goto_anomaly = gui.add_button("Go to its first frame")
     anomalies = gui.add_markdown("")
     h = ReviewHandles(episode, status, approve, reject, needs_work, next_unreviewed, tag, add_tag, remove_tag, notes,

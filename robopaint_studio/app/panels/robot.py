@@ -10,6 +10,7 @@ import numpy as np
 import viser
 
 from ...render.robot import ARMS
+from ..offered import Choice
 from ..text import md_text
 from .cameras import pose_fields_matrix
 
@@ -22,7 +23,7 @@ if TYPE_CHECKING:
 @dataclass
 class RobotHandles:
     show: viser.GuiCheckboxHandle
-    arm: viser.GuiDropdownHandle[str]
+    arm: Choice
     position: viser.GuiVector3Handle
     rpy_deg: viser.GuiVector3Handle
     apply: viser.GuiButtonHandle
@@ -35,7 +36,7 @@ class RobotHandles:
 
 def build_robot(gui: viser.GuiApi, ws: Workstation) -> RobotHandles:
     show = gui.add_checkbox("Show robot", initial_value=True)
-    arm = gui.add_dropdown("Arm", tuple(ARMS), initial_value="ur5")
+    arm = Choice(gui.add_dropdown("Arm", tuple(ARMS), initial_value="ur5"), on_refused=ws.report_refused)
     position = gui.add_vector3("Base position (m)", initial_value=(0.0, 0.0, 0.0), step=0.001)
     rpy = gui.add_vector3("Base roll/pitch/yaw (deg)", initial_value=(0.0, 0.0, 0.0), step=0.1)
     apply = gui.add_button("Apply base")

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 import viser
 
 from ..marks import MARK_KINDS, TimelineMarks
+from ..offered import Choice
 
 if TYPE_CHECKING:
     from ..workstation import Workstation
@@ -23,7 +24,7 @@ class TimelineHandles:
     frame: viser.GuiSliderHandle[int]
     time_label: viser.GuiMarkdownHandle
     play: viser.GuiButtonHandle
-    speed: viser.GuiDropdownHandle[str]
+    speed: Choice
     back: viser.GuiButtonHandle
     forward: viser.GuiButtonHandle
     next_flag: viser.GuiButtonHandle
@@ -82,7 +83,7 @@ def build_timeline(gui: viser.GuiApi, ws: Workstation) -> TimelineHandles:
     frame = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
     time_label = gui.add_markdown("t = 0.00 s")
     play = gui.add_button("Play")
-    speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
+    speed = Choice(gui.add_dropdown("Speed", SPEEDS, initial_value="1x"), on_refused=ws.report_refused)
     back = gui.add_button("Step back")
     forward = gui.add_button("Step forward")
     next_flag = gui.add_button("Next flagged frame")

@@ -13,6 +13,7 @@ import viser.uplot
 from ...models.glove import GLOVE_PAD_NAMES
 from ...retarget.params import COUPLING_MODES, RetargetParams, describe
 from ...retarget.presets import list_presets
+from ..offered import Choice
 
 if TYPE_CHECKING:
     from ..studio import PlotSeries
@@ -61,7 +62,7 @@ class TuningHandles:
     fields: dict[str, Any]
     progress: viser.GuiProgressBarHandle
     status: viser.GuiMarkdownHandle
-    preset: viser.GuiDropdownHandle[str]
+    preset: Choice
     load_preset: viser.GuiButtonHandle
     preset_name: viser.GuiTextHandle
     save_preset: viser.GuiButtonHandle
@@ -79,7 +80,8 @@ def build_tuning(gui: viser.GuiApi, ws: Workstation) -> TuningHandles:
         value = getattr(defaults, info.name)
         hint = f"{info.doc} [{info.unit}]" if info.unit else info.doc
         if info.name == "coupling_mode":
-            h = gui.add_dropdown(label, COUPLING_MODES, initial_value=value, hint=hint)
+            h = Choice(gui.add_dropdown(label, COUPLING_MODES, initial_value=value, hint=hint),
+                       on_refused=ws.report_refused)
         elif info.name in SLIDERS:
             lo, hi, step = SLIDERS[info.name]
             h = gui.add_slider(label, min=lo, max=hi, step=step, initial_value=value, hint=hint)
@@ -99,7 +101,9 @@ def build_tuning(gui: viser.GuiApi, ws: Workstation) -> TuningHandles:
     progress = gui.add_progress_bar(0.0, animated=False)
     status = gui.add_markdown("")
     names = [p.name for p in list_presets()]
-    preset = gui.add_dropdown("Preset", tuple(names) or ("default",), initial_value=names[0] if names else "default")
+    first = names[0] if names else "default"
+    preset = Choice(gui.add_dropdown("Preset", tuple(names) or ("default",), initial_value=first),
+                    on_refused=ws.report_refused)
     load = gui.add_button("Load preset")
     preset_name = gui.add_text("Save as", initial_value="my_object")
     save = gui.add_button("Save preset")
