@@ -93,13 +93,20 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> dict[st
         lo = np.full(layout.width, np.inf, np.float32)
         hi = np.full(layout.width, -np.inf, np.float32)
         peak = dict.fromkeys(layout.names, 0.0)
+        broken: list[np.ndarray] = []
         for start in range(0, n, BLOCK):
             rows = hand.tactile_rows(slice(start, min(n, start + BLOCK)))
+            broken.append(start + np.flatnonzero(~np.isfinite(rows).all(axis=1)))
             lo = np.minimum(lo, np.nanmin(rows, axis=0))
             hi = np.maximum(hi, np.nanmax(rows, axis=0))
             for pad, frames in hand.tactile(slice(start, min(n, start + BLOCK))).items():
                 peak[pad] = max(peak[pad], float(np.nanmax(frames.total)))
         info["peak_force"] = peak
+        bad = np.concatenate(broken) if broken else np.zeros(0, int)
+        if bad.size:
+            anomalies.append(Anomaly("nan_tactile", str(hand.paths.tactile),
+                                     f"{bad.size} frames with non-finite tactile values: {_frame_ranges(bad)}",
+                                     tuple(int(x) for x in bad)))  # fmt: skip
         if n > 1:
             for pad in layout.pads:
                 span = hi[pad.offset : pad.offset + pad.width] - lo[pad.offset : pad.offset + pad.width]

@@ -515,6 +515,14 @@ def _read_meta(f: h5py.File, layout: Layout) -> dict[str, str]:
     return out
 
 
+def _is_rigid(T: np.ndarray, tol: float = 1e-3) -> bool:
+    """A 4x4 of finite values, bottom row [0, 0, 0, 1], an orthonormal rotation of determinant +1."""
+    if not np.isfinite(T).all() or not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), atol=tol):
+        return False
+    R = T[:3, :3]
+    return bool(np.allclose(R.T @ R, np.eye(3), atol=tol) and abs(np.linalg.det(R) - 1.0) < tol)
+
+
 def _read_matrix(src: _Source, path: str | None, shape: tuple[int, int], anomalies: list[Anomaly]) -> np.ndarray | None:
     if path is None:
         return None
@@ -573,6 +581,11 @@ def _make_cameras(src: _Source, cam: CameraPaths, episode: Episode, anomalies: l
             )
             dist = np.zeros(5)
         extrinsics = _read_matrix(src, sp.extrinsics, (4, 4), anomalies)
+        if extrinsics is not None and not _is_rigid(extrinsics):
+            anomalies.append(Anomaly("calibration", sp.extrinsics or name,
+                                     f"{name} extrinsics are not a rigid transform (a rotation and a translation; "
+                                     f"found {np.array2string(extrinsics[:2], precision=3)}...); ignored"))  # fmt: skip
+            extrinsics = None
         relative_to = ""
         if sp.extrinsics is not None:
             relative_to = attr_text(src.dataset(sp.extrinsics).attrs.get("relative_to_who", ""))
