@@ -5,17 +5,22 @@
                                           the review workstation (viser) on a folder of episodes
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
+    robopaint-studio check PATH           every episode's anomalies; exit 1 when an export would refuse one
     robopaint-studio render EPISODE --view NAME [--view NAME ...] -o OUT.mp4
                                           the robot painted into cameras or virtual views, to MP4
     robopaint-studio export PATH -o OUT --format lerobot|df2r|both [--status approved|any] [--view NAME ...]
                      [--fps 30] [--size 224] [--fit pad|crop|stretch] [--lerobot-version 3.0|2.1] [--link-cameras]
-                     [--params approved|preset] [--skip-bad-frames] [--overwrite] [--dry-run]
+                     [--params approved|preset] [--skip-bad-frames] [--accept-anomalies] [--overwrite] [--dry-run]
                                           reviewed episodes to a LeRobot dataset and/or DF-2R files
     robopaint-studio log EPISODE -o OUT.rrd [--spawn] [--retarget]
                                           log the episode to Rerun
     robopaint-studio retarget EPISODE -o OUT_dh13.hdf5 [--preset NAME] [--set key=value ...]
                      [--hand-urdf PATH] [--glove-urdf PATH] [--link-cameras]
                                           retarget both hands to the DexH13 and write DF-2R
+
+serve, export, render and log take ``--state-dir DIR``: the review store, the sidecars and the GUI's outputs
+are kept in DIR instead of the data folder (which is then only read; a read-only folder served without it is
+shown read-only).
 
 Errors about the user's data are one line naming the file, the HDF5 path and what was expected; the exit
 code is non-zero.
@@ -96,6 +101,27 @@ def full_sample_path() -> Path:
     return _cached_sample("bench_full_glove.hdf5", "a --full sample", seed=0, full=True, workers=os.cpu_count() or 1)
 
 
+def _state(path: Path, state_dir: Path | None) -> Any:
+    """The :class:`~.review.state.StateDir` of ``--state-dir`` for ``path`` (created and bound to its data
+    folder), None without one (the state is then in the data folder)."""
+    if state_dir is None:
+        return None
+    from .review.state import StateDir, StateDirError
+
+    state = StateDir.locate(path, state_dir)
+    try:
+        state.prepare()
+    except StateDirError as exc:
+        raise UsageError(str(exc)) from None
+    return state
+
+
+def _add_state_dir(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--state-dir", type=Path, default=None, metavar="DIR",
+                   help="keep the review store, the sidecars and the GUI's outputs in DIR instead of the data folder "
+                        "(which is then only read: for data on a read-only mount); one DIR per data folder")
+
+
 def _cmd_sample(args: argparse.Namespace) -> int:
     from .sample.generate import SampleOptions, generate_sample
 
@@ -113,6 +139,39 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     with open_episode(args.episode, extrinsics=args.extrinsics, depth_unit=args.depth_unit) as episode:
         print(format_report(inspect_episode(episode, check_video=not args.no_video)))
     return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    """Every episode of a folder (or one file) with its anomalies; exit 1 when any would be refused by an export."""
+    from .episode.catalog import scan_folder
+    from .episode.inspect import BAD_FRAME_KINDS, blocks_export, episode_anomalies
+    from .episode.reader import open_episode
+
+    src = Path(args.path).resolve()
+    if not src.exists():
+        raise UsageError(f"{args.path}: no such episode or folder")
+    folder = src if src.is_dir() else src.parent
+    entries = [e for e in scan_folder(folder) if src.is_dir() or e.path == src.name]
+    refused = 0
+    for entry in entries:
+        if not entry.ok:
+            print(f"UNREADABLE  {entry.path}: {entry.error}")
+            refused += 1
+            continue
+        with open_episode(folder / entry.path) as episode:
+            anomalies = episode_anomalies(episode, check_video=not args.no_video)
+        blocking = [a for a in anomalies if blocks_export(a)]
+        frames = [a for a in anomalies if a.kind in BAD_FRAME_KINDS]
+        refused += bool(blocking or frames)
+        verdict = "REFUSED" if blocking or frames else "ok"
+        print(f"{verdict:>10}  {entry.path}: {len(anomalies)} anomalies"
+              + (f", {len(blocking)} keep it out of an export (--accept-anomalies)" if blocking else "")
+              + (f", {len(frames)} with bad frames (--skip-bad-frames drops them)" if frames else ""))  # fmt: skip
+        for a in anomalies:
+            tag = "BLOCKS " if blocks_export(a) else "BAD FRAMES " if a.kind in BAD_FRAME_KINDS else ""
+            print(f"            {tag}{a}")
+    print(f"{len(entries)} file(s): {len(entries) - refused} can be exported, {refused} cannot")
+    return 1 if refused else 0
 
 
 def _cmd_retarget(args: argparse.Namespace) -> int:
@@ -188,7 +247,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     try:
         out = render_episode_video(args.episode, args.out, views=args.view, preset=args.preset, arm=args.arm,
                                    max_width=args.max_width, frames=frames, background=args.background,
-                                   object_colors=colors, progress=bar)  # fmt: skip
+                                   object_colors=colors, progress=bar,
+                                   state=_state(args.episode, args.state_dir))  # fmt: skip
     except (KeyError, ValueError) as exc:
         raise UsageError(str(exc.args[0]) if exc.args else str(exc)) from None
     bar.finish()
@@ -205,7 +265,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     version = {"3.0": "v3.0", "2.1": "v2.1"}[args.lerobot_version]
     status = None if args.status == "any" else args.status
     # what will be written, said before it starts (episodes, parameters with their preset, views)
-    plan = plan_export(args.path, status=status, views=args.view or (), params=args.params)
+    plan = plan_export(args.path, status=status, views=args.view or (), params=args.params,
+                       accept_anomalies=args.accept_anomalies, state=_state(args.path, args.state_dir))  # fmt: skip
     print(plan.describe(), flush=True)
     if args.dry_run:
         return 1 if plan.refused else 0
@@ -217,7 +278,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
                                  fit=args.fit, lerobot_version=version, link_cameras=args.link_cameras,
                                  occlusion_threshold=args.occlusion_threshold, refuse_occluded=args.refuse_occluded,
                                  skip_bad_frames=args.skip_bad_frames, overwrite=args.overwrite,
-                                 progress=bar)  # fmt: skip
+                                 accept_anomalies=args.accept_anomalies, progress=bar)  # fmt: skip
     except OutputError as exc:  # found before any work: nothing written
         bar.finish()
         raise UsageError(str(exc)) from None
@@ -269,7 +330,7 @@ def _cmd_log(args: argparse.Namespace) -> int:
             from .review.sidecar import EpisodeSidecar
 
             episode = stack.enter_context(open_episode(args.episode))
-            sidecar = EpisodeSidecar.load(args.episode)
+            sidecar = EpisodeSidecar.load(args.episode, state=_state(args.episode, args.state_dir))
             # the base chosen for the painted cameras, so the arm does not hide the hand in them
             every = episode_views(episode, sidecar)
             try:
@@ -308,7 +369,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     try:
         running = start_studio(path, host=args.host, port=args.port, allow_remote=args.allow_remote,
                                allow_origins=args.allow_origin, user=args.user, hand_urdf=args.hand_urdf,
-                               glove_urdf=args.glove_urdf)  # fmt: skip
+                               glove_urdf=args.glove_urdf, state_dir=args.state_dir)  # fmt: skip
     except (PermissionError, FileNotFoundError, NotADirectoryError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     print(f"robopaint studio: {running.url}  (ready in {running.seconds:.1f} s; Ctrl+C stops)", flush=True)
@@ -323,7 +384,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
 def _cmd_default(args: argparse.Namespace) -> int:
     args.path, args.host, args.port, args.allow_remote, args.user = None, "127.0.0.1", 8080, False, None
-    args.hand_urdf = args.glove_urdf = None
+    args.hand_urdf = args.glove_urdf = args.state_dir = None
     args.allow_origin = []
     return _cmd_serve(args)
 
@@ -351,6 +412,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-video", action="store_true", help="skip indexing the video payloads")
     p.set_defaults(func=_cmd_inspect)
 
+    p = sub.add_parser("check", help="list every episode's anomalies; exit 1 when an export would refuse one")
+    p.add_argument("path", type=Path, help="a folder of episodes (searched recursively) or one episode")
+    p.add_argument("--no-video", action="store_true", help="skip indexing the video payloads")
+    p.set_defaults(func=_cmd_check)
+
     p = sub.add_parser("serve", help="open the review workstation in the browser (viser)")
     p.add_argument("path", type=Path, nargs="?", default=None,
                    help="a DF-2 episode (opened) or a folder of them (default: the bundled sample)")
@@ -363,6 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--user", default=None, help="reviewer name recorded with every review (default: login name)")
     p.add_argument("--hand-urdf", type=Path, action="append", default=None, help="another DexH13 URDF")
     p.add_argument("--glove-urdf", type=Path, action="append", default=None, help="another glove URDF")
+    _add_state_dir(p)
     p.set_defaults(func=_cmd_serve)
 
     p = sub.add_parser("render", help="paint the robot into views of an episode and write an MP4")
@@ -378,6 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="an image behind every view instead of its clean plate (e.g. another scene's)")
     p.add_argument("--object-color", action="append", metavar="NAME=R,G,B",
                    help="recolour an object (values 0..1); repeatable")
+    _add_state_dir(p)
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("export", help="export reviewed episodes as a LeRobot dataset and/or DF-2R files")
@@ -408,7 +476,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="replace DF-2R files at the output paths that robopaint_studio did not write (refused "
                         "otherwise)")  # fmt: skip
+    p.add_argument("--accept-anomalies", action="store_true",
+                   help="export episodes whose data the reader had to ignore or could not lay out (a stream of the "
+                        "wrong shape, tactile without its layout, a clock that goes back, unusable calibration: "
+                        "`inspect` lists them) as read, instead of refusing them")  # fmt: skip
     p.add_argument("--dry-run", action="store_true", help="print what would be exported, write nothing")
+    _add_state_dir(p)
     p.set_defaults(func=_cmd_export)
 
     p = sub.add_parser("log", help="log an episode to Rerun (.rrd file and/or a spawned viewer)")
@@ -419,6 +492,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-overlays", action="store_true", help="skip the 2D overlays on the camera images")
     p.add_argument("--robot", action="store_true", help="also replay the hand on the arm (retargeting + arm IK)")
     p.add_argument("--paint", action="append", metavar="CAMERA", help="also log the robot painted into CAMERA")
+    _add_state_dir(p)
     p.set_defaults(func=_cmd_log)
 
     p = sub.add_parser("retarget", help="retarget an episode's hands to the DexH13 and write DF-2R")

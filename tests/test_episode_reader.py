@@ -46,7 +46,7 @@ def test_reads_hands_objects_cameras(tiny):
         # by-name access follows names, not positions
         raw = right.joints()
         np.testing.assert_allclose(right.joints_by_name(["X1J"])[:, 0], raw[:, right.joint_names.index("X1J")])
-        with pytest.raises(KeyError):
+        with pytest.raises(EpisodeError, match=r"righthand/joints/data: expected the right hand's joints NOPE"):
             right.joints_by_name(["NOPE"])
         # action = next observation state
         np.testing.assert_allclose(ep.action_hands["right"].joints()[:-1], raw[1:])

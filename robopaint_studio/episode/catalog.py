@@ -22,11 +22,11 @@ from typing import Any
 
 from ..atomic import atomic_write_text
 from ..paths import cache_dir
-from .inspect import episode_anomalies
+from .inspect import blocks_export, episode_anomalies
 from .reader import open_episode
 
 #: Bump when :class:`EpisodeEntry` or the way it is computed changes: older cache files are then ignored.
-CATALOG_VERSION = 2
+CATALOG_VERSION = 3
 EPISODE_SUFFIXES = (".hdf5", ".h5")
 
 Progress = Callable[[int, int], None]
@@ -41,7 +41,8 @@ class EpisodeEntry:
     ``frames`` are of the reference clock. ``task``: the spoken instruction (``audio`` ``txt``), else the meta
     ``task_name``. ``cameras``: camera groups (``RGB_Camera{i}``, ``RGBD_{i}``); ``streams``: their video
     streams. ``anomalies``: how many :func:`~robopaint_studio.episode.inspect.episode_anomalies` finds (what
-    ``inspect`` lists, less the video payload checks).
+    ``inspect`` lists, less the video payload checks); ``blocking``: those that keep it out of an export
+    (:func:`~robopaint_studio.episode.inspect.blocks_export`), as text.
     ``params_hash``: a DF-2R file's retargeting parameter hash. ``error``: why the file could not be opened
     (every other field then keeps its default).
     """
@@ -59,6 +60,7 @@ class EpisodeEntry:
     cameras: int = 0
     streams: int = 0
     anomalies: int = 0
+    blocking: tuple[str, ...] = ()
     params_hash: str | None = None
     error: str | None = None
 
@@ -74,6 +76,7 @@ class EpisodeEntry:
         data = dict(data)
         data["objects"] = tuple(data.get("objects", ()))
         data["hands"] = tuple(data.get("hands", ()))
+        data["blocking"] = tuple(data.get("blocking", ()))
         return cls(**data)
 
 
@@ -144,6 +147,7 @@ def describe_file(folder: Path, relative: str, *, size: int, mtime_ns: int) -> E
                 cameras=len(ep.layout.cameras),
                 streams=len(ep.cameras),
                 anomalies=len(anomalies),
+                blocking=tuple(str(a) for a in anomalies if blocks_export(a)),
                 params_hash=params_hash or None,
             )
     except Exception as exc:  # one bad file must not fail the listing: its error is reported instead

@@ -178,6 +178,22 @@ def inspect_episode(episode: Episode, *, check_video: bool = True) -> Report:
     return report
 
 
+#: anomaly kinds that mean the export would write wrong data: a stream the reader had to ignore or could not
+#: lay out (its values would be zeros or another hand's), joint columns without their names, a clock that goes
+#: back or repeats, camera calibration that cannot be used, an unreadable part. NaN frames are checked on the
+#: values the export writes (``export.finite``); stuck pads, invalid object frames and the like are warnings.
+EXPORT_BLOCKING_KINDS = frozenset({"shape", "names", "tactile", "clock", "calibration", "unreadable"})
+
+
+#: anomaly kinds of frames the export refuses unless told to drop them (``--skip-bad-frames``)
+BAD_FRAME_KINDS = frozenset({"nan_pose", "nan_joints", "nan_tactile"})
+
+
+def blocks_export(anomaly: Anomaly) -> bool:
+    """Whether ``anomaly`` keeps an episode out of an export (unless the user accepts it)."""
+    return anomaly.kind in EXPORT_BLOCKING_KINDS
+
+
 def episode_anomalies(episode: Episode, *, check_video: bool = False) -> list[Anomaly]:
     """The anomalies of ``episode``: the one list ``inspect``, the episode browser, the workstation's anomaly
     list and timeline and the export all show (``check_video``: also index every video payload, which reads

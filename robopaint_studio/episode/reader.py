@@ -96,11 +96,14 @@ class Hand:
         return self._src.read(self.paths.joints, sel, expected="(n, J) float joints").astype(np.float64)
 
     def joints_by_name(self, names: list[str] | tuple[str, ...], frames: Frames | None = None) -> np.ndarray:
-        """(n, len(names)) joint angles in the order of ``names``; raises ``KeyError`` for an unknown name."""
+        """(n, len(names)) joint angles in the order of ``names``; :class:`EpisodeError` (naming the file and the
+        joints dataset) when a name is not among its ``joint_names``."""
         index = {name: i for i, name in enumerate(self.joint_names) if name}
         missing = [n for n in names if n not in index]
         if missing:
-            raise KeyError(f"{self.side} hand has no joints {missing}; it has {sorted(index)}")
+            shown = ", ".join(missing[:6]) + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
+            raise EpisodeError(self._src.label, str(self.paths.joints), f"the {self.side} hand's joints {shown}",
+                               f"joint_names {', '.join(sorted(index)[:6])}{'...' if len(index) > 6 else ''}")
         return self.joints(frames)[:, [index[n] for n in names]]
 
     # -- wrist pose -----------------------------------------------------------------------------------

@@ -6,8 +6,9 @@ naming the file, the source's HDF5 datasets that hold non-finite values in those
 ``--skip-bad-frames`` it drops them from the LeRobot episode instead (:class:`BadFrames` says which).
 
 The values checked are those exported: the retargeted hands (DexH13 joints, wrist pose, synthesised tactile) and,
-for the LeRobot dataset, the replay on the arm. The source is read only to say where the bad values came from:
-a NaN in a source frame that the retargeting filled in (e.g. a NaN wrist pose) is not refused.
+for the LeRobot dataset, the replay on the arm. A source frame whose joints or wrist pose the retargeting could not
+use (NaN, a zero-length quaternion: it reuses the last good frame's) counts as bad too: its exported values are
+finite but made up, and a dataset must not hold them unless asked (``--skip-bad-frames`` drops them).
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from ..episode.inspect import hand_input_anomalies
 
 __all__ = ["BadFrames", "BadFramesError", "bad_rows", "find_bad_frames", "frame_runs"]
 
@@ -94,10 +97,17 @@ def find_bad_frames(episode: Any, result: Any) -> BadFrames:
             rows = tuple(int(i) for i in bad_rows(values))
             if rows:
                 exported[f"{side} hand {what}"] = rows
+    filled: dict[str, tuple[int, ...]] = {}
+    for side in result.hands:
+        for anomaly in hand_input_anomalies(episode.hands[side]):
+            exported[f"{side} hand (its {anomaly.kind.removeprefix('nan_')} reused from the frame before)"] = (
+                anomaly.frames
+            )
+            filled[anomaly.where] = anomaly.frames
     frames = sorted({i for v in exported.values() for i in v})
     if not frames:
         return BadFrames(())
-    return BadFrames(tuple(frames), exported, _source_bad_frames(episode, set(frames)))
+    return BadFrames(tuple(frames), exported, {**_source_bad_frames(episode, set(frames)), **filled})
 
 
 def _source_bad_frames(episode: Any, frames: set[int]) -> dict[str, tuple[int, ...]]:

@@ -54,7 +54,8 @@ from ..render.views import ViewInfo, episode_views, find_view
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode
 from ..review.sidecar import EpisodeSidecar
-from ..review.store import STATUSES, EpisodeReview, ReviewStore
+from ..review.state import StateDir
+from ..review.store import STATUSES, EpisodeReview, open_store
 from .episode import Fit, check_fit, nominal_fps, prepare_view
 from .finite import BadFrames, BadFramesError, find_bad_frames, frame_runs
 from .lerobot import LeRobotWriter
@@ -161,6 +162,8 @@ class ExportPlan:
     params_source: str
     episodes: list[PlannedEpisode] = field(default_factory=list)
     skipped: list[SkippedInput] = field(default_factory=list)
+    #: where the folder's review store and sidecars are read (None: in the folder)
+    state: StateDir | None = None
 
     @property
     def refused(self) -> list[PlannedEpisode]:
@@ -239,9 +242,14 @@ def plan_export(
     status: str | None = "approved",
     views: Sequence[str] = (),
     params: ParamsSource = "approved",
+    accept_anomalies: bool = False,
+    state: StateDir | None = None,
 ) -> ExportPlan:
     """What an export of ``path`` (a folder, or one episode of it) will write: see :class:`ExportPlan`.
-    ``views``: the views asked for (none: each episode's first colour camera), checked per episode."""
+    ``views``: the views asked for (none: each episode's first colour camera), checked per episode. An episode
+    with an anomaly that would make the export write wrong data (a stream ignored or without its layout, a clock
+    that goes back, unusable calibration: :func:`~..episode.inspect.blocks_export`) is refused, unless
+    ``accept_anomalies`` (then it is exported as the reader reads it, with a warning)."""
     if status is not None and status not in STATUSES:
         raise ValueError(f"status must be one of {', '.join(STATUSES)} (or None for any), not {status!r}")
     if params not in PARAMS_SOURCES:
@@ -250,9 +258,12 @@ def plan_export(
     folder = src if src.is_dir() else src.parent
     only = None if src.is_dir() else src.name
     entries = [e for e in scan_folder(folder) if only is None or e.path == only]
-    with ReviewStore.open(folder) as store:
-        chosen = [(e, store.get(e.path)) for e in entries]
-    plan = ExportPlan(folder, status, params)
+    # the state is only read (read-only where it cannot be written: data on a read-only mount); ``state`` may
+    # belong to a folder above this one (--state-dir), whose store keys are relative to it
+    state = state if state is not None else StateDir(folder)
+    with open_store(state) as store:
+        chosen = [(e, store.get(state.relative(folder / e.path))) for e in entries]
+    plan = ExportPlan(folder, status, params, state=state)
     for entry, review in chosen:
         skipped = _skip_reason(entry, review, status)
         if skipped is not None:
@@ -265,9 +276,15 @@ def plan_export(
         choice = _choose_params(review, entry.objects, params)
         names: tuple[str, ...] = ()
         refused = choice.refused
+        if entry.blocking and refused is None:
+            found = "; ".join(entry.blocking)
+            if not accept_anomalies:
+                refused = f"its data would be written wrong: {found} (--accept-anomalies exports it as read)"
+            else:
+                choice = choice._replace(warning="; ".join(w for w in (choice.warning, f"exported with {found}") if w))
         if refused is None:
             try:
-                names = _view_names(folder / entry.path, views)
+                names = _view_names(folder / entry.path, views, state)
             except (KeyError, OSError, ValueError) as exc:
                 refused = f"views: {exc.args[0] if isinstance(exc, KeyError) and exc.args else exc}"
         values = choice.params if refused is None else None
@@ -322,10 +339,11 @@ def _check_dataset(root: Path, version: str) -> None:
         raise OutputError(f"{root}: cannot resume this dataset: {exc}") from None
 
 
-def _view_names(file: Path, names: Sequence[str]) -> tuple[str, ...]:
+def _view_names(file: Path, names: Sequence[str], state: StateDir | None = None) -> tuple[str, ...]:
     """The views an episode's LeRobot export paints (KeyError naming those there are for a missing one)."""
     with open_episode(file) as episode:
-        return tuple(v.name for v in _views(episode, EpisodeSidecar.load(file), names, label=str(file)))
+        sidecar = EpisodeSidecar.load(file, state=state)
+        return tuple(v.name for v in _views(episode, sidecar, names, label=str(file)))
 
 
 def _review_json(review: EpisodeReview) -> str:
@@ -365,6 +383,7 @@ def export_episodes(
     refuse_occluded: bool = False,
     skip_bad_frames: bool = False,
     overwrite: bool = False,
+    accept_anomalies: bool = False,
     progress: Progress | None = None,
 ) -> ExportReport:
     """Export the episodes of ``path`` (a folder, or one episode file: its folder's review store applies)
@@ -378,7 +397,8 @@ def export_episodes(
     with flagged frames fails ("failed: occluded: ...") and nothing of it is written. ``skip_bad_frames``: an
     episode with non-finite values in some frames is exported without them (LeRobot; the DF-2R file keeps every
     frame, aligned with its cameras, and lists them in its ``bad_frames`` attribute) instead of being refused.
-    ``overwrite``: replace DF-2R files at the output paths that this program did not write. A refused or failing
+    ``overwrite``: replace DF-2R files at the output paths that this program did not write. ``accept_anomalies``:
+    see :func:`plan_export`. A refused or failing
     episode is reported ("failed: ...") and the export goes on with the next; a failed write to the outputs (disk
     full, ...) stops it (``report.stopped``). Raises :class:`~.outputs.OutputError` before any work when the
     outputs cannot be written (see :func:`check_outputs`)."""
@@ -386,7 +406,7 @@ def export_episodes(
     if not 0.0 <= occlusion_threshold <= 1.0:
         raise ValueError(f"occlusion_threshold must be in [0, 1], not {occlusion_threshold}")
     if plan is None:
-        plan = plan_export(path, status=status, views=views, params=params)
+        plan = plan_export(path, status=status, views=views, params=params, accept_anomalies=accept_anomalies)
     folder = plan.folder
     out = Path(out)
     check_outputs(plan, out, format=format, lerobot_version=lerobot_version, overwrite=overwrite)
@@ -407,7 +427,7 @@ def export_episodes(
             rate = nominal_fps(float(episode.fps))
             if fps is not None and abs(float(fps) - rate) > 1e-6:
                 raise ValueError(f"--fps {fps} differs from the episode's {rate:g} Hz (no resampling)")
-            sidecar = EpisodeSidecar.load(file)
+            sidecar = EpisodeSidecar.load(file, state=plan.state)
             if sidecar.extrinsics_convention is not None:
                 episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
             target = None if report.df2r is None else report.df2r / df2r_path_for(file).name

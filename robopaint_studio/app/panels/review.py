@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import viser
 
+from ...episode.inspect import blocks_export
 from ..offered import Choice
 from ..text import md_code, md_text, shorten
 
@@ -122,6 +123,10 @@ def fill_anomalies(h: ReviewHandles, anomalies: tuple[Anomaly, ...]) -> None:
     if not anomalies:
         h.anomalies.content = "No anomalies found in this episode."
         return
-    lines = [f"**{len(anomalies)} anomalies** (the list `inspect` prints):"]
-    lines += [f"{i + 1}. [{md_text(a.kind)}] {md_text(shorten(a.message, 160))}" for i, a in enumerate(anomalies)]
+    blocking = sum(blocks_export(a) for a in anomalies)
+    lines = [f"**{len(anomalies)} anomalies** (the list `inspect` prints)"
+             + (f"; **{blocking} keep this episode out of an export** (its data would be written wrong):"
+                if blocking else ":")]  # fmt: skip
+    lines += [f"{i + 1}. [{md_text(a.kind)}] {md_text(shorten(a.message, 160))}"
+              + (" — **blocks export**" if blocks_export(a) else "") for i, a in enumerate(anomalies)]  # fmt: skip
     h.anomalies.content = "\n".join(lines)
