@@ -1,6 +1,7 @@
 """Per-episode camera edits and virtual views, in a JSON sidecar beside the episode (the HDF5 is never modified).
 
-``<stem>.robopaint.json`` beside ``<stem>.hdf5`` holds:
+``<stem>.robopaint.json`` beside ``<stem>.hdf5`` (or, with ``--state-dir DIR``, in ``DIR/sidecars/``: see
+:class:`~.state.StateDir`) holds:
 
 - ``schema_version`` (int, :data:`SIDECAR_VERSION`);
 - ``extrinsics_convention``: ``"T_world_cam"`` / ``"T_cam_world"`` overriding the probe's choice, or ``null``;
@@ -27,9 +28,11 @@ import numpy as np
 from ..atomic import atomic_write_text
 from ..episode.conventions import EXTRINSICS_CONVENTIONS
 from ..episode.errors import EpisodeError
+from .state import SIDECAR_SUFFIX, StateDir, sidecar_name
 
 SIDECAR_VERSION = 1
-SIDECAR_SUFFIX = ".robopaint.json"
+__all__ = ["SIDECAR_SUFFIX", "EpisodeSidecar", "SidecarError", "VirtualView", "check_intrinsics", "check_rigid",
+           "sidecar_path_for"]  # fmt: skip
 #: Largest |R^T R - I| entry accepted for a rigid transform's rotation.
 ORTHONORMAL_TOL = 1e-6
 DIST_SIZES = (4, 5, 8, 12, 14)
@@ -47,8 +50,7 @@ class SidecarError(EpisodeError, ValueError):
 def sidecar_path_for(episode_path: str | Path) -> Path:
     """``dir/<stem>.hdf5`` (or ``.h5``) -> ``dir/<stem>.robopaint.json``."""
     p = Path(episode_path)
-    stem = p.name.removesuffix(".hdf5").removesuffix(".h5")
-    return p.with_name(stem + SIDECAR_SUFFIX)
+    return p.with_name(sidecar_name(p))
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -213,13 +215,18 @@ class EpisodeSidecar:
 
     # -- files -------------------------------------------------------------------------------------------
     @classmethod
-    def load(cls, episode_path: str | Path) -> EpisodeSidecar:
+    def load(cls, episode_path: str | Path, *, state: StateDir | None = None) -> EpisodeSidecar:
         """The sidecar of ``episode_path`` (an empty one when there is no file); :class:`SidecarError` when the
-        file is not valid JSON or does not match the schema."""
-        path = sidecar_path_for(episode_path)
-        file = str(path)
+        file is not valid JSON or does not match the schema. ``state``: where the episode's review state lives
+        (default: beside the episode); with a ``--state-dir`` that has no sidecar for it yet, the one beside the
+        episode is read, and saving writes to the state folder."""
+        if state is None:
+            path = source = sidecar_path_for(episode_path)
+        else:
+            path, source = state.sidecar_path(episode_path), state.sidecar_source(episode_path)
+        file = str(source)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = source.read_text(encoding="utf-8")
         except FileNotFoundError:
             return cls(path=path)
         except (OSError, UnicodeDecodeError) as exc:
@@ -230,7 +237,9 @@ class EpisodeSidecar:
             raise SidecarError(
                 file, "(file)", "valid JSON", f"{exc.msg} at line {exc.lineno} column {exc.colno}"
             ) from exc
-        return cls.from_json(data, path=path)
+        sidecar = cls.from_json(data, path=source)
+        sidecar.path = path
+        return sidecar
 
     @classmethod
     def from_json(cls, data: Any, *, path: Path) -> EpisodeSidecar:
@@ -290,6 +299,7 @@ class EpisodeSidecar:
         data = self.to_json()
         EpisodeSidecar.from_json(data, path=self.path)  # the same checks as loading
         text = json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+        self.path.parent.mkdir(parents=True, exist_ok=True)  # DIR/sidecars/<subfolder>/ with a --state-dir
         atomic_write_text(self.path, text)
 
     @property

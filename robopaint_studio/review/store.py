@@ -20,6 +20,12 @@ a second connection closed, or the file opened with ``open()`` to sniff its head
 unlocked, and an outside reader then deleted its write-ahead log with the decisions in it. So the file is
 never opened here except through that one connection, and every commit checks that its log is still the one
 it writes to. WAL needs a local file system (not NFS/SMB).
+
+Where the file is: :class:`~.state.StateDir` (``--state-dir DIR``: ``DIR/review.sqlite``). Read-only: where the
+state cannot be written (data on a read-only mount), :func:`open_store` opens it read-only (SQLite
+``mode=ro``, or ``immutable=1`` when not even its ``-shm`` can be created beside a store that has no write-ahead
+log left, so the file alone holds every commit); a folder without a store gets an empty one in memory. Every
+mutator of a read-only handle raises :class:`ReadOnlyStoreError` saying how to review the folder.
 """
 
 from __future__ import annotations
@@ -38,14 +44,14 @@ from datetime import UTC, datetime
 from pathlib import Path, PurePath, PurePosixPath
 from typing import Any, Literal, get_args
 
+from .state import STORE_DIR, STORE_NAME, ReadOnlyError, StateDir, is_read_only_error  # noqa: F401 (re-exported)
+
 Status = Literal["unreviewed", "approved", "rejected", "needs_work"]
 STATUSES: tuple[str, ...] = get_args(Status)
 Action = Literal["status", "tag_add", "tag_remove", "notes", "flag_set", "flag_clear"]
 
 #: ``PRAGMA user_version`` of the schema below (1: before the ``status_*`` decision columns).
 SCHEMA_VERSION = 2
-STORE_DIR = ".robopaint"
-STORE_NAME = "review.sqlite"
 BUSY_TIMEOUT_MS = 15_000
 #: the longest text kept per field, in characters: a page (or a crafted client) can send any length, and
 #: every change is kept for ever in the history
@@ -119,6 +125,15 @@ class ReviewStoreError(Exception):
     """The review store file cannot be used (not SQLite, damaged, newer schema); the message names the file."""
 
 
+class ReadOnlyStoreError(ReviewStoreError, ReadOnlyError):
+    """The store cannot be written here (a read-only handle, or a folder that refuses the write); the message
+    names the folder and says how to review it (``--state-dir``); ``where``: why, alone."""
+
+    def __init__(self, where: str) -> None:
+        super().__init__(read_only_message(where))
+        self.where = where
+
+
 @dataclass(frozen=True)
 class Flag:
     """A flag on one observation frame (0-based index into the reference clock)."""
@@ -178,8 +193,31 @@ class Change:
 
 
 def store_path(folder: str | Path) -> Path:
-    """``<folder>/.robopaint/review.sqlite``."""
-    return Path(folder) / STORE_DIR / STORE_NAME
+    """``<folder>/.robopaint/review.sqlite`` (the default place: :attr:`StateDir.store_path`)."""
+    return StateDir(Path(folder)).store_path
+
+
+def read_only_message(where: str) -> str:
+    """What a refused change says: why, and how to review the folder anyway."""
+    return (
+        f"{where}: review decisions and edits cannot be saved here; to review this folder, serve it with "
+        "--state-dir DIR (a writable folder elsewhere that keeps the review store and sidecars)"
+    )
+
+
+def open_store(state: StateDir) -> ReviewStore:
+    """The store of ``state``: read-write where it can be written, else read-only (its
+    :attr:`ReviewStore.read_only_reason` says why). A state with a root (``--state-dir``) must be writable:
+    :meth:`StateDir.prepare` first."""
+    reason = state.read_only_reason()
+    if reason is None:
+        try:
+            return ReviewStore.open(state)
+        except ReadOnlyStoreError as exc:  # os.access said yes, the file system said no (EROFS, chattr +i, ...)
+            if state.root is not None:
+                raise
+            reason = exc.where
+    return ReviewStore.open(state, read_only=True, reason=reason)
 
 
 def episode_key(episode: str | PurePath) -> str:
@@ -229,8 +267,9 @@ class _Connection:
     ``wal``: (device, inode) of the write-ahead log it writes to, checked after every commit.
     """
 
-    def __init__(self, key: str, path: Path, db: sqlite3.Connection) -> None:
+    def __init__(self, key: str, path: Path, db: sqlite3.Connection, *, read_only: bool = False) -> None:
         self.key, self.path, self.db = key, path, db
+        self.read_only = read_only
         self.lock = threading.RLock()
         self.handles = 0
         self.wal_path = Path(str(path) + "-wal")
@@ -251,34 +290,54 @@ class ReviewStore:
     ``frame``) are keyword-only.
     """
 
-    def __init__(self, folder: Path, path: Path, connection: _Connection) -> None:
+    def __init__(self, folder: Path, path: Path, connection: _Connection, *, read_only_reason: str | None = None
+                 ) -> None:  # fmt: skip
         self.folder = folder
         self.path = path
+        #: why this handle cannot change anything (None: it can); see :func:`open_store`
+        self.read_only_reason = read_only_reason
         self._shared: _Connection | None = connection
         self._lock = connection.lock
 
+    @property
+    def read_only(self) -> bool:
+        return self.read_only_reason is not None
+
     # -- opening ---------------------------------------------------------------------------------------------
     @classmethod
-    def open(cls, folder: str | Path) -> ReviewStore:
-        """Open (creating if needed) the store of ``folder``: a handle on this process's one connection to it.
-        Raises :class:`ReviewStoreError` naming the file when it is not a usable review store;
-        ``NotADirectoryError`` when ``folder`` is not a folder."""
-        folder = Path(folder)
-        if not folder.is_dir():
-            raise NotADirectoryError(f"{folder}: not a folder (the review store lives in <folder>/{STORE_DIR}/)")
-        path = store_path(folder)
+    def open(cls, folder: str | Path | StateDir, *, read_only: bool = False, reason: str | None = None
+             ) -> ReviewStore:  # fmt: skip
+        """Open (creating if needed) the store of ``folder`` (a data folder, or a :class:`StateDir` naming where
+        its state lives): a handle on this process's one connection to it. ``read_only``: nothing is created or
+        written (a missing store reads as empty; ``reason`` says why, for :class:`ReadOnlyStoreError`). Raises
+        :class:`ReviewStoreError` naming the file when it is not a usable review store (:class:`ReadOnlyStoreError`
+        when its folder refuses the write); ``NotADirectoryError`` when ``folder`` is not a folder."""
+        state = folder if isinstance(folder, StateDir) else StateDir(Path(folder))
+        if not state.data.is_dir():
+            raise NotADirectoryError(f"{state.data}: not a folder (the review store lives in <folder>/{STORE_DIR}/)")
+        path = state.store_path
         if path.parent.exists() and not path.parent.is_dir():
             raise ReviewStoreError(f"{path.parent}: expected the folder of the review store, found a file")
-        path.parent.mkdir(exist_ok=True)
+        if not read_only:
+            try:
+                path.parent.mkdir(exist_ok=True)
+            except OSError as exc:
+                if is_read_only_error(exc):
+                    raise ReadOnlyStoreError(f"{path.parent} cannot be created ({exc.strerror})") from None
+                raise
         _check_not_folder(path)
         key = os.path.realpath(path)
         with _CONNECTIONS_LOCK:
             shared = _CONNECTIONS.get(key)
+            if shared is not None and shared.read_only and not read_only:
+                raise ReviewStoreError(f"{path}: opened read-only by this process; it cannot be written now")
             if shared is None:
-                shared = _Connection(key, path, _connect(path))
+                db = _connect_read_only(path) if read_only else _connect(path)
+                shared = _Connection(key, path, db, read_only=read_only)
                 _CONNECTIONS[key] = shared
             shared.handles += 1
-        return cls(folder, path, shared)
+        why = (reason or f"{path} is opened read-only") if read_only else None
+        return cls(state.data, path, shared, read_only_reason=why)
 
     def close(self) -> None:
         """Close this handle (idempotent; later calls raise ``ReviewStoreError``); the connection closes with
@@ -491,6 +550,8 @@ class ReviewStore:
         """One ``BEGIN IMMEDIATE`` ... ``COMMIT`` transaction with the episode's row present; rolled back on error."""
         key = episode_key(episode)
         _check_user(user)
+        if self.read_only_reason is not None:
+            raise ReadOnlyStoreError(self.read_only_reason)
         with self._lock:
             db = self._conn()
             try:
@@ -572,12 +633,81 @@ def _connect(path: Path) -> sqlite3.Connection:
     try:
         db = sqlite3.connect(path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False)
     except sqlite3.Error as exc:
+        if _refused_by_place(exc):
+            raise ReadOnlyStoreError(f"{path} cannot be created ({exc})") from exc
         raise ReviewStoreError(f"{path}: cannot open the review store ({exc})") from exc
     try:
         _prepare(db, path)
     except sqlite3.DatabaseError as exc:
         db.close()
+        if _refused_by_place(exc):
+            raise ReadOnlyStoreError(f"{path} cannot be written ({exc})") from exc
         raise ReviewStoreError(f"{path}: not a usable review store ({exc}); it was left untouched") from exc
+    except BaseException:
+        db.close()
+        raise
+    return db
+
+
+def _refused_by_place(exc: sqlite3.Error) -> bool:
+    """SQLite could not write the store because of where it is, not what it holds: a read-only file, or a file
+    it cannot create (the store itself, its ``-wal`` or ``-shm`` in a read-only folder). Not ``os.access``: it
+    can say yes where the write is still refused (root on a folder without write permission on some mounts,
+    ACLs); the read-only open that follows says what is really wrong when it is something else."""
+    code = (getattr(exc, "sqlite_errorcode", 0) or 0) & 0xFF
+    return code in (sqlite3.SQLITE_READONLY, sqlite3.SQLITE_CANTOPEN)
+
+
+def _connect_read_only(path: Path) -> sqlite3.Connection:
+    """A read-only connection to ``path`` (nothing created or written; :class:`ReviewStoreError` naming the file
+    when it is not a usable review store): ``mode=ro``, which reads the write-ahead log when there is one; where
+    not even the ``-shm`` index can be created (a read-only folder) and there is no log left, the file alone
+    holds every commit and is read as ``immutable``; a missing store is an empty one in memory."""
+    if not path.exists():
+        db = sqlite3.connect(":memory:", isolation_level=None, check_same_thread=False)
+        db.row_factory = sqlite3.Row
+        for statement in _statements(_SCHEMA):
+            db.execute(statement)
+        db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        return db
+    uri = path.resolve().as_uri()
+    try:
+        return _open_checked(path, f"{uri}?mode=ro")
+    except sqlite3.OperationalError as exc:
+        if (getattr(exc, "sqlite_errorcode", 0) or 0) & 0xFF != sqlite3.SQLITE_CANTOPEN:
+            raise ReviewStoreError(f"{path}: cannot read the review store ({exc})") from exc
+        if Path(f"{path}-wal").exists():  # immutable would not read the log: the last decisions would be missed
+            raise ReviewStoreError(
+                f"{path}: cannot read the review store here: its write-ahead log {path.name}-wal needs a -shm "
+                f"index that cannot be created in this read-only folder ({exc}); open it once where it can be "
+                "written (which folds the log into the store)"
+            ) from exc
+    try:
+        return _open_checked(path, f"{uri}?mode=ro&immutable=1")
+    except sqlite3.DatabaseError as exc:
+        raise ReviewStoreError(f"{path}: cannot read the review store ({exc})") from exc
+
+
+def _open_checked(path: Path, uri: str) -> sqlite3.Connection:
+    """Connect to ``uri`` and check it is a current review store (read only: nothing is migrated)."""
+    db = sqlite3.connect(uri, uri=True, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None,
+                         check_same_thread=False)  # fmt: skip
+    try:
+        db.row_factory = sqlite3.Row
+        problems = [str(r[0]) for r in db.execute("PRAGMA quick_check(5)")]
+        if problems != ["ok"]:
+            found = "; ".join(" ".join(p.split()) for p in problems)
+            raise ReviewStoreError(f"{path}: the review store is damaged ({found})")
+        db.execute("BEGIN")
+        try:
+            version = _check_schema(db, path)
+        finally:
+            db.execute("COMMIT")
+        if version != SCHEMA_VERSION:
+            raise ReviewStoreError(
+                f"{path}: review store schema {version} is upgraded when opened where it can be written; it cannot "
+                "be read here (read-only)"
+            )
     except BaseException:
         db.close()
         raise
