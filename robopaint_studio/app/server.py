@@ -62,13 +62,16 @@ def start_studio(
     user: str | None = None,
     hand_urdf: Any = None,
     glove_urdf: Any = None,
+    state_dir: str | Path | None = None,
     wait_ready: bool = True,
     timeout_s: float = 120.0,
 ) -> RunningStudio:
     """Serve ``path`` (an episode file: its folder, with it open; or a folder). ``allow_remote`` is required
     for a non-loopback ``host``. ``allow_origins``: origins (``scheme://host[:port]``) of other pages that may
     connect besides the served address, e.g. a reverse proxy's. ``wait_ready``: return once the initial
-    episode is open and its first frame rendered (else at once)."""
+    episode is open and its first frame rendered (else at once). ``state_dir``: where the review store, the
+    sidecars and the GUI's outputs live (:class:`~..review.state.StateDir`; default: in the folder, which is
+    served read-only when it cannot be written); ``StateDirError`` (a ValueError) when it cannot be used."""
     if not is_loopback(host) and not allow_remote:
         raise PermissionError(
             f"refusing to listen on {host}: the workstation serves your data to anyone who can reach it;"
@@ -86,10 +89,14 @@ def start_studio(
 
     import viser
 
+    from ..review.state import StateDir
     from .studio import Studio
     from .workstation import Workstation
 
-    studio = Studio(folder, user=user or getpass.getuser(), hand_urdf=hand_urdf, glove_urdf=glove_urdf)
+    state = StateDir(folder, None if state_dir is None else Path(state_dir).expanduser().resolve())
+    state.prepare()  # created and bound to this folder before anything is served
+    studio = Studio(folder, user=user or getpass.getuser(), hand_urdf=hand_urdf, glove_urdf=glove_urdf,
+                    state=state)  # fmt: skip
     origins: list[str | None] = []
     with serving_with_origins(origins):
         server = viser.ViserServer(host=host, port=port, label="robopaint studio", verbose=False)

@@ -47,7 +47,8 @@ from ..retarget.pipeline import frame_errors
 from ..retarget.presets import load_preset, preset_for_object, save_preset
 from ..retarget.solver import FrameSolution
 from ..review.sidecar import EpisodeSidecar, VirtualView
-from ..review.store import STATUSES, EpisodeReview, ReviewStore
+from ..review.state import StateDir
+from ..review.store import STATUSES, EpisodeReview, ReadOnlyStoreError, open_store
 from .marks import TimelineMarks
 
 __all__ = ["CameraInfo", "ExtrinsicsState", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
@@ -141,7 +142,10 @@ class Studio:
     ``user``: recorded with every review change. ``hand_urdf`` / ``glove_urdf``: DexH13 / glove URDFs to
     use instead of ours (see :class:`~robopaint_studio.retarget.jobs.RetargetSession`). ``max_width``: camera
     thumbnails are decoded at most this wide (px). ``proxy``: decode through the MJPEG proxies (fast random
-    access for scrubbing; built once per stream in the background).
+    access for scrubbing; built once per stream in the background). ``state``: where the folder's review state
+    lives (default: in the folder; ``--state-dir``: elsewhere, prepared by the caller). A folder whose state
+    cannot be written is served read-only (:attr:`read_only_reason`): it browses and plays, and every change
+    (review, sidecar edits, recordings) raises :class:`~..review.store.ReadOnlyStoreError` saying why.
     """
 
     def __init__(
@@ -153,15 +157,19 @@ class Studio:
         glove_urdf: Any = None,
         max_width: int = 640,
         proxy: bool = True,
+        state: StateDir | None = None,
     ) -> None:
         self.folder = Path(folder).resolve()
         if not self.folder.is_dir():
             raise NotADirectoryError(f"{self.folder}: not a folder")
+        self.state = state if state is not None else StateDir(self.folder)
+        if self.state.data != self.folder:
+            raise ValueError(f"the review state of {self.state.data} cannot serve {self.folder}")
         self.user = user
         self.hand_urdf, self.glove_urdf = hand_urdf, glove_urdf
         self.max_width = int(max_width)
         self.proxy = bool(proxy)
-        self.store = ReviewStore.open(self.folder)
+        self.store = open_store(self.state)
         self._lock = threading.RLock()
         self._listeners: dict[str, list[Callable[[Any], Any]]] = {}
         self.entries: list[EpisodeEntry] = []
@@ -185,6 +193,16 @@ class Studio:
         #: frames where the arm hides more than this fraction of the hand or an object are marked
         self.occlusion_threshold = 0.3
         self._robot_scenes: dict[tuple, RobotScene] = {}
+
+    @property
+    def read_only_reason(self) -> str | None:
+        """Why nothing can be saved (the folder is read-only and no ``--state-dir`` was given); None: it can."""
+        return self.store.read_only_reason
+
+    def _writable(self) -> None:
+        """Refuse a change before anything of it is made when it could not be saved."""
+        if self.store.read_only_reason is not None:
+            raise ReadOnlyStoreError(self.store.read_only_reason)
 
     # -- events ---------------------------------------------------------------------------------------
     def on(self, event: StudioEvent, fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
@@ -225,7 +243,7 @@ class Studio:
         t0 = time.perf_counter()
         path = resolve_inside(self.folder, relative)
         rel = path.relative_to(self.folder).as_posix()
-        sidecar = EpisodeSidecar.load(path)
+        sidecar = EpisodeSidecar.load(path, state=self.state)
         episode = open_episode(path)  # the probe runs, so that "auto" stays available
         try:
             if sidecar.extrinsics_convention is not None:
@@ -303,6 +321,7 @@ class Studio:
     def set_camera_pose(self, name: str, T_world_cam: np.ndarray) -> None:
         """Override a real camera's pose (or move a virtual view) in the sidecar, saved at once."""
         ep = self._require()
+        self._writable()
         with self._lock:
             view = ep.sidecar.view(name)
             if view is not None:
@@ -320,6 +339,7 @@ class Studio:
     def reset_camera(self, name: str) -> None:
         """Drop a real camera's pose override (the file's calibration again)."""
         ep = self._require()
+        self._writable()
         with self._lock:
             if ep.sidecar.reset_camera(name):
                 ep.sidecar.save()
@@ -329,6 +349,7 @@ class Studio:
         """Read the file's extrinsics as ``T_world_cam`` or ``T_cam_world`` (None: the reader's probe),
         recorded in the sidecar."""
         ep = self._require()
+        self._writable()
         with self._lock:
             ep.sidecar.set_extrinsics_convention(convention)
             ep.sidecar.save()
@@ -341,6 +362,7 @@ class Studio:
     def add_view(self, name: str, *, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int) -> VirtualView:
         """A virtual camera in the episode's view set (the sidecar), saved at once."""
         ep = self._require()
+        self._writable()
         with self._lock:
             view = ep.sidecar.add_view(name, T_world_cam=T_world_cam, K=K, width=width, height=height,
                                        created_by=self.user)  # fmt: skip
@@ -350,6 +372,7 @@ class Studio:
 
     def remove_view(self, name: str) -> None:
         ep = self._require()
+        self._writable()
         with self._lock:
             ep.sidecar.remove_view(name)
             ep.sidecar.save()
@@ -562,6 +585,7 @@ class Studio:
     def set_robot_base(self, T_world_robotbase: np.ndarray | None) -> RobotPlayback | None:
         """Place the robot (None: the default placement), saved in the sidecar; the arm is re-solved."""
         ep = self._require()
+        self._writable()
         with self._lock:
             ep.sidecar.set_robot_base(T_world_robotbase)
             ep.sidecar.save()
@@ -580,12 +604,15 @@ class Studio:
 
     # -- exports --------------------------------------------------------------------------------------
     def write_rerun(self, *, progress: Callable[[int, int], Any] | None = None) -> Path:
-        """The open episode as a Rerun recording ``FOLDER/.robopaint/rerun/<stem>.rrd`` (written atomically),
-        with the DexH13 of the current parameters, and the robot, when the episode has been solved with them."""
+        """The open episode as a Rerun recording ``FOLDER/.robopaint/rerun/<stem>.rrd`` (``--state-dir DIR``:
+        ``DIR/rerun/``; written atomically), with the DexH13 of the current parameters, and the robot, when the
+        episode has been solved with them."""
         from ..logging import log_episode
 
         ep = self._require()
-        out = self.folder / ".robopaint" / "rerun" / f"{ep.path.stem}.rrd"
+        self._writable()
+        out = self.state.rerun_dir / f"{ep.path.stem}.rrd"
+        out.parent.mkdir(parents=True, exist_ok=True)
         solved = ep.session.cached(self.params)
         robot = self.robot if solved else None
         if robot is not None:  # its own MjData: the frame renderer poses the shared one meanwhile
@@ -671,7 +698,7 @@ class Studio:
         ep = self._require()
         probe = ep.episode.extrinsics_probe
         if ep.sidecar.extrinsics_convention is not None:
-            return ExtrinsicsState(ep.sidecar.extrinsics_convention, "sidecar", "set by hand, saved beside the episode")
+            return ExtrinsicsState(ep.sidecar.extrinsics_convention, "sidecar", "set by hand, saved in its sidecar")
         if probe is None:
             return ExtrinsicsState(ep.episode.extrinsics_convention, "fixed", "fixed when the episode was opened")
         return ExtrinsicsState(probe.chosen, "probe", probe.describe(), doubtful=not probe.decisive)

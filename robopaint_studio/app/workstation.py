@@ -26,6 +26,7 @@ from ..overlay.compose import OverlayLayers
 from ..overlay.frame_geometry import frame_geometry, with_solution
 from ..render.preview import Painter
 from ..retarget.params import RetargetParams
+from ..review.state import ReadOnlyError
 from .offered import Choice
 from .panels.cameras import AUTO, CameraHandles, build_cameras, fill_pose_fields, fill_shown, show_pose
 from .panels.episodes import EpisodeHandles, build_episodes, fill_episodes
@@ -68,6 +69,16 @@ def _plan_markdown(plan: Any) -> str:
         lines.append(f"- {md_text(e.path)}: params {md_code(e.params_hash)} ({md_text(e.preset)}), views {views}"
                      + (f"; warning: {md_text(e.warning)}" if e.warning else ""))  # fmt: skip
     return "\n".join(lines)
+
+
+def read_only_banner(reason: str) -> str:
+    """The banner of a folder served read-only: why, what works, and how to review it."""
+    return (
+        f"**Read-only folder: nothing can be saved here.** {md_text(reason)}. The episodes can be browsed and"
+        " played, but review decisions, tags, notes, flags, camera and robot edits and recordings cannot be saved."
+        " To review this folder, serve it with `--state-dir DIR`: a writable folder elsewhere that keeps the review"
+        " store, the sidecars and the GUI's outputs (the data folder is then only read)."
+    )
 
 
 #: plots are redrawn at most this often while scrubbing or playing (seconds)
@@ -117,6 +128,9 @@ class Workstation:
         server.scene.configure_environment_map(hdri=None)  # software WebGL: no environment-map compile
         # no shadow-map pass: with software WebGL (SwiftShader) it was a large share of each 3D frame
         server.scene.configure_default_lights(enabled=True, cast_shadow=False)
+        # a folder served read-only (no --state-dir), said before anything else: nothing can be decided here
+        reason = studio.read_only_reason
+        self.read_only_banner = gui.add_markdown(read_only_banner(reason) if reason else "", visible=bool(reason))
         # warnings about the open episode a reviewer must not miss (an unclear camera convention), on top
         self.banner = gui.add_markdown("", visible=False)
         self.banner_choice = Choice(gui.add_button_group("Its extrinsics are", ("T_world_cam", "T_cam_world"),
@@ -220,14 +234,16 @@ class Workstation:
         return t
 
     def _export_request(self) -> tuple[Path, str, list[str]] | None:
-        """(output folder inside the served folder, format, views) from the Episodes tab; None when invalid."""
+        """(output folder: a subfolder of the served folder, or of ``--state-dir``'s ``outputs/``; format, views)
+        from the Episodes tab; None when invalid."""
         h = self.episodes
         name = h.export_dir.value.strip()
+        where = "the served folder" if self.studio.state.root is None else md_code(self.studio.state.outputs)
         if not name or "/" in name or name.startswith("."):
-            h.export_status.content = "The export folder must be a plain folder name inside the served folder."
+            h.export_status.content = f"The export folder must be a plain folder name inside {where}."
             return None
         views = self.studio.cameras_shown[:2] if self.studio.current is not None else []
-        return self.studio.folder / name, h.export_format.value, views
+        return self.studio.state.outputs / name, h.export_format.value, views
 
     def show_export_plan_async(self) -> threading.Thread | None:
         """Say what an export would write (episodes, parameters and their preset, views), writing nothing."""
@@ -240,7 +256,7 @@ class Workstation:
             from ..export.run import plan_export
 
             try:
-                self.last_plan = plan_export(self.studio.folder, views=views)
+                self.last_plan = plan_export(self.studio.folder, views=views, state=self.studio.state)
             except Exception as exc:  # noqa: BLE001 - reported, the server keeps running
                 self._report(exc)
                 return
@@ -258,6 +274,11 @@ class Workstation:
             return None
         out, fmt, views = request
         h = self.episodes
+        if self.studio.read_only_reason is not None:  # the export goes into the served folder, which refuses it
+            h.export_status.content = (f"Cannot export here: {md_text(self.studio.read_only_reason)}; serve it with"
+                                       " `--state-dir DIR` to export into `DIR/outputs/`, or run `robopaint-studio"
+                                       " export FOLDER -o OUT`.")  # fmt: skip
+            return None
 
         episodes = [0, 1]  # done, total
         # where each stage of one episode starts and ends on its share of the bar (painting is most of it)
@@ -287,7 +308,7 @@ class Workstation:
             from ..export.run import export_episodes, plan_export
 
             try:
-                plan = plan_export(self.studio.folder, views=views)
+                plan = plan_export(self.studio.folder, views=views, state=self.studio.state)
                 self.last_plan = plan
                 plan_text[0] = _plan_markdown(plan)
                 h.export_status.content = f"Exporting to {md_code(out)} ...  \n{plan_text[0]}"
@@ -621,7 +642,7 @@ class Workstation:
         self.banner.content = (
             "**Check the camera convention.** The probe could not tell how this episode stores its camera"
             f" extrinsics and guessed **{state.convention}**; if the overlays are off, choose the other one below"
-            f" (saved beside the episode). Probe: {md_text(state.detail)}"
+            f" (saved in its sidecar). Probe: {md_text(state.detail)}"
         )
         self.banner.visible = self.banner_choice.visible = state.doubtful
 
@@ -898,6 +919,12 @@ class Workstation:
             client.add_notification("Refused", message, color="red", auto_close_seconds=10.0)
 
     def _report(self, exc: BaseException) -> None:
+        if isinstance(exc, ReadOnlyError):  # an expected refusal (read-only folder), not a fault: no traceback
+            self.errors.append(str(exc))
+            print(f"refused: {exc}", flush=True)
+            for client in self.server.get_clients().values():
+                client.add_notification("Read-only folder", str(exc), color="yellow", auto_close_seconds=10.0)
+            return
         text = f"{type(exc).__name__}: {exc}"
         self.errors.append(text)
         traceback.print_exception(exc)

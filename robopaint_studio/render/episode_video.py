@@ -17,6 +17,7 @@ from ..overlay.frame_geometry import OverlayModels
 from ..retarget.jobs import RetargetSession
 from ..retarget.presets import load_preset, preset_for_object
 from ..review.sidecar import EpisodeSidecar
+from ..review.state import StateDir
 from ..video.encode import VideoEncoder
 from .base_choice import rank_robot_bases
 from .occlusion import ViewsArg
@@ -96,17 +97,19 @@ def render_episode_video(
     background: str | Path | None = None,
     object_colors: dict[str, tuple[float, float, float]] | None = None,
     progress: Progress | None = None,
+    state: StateDir | None = None,
 ) -> Path:
     """Render ``views`` of the episode to ``out`` (MP4, one tile per view, the episode's frame rate) and
     return the path. ``preset``: retargeting parameters (default: chosen by the episode's object).
     ``frames``: a range of observation frames (default: all). ``background``: an image file drawn behind every
     view instead of its own (background swap); ``object_colors``: {object name: (r, g, b) in 0..1} recolours
     those objects. ``progress(stage, done, total)``. The robot stands where the sidecar says, else where it
-    hides the least of the hand and the objects in ``views`` (:func:`replay_hand`)."""
+    hides the least of the hand and the objects in ``views`` (:func:`replay_hand`). ``state``: where the
+    episode's sidecar is (default: beside it; ``--state-dir``: :class:`~..review.state.StateDir`)."""
     if not views:
         raise ValueError("give at least one --view")
     path, out = Path(episode_path), Path(out)
-    sidecar = EpisodeSidecar.load(path)
+    sidecar = EpisodeSidecar.load(path, state=state)
     with open_episode(path) as episode:
         if sidecar.extrinsics_convention is not None:
             episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
