@@ -47,6 +47,7 @@ from ..atomic import atomic_path
 from ..geometry import project_points
 from ..overlay.draw import force_colors
 from ..retarget.tactile import CONTACT_THRESHOLD
+from ..video.errors import VideoError
 from .blueprint import APPLICATION_ID, camera_entity, episode_blueprint
 from .remux import RemuxError, mp4_for_rerun
 
@@ -229,9 +230,9 @@ def _log_camera_video(
             columns=rr.VideoFrameReference.columns_nanos(pts_ns[:m]),
         )
         return "video", mp4.container
-    except (RemuxError, RuntimeError, ValueError) as exc:
+    except (RemuxError, VideoError, RuntimeError, ValueError) as exc:
         why = str(exc)
-    video = cam.video()
+    video = cam.video()  # a payload that cannot be decoded at all fails here, naming the file and HDF5 path
     al = cam.alignment()
     frames = np.arange(ep.n_frames)
     images = (video.frame(int(k), max_width=image_max_width) for k in al.frame)
