@@ -190,3 +190,23 @@ def test_the_documented_flags_export_a_damaged_episode(name: str, flag: str, dam
     assert np.isfinite(np.asarray(stats["observation.state"]["mean"], dtype=float)).all()
     said = stdout + err
     assert ("exported with" in said) if flag == "--accept-anomalies" else ("left out of the LeRobot" in said), said
+
+
+def test_a_corrupt_review_store_is_one_line(short: Path, tmp_path: Path, capsys) -> None:
+    """export and serve over a folder whose review store is not a database: one line naming it, exit 2."""
+    import subprocess
+    import sys
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    shutil.copy(short, folder / short.name)
+    (folder / ".robopaint").mkdir()
+    store = folder / ".robopaint" / "review.sqlite"
+    store.write_bytes(b"this is not a database\n" * 100)
+    before = store.read_bytes()
+    rc, out, err = _run(["export", str(folder), "-o", str(tmp_path / "out"), "--status", "any"], capsys)
+    assert rc == 2 and "Traceback" not in err and str(store) in err, (rc, out, err)
+    serve = subprocess.run([sys.executable, "-m", "robopaint_studio", "serve", str(folder), "--port", "0"],
+                           capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert serve.returncode == 2 and "Traceback" not in serve.stderr and str(store) in serve.stderr, serve.stderr
+    assert store.read_bytes() == before  # never "repaired" or overwritten
