@@ -37,15 +37,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .episode.errors import EpisodeError
+from .errors import RobopaintError
 from .paths import cache_dir
-from .review.store import ReviewStoreError
-from .video.errors import VideoError
 
 BUNDLED_SAMPLE_SEED = 0
 
 
-class UsageError(Exception):
+class UsageError(RobopaintError):
     """Bad input on the command line (a one-line message; exit code 2, nothing written)."""
 
 
@@ -516,8 +514,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (EpisodeError, VideoError, ReviewStoreError, UsageError) as exc:
-        # bad input or a bad request: one line naming the file (and HDF5 path) and what was expected
+    except RobopaintError as exc:
+        # bad input or a bad request (any of the package's errors): one line naming the file (and HDF5 path)
+        # and what was expected
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -5,8 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..errors import RobopaintError
 
-class EpisodeError(Exception):
+
+class EpisodeError(RobopaintError):
     """An episode (or one part of it) cannot be read.
 
     ``str(error)`` is one line a person can act on: ``FILE: /hdf5/path: expected ..., found ...``.

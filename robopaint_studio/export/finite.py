@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..episode.inspect import hand_input_anomalies
+from ..errors import RobopaintError
 
 __all__ = ["BadFrames", "BadFramesError", "bad_rows", "find_bad_frames", "frame_runs"]
 
@@ -27,7 +28,7 @@ __all__ = ["BadFrames", "BadFramesError", "bad_rows", "find_bad_frames", "frame_
 _BLOCK = 256
 
 
-class BadFramesError(ValueError):
+class BadFramesError(RobopaintError, ValueError):
     """An episode refused for non-finite values (the message names file, HDF5 paths and frames)."""
 
 

@@ -28,6 +28,7 @@ from typing import Any
 import h5py
 
 from ..atomic import remove_stale_temporaries, temporary_writer
+from ..errors import RobopaintError
 
 __all__ = [
     "WRITE_ERRNOS",
@@ -51,7 +52,7 @@ _H5_ERRNO_TEXT = {f"errno = {e}": e for e in WRITE_ERRNOS}
 _DF2R_HAND_FRAME_BYTES = (16 + 7 + 3750 + 16 + 7) * 4 + 40 * 8
 
 
-class OutputError(Exception):
+class OutputError(RobopaintError):
     """An output that cannot be written (one line: the path, and what is wrong); nothing partial is left."""
 
 

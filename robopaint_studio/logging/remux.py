@@ -18,6 +18,7 @@ from typing import Any
 import av
 import numpy as np
 
+from ..errors import RobopaintError
 from ..video.h5io import H5ByteReader
 from ..video.sniff import detect_container
 from .hevc_poc import hevc_display_order
@@ -28,7 +29,7 @@ __all__ = ["RemuxError", "RemuxedVideo", "mp4_for_rerun"]
 ANNEXB_TIME_BASE = Fraction(1, 90_000)
 
 
-class RemuxError(RuntimeError):
+class RemuxError(RobopaintError, RuntimeError):
     """The payload cannot be turned into an MP4 Rerun plays without re-encoding."""
 
 

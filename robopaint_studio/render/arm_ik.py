@@ -21,6 +21,7 @@ import mink
 import numpy as np
 from numpy.typing import NDArray
 
+from robopaint_studio.errors import RobopaintError
 from robopaint_studio.render.robot import WRIST_SITE, RobotScene
 
 
@@ -142,7 +143,7 @@ def _best_of(ik: ArmIK, T: NDArray, starts: list[NDArray], params: ArmIKParams) 
     return best
 
 
-class ArmIKCancelled(Exception):
+class ArmIKCancelled(RobopaintError):
     """``should_stop`` answered True: the trajectory was left unfinished (its parameters are stale)."""
 
 

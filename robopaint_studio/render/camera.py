@@ -32,8 +32,10 @@ from __future__ import annotations
 
 import os
 
+from ..errors import RobopaintError
 
-class RenderBackendError(RuntimeError):
+
+class RenderBackendError(RobopaintError, RuntimeError):
     """No OpenGL backend could be created for headless MuJoCo rendering."""
 
 

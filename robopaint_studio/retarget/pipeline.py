@@ -39,6 +39,7 @@ import numpy as np
 from robopaint_studio.episode.errors import EpisodeError
 from robopaint_studio.episode.inspect import hand_input_anomalies
 from robopaint_studio.episode.tactile import TactileLayout, encode_pads
+from robopaint_studio.errors import RobopaintError
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.retarget.jobs import RetargetSession, UrdfPaths
@@ -82,11 +83,11 @@ _PENETRATION_BLOCK = 64
 StageProgress = Callable[[str, int, int], Any]
 
 
-class RetargetInputError(ValueError):
+class RetargetInputError(RobopaintError, ValueError):
     """Bad input to the retargeting (unknown preset, bad parameter, output path = input path, ...): one line."""
 
 
-class RetargetCancelled(Exception):
+class RetargetCancelled(RobopaintError):
     """The retargeting was cancelled before every frame was solved."""
 
 

@@ -25,6 +25,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..errors import RobopaintError
+
 __all__ = ["READ_ONLY_ERRNOS", "ReadOnlyError", "StateDir", "StateDirError", "is_read_only_error"]
 
 STORE_DIR = ".robopaint"
@@ -36,12 +38,12 @@ STATE_FILE = "state.json"
 READ_ONLY_ERRNOS = frozenset({errno.EROFS, errno.EACCES, errno.EPERM})
 
 
-class ReadOnlyError(Exception):
+class ReadOnlyError(RobopaintError):
     """A change to the review state was asked for where it cannot be saved (a read-only data folder served
     without ``--state-dir``); the message says why and how to review the folder."""
 
 
-class StateDirError(ValueError):
+class StateDirError(RobopaintError, ValueError):
     """A ``--state-dir`` that cannot be used (not a folder, not writable, another data folder's)."""
 
 

@@ -44,6 +44,7 @@ from datetime import UTC, datetime
 from pathlib import Path, PurePath, PurePosixPath
 from typing import Any, Literal, get_args
 
+from ..errors import RobopaintError
 from .state import STORE_DIR, STORE_NAME, ReadOnlyError, StateDir, is_read_only_error  # noqa: F401 (re-exported)
 
 Status = Literal["unreviewed", "approved", "rejected", "needs_work"]
@@ -121,7 +122,7 @@ _MIGRATE_1_2 = (
 )
 
 
-class ReviewStoreError(Exception):
+class ReviewStoreError(RobopaintError):
     """The review store file cannot be used (not SQLite, damaged, newer schema); the message names the file."""
 
 

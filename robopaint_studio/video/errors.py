@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from ..errors import RobopaintError
 
-class VideoError(Exception):
+
+class VideoError(RobopaintError):
     """A video payload could not be read, indexed or decoded as expected.
 
     Messages say what was expected; callers add file/HDF5-path context (or pass ``label=`` to
