@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import NamedTuple
 
-__all__ = ["serve_process"]
+__all__ = ["Served", "serve_process", "serving_episode"]
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -36,3 +41,28 @@ def serve_process(
             break
     proc.kill()
     raise AssertionError("the studio did not start:\n" + "".join(lines[-40:]))
+
+
+class Served(NamedTuple):
+    """A running ``serve`` process: its address, port and process (``proc.output``: its lines so far)."""
+
+    url: str
+    port: int
+    proc: subprocess.Popen[str]
+
+
+@contextlib.contextmanager
+def serving_episode(episode: Path, folder: Path, *args: str) -> Iterator[Served]:
+    """``serve`` on ``folder`` (created) holding a link to ``episode``, with ``args``; stopped (SIGTERM to its
+    session) when the block ends."""
+    from tests.browser import free_port
+
+    folder.mkdir(parents=True)
+    os.symlink(episode, folder / episode.name)
+    port = free_port()
+    proc = serve_process(folder / episode.name, port, *args)
+    try:
+        yield Served(f"http://localhost:{port}", port, proc)
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(30)

@@ -12,7 +12,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from tests.browser import (
     set_slider,
     wait_for_viser_scene,
 )
+from tests.studio_process import serve_process
 
 pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parents[1]
@@ -140,26 +140,6 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
     assert (shots / "workstation.png").stat().st_size > 10_000
 
 
-def _serve_process(path: Path, port: int) -> subprocess.Popen[str]:
-    """``robopaint-studio serve`` as a real process (its own session, so a kill takes all of it); returns once
-    it says it is ready."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "robopaint_studio", "serve", str(path), "--port", str(port), "--user", "e2e"],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
-    )  # fmt: skip
-    assert proc.stdout is not None
-    deadline = time.monotonic() + 240
-    for line in proc.stdout:
-        if line.startswith("robopaint studio: http"):
-            # keep draining its output so the server never blocks on a full pipe
-            threading.Thread(target=proc.stdout.read, daemon=True).start()
-            return proc
-        if time.monotonic() > deadline:
-            break
-    proc.kill()
-    raise AssertionError("the studio did not start")
-
-
 def _outside_read(store: Path) -> None:
     """A read of the review database by another program, as the bug report did (the sqlite3 shell where
     installed, else Python's sqlite3 in another process)."""
@@ -187,7 +167,7 @@ def test_decisions_survive_an_export_an_outside_reader_and_a_kill(sample: Path, 
     shutil.copy(sample, folder / sample.name)
     shots = tmp_path / "screenshots"
     port = free_port()
-    proc = _serve_process(folder / sample.name, port)
+    proc = serve_process(folder / sample.name, port)
     try:
         with browser_page(f"http://localhost:{port}", screenshot_dir=shots, viewport=(1600, 1000)) as page:
             wait_for_viser_scene(page, timeout_s=120, nodes=["/episode"])

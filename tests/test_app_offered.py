@@ -7,30 +7,20 @@ small websocket client speaking viser's protocol (tests/viser_wire.py), which se
 
 from __future__ import annotations
 
-import os
-import signal
 import time
 from pathlib import Path
 
 import pytest
 
-from tests.browser import free_port, poll_until
-from tests.studio_process import serve_process
+from tests.browser import poll_until
+from tests.studio_process import serving_episode
 from tests.viser_wire import ViserWireClient
 
 
 @pytest.fixture(scope="module")
 def studio(sample: Path, tmp_path_factory: pytest.TempPathFactory):
-    folder = tmp_path_factory.mktemp("offered") / "episodes"
-    folder.mkdir()
-    os.symlink(sample, folder / sample.name)
-    port = free_port()
-    proc = serve_process(folder / sample.name, port)
-    try:
-        yield f"http://localhost:{port}", proc
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(30)
+    with serving_episode(sample, tmp_path_factory.mktemp("offered") / "episodes") as served:
+        yield served.url, served.proc
 
 
 def _updates(client: ViserWireClient, uuid: str) -> list[dict]:

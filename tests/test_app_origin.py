@@ -8,8 +8,6 @@ websocket client (tests/viser_wire.py) claiming origins.
 from __future__ import annotations
 
 import http.server
-import os
-import signal
 import threading
 from pathlib import Path
 
@@ -17,8 +15,8 @@ import pytest
 from websockets.exceptions import InvalidStatus
 
 from robopaint_studio.app.origin import normalise_origin, served_origins
-from tests.browser import browser_page, free_port, require_browser
-from tests.studio_process import serve_process
+from tests.browser import browser_page, require_browser
+from tests.studio_process import serving_episode
 from tests.viser_wire import ViserWireClient
 
 
@@ -41,15 +39,8 @@ def test_served_origins_are_the_loopback_names_on_the_port() -> None:
 @pytest.fixture(scope="module")
 def studio(sample: Path, tmp_path_factory: pytest.TempPathFactory):
     folder = tmp_path_factory.mktemp("origin") / "episodes"
-    folder.mkdir()
-    os.symlink(sample, folder / sample.name)
-    port = free_port()
-    proc = serve_process(folder / sample.name, port, "--allow-origin", "https://proxy.example")
-    try:
-        yield f"http://localhost:{port}", port
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(30)
+    with serving_episode(sample, folder, "--allow-origin", "https://proxy.example") as served:
+        yield served.url, served.port
 
 
 def test_a_client_claiming_another_origin_is_refused(studio: tuple[str, int]) -> None:
