@@ -87,7 +87,8 @@ def collect(root: Path, folder: str = PACKAGE) -> tuple[dict[str, set[str]], lis
                 if taken and taken.startswith("_") and not taken.startswith("__"):
                     reach_ins.append(f"{name}: from {owner} import {taken}")
                 private = [p for p in owner.split(".") if p.startswith("_") and not p.startswith("__")]
-                if private and not name.startswith(owner.rpartition(".")[0] + "."):
+                home = owner.rpartition(".")[0]  # the private module's package: its __init__ and modules may
+                if private and not (name == home or name.startswith(home + ".")):
                     reach_ins.append(f"{name}: imports private module {owner}")
         for node in ast.walk(tree):
             if (

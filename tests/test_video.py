@@ -10,12 +10,14 @@ import numpy as np
 import pytest
 
 from robopaint_studio.video import (
+    HEVC_PARAMS,
     H5ByteReader,
     VideoError,
     VideoStream,
-    _nal,
     detect_container,
     encode_frames,
+    iter_nals,
+    nal_type,
 )
 from robopaint_studio.video import index as index_mod
 
@@ -186,8 +188,8 @@ def test_annexb_without_repeated_headers(payloads, tmp_path):
         if i == 0:
             out += au
             continue
-        for s, e in _nal.iter_nals(au):
-            if _nal.nal_type("hevc", au[s]) not in _nal.HEVC_PARAMS:
+        for s, e in iter_nals(au):
+            if nal_type("hevc", au[s]) not in HEVC_PARAMS:
                 out += b"\x00\x00\x00\x01" + au[s:e]
     vs = VideoStream(bytes(out), index_cache=False)
     assert vs.num_frames == N

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 import os
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -12,7 +12,15 @@ import numpy as np
 DEFAULT_BLOCK = 1 << 20
 
 
-def _byte_len(source: Any) -> int:
+class ByteSource(Protocol):
+    """A 1-D uint8 byte array sliced in blocks: an ``h5py.Dataset``, a ``np.ndarray`` / memmap, bytes."""
+
+    def __len__(self) -> int: ...
+
+    def __getitem__(self, key: slice, /) -> Any: ...
+
+
+def _byte_len(source: ByteSource) -> int:
     shape = getattr(source, "shape", None)
     if shape is not None:
         if len(shape) != 1:
@@ -31,7 +39,7 @@ class H5ByteReader(io.RawIOBase):
 
     def __init__(
         self,
-        source: Any,
+        source: ByteSource,
         start: int = 0,
         length: int | None = None,
         *,

@@ -31,7 +31,18 @@ import av
 import numpy as np
 
 from ..atomic import atomic_open
-from . import _nal
+from ._nal import (
+    H264_IDR,
+    H264_PARAMS,
+    HEVC_IRAP,
+    HEVC_PARAMS,
+    HEVC_RADL,
+    HEVC_RASL,
+    is_vcl,
+    iter_nals,
+    nal_type,
+    params_bytes,
+)
 from .errors import VideoError
 
 INDEX_VERSION = 2
@@ -137,7 +148,7 @@ def build_index(reader: BinaryIO, container: str) -> FrameIndex:
                     types.append(t)
                     params.append(has_params)
                     if has_params and not header:
-                        header = _nal.params_bytes(codec, buf if buf is not None else bytes(p))
+                        header = params_bytes(codec, buf if buf is not None else bytes(p))
         except (av.FFmpegError, EOFError) as e:
             if not pos:
                 raise VideoError(f"no video packets could be demuxed from the {container} payload: {e}") from e
@@ -164,18 +175,18 @@ def _vcl_info(codec: str, p: Any) -> tuple[int, bool, bytes | None]:
     """(first VCL NAL type, has parameter sets, the bytes if fully copied) of an Annex-B packet."""
     mv = memoryview(p)
     head = bytes(mv[:96])
-    want = _nal.HEVC_PARAMS if codec == "hevc" else _nal.H264_PARAMS
+    want = HEVC_PARAMS if codec == "hevc" else H264_PARAMS
     for buf in (head, None):
         if buf is None:
             buf = bytes(mv)
         has_params = False
-        for s, e in _nal.iter_nals(buf):
+        for s, e in iter_nals(buf):
             if e <= s:
                 continue
-            t = _nal.nal_type(codec, buf[s])
+            t = nal_type(codec, buf[s])
             if t in want:
                 has_params = True
-            if _nal.is_vcl(codec, t) and e - s > 2:
+            if is_vcl(codec, t) and e - s > 2:
                 return t, has_params, buf
     return -1, has_params, buf
 
@@ -187,14 +198,14 @@ def _annexb_index(container, codec, width, height, pos, types, params, header, t
     seek_disp: list[int] = []
     key_disp: list[int] = []
     for i in range(n):
-        is_seek = t[i] in _nal.HEVC_IRAP if codec == "hevc" else t[i] == _nal.H264_IDR
+        is_seek = t[i] in HEVC_IRAP if codec == "hevc" else t[i] == H264_IDR
         if not is_seek:
             continue
         n_lead = n_rasl = 0
         if codec == "hevc":
             j = i + 1
-            while j < n and t[j] in (*_nal.HEVC_RADL, *_nal.HEVC_RASL):
-                n_rasl += int(t[j] in _nal.HEVC_RASL)
+            while j < n and t[j] in (*HEVC_RADL, *HEVC_RASL):
+                n_rasl += int(t[j] in HEVC_RASL)
                 n_lead += 1
                 j += 1
         seek_dec.append(i)

@@ -16,22 +16,23 @@ import contextlib
 import os
 import threading
 from collections import OrderedDict
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import av
 import numpy as np
 
+from ._decode import DecodeCursor, IndexedPayload, scaled_size
 from .errors import VideoError
-from .h5io import H5ByteReader
+from .h5io import ByteSource, H5ByteReader
 from .index import FrameIndex, build_index, load_or_build_index
+from .proxy import ProxyBuilder
 from .sniff import detect_container
 
-_AV_FORMAT = {"matroska": "matroska", "mp4": "mp4"}
+__all__ = ["VideoStream"]
 
 
-def _byte_source(source: Any) -> tuple[Any, str, str]:
+def _byte_source(source: Any) -> tuple[ByteSource, str, str]:
     """(1-D uint8 sliceable, default cache key, default label) for a dataset, path or bytes-like."""
     if hasattr(source, "id") and hasattr(source, "file") and hasattr(source, "shape"):  # h5py.Dataset
         fname = os.path.abspath(source.file.filename)
@@ -49,83 +50,6 @@ def _byte_source(source: Any) -> tuple[Any, str, str]:
     except TypeError as e:
         raise VideoError(f"expected an h5py.Dataset, a path or a bytes-like payload, got {type(source)}") from e
     return arr, "bytes", "<bytes>"
-
-
-class _Cursor:
-    """An open decoder positioned somewhere in the stream, yielding (display index, av.VideoFrame)."""
-
-    def __init__(self, stream: VideoStream, j: int, skip_nonref: bool) -> None:
-        self.last = int(stream.index.seek_display[j]) - 1  # display index of the last frame produced
-        self.target = self.last + 1
-        self.skip_nonref = skip_nonref
-        self.frames: Iterator[tuple[int, Any]] | None = None
-        self._s = stream
-        self._j = j
-        self.frames = self._annexb() if stream.index.annexb else self._container()
-
-    def _ctx(self, ctx: Any) -> Any:
-        if self._s.threads != 1:
-            ctx.thread_type = "AUTO"
-            ctx.thread_count = self._s.threads
-        return ctx
-
-    def _annexb(self) -> Iterator[tuple[int, Any]]:
-        idx, s = self._s.index, self._s
-        ctx = self._ctx(av.CodecContext.create(idx.codec, "r"))
-        d0 = int(np.searchsorted(s.decode_pos, idx.seek_pos[self._j]))
-        disp = int(idx.seek_display[self._j])
-        rd = H5ByteReader(s.src)
-        n = len(s.decode_pos)
-        for i in range(d0, n + 1):
-            if i < n:
-                a, b = int(s.decode_pos[i]), int(s.decode_end[i])
-                data = rd.read_at(a, b - a)
-                if i == d0 and not idx.seek_has_params[self._j]:
-                    data = idx.header + data
-                pkt: Any = av.Packet(data)
-            else:
-                pkt = None
-            try:
-                out = ctx.decode(pkt)
-            except av.FFmpegError:
-                if i < n - 1 and not idx.truncated:
-                    raise
-                out = []  # the partial last access unit of a truncated stream
-            for f in out:
-                yield disp, f
-                disp += 1
-
-    def _container(self) -> Iterator[tuple[int, Any]]:
-        idx, s = self._s.index, self._s
-        c = av.open(H5ByteReader(s.src), format=_AV_FORMAT[idx.container], mode="r")
-        try:
-            st = c.streams.video[0]
-            self._ctx(st.codec_context)
-            if self._j > 0:
-                c.seek(int(idx.seek_pts[self._j]), stream=st, backward=True, any_frame=False)
-            to_disp = s.pts_to_display
-            try:
-                for pkt in c.demux(st):
-                    if pkt.size and self.skip_nonref:
-                        d = to_disp.get(pkt.pts if pkt.pts is not None else pkt.dts, -1)
-                        early = d >= 0 and idx.decode_index[d] < idx.decode_index[self.target]
-                        st.codec_context.skip_frame = "NONREF" if early else "DEFAULT"
-                    elif pkt.size == 0:
-                        st.codec_context.skip_frame = "DEFAULT"
-                    for f in st.codec_context.decode(pkt):
-                        d = to_disp.get(f.pts, -1)
-                        if d >= 0:
-                            yield d, f
-            except (av.FFmpegError, EOFError):
-                if not idx.truncated:
-                    raise
-        finally:
-            c.close()
-
-    def close(self) -> None:
-        if self.frames is not None:
-            self.frames.close()  # type: ignore[attr-defined]
-            self.frames = None
 
 
 class VideoStream:
@@ -167,13 +91,13 @@ class VideoStream:
         self._lru_bytes = 0
         self.lru_hits = 0
         self.decoder_restarts = 0  # decoders (re)started at a seek point; sequential access keeps one going
-        self._index: FrameIndex | None = None
-        self._cursor: _Cursor | None = None
+        self._payload: IndexedPayload | None = None
+        self._cursor: DecodeCursor | None = None
         self._held: tuple[int, Any] | None = None  # the last decoded av.VideoFrame
         self._lock = threading.RLock()
         self._closed = False
         self._proxy_opts = (proxy_max_width, proxy_quality)
-        self._proxy: Any = None
+        self._proxy: ProxyBuilder | None = None
         n = len(self.src)
         if n < 8:
             raise VideoError(self._msg(f"expected a video payload, got {n} bytes"))
@@ -182,9 +106,8 @@ class VideoStream:
         except VideoError as e:
             raise VideoError(self._msg(str(e))) from None
         if proxy:
-            from .proxy import ProxyBuilder
-
-            self._proxy = ProxyBuilder(self, max_width=proxy_max_width, quality=proxy_quality)
+            self._proxy = ProxyBuilder(self._indexed_payload, key=self.key, cache_dir=self.cache_dir,
+                                       threads=threads, max_width=proxy_max_width, quality=proxy_quality)
 
     @property
     def proxy_requested(self) -> bool:
@@ -197,8 +120,12 @@ class VideoStream:
 
     def ensure_index(self) -> FrameIndex:
         """Build or load the frame index (idempotent)."""
+        return self._indexed_payload().index
+
+    def _indexed_payload(self) -> IndexedPayload:
+        """The payload with its frame index, built or loaded on the first call."""
         with self._lock:
-            if self._index is None:
+            if self._payload is None:
                 rd = H5ByteReader(self.src)
                 try:
                     if self.index_cache:
@@ -207,21 +134,13 @@ class VideoStream:
                         idx = build_index(rd, self.container)
                 except VideoError as e:
                     raise VideoError(self._msg(str(e))) from None
-                self._setup(idx)
-            return self._index  # type: ignore[return-value]
-
-    def _setup(self, idx: FrameIndex) -> None:
-        if idx.annexb:
-            self.decode_pos = idx.decode_pos
-            self.decode_end = np.append(self.decode_pos[1:], len(self.src))
-        else:
-            self.pts_to_display = {int(p): i for i, p in enumerate(idx.pts)}
-        self._index = idx
+                self._payload = IndexedPayload.build(self.src, idx)
+            return self._payload
 
     @property
     def index(self) -> FrameIndex:
         """The frame index (built on first access)."""
-        return self._index if self._index is not None else self.ensure_index()
+        return self._payload.index if self._payload is not None else self.ensure_index()
 
     @property
     def num_frames(self) -> int:
@@ -281,16 +200,10 @@ class VideoStream:
                     self._lru_bytes -= self._lru.popitem(last=False)[1].nbytes
             return arr
 
-    def _size_for(self, mw: int | None) -> tuple[int, int]:
-        if mw is None:
-            return self.width, self.height
-        w = max(2, mw)
-        return w, max(2, round(self.height * w / self.width))
-
     def _convert(self, vf: Any, mw: int | None) -> np.ndarray:
         if mw is None:
             return vf.to_ndarray(format="rgb24")
-        w, h = self._size_for(mw)
+        w, h = scaled_size(self.width, self.height, mw)
         return vf.reformat(width=w, height=h, format="rgb24", interpolation="AREA").to_ndarray()
 
     def _decode_to(self, k: int) -> Any:
@@ -311,7 +224,8 @@ class VideoStream:
                 self._drop_cursor()
                 self.decoder_restarts += 1
                 try:
-                    cur = self._cursor = _Cursor(self, start, skip and not idx.annexb)
+                    cur = self._cursor = DecodeCursor(self._indexed_payload(), start, skip and not idx.annexb,
+                                                      threads=self.threads)
                 except (av.FFmpegError, EOFError) as e:
                     raise VideoError(self._msg(f"cannot open the {idx.container} payload for decoding: {e}")) from e
             assert cur is not None and cur.frames is not None
