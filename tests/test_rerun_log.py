@@ -13,7 +13,7 @@ from rerun.chunk import RrdReader
 
 from robopaint_studio.episode import open_episode
 from robopaint_studio.logging import LAYOUT_RBL, log_episode, log_image_frames, mp4_for_rerun
-from robopaint_studio.logging import rerun_log as rl
+from robopaint_studio.logging import cameras as logging_cameras
 from robopaint_studio.logging.hevc_poc import hevc_display_order
 from robopaint_studio.logging.remux import RemuxError
 from robopaint_studio.retarget.solver import EpisodeSolution
@@ -167,7 +167,7 @@ def test_jpeg_fallback_and_image_hook(sample, tmp_path, monkeypatch):
     def refuse(*_a, **_k):
         raise RemuxError("test: no remux")
 
-    monkeypatch.setattr(rl, "mp4_for_rerun", refuse)
+    monkeypatch.setattr(logging_cameras, "mp4_for_rerun", refuse)
     out = tmp_path / "fallback.rrd"
     with open_episode(sample) as ep:
         cam = ep.cameras[0].name

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..video import _nal
+from ..video import iter_nals
 
 __all__ = ["HevcPocParser", "hevc_display_order"]
 
@@ -109,7 +109,7 @@ class HevcPocParser:
 
     def push(self, au: bytes) -> tuple[int, bool]:
         """``(poc, new_segment)`` of one access unit (bytes of the whole AU, Annex-B)."""
-        for s, e in _nal.iter_nals(au):
+        for s, e in iter_nals(au):
             if e - s < 3:
                 continue
             t = (au[s] >> 1) & 0x3F

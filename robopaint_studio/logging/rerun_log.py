@@ -34,37 +34,32 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
-import cv2
 import numpy as np
 import rerun as rr
 
 from ..atomic import atomic_path
-from ..geometry import project_points
-from ..overlay.draw import force_colors
-from ..retarget.tactile import CONTACT_THRESHOLD
-from ..video.errors import VideoError
+from ._columns import send_series, send_transforms, series_names
 from .blueprint import APPLICATION_ID, camera_entity, episode_blueprint
-from .remux import RemuxError, mp4_for_rerun
+from .cameras import is_main_stream, log_camera_static, log_camera_video
+from .hands import DEX_RGB, GLOVE_RGB, HandLog, glove_forces, log_glove_overlays
+from .images import log_image_frames
+from .retargeting import SolutionArg, log_solution_series, resolve_solutions
+from .robot import log_painted, log_robot
 
 if TYPE_CHECKING:
     from ..episode.reader import Camera, Episode
-    from ..models.kinematic_model import KinematicModel
-    from ..overlay.frame_geometry import ModelLayout
+    from ..render.playback import RobotPlayback
+    from ..render.preview import Painter
 
-__all__ = ["LogStats", "log_episode", "log_image_frames"]
+__all__ = ["LogStats", "ProgressFn", "log_episode", "log_image_frames"]
 
+#: ``progress(done, total)``: observation frames logged so far.
 ProgressFn = Callable[[int, int], Any]
-SolutionArg = Literal["solve"] | Mapping[str, Any] | None
-
-#: Force (N) at the top of the taxel colour map.
-FORCE_VMAX = 2.0
-GLOVE_RGB = {"right": (255, 215, 0), "left": (0, 215, 255)}
-DEX_RGB = {"right": (255, 70, 200), "left": (170, 110, 255)}
 
 
 @dataclass
@@ -78,322 +73,13 @@ class LogStats:
     n_frames: int
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# small helpers
-
-
-def _time_col(times_us: np.ndarray) -> rr.TimeColumn:
-    """The ``time`` timeline from microseconds since the Unix epoch."""
-    return rr.TimeColumn("time", timestamp=np.asarray(times_us, np.int64).astype("datetime64[us]"))
-
-
-def _frame_col(frames: np.ndarray) -> rr.TimeColumn:
-    return rr.TimeColumn("frame", sequence=np.asarray(frames, np.int64))
-
-
-def _send_transforms(
-    rec: rr.RecordingStream, entity: str, frames: np.ndarray, times_us: np.ndarray, T: np.ndarray
-) -> None:
-    """Per-frame ``T_world_x`` (k, 4, 4) as Transform3D columns (translation + mat3x3)."""
-    if len(frames) == 0:
-        return
-    rec.send_columns(
-        entity,
-        indexes=[_frame_col(frames), _time_col(times_us)],
-        columns=rr.Transform3D.columns(translation=T[:, :3, 3], mat3x3=T[:, :3, :3]),
-    )
-
-
-def _matrix_to_xyzw(R: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) rotations -> (B, 4) quaternions ``xyzw`` (Rerun's order)."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(np.asarray(R, np.float64).reshape(-1, 3, 3)).as_quat()
-
-
-def _rgba8(rgba: np.ndarray) -> np.ndarray:
-    return np.clip(np.round(np.asarray(rgba, np.float64) * 255), 0, 255).astype(np.uint8)
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# images hook (painted renders, JPEG fallback)
-
-
-def log_image_frames(
-    rec: rr.RecordingStream,
-    entity: str,
-    images: Iterable[np.ndarray],
-    *,
-    frames: Sequence[int],
-    times_us: Sequence[int],
-    jpeg_quality: int = 80,
-    chunk: int = 32,
-) -> int:
-    """Log (H, W, 3) uint8 RGB images as JPEG ``EncodedImage`` at observation ``frames`` / ``times_us``.
-
-    ``images`` is consumed lazily (an iterator of an (n, H, W, 3) stream is fine): at most ``chunk`` encoded
-    JPEGs are held at a time. Returns the number of images logged. This is the hook painted renders use:
-    ``log_image_frames(rec, "world/cameras/RGB_Camera0/painted", renders, frames=..., times_us=...)``.
-    """
-    blobs: list[bytes] = []
-    idx: list[int] = []
-    n = 0
-    frames = list(frames)
-    times = list(times_us)
-
-    def flush() -> None:
-        if not blobs:
-            return
-        rec.send_columns(
-            entity,
-            indexes=[_frame_col(np.asarray([frames[i] for i in idx])), _time_col(np.asarray([times[i] for i in idx]))],
-            columns=rr.EncodedImage.columns(blob=blobs, media_type=["image/jpeg"] * len(blobs)),
-        )
-        blobs.clear()
-        idx.clear()
-
-    for i, img in enumerate(images):
-        if i >= len(frames):
-            raise ValueError(f"more images than frames ({len(frames)}) for {entity}")
-        ok, enc = cv2.imencode(".jpg", cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2BGR),
-                               [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])  # fmt: skip
-        if not ok:
-            raise ValueError(f"JPEG encoding failed for {entity} frame {frames[i]}")
-        blobs.append(enc.tobytes())
-        idx.append(i)
-        n += 1
-        if len(blobs) >= chunk:
-            flush()
-    flush()
-    return n
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# cameras
-
-
-def _is_main_stream(cam: Camera) -> bool:
-    """RGB cameras and RGB-D colour streams (not the stereo eyes)."""
-    return cam.kind == "rgb" or cam.stream == "color"
-
-
-def _log_camera_static(rec: rr.RecordingStream, cam: Camera) -> None:
-    ent = camera_entity(cam.name)
-    try:
-        T = cam.T_world_cam()
-        rec.log(ent, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
-    except Exception:  # noqa: BLE001 - a camera without extrinsics still shows its images
-        pass
-    rec.log(
-        ent,
-        rr.Pinhole(
-            image_from_camera=np.asarray(cam.K, np.float64),
-            resolution=[cam.width, cam.height],
-            camera_xyz=rr.ViewCoordinates.RDF,
-            image_plane_distance=0.15,
-        ),
-        static=True,
-    )
-
-
-def _camera_fps(cam: Camera) -> float:
-    ts = cam.timestamps_us
-    if len(ts) < 2:
-        return 30.0
-    step = float(np.median(np.diff(ts)))
-    return 1e6 / step if step > 0 else 30.0
-
-
-def _log_camera_video(
-    rec: rr.RecordingStream, ep: Episode, cam: Camera, *, image_max_width: int, jpeg_quality: int
-) -> tuple[str, str]:
-    """AssetVideo + frame references (returns ("video", source container)) or JPEG frames ("images", why)."""
-    ent = camera_entity(cam.name) + "/video"
-    ds = ep._src.dataset(cam.paths.data)  # the payload dataset, read in blocks by the remuxer
-    cam_ts = cam.timestamps_us
-    obs_ts = ep.timestamps_us
-    try:
-        mp4 = mp4_for_rerun(ds, fps=_camera_fps(cam))
-        asset = rr.AssetVideo(contents=mp4.data, media_type="video/mp4")
-        pts_ns = np.asarray(asset.read_frame_timestamps_nanos(), np.int64)
-        stream_frames = cam.video().num_frames
-        if len(pts_ns) < stream_frames:
-            raise RemuxError(f"MP4 has {len(pts_ns)} frames, stream {stream_frames}")
-        pts_ns = pts_ns[len(pts_ns) - stream_frames :]  # leading undecodable pictures are not counted
-        m = min(stream_frames, len(cam_ts))
-        rec.log(ent, asset, static=True)
-        near = np.clip(np.searchsorted(obs_ts, cam_ts[:m] - (np.diff(obs_ts).mean() / 2 if len(obs_ts) > 1 else 0)),
-                       0, len(obs_ts) - 1)  # fmt: skip
-        rec.send_columns(
-            ent,
-            indexes=[_frame_col(near), _time_col(cam_ts[:m])],
-            columns=rr.VideoFrameReference.columns_nanos(pts_ns[:m]),
-        )
-        return "video", mp4.container
-    except (RemuxError, VideoError, RuntimeError, ValueError) as exc:
-        why = str(exc)
-    video = cam.video()  # a payload that cannot be decoded at all fails here, naming the file and HDF5 path
-    al = cam.alignment()
-    frames = np.arange(ep.n_frames)
-    images = (video.frame(int(k), max_width=image_max_width) for k in al.frame)
-    log_image_frames(rec, ent, images, frames=frames, times_us=obs_ts, jpeg_quality=jpeg_quality)
-    return "images", why
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# hands
-
-
-@dataclass
-class _HandLog:
-    """One posed hand model logged per chunk: link transforms, skeleton, pad transforms + taxel colours."""
-
-    prefix: str  # world/glove/right
-    model: KinematicModel
-    layout: ModelLayout
-    rgb: tuple[int, int, int]
-    taxels: bool
-
-    def log_static(self, rec: rr.RecordingStream) -> None:
-        lay = self.layout
-        for li, link in enumerate(lay.link_names):
-            sel = np.flatnonzero(lay.box_link == li)
-            if not len(sel):
-                continue
-            T = lay.T_link_box[sel]
-            rec.log(
-                f"{self.prefix}/links/{link}",
-                rr.Boxes3D(
-                    centers=T[:, :3, 3],
-                    half_sizes=lay.box_size[sel] / 2,
-                    quaternions=_matrix_to_xyzw(T[:, :3, :3]),
-                    colors=_rgba8(lay.box_rgba[sel]),
-                    fill_mode="solid",
-                ),
-                static=True,
-            )
-        rec.log(f"{self.prefix}/skeleton", rr.LineStrips3D.from_fields(colors=[self.rgb], radii=0.0015), static=True)
-        if self.taxels:
-            for pi, pad in enumerate(lay.pad_names):
-                a, b = int(lay.pad_slices[pi]), int(lay.pad_slices[pi + 1])
-                if b > a:
-                    rec.log(f"{self.prefix}/pads/{pad}", rr.Points3D(lay.taxel_local[a:b], radii=0.0015), static=True)
-
-    def pose(self, q: np.ndarray, T_world_wrist: np.ndarray) -> np.ndarray:
-        """(k, F, 4, 4) world poses of ``layout.fk_frames`` for (k, J) ``q`` and (k, 4, 4) wrists."""
-        lay = self.layout
-        out = np.empty((len(q), len(lay.fk_frames), 4, 4))
-        for i in range(len(q)):
-            out[i] = (T_world_wrist[i] @ lay.T_wrist_base) @ self.model.frame_poses(q[i], lay.fk_frames)
-        return out
-
-    def log_chunk(
-        self,
-        rec: rr.RecordingStream,
-        frames: np.ndarray,
-        times_us: np.ndarray,
-        T_frames: np.ndarray,
-        forces: np.ndarray | None,
-    ) -> None:
-        """``T_frames`` (k, F, 4, 4) from :meth:`pose`; ``forces`` (k, N) normal force (N) or None."""
-        lay = self.layout
-        k = len(frames)
-        if k == 0:
-            return
-        for li, link in enumerate(lay.link_names):
-            if np.any(lay.box_link == li):
-                _send_transforms(rec, f"{self.prefix}/links/{link}", frames, times_us, T_frames[:, li])
-        if len(lay.edges):
-            seg = T_frames[:, :, :3, 3][:, lay.edges]  # (k, E, 2, 3)
-            rec.send_columns(
-                f"{self.prefix}/skeleton",
-                indexes=[_frame_col(frames), _time_col(times_us)],
-                columns=rr.LineStrips3D.columns(strips=seg.reshape(-1, 2, 3)).partition(np.full(k, len(lay.edges))),
-            )
-        if not self.taxels:
-            return
-        for pi, pad in enumerate(lay.pad_names):
-            a, b = int(lay.pad_slices[pi]), int(lay.pad_slices[pi + 1])
-            if b <= a:
-                continue
-            ent = f"{self.prefix}/pads/{pad}"
-            _send_transforms(rec, ent, frames, times_us, T_frames[:, lay.pad_frame[pi]])
-            if forces is not None:
-                colors = force_colors(forces[:, a:b].reshape(-1), vmax=FORCE_VMAX)
-                rec.send_columns(
-                    ent,
-                    indexes=[_frame_col(frames), _time_col(times_us)],
-                    columns=rr.Points3D.columns(colors=colors).partition(np.full(k, b - a)),
-                )
-
-
-def _glove_forces(hand: Any, layout: ModelLayout, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(k, N) per-taxel normal force and (k, P) per-pad totals (N) from (k, width) tactile rows."""
-    from ..episode.tactile import decode_pad
-
-    k = len(rows)
-    forces = np.zeros((k, layout.n_taxels))
-    totals = np.zeros((k, len(layout.pad_names)))
-    if hand.tactile_layout is None:
-        return forces, totals
-    by_name = {p.name: p for p in hand.tactile_layout.pads}
-    for i, pad in enumerate(layout.pad_names):
-        p = by_name.get(pad)
-        if p is None:
-            continue
-        pf = decode_pad(rows, p)
-        a, b = int(layout.pad_slices[i]), int(layout.pad_slices[i + 1])
-        if pf.forces is not None and pf.forces.shape[1] == b - a:
-            forces[:, a:b] = pf.forces[:, :, 2]
-            totals[:, i] = forces[:, a:b].sum(axis=1)
-        else:
-            totals[:, i] = pf.total
-    return forces, totals
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# time series
-
-
-def _send_series(
-    rec: rr.RecordingStream, entity: str, frames: np.ndarray, times_us: np.ndarray, values: np.ndarray
-) -> None:
-    """(k, C) values as one Scalars entity with C series per row."""
-    values = np.asarray(values, np.float64).reshape(len(frames), -1)
-    rec.send_columns(
-        entity,
-        indexes=[_frame_col(frames), _time_col(times_us)],
-        columns=rr.Scalars.columns(scalars=values.reshape(-1)).partition(np.full(len(frames), values.shape[1])),
-    )
-
-
-def _series_names(rec: rr.RecordingStream, entity: str, names: Sequence[str]) -> None:
-    rec.log(entity, rr.SeriesLines(names=list(names)), static=True)
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# the episode
-
-
-def _solve(ep: Episode, solution: SolutionArg, progress: ProgressFn | None) -> dict[str, Any]:
-    if solution is None:
-        return {}
-    if isinstance(solution, str):
-        if solution != "solve":
-            raise ValueError(f"solution must be None, 'solve' or {{side: EpisodeSolution}}, not {solution!r}")
-        from ..retarget.jobs import RetargetSession
-        from ..retarget.params import RetargetParams
-
-        return dict(RetargetSession(ep).solve_episode(RetargetParams(), progress=progress))
-    return dict(solution)
-
-
 @contextlib.contextmanager
-def _opened(episode: str | Path | Episode) -> Any:
-    from ..episode.reader import Episode as _Episode
+def _opened(episode: str | Path | Episode) -> Iterator[Episode]:
+    """``episode`` itself when open (the caller closes it), else the file opened for the ``with`` block."""
+    from ..episode.reader import Episode as OpenEpisode
     from ..episode.reader import open_episode
 
-    if isinstance(episode, _Episode):
+    if isinstance(episode, OpenEpisode):
         yield episode
         return
     ep = open_episode(episode)
@@ -418,8 +104,8 @@ def log_episode(
     image_max_width: int = 640,
     jpeg_quality: int = 80,
     stats: dict[str, Any] | None = None,
-    robot: Any = None,
-    painted: Sequence[tuple[str, Any]] = (),
+    robot: RobotPlayback | None = None,
+    painted: Sequence[tuple[str, Painter]] = (),
 ) -> Path | None:
     """Log ``episode`` (a path or an open :class:`Episode`) to ``out`` (``.rrd``) and/or a spawned viewer.
 
@@ -464,9 +150,9 @@ def log_episode(
                 jpeg_quality=jpeg_quality,
             )  # fmt: skip
             if robot is not None:
-                _log_robot(rec, robot, ep.timestamps_us, chunk=max(8, chunk_frames))
+                log_robot(rec, robot, ep.timestamps_us, chunk=max(8, chunk_frames))
             for name, painter in painted:
-                _log_painted(rec, ep, name, painter, jpeg_quality=jpeg_quality)
+                log_painted(rec, ep, name, painter, jpeg_quality=jpeg_quality)
         finally:
             rec.flush()
             if tmp is not None:
@@ -496,15 +182,15 @@ def _log_all(
     n = ep.n_frames
     obs_ts = ep.timestamps_us
     frames_all = np.arange(n)
-    sols = _solve(ep, solution, None)
+    sols = resolve_solutions(ep, solution)
     secs["solve"] = time.perf_counter() - t0
 
     # -- static: cameras, videos -----------------------------------------------------------------------------
     t = time.perf_counter()
     video_assets, image_cams, how = [], [], {}
     for cam in cams:
-        _log_camera_static(rec, cam)
-        kind, info = _log_camera_video(rec, ep, cam, image_max_width=image_max_width, jpeg_quality=jpeg_quality)
+        log_camera_static(rec, cam)
+        kind, info = log_camera_video(rec, ep, cam, image_max_width=image_max_width, jpeg_quality=jpeg_quality)
         (video_assets if kind == "video" else image_cams).append(cam.name)
         how[cam.name] = info
     secs["cameras"] = time.perf_counter() - t
@@ -512,16 +198,16 @@ def _log_all(
     # -- models -------------------------------------------------------------------------------------------------
     t = time.perf_counter()
     models = OverlayModels.for_episode(ep)
-    gloves: dict[str, _HandLog] = {}
-    dexes: dict[str, _HandLog] = {}
+    gloves: dict[str, HandLog] = {}
+    dexes: dict[str, HandLog] = {}
     for side in models.gloves:
         if side not in ep.hands or ep.hands[side].paths.handpose is None:
             continue
-        gloves[side] = _HandLog(f"world/glove/{side}", models.gloves[side], models.layout("glove", side),
+        gloves[side] = HandLog(f"world/glove/{side}", models.gloves[side], models.layout("glove", side),
                                 GLOVE_RGB.get(side, (255, 255, 255)), taxels)  # fmt: skip
         gloves[side].log_static(rec)
         if side in sols:
-            dexes[side] = _HandLog(f"world/dexh13/{side}", models.dexh13[side], models.layout("dexh13", side),
+            dexes[side] = HandLog(f"world/dexh13/{side}", models.dexh13[side], models.layout("dexh13", side),
                                    DEX_RGB.get(side, (255, 255, 255)), False)  # fmt: skip
             dexes[side].log_static(rec)
     for obj in ep.objects:
@@ -530,12 +216,12 @@ def _log_all(
             rec.log(f"world/objects/{obj.name}", rr.Asset3D(path=mesh.path), static=True)
     for side, hand in ep.hands.items():
         if hand.paths.joints is not None:
-            _series_names(rec, f"series/glove/{side}/joints", hand.joint_names)
+            series_names(rec, f"series/glove/{side}/joints", hand.joint_names)
         if hand.tactile_layout is not None:
-            _series_names(rec, f"series/tactile/{side}", [p.name for p in hand.tactile_layout.pads])
+            series_names(rec, f"series/tactile/{side}", [p.name for p in hand.tactile_layout.pads])
     views = []
     for cam in cams:
-        wanted = _is_main_stream(cam) if overlays is True else bool(overlays) and cam.name in overlays
+        wanted = is_main_stream(cam) if overlays is True else bool(overlays) and cam.name in overlays
         if not wanted:
             continue
         with contextlib.suppress(Exception):
@@ -554,11 +240,11 @@ def _log_all(
         fr, ts = frames_all[a:b], obs_ts[a:b]
         for side, hand in ep.hands.items():
             if hand.paths.joints is not None:
-                _send_series(rec, f"series/glove/{side}/joints", fr, ts, hand.joints(slice(a, b)))
+                send_series(rec, f"series/glove/{side}/joints", fr, ts, hand.joints(slice(a, b)))
             rows = hand.tactile_rows(slice(a, b)) if hand.tactile_layout is not None else None
             if rows is not None:
                 pads = hand.tactile(slice(a, b))
-                _send_series(rec, f"series/tactile/{side}", fr, ts,
+                send_series(rec, f"series/tactile/{side}", fr, ts,
                              np.stack([pads[p.name].total for p in hand.tactile_layout.pads], axis=1))  # fmt: skip
             gl = gloves.get(side)
             if gl is None:
@@ -568,158 +254,28 @@ def _log_all(
             q_raw = hand.joints(slice(a, b)) if hand.paths.joints is not None else None
             q = (gl.model.q_from_named(q_raw, hand.joint_names) if q_raw is not None
                  else np.zeros((b - a, len(gl.model.joint_names))))  # fmt: skip
-            forces = _glove_forces(hand, gl.layout, rows)[0] if rows is not None else None
+            forces = glove_forces(hand, gl.layout, rows)[0] if rows is not None else None
             T_frames = gl.pose(q[ok], T_wrist[ok])
             f_ok = None if forces is None else forces[ok]
             gl.log_chunk(rec, fr[ok], ts[ok], T_frames, f_ok)
             if views:
-                _log_overlays(rec, views, gl.layout, fr[ok], ts[ok], T_frames, f_ok, side)
+                log_glove_overlays(rec, views, gl.layout, fr[ok], ts[ok], T_frames, f_ok, side)
             if side in dexes:
                 sol = sols[side]
-                m = min(b, int(getattr(sol, "n_solved", len(sol.q))))
+                m = min(b, int(sol.n_solved))
                 if m > a:
                     dx = dexes[side]
                     Tq = dx.pose(np.asarray(sol.q[a:m]), np.asarray(sol.T_world_wrist[a:m]))
                     dx.log_chunk(rec, fr[: m - a], ts[: m - a], Tq, None)
         for obj in ep.objects:
             T, valid = obj.pose_and_valid(slice(a, b))
-            _send_transforms(rec, f"world/objects/{obj.name}", fr[valid], ts[valid], T[valid])
+            send_transforms(rec, f"world/objects/{obj.name}", fr[valid], ts[valid], T[valid])
         if progress is not None:
             progress(b, n)
     secs["frames"] = time.perf_counter() - t
 
     t = time.perf_counter()
     for side, sol in sols.items():
-        _log_solution_series(rec, side, sol, models.dexh13.get(side), obs_ts)
+        log_solution_series(rec, side, sol, models.dexh13.get(side), obs_ts)
     secs["series"] = time.perf_counter() - t
     return LogStats(secs, video_assets, image_cams, how, n)
-
-
-def _log_overlays(
-    rec: rr.RecordingStream,
-    views: list[tuple[Camera, np.ndarray]],
-    layout: ModelLayout,
-    frames: np.ndarray,
-    times_us: np.ndarray,
-    T_frames: np.ndarray,
-    forces: np.ndarray | None,
-    side: str,
-) -> None:
-    """Glove skeleton (LineStrips2D) and in-contact taxels (Points2D) in every camera's pixel frame."""
-    k = len(frames)
-    if k == 0:
-        return
-    L = len(layout.link_names)
-    links = T_frames[:, :L, :3, 3].reshape(-1, 3)
-    contact = None
-    if forces is not None and layout.n_taxels:
-        T_pads = T_frames[:, layout.pad_frame]  # (k, P, 4, 4)
-        T_tax = T_pads[:, layout.taxel_pad]  # (k, N, 4, 4)
-        taxels = np.einsum("knij,nj->kni", T_tax[..., :3, :3], layout.taxel_local) + T_tax[..., :3, 3]
-        mask = forces > CONTACT_THRESHOLD
-        contact = (taxels[mask], forces[mask], mask.sum(axis=1))
-    for cam, T_wc in views:
-        base = camera_entity(cam.name) + f"/overlay/glove_{side}"
-        uv, _ = project_points(links, T_world_cam=T_wc, K=cam.K, dist=cam.dist)
-        uv = uv.reshape(k, L, 2) + 0.5  # OpenCV pixel centres at integers; Rerun's at +0.5
-        seg = uv[:, layout.edges]  # (k, E, 2, 2)
-        good = np.isfinite(seg).all(axis=(2, 3))
-        rec.send_columns(
-            base + "/skeleton",
-            indexes=[_frame_col(frames), _time_col(times_us)],
-            columns=rr.LineStrips2D.columns(strips=seg[good]).partition(good.sum(axis=1)),
-        )
-        if contact is not None:
-            pts, f, counts = contact
-            puv, _ = project_points(pts, T_world_cam=T_wc, K=cam.K, dist=cam.dist)
-            puv = np.nan_to_num(puv + 0.5, nan=-1e4)
-            rec.send_columns(
-                base + "/contacts",
-                indexes=[_frame_col(frames), _time_col(times_us)],
-                columns=rr.Points2D.columns(positions=puv, colors=force_colors(f, vmax=FORCE_VMAX)).partition(counts),
-            )
-
-
-def _log_solution_series(
-    rec: rr.RecordingStream, side: str, sol: Any, dex: KinematicModel | None, obs_ts: np.ndarray
-) -> None:
-    """Losses per term, iterations and per-frame metrics of one hand's :class:`EpisodeSolution`."""
-    m = int(getattr(sol, "n_solved", len(sol.q)))
-    if m == 0:
-        return
-    fr = np.arange(m)
-    ts = obs_ts[:m]
-    losses = getattr(sol, "losses", {}) or {}
-    if losses:
-        names = sorted(losses)
-        _series_names(rec, f"series/retarget/{side}/losses", names)
-        _send_series(rec, f"series/retarget/{side}/losses", fr, ts,
-                     np.stack([np.asarray(losses[k][:m], np.float64) for k in names], axis=1))  # fmt: skip
-    if getattr(sol, "iterations", None) is not None:
-        _series_names(rec, f"series/retarget/{side}/iterations", ["iterations"])
-        _send_series(rec, f"series/retarget/{side}/iterations", fr, ts, np.asarray(sol.iterations[:m], np.float64))
-    metrics: dict[str, np.ndarray] = {}
-    if dex is not None:
-        from ..retarget.metrics import coupling_violation, joints_at_limits
-
-        q = np.asarray(sol.q[:m], np.float64)
-        metrics["joints_at_limits"] = np.asarray(joints_at_limits(q, dex.lower, dex.upper), np.float64).reshape(m)
-        metrics["coupling_violation_rad"] = np.asarray(coupling_violation(q), np.float64).reshape(m)
-    if getattr(sol, "converged", None) is not None:
-        metrics["converged"] = np.asarray(sol.converged[:m], np.float64)
-    if metrics:
-        names = list(metrics)
-        _series_names(rec, f"series/retarget/{side}/metrics", names)
-        _send_series(rec, f"series/retarget/{side}/metrics", fr, ts, np.stack([metrics[k] for k in names], axis=1))
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# the robot (arm + DexH13 as the renderer draws them) and painted renders
-
-
-def _log_robot(rec: rr.RecordingStream, playback: Any, obs_ts: np.ndarray, *, chunk: int) -> None:
-    """Every robot geom of the playback's MuJoCo scene as a static mesh under ``world/robot/geom_<id>`` with
-    per-frame ``T_world_geom``, and the arm IK's wrist errors and reach under ``series/robot/ik``."""
-    from ..render.geom_mesh import geom_mesh, geom_poses
-
-    model = playback.scene.model
-    geoms = []
-    for g in sorted(playback.scene.segment_ids["robot"]):
-        mesh = geom_mesh(model, g)
-        if mesh is None:
-            continue
-        rgb = _rgba8(model.geom_rgba[g])[:3]
-        rec.log(f"world/robot/geom_{g}", rr.Mesh3D(vertex_positions=mesh[0], triangle_indices=mesh[1],
-                                                   albedo_factor=rgb), static=True)  # fmt: skip
-        geoms.append(g)
-    n = playback.n_frames
-    for a in range(0, n, chunk):
-        b = min(n, a + chunk)
-        T = np.empty((b - a, len(geoms), 4, 4))
-        for k, i in enumerate(range(a, b)):
-            playback.set_frame(i)
-            T[k] = geom_poses(playback.scene.data, geoms)
-        fr, ts = np.arange(a, b), obs_ts[a:b]
-        for j, g in enumerate(geoms):
-            _send_transforms(rec, f"world/robot/geom_{g}", fr, ts, T[:, j])
-    arm = playback.arm
-    values = np.stack([arm.pos_err_m * 1000.0, np.degrees(arm.rot_err_rad), arm.reachable.astype(np.float64)], 1)
-    _series_names(rec, "series/robot/ik", ["wrist error (mm)", "wrist error (deg)", "reachable"])
-    _send_series(rec, "series/robot/ik", np.arange(n), obs_ts[:n], np.where(np.isfinite(values), values, np.nan))
-
-
-def _log_painted(rec: rr.RecordingStream, ep: Episode, name: str, painter: Any, *, jpeg_quality: int) -> None:
-    """The painted render of camera ``name`` at every observation frame, as a camera of its own beside the
-    real one (``<camera entity>_painted``: same pose, its pinhole at the render size)."""
-    from ..overlay.compose import camera_view
-    from ..render.preview import scaled_view
-
-    view = scaled_view(camera_view(ep.camera(name)), painter.max_width)
-    entity = camera_entity(name) + "_painted"
-    rec.log(entity, rr.Transform3D(translation=view.T_world_cam[:3, 3], mat3x3=view.T_world_cam[:3, :3]), static=True)
-    rec.log(entity, rr.Pinhole(image_from_camera=view.K, resolution=[view.width, view.height],
-                               camera_xyz=rr.ViewCoordinates.RDF), static=True)  # fmt: skip
-    n = ep.n_frames
-    images = (painter.frame(i, name=name, view=view) for i in range(n))
-    log_image_frames(rec, entity + "/image", images, frames=range(n), times_us=ep.timestamps_us[:n],
-                     jpeg_quality=jpeg_quality)  # fmt: skip
