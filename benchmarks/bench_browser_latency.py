@@ -235,9 +235,9 @@ def _serve_main(argv: list[str]) -> int:
     ap.add_argument("--trace", type=Path, required=True)
     ap.add_argument("rest", nargs=argparse.REMAINDER)
     args = ap.parse_args(argv)
-    from robopaint_studio.cli import _limit_malloc_arenas, main
+    from robopaint_studio.cli import limit_malloc_arenas, main
 
-    _limit_malloc_arenas()
+    limit_malloc_arenas()
     _install_server_trace(args.trace)
     return main(args.rest)
 

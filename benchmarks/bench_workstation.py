@@ -74,9 +74,9 @@ def main() -> int:
     print(f"episode {path} ({path.stat().st_size / 1e6:.0f} MB); load average {os.getloadavg()[0]:.2f}")
 
     from robopaint_studio.app.server import start_studio
-    from robopaint_studio.cli import _limit_malloc_arenas
+    from robopaint_studio.cli import limit_malloc_arenas
 
-    _limit_malloc_arenas()  # as `robopaint-studio serve` does
+    limit_malloc_arenas()  # as `robopaint-studio serve` does
 
     if not args.no_tti:
         time_to_interactive(path, free_port())  # warm the OS file cache and numba's kernel cache

@@ -341,7 +341,7 @@ def test_cli_retarget_writes_and_summarises(short_sample, tmp_path, capsys):
     )
     captured = capsys.readouterr()
     assert "fingertip position error" in captured.out and "tactile contact error" in captured.out
-    assert "\r" in captured.err and "100%" in captured.err
+    assert "\r" not in captured.err and "100%" in captured.err  # stderr is not a terminal: no redraws
     with h5py.File(out, "r") as f:
         params = RetargetParams.from_dict(json.loads(f["dataset"].attrs["retarget_params"]))
         assert f["dataset"].attrs["retarget_preset"] == "cup" and params.smoothness == 0.02

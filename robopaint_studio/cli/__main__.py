@@ -1,0 +1,7 @@
+"""``python -m robopaint_studio.cli``: the command line (as ``robopaint-studio``)."""
+
+import sys
+
+from . import main
+
+sys.exit(main())
