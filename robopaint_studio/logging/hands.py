@@ -166,7 +166,8 @@ def log_glove_overlays(
         rec.send_columns(
             base + "/skeleton",
             indexes=[frame_column(frames), time_column(times_us)],
-            columns=rr.LineStrips2D.columns(strips=seg[good]).partition(good.sum(axis=1)),
+            # float32: what Rerun stores 2D points as (it would convert them itself)
+            columns=rr.LineStrips2D.columns(strips=seg[good].astype(np.float32)).partition(good.sum(axis=1)),
         )
         if contact is not None:
             pts, f, counts = contact

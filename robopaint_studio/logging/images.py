@@ -3,7 +3,7 @@ for a camera whose video cannot be stream-copied into an MP4."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 
 import cv2
 import numpy as np
@@ -19,8 +19,8 @@ def log_image_frames(
     entity: str,
     images: Iterable[np.ndarray],
     *,
-    frames: Sequence[int],
-    times_us: Sequence[int],
+    frames: Iterable[int],
+    times_us: Iterable[int],
     jpeg_quality: int = 80,
     chunk: int = 32,
 ) -> int:

@@ -187,7 +187,9 @@ def _log_all(
 
     # -- static: cameras, videos -----------------------------------------------------------------------------
     t = time.perf_counter()
-    video_assets, image_cams, how = [], [], {}
+    video_assets: list[str] = []
+    image_cams: list[str] = []
+    how: dict[str, str] = {}
     for cam in cams:
         log_camera_static(rec, cam)
         kind, info = log_camera_video(rec, ep, cam, image_max_width=image_max_width, jpeg_quality=jpeg_quality)
@@ -204,11 +206,11 @@ def _log_all(
         if side not in ep.hands or ep.hands[side].paths.handpose is None:
             continue
         gloves[side] = HandLog(f"world/glove/{side}", models.gloves[side], models.layout("glove", side),
-                                GLOVE_RGB.get(side, (255, 255, 255)), taxels)  # fmt: skip
+                              GLOVE_RGB.get(side, (255, 255, 255)), taxels)  # fmt: skip
         gloves[side].log_static(rec)
         if side in sols:
             dexes[side] = HandLog(f"world/dexh13/{side}", models.dexh13[side], models.layout("dexh13", side),
-                                   DEX_RGB.get(side, (255, 255, 255)), False)  # fmt: skip
+                                 DEX_RGB.get(side, (255, 255, 255)), False)  # fmt: skip
             dexes[side].log_static(rec)
     for obj in ep.objects:
         mesh = models.object_meshes.get(obj.name)
@@ -221,7 +223,7 @@ def _log_all(
             series_names(rec, f"series/tactile/{side}", [p.name for p in hand.tactile_layout.pads])
     views = []
     for cam in cams:
-        wanted = is_main_stream(cam) if overlays is True else bool(overlays) and cam.name in overlays
+        wanted = is_main_stream(cam) if overlays is True else not isinstance(overlays, bool) and cam.name in overlays
         if not wanted:
             continue
         with contextlib.suppress(Exception):
@@ -241,11 +243,12 @@ def _log_all(
         for side, hand in ep.hands.items():
             if hand.paths.joints is not None:
                 send_series(rec, f"series/glove/{side}/joints", fr, ts, hand.joints(slice(a, b)))
-            rows = hand.tactile_rows(slice(a, b)) if hand.tactile_layout is not None else None
-            if rows is not None:
+            tactile = hand.tactile_layout
+            rows = hand.tactile_rows(slice(a, b)) if tactile is not None else None
+            if rows is not None and tactile is not None:
                 pads = hand.tactile(slice(a, b))
                 send_series(rec, f"series/tactile/{side}", fr, ts,
-                             np.stack([pads[p.name].total for p in hand.tactile_layout.pads], axis=1))  # fmt: skip
+                            np.stack([pads[p.name].total for p in tactile.pads], axis=1))  # fmt: skip
             gl = gloves.get(side)
             if gl is None:
                 continue

@@ -51,7 +51,7 @@ def log_solution_series(
         names = sorted(losses)
         series_names(rec, f"series/retarget/{side}/losses", names)
         send_series(rec, f"series/retarget/{side}/losses", fr, ts,
-                     np.stack([np.asarray(losses[k][:m], np.float64) for k in names], axis=1))  # fmt: skip
+                    np.stack([np.asarray(losses[k][:m], np.float64) for k in names], axis=1))  # fmt: skip
     series_names(rec, f"series/retarget/{side}/iterations", ["iterations"])
     send_series(rec, f"series/retarget/{side}/iterations", fr, ts, np.asarray(sol.iterations[:m], np.float64))
     metrics: dict[str, np.ndarray] = {}

@@ -118,13 +118,14 @@ class DecodeCursor:
             try:
                 for pkt in c.demux(st):
                     if pkt.size and self.skip_nonref:
-                        d = to_disp.get(pkt.pts if pkt.pts is not None else pkt.dts, -1)
+                        pts = pkt.pts if pkt.pts is not None else pkt.dts
+                        d = -1 if pts is None else to_disp.get(pts, -1)
                         early = d >= 0 and idx.decode_index[d] < idx.decode_index[self.target]
                         st.codec_context.skip_frame = "NONREF" if early else "DEFAULT"
                     elif pkt.size == 0:
                         st.codec_context.skip_frame = "DEFAULT"
                     for f in st.codec_context.decode(pkt):
-                        d = to_disp.get(f.pts, -1)
+                        d = -1 if f.pts is None else to_disp.get(f.pts, -1)
                         if d >= 0:
                             yield d, f
             except (av.FFmpegError, EOFError):

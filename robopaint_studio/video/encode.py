@@ -10,6 +10,7 @@ from typing import Any, BinaryIO, Literal
 
 import av
 import numpy as np
+from av.video.stream import VideoStream as AvVideoStream
 
 from .errors import VideoError
 
@@ -49,11 +50,13 @@ class VideoEncoder:
         self.width, self.height = int(width), int(height)
         fmt = codec if container == "annexb" else container
         self._own = isinstance(out, str | Path)
-        self._out = open(out, "wb") if self._own else out  # noqa: SIM115 - closed in close()
+        self._out: BinaryIO = open(out, "wb") if isinstance(out, str | Path) else out  # noqa: SIM115 - close()
         # bitexact: no random segment UID or muxing date, so the same frames always give the same bytes.
         self._oc = av.open(self._out, mode="w", format=fmt, options={"fflags": "+bitexact"})
         rate = Fraction(fps).limit_denominator(1001)
         st = self._oc.add_stream(_ENCODER[codec], rate=rate)
+        if not isinstance(st, AvVideoStream):  # a video codec always gives a video stream; said for the checker
+            raise VideoError(f"{_ENCODER[codec]} did not open a video stream")
         st.width, st.height, st.pix_fmt = self.width, self.height, "yuv420p"
         st.time_base = 1 / rate
         if threads is not None:
@@ -75,7 +78,7 @@ class VideoEncoder:
             if bframes is not None:
                 params += [f"bframes={bframes}", "b-adapt=0"]
             opts["x264-params"] = ":".join(params)
-        st.options = opts
+        st.options = dict(opts)
         self._st = st
         self._n = 0
         self._closed = False

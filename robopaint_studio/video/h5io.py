@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import io
 import os
-from typing import Any, Protocol
+from typing import Any, BinaryIO, Protocol
 
 import numpy as np
 
 #: Bytes fetched from the dataset per underlying read (aligned to HDF5 chunks when the dataset is chunked).
 DEFAULT_BLOCK = 1 << 20
+
+
+#: A seekable binary file the index and the demuxer read: an :class:`H5ByteReader` or any opened file.
+SeekableReader = io.RawIOBase | BinaryIO
 
 
 class ByteSource(Protocol):

@@ -25,7 +25,7 @@ import threading
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import av
 import numpy as np
@@ -44,6 +44,7 @@ from ._nal import (
     params_bytes,
 )
 from .errors import VideoError
+from .h5io import SeekableReader
 
 INDEX_VERSION = 2
 _HASH_SPAN = 64 * 1024
@@ -100,7 +101,7 @@ class FrameIndex:
         return max(j, 0)
 
 
-def _streams(reader: BinaryIO, container: str) -> tuple[Any, Any]:
+def _streams(reader: SeekableReader, container: str) -> tuple[Any, Any]:
     reader.seek(0)
     try:
         c = av.open(reader, format=_AV_FORMAT[container], mode="r")
@@ -112,7 +113,7 @@ def _streams(reader: BinaryIO, container: str) -> tuple[Any, Any]:
     return c, c.streams.video[0]
 
 
-def build_index(reader: BinaryIO, container: str) -> FrameIndex:
+def build_index(reader: SeekableReader, container: str) -> FrameIndex:
     """One demux pass over ``reader`` (an :class:`~.h5io.H5ByteReader` or any seekable binary file)."""
     global build_count
     with _count_lock:
@@ -290,7 +291,7 @@ def _container_index(container, codec, width, height, tb, fps, pos, pts, key, tr
 
 
 # -- cache ------------------------------------------------------------------------------------------------
-def payload_digest(reader: BinaryIO, key: str) -> str:
+def payload_digest(reader: SeekableReader, key: str) -> str:
     """sha1 over ``key``, the payload size and its first and last 64 KiB."""
     size = reader.seek(0, os.SEEK_END)
     h = hashlib.sha1()
@@ -331,7 +332,7 @@ def _load(path: Path) -> FrameIndex:
         meta = json.loads(z["meta"].tobytes().decode())
         if meta.get("version") != INDEX_VERSION:
             raise ValueError("index cache version mismatch")
-        arrays = {name: np.array(z[name]) for name in _ARRAYS}
+        arrays: dict[str, Any] = {name: np.array(z[name]) for name in _ARRAYS}
         header = z["header"].tobytes()
     tb = meta.pop("time_base")
     meta.pop("version")
@@ -341,7 +342,7 @@ def _load(path: Path) -> FrameIndex:
     return idx
 
 
-def load_or_build_index(reader: BinaryIO, container: str, *, key: str, cache_dir: Path | None) -> FrameIndex:
+def load_or_build_index(reader: SeekableReader, container: str, *, key: str, cache_dir: Path | None) -> FrameIndex:
     """Load the cached index of this payload or build and cache it (a corrupt cache file is rebuilt)."""
     if cache_dir is None:
         from robopaint_studio.paths import cache_dir as _user_cache
