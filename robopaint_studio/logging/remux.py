@@ -65,7 +65,7 @@ def _decode_ts(pts: np.ndarray) -> np.ndarray:
     return dts - shift
 
 
-def _open_out(buf: io.BytesIO) -> Any:
+def _open_out(buf: io.BytesIO) -> av.container.OutputContainer:
     return av.open(buf, mode="w", format="mp4")
 
 

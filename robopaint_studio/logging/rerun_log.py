@@ -103,7 +103,7 @@ def log_episode(
     chunk_frames: int = 150,
     image_max_width: int = 640,
     jpeg_quality: int = 80,
-    stats: dict[str, Any] | None = None,
+    stats: dict[str, LogStats] | None = None,
     robot: RobotPlayback | None = None,
     painted: Sequence[tuple[str, Painter]] = (),
 ) -> Path | None:

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Generator
 from dataclasses import dataclass, field
-from typing import Any
 
 import av
 import numpy as np
+from av.video.codeccontext import VideoCodecContext
 
 from .h5io import ByteSource, H5ByteReader
 from .index import FrameIndex
@@ -67,20 +67,23 @@ class DecodeCursor:
         self._payload = payload
         self._j = j
         self._threads = threads
-        self.frames: Generator[tuple[int, Any], None, None] | None = (
+        self.frames: Generator[tuple[int, av.VideoFrame], None, None] | None = (
             self._annexb() if payload.index.annexb else self._container()
         )
 
-    def _ctx(self, ctx: Any) -> Any:
+    def _ctx(self, ctx: av.CodecContext) -> av.CodecContext:
         if self._threads != 1:
             ctx.thread_type = "AUTO"
             ctx.thread_count = self._threads
         return ctx
 
-    def _annexb(self) -> Generator[tuple[int, Any], None, None]:
+    def _annexb(self) -> Generator[tuple[int, av.VideoFrame], None, None]:
         p = self._payload
         idx = p.index
-        ctx = self._ctx(av.CodecContext.create(idx.codec, "r"))
+        ctx = av.CodecContext.create(idx.codec, "r")
+        if not isinstance(ctx, VideoCodecContext):  # HEVC / H.264 always give one; said for the type checker
+            raise TypeError(f"{idx.codec}: not a video codec")
+        self._ctx(ctx)
         decode_pos = idx.decode_pos
         d0 = int(np.searchsorted(decode_pos, idx.seek_pos[self._j]))
         disp = int(idx.seek_display[self._j])
@@ -92,7 +95,7 @@ class DecodeCursor:
                 data = rd.read_at(a, b - a)
                 if i == d0 and not idx.seek_has_params[self._j]:
                     data = idx.header + data
-                pkt: Any = av.Packet(data)
+                pkt: av.Packet | None = av.Packet(data)
             else:
                 pkt = None
             try:
@@ -105,7 +108,7 @@ class DecodeCursor:
                 yield disp, f
                 disp += 1
 
-    def _container(self) -> Generator[tuple[int, Any], None, None]:
+    def _container(self) -> Generator[tuple[int, av.VideoFrame], None, None]:
         p = self._payload
         idx = p.index
         c = av.open(H5ByteReader(p.src), format=_AV_FORMAT[idx.container], mode="r")

@@ -101,7 +101,7 @@ class FrameIndex:
         return max(j, 0)
 
 
-def _streams(reader: SeekableReader, container: str) -> tuple[Any, Any]:
+def _streams(reader: SeekableReader, container: str) -> tuple[av.container.InputContainer, av.VideoStream]:
     reader.seek(0)
     try:
         c = av.open(reader, format=_AV_FORMAT[container], mode="r")
@@ -172,7 +172,7 @@ def build_index(reader: SeekableReader, container: str) -> FrameIndex:
     return _container_index(container, codec, width, height, tb, fps, pos, pts, key, truncated)
 
 
-def _vcl_info(codec: str, p: Any) -> tuple[int, bool, bytes | None]:
+def _vcl_info(codec: str, p: av.Packet) -> tuple[int, bool, bytes | None]:
     """(first VCL NAL type, has parameter sets, the bytes if fully copied) of an Annex-B packet."""
     mv = memoryview(p)
     head = bytes(mv[:96])

@@ -93,7 +93,7 @@ class VideoStream:
         self.decoder_restarts = 0  # decoders (re)started at a seek point; sequential access keeps one going
         self._payload: IndexedPayload | None = None
         self._cursor: DecodeCursor | None = None
-        self._held: tuple[int, Any] | None = None  # the last decoded av.VideoFrame
+        self._held: tuple[int, av.VideoFrame] | None = None  # the last decoded frame
         self._lock = threading.RLock()
         self._closed = False
         self._proxy_opts = (proxy_max_width, proxy_quality)
@@ -200,13 +200,13 @@ class VideoStream:
                     self._lru_bytes -= self._lru.popitem(last=False)[1].nbytes
             return arr
 
-    def _convert(self, vf: Any, mw: int | None) -> np.ndarray:
+    def _convert(self, vf: av.VideoFrame, mw: int | None) -> np.ndarray:
         if mw is None:
             return vf.to_ndarray(format="rgb24")
         w, h = scaled_size(self.width, self.height, mw)
         return vf.reformat(width=w, height=h, format="rgb24", interpolation="AREA").to_ndarray()
 
-    def _decode_to(self, k: int) -> Any:
+    def _decode_to(self, k: int) -> av.VideoFrame:
         if self._held is not None and self._held[0] == k:
             return self._held[1]
         idx = self.index
@@ -284,7 +284,7 @@ class VideoStream:
     def __enter__(self) -> VideoStream:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     def __del__(self) -> None:
