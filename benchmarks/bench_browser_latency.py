@@ -102,6 +102,8 @@ def _install_server_trace(path: Path) -> None:
     import websockets.asyncio.connection as wsconn
 
     from robopaint_studio.app import scene, studio, workstation
+    from robopaint_studio.app.workstation import frames as ws_frames
+    from robopaint_studio.app.workstation import page as ws_page
     from robopaint_studio.retarget import jobs
 
     W, S, E = workstation.Workstation, studio.Studio, scene.EpisodeScene
@@ -114,7 +116,8 @@ def _install_server_trace(path: Path) -> None:
     _wrap(S, "frame_view", "Studio.frame_view", arg=True)
     for name in ("update", "set_camera_images", "_update_hand"):
         _wrap(E, name, f"EpisodeScene.{name}")
-    _wrap(workstation, "fill_plots", "fill_plots")
+    for module in (ws_frames, ws_page):  # the frame worker's marker and the new series' curves
+        _wrap(module, "fill_plots", "fill_plots")
     _wrap(jobs.RetargetSession, "_run", "RetargetSession._run (episode solve)")
     _wrap(scene_api, "cv2_imencode_with_fallback", "viser image encode")
     _install_experiments(os.environ.get("BENCH_EXPERIMENTS", "").split(","))

@@ -3,7 +3,8 @@ poses equal to our FK, layer toggles on ``.visible``."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -61,18 +62,52 @@ def test_builds_static_nodes(scene: EpisodeScene, episode: Episode) -> None:
     assert set(scene.objects) == {o.name for o in episode.objects}
 
 
+@contextmanager
+def scene_node_changes(server: viser.ViserServer, monkeypatch: pytest.MonkeyPatch) -> Iterator[list[str]]:
+    """Every scene node added (``add <name>``: any ``server.scene.add_*``) or removed (``remove <name>``)
+    while the block runs, through viser's public API (a node re-created under its old name counts too)."""
+    changes: list[str] = []
+    for name in dir(server.scene):
+        if name.startswith("add_"):
+            add = getattr(server.scene, name)
+
+            def spy(*args: object, _add: Callable[..., object] = add, **kwargs: object) -> object:
+                changes.append(f"add {args[0] if args else kwargs.get('name')}")
+                return _add(*args, **kwargs)
+
+            monkeypatch.setattr(server.scene, name, spy)
+    remove = viser.SceneNodeHandle.remove
+
+    def spy_remove(handle: viser.SceneNodeHandle) -> None:
+        changes.append(f"remove {handle.name}")
+        remove(handle)
+
+    monkeypatch.setattr(viser.SceneNodeHandle, "remove", spy_remove)
+    try:
+        yield changes
+    finally:
+        monkeypatch.undo()
+
+
 def test_update_moves_handles_to_fk(
-    scene: EpisodeScene, server: viser.ViserServer, episode: Episode, models: OverlayModels
+    scene: EpisodeScene,
+    server: viser.ViserServer,
+    episode: Episode,
+    models: OverlayModels,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     g0 = frame_geometry(episode, 10, models=models, solution=_sol(episode, 10, 0.1))
     scene.update(g0)
-    nodes_before = set(server.scene._handle_from_node_name)
     boxes = scene.hand_boxes[("glove", "right")]
     before = boxes.batched_positions.copy()
     i = 90
     g = frame_geometry(episode, i, models=models, solution=_sol(episode, i, 0.6))
-    scene.update(g)
-    assert set(server.scene._handle_from_node_name) == nodes_before  # moved, not re-created
+    with scene_node_changes(server, monkeypatch) as changes:
+        scene.update(g)
+        assert changes == []  # moved, not re-created (nor removed)
+        # the spy sees what update() would have done: a node added and removed under the scene's root
+        server.scene.add_frame(f"{scene.root_name}/spy_check").remove()
+        assert changes == [f"add {scene.root_name}/spy_check", f"remove {scene.root_name}/spy_check"]
     assert scene.hand_boxes[("glove", "right")] is boxes
 
     # every link box sits where our own FK puts its link (independent of FrameGeometry)

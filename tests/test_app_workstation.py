@@ -59,7 +59,7 @@ def test_opens_the_episode_and_renders_the_first_frame(served) -> None:
     assert view is not None and view.frame == 0
     # the grid: up to 4 colour streams, thumbnails no wider than 640 px
     assert 1 <= len(view.images) <= 4 and all(img.shape[1] <= 640 for img in view.images.values())
-    assert set(ws._image_handles) == set(view.images)  # noqa: SLF001
+    assert set(ws.camera_view_images) == set(view.images)
     # the episode list knows both files; the broken one is listed as unreadable, not an error
     assert ws.catalog_ready.wait(60)
     entries = {e.path: e for e in ws.studio.entries}
@@ -275,7 +275,8 @@ def test_the_painted_preview_follows_the_timeline(served) -> None:
         assert ws.last_paint is not None
         paints.append(ws.last_paint.copy())
     first, second = paints
-    plate = ws._painter.background(name, scaled_view(studio.camera(name).view, studio.max_width), "real")
+    assert ws.painter is not None
+    plate = ws.painter.background(name, scaled_view(studio.camera(name).view, studio.max_width), "real")
     robot_px = [float((np.abs(p.astype(int) - plate.astype(int)).sum(-1) > 0).mean()) for p in paints]
     assert min(robot_px) > 0.01, f"the robot covers {robot_px} of {name}'s painted frames {frames}"
     assert first.shape == second.shape and np.abs(first.astype(int) - second.astype(int)).mean() > 0.2, robot_px

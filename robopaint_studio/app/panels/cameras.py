@@ -3,8 +3,9 @@ pose (gizmo on its frustum or numeric fields), the extrinsics convention, and ne
 
 from __future__ import annotations
 
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import viser
@@ -13,8 +14,20 @@ from scipy.spatial.transform import Rotation
 from ...overlay.compose import OverlayLayers
 from ..offered import Choice
 
-if TYPE_CHECKING:
-    from ..workstation import Workstation
+__all__ = [
+    "AUTO",
+    "CONVENTIONS",
+    "LAYER_LABELS",
+    "CameraHandles",
+    "CamerasActions",
+    "build_cameras",
+    "fill_pose_fields",
+    "fill_shown",
+    "layers_from",
+    "pose_fields_matrix",
+    "pose_from_fields",
+    "show_pose",
+]
 
 AUTO = "auto (probe)"
 CONVENTIONS = (AUTO, "T_world_cam", "T_cam_world")
@@ -32,6 +45,21 @@ LAYER_LABELS = {
     "wrist_axes": "Wrist axes",
     "force_legend": "Force legend",
 }
+
+
+class CamerasActions(Protocol):
+    """What the camera panel's controls do (the workstation provides it)."""
+
+    def report_refused(self, message: str) -> None: ...
+    def set_layers(self, layers: OverlayLayers) -> None: ...
+    def set_cameras_shown(self, names: list[str]) -> None: ...
+    def select_camera(self, name: str) -> None: ...
+    def set_camera_pose(self, name: str, T_world_cam: np.ndarray) -> None: ...
+    def show_gizmo(self, on: bool) -> None: ...
+    def reset_camera(self, name: str) -> None: ...
+    def on_convention_field(self, convention: str | None) -> None: ...
+    def new_view_from_viewport(self, name: str, client: viser.ClientHandle | None) -> None: ...
+    def remove_view(self, name: str) -> None: ...
 
 
 @dataclass
@@ -53,7 +81,7 @@ class CameraHandles:
     shown_folder: viser.GuiFolderHandle
 
 
-def build_cameras(gui: viser.GuiApi, ws: Workstation) -> CameraHandles:
+def build_cameras(gui: viser.GuiApi, ws: CamerasActions) -> CameraHandles:
     shown_folder = gui.add_folder("Shown in the grid")
     with gui.add_folder("Overlays"):
         defaults = OverlayLayers()
@@ -114,13 +142,16 @@ def fill_pose_fields(h: CameraHandles, T_world_cam: np.ndarray) -> None:
     show_pose(h.position, h.rpy_deg, T_world_cam)
 
 
-def fill_shown(gui: viser.GuiApi, h: CameraHandles, ws: Workstation) -> None:
-    """One checkbox per camera of the open episode in the "Shown in the grid" folder."""
+def fill_shown(
+    gui: viser.GuiApi, h: CameraHandles, ws: CamerasActions, *, names: Sequence[str], shown: Collection[str]
+) -> None:
+    """One checkbox per camera (``names``: those of the open episode, in order) in the "Shown in the grid"
+    folder, ticked for those in ``shown``."""
     for box in h.shown.values():
         box.remove()
     h.shown.clear()
     with h.shown_folder:
-        for cam in ws.studio.cameras():
-            box = gui.add_checkbox(cam.name, initial_value=cam.name in ws.studio.cameras_shown)
+        for name in names:
+            box = gui.add_checkbox(name, initial_value=name in shown)
             box.on_update(lambda _: ws.set_cameras_shown([n for n, b in h.shown.items() if b.value]))
-            h.shown[cam.name] = box
+            h.shown[name] = box

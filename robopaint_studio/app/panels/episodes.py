@@ -3,8 +3,10 @@ error of an unreadable file; and the export of the approved episodes, with its p
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import viser
 
@@ -15,12 +17,37 @@ from ..text import md_block, md_text, shorten
 if TYPE_CHECKING:
     from ...episode.catalog import EpisodeEntry
     from ...review.store import EpisodeReview
-    from ..workstation import Workstation
+
+__all__ = [
+    "ALL",
+    "EpisodeHandles",
+    "EpisodesActions",
+    "build_episodes",
+    "episode_table",
+    "fill_details",
+    "fill_episodes",
+    "selected_status",
+    "short_name",
+]
 
 ALL = "all"
 NONE = "(none)"
 #: the file name's tail every DF-2 episode shares, left out of the table to keep it narrow
 _GLOVE_SUFFIX = "_glove.hdf5"
+
+
+class EpisodesActions(Protocol):
+    """What the episode browser's controls do (the workstation provides it)."""
+
+    def report_refused(self, message: str) -> None: ...
+    def show_export_plan_async(self) -> threading.Thread | None: ...
+    def export_async(self) -> threading.Thread | None: ...
+    def refresh_episode_list(self) -> None: ...
+    def show_episode_details(self) -> None: ...
+    def open_episode_async(self, relative: str, *, client: viser.ClientHandle | None = None) -> threading.Thread: ...
+    def open_next_unreviewed(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None: ...
+    def rescan(self) -> None: ...
+    def write_rerun_async(self, *, client: viser.ClientHandle | None = None) -> threading.Thread: ...
 
 
 @dataclass
@@ -64,7 +91,7 @@ def episode_table(rows: list[tuple[EpisodeEntry, EpisodeReview]], *, current: st
     return "\n".join(lines) or "No episodes."
 
 
-def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
+def build_episodes(gui: viser.GuiApi, ws: EpisodesActions) -> EpisodeHandles:
     status_filter = Choice(gui.add_dropdown("Show", (ALL, *STATUSES), initial_value=ALL), on_refused=ws.report_refused)
     episode = Choice(gui.add_dropdown("Episode", (NONE,), initial_value=NONE), on_refused=ws.report_refused)
     open_ = gui.add_button("Open episode")
@@ -87,7 +114,7 @@ def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
     export.on_click(lambda _: ws.export_async())
 
     status_filter.on_update(lambda _: ws.refresh_episode_list())
-    episode.on_update(lambda _: fill_details(h, ws))
+    episode.on_update(lambda _: ws.show_episode_details())
     open_.on_click(lambda event: ws.open_episode_async(episode.value, client=event.client))
     next_unreviewed.on_click(lambda event: ws.open_next_unreviewed(client=event.client))
     refresh.on_click(lambda _: ws.rescan())
@@ -95,24 +122,34 @@ def build_episodes(gui: viser.GuiApi, ws: Workstation) -> EpisodeHandles:
     return h
 
 
-def fill_details(h: EpisodeHandles, ws: Workstation) -> None:
-    """Under the table: the full error of the selected file when it cannot be read."""
-    entry = next((e for e in ws.studio.entries if e.path == h.episode.value), None)
+def selected_status(h: EpisodeHandles) -> str | None:
+    """The review status the browser lists (None: every episode)."""
+    return None if h.status_filter.value == ALL else h.status_filter.value
+
+
+def fill_details(h: EpisodeHandles, entries: Sequence[EpisodeEntry]) -> None:
+    """Under the table: the full error of the selected file (one of the folder's ``entries``) when it cannot
+    be read."""
+    entry = next((e for e in entries if e.path == h.episode.value), None)
     if entry is None or entry.error is None:
         h.details.content = ""
         return
     h.details.content = f"**{md_text(entry.path)} cannot be opened:**\n\n{md_block(entry.error)}"
 
 
-def fill_episodes(h: EpisodeHandles, ws: Workstation) -> None:
-    """Refresh the dropdown and table from the store and the catalog (keeps the selection if listed).
-    Unreadable files are listed too, so that their full error can be seen."""
-    status = None if h.status_filter.value == ALL else h.status_filter.value
-    rows = ws.studio.episodes(status=status)
-    current = ws.studio.current.relative if ws.studio.current is not None else None
+def fill_episodes(
+    h: EpisodeHandles,
+    rows: list[tuple[EpisodeEntry, EpisodeReview]],
+    *,
+    current: str | None,
+    entries: Sequence[EpisodeEntry],
+) -> None:
+    """Refresh the dropdown and table from ``rows`` (the listed episodes with their reviews; ``current``: the
+    open one; ``entries``: every file of the folder), keeping the selection if listed. Unreadable files are
+    listed too, so that their full error can be seen."""
     options = tuple(e.path for e, _ in rows) or (NONE,)
     keep = h.episode.value if h.episode.value in options else (current if current in options else options[0])
     h.episode.options = options
     h.episode.value = keep
     h.table.content = episode_table(rows, current=current)
-    fill_details(h, ws)
+    fill_details(h, entries)

@@ -3,8 +3,9 @@ anomalies with jump-to-frame, and the next unreviewed episode — all reachable 
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import viser
 
@@ -15,9 +16,33 @@ from ..text import md_code, md_text, shorten
 if TYPE_CHECKING:
     from ...episode.errors import Anomaly
     from ...review.store import EpisodeReview
-    from ..workstation import Workstation
+
+__all__ = [
+    "NO_ANOMALY",
+    "ReviewActions",
+    "ReviewHandles",
+    "anomaly_key",
+    "build_review",
+    "fill_anomalies",
+    "fill_review",
+]
 
 NO_ANOMALY = "(none)"
+
+
+class ReviewActions(Protocol):
+    """What the Review tab's controls do (the workstation provides it)."""
+
+    def report_refused(self, message: str) -> None: ...
+    def set_status(self, status: str) -> None: ...
+    def open_next_unreviewed(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None: ...
+    def add_tag(self, tag: str) -> None: ...
+    def remove_tag(self, tag: str) -> None: ...
+    def set_notes(self, notes: str) -> None: ...
+    def go_to_frame(self, frame: int) -> None: ...
+    def flag_current(self) -> None: ...
+    def clear_flag(self) -> None: ...
+    def goto_anomaly(self, key: str) -> None: ...
 
 
 @dataclass
@@ -43,7 +68,7 @@ class ReviewHandles:
     anomalies: viser.GuiMarkdownHandle
 
 
-def build_review(gui: viser.GuiApi, ws: Workstation) -> ReviewHandles:
+def build_review(gui: viser.GuiApi, ws: ReviewActions) -> ReviewHandles:
     episode = gui.add_markdown("No episode open.")
     status = gui.add_markdown("")
     approve = gui.add_button("Approve (A)", color="green")
@@ -72,12 +97,12 @@ def build_review(gui: viser.GuiApi, ws: Workstation) -> ReviewHandles:
     reject.on_click(lambda _: ws.set_status("rejected"))
     needs_work.on_click(lambda _: ws.set_status("needs_work"))
     next_unreviewed.on_click(lambda event: ws.open_next_unreviewed(client=event.client))
-    add_tag.on_click(lambda _: ws.act(lambda s: s.add_tag(tag.value.strip())) if tag.value.strip() else None)
-    remove_tag.on_click(lambda _: ws.act(lambda s: s.remove_tag(tag.value.strip())) if tag.value.strip() else None)
-    save_notes.on_click(lambda _: ws.act(lambda s: s.set_notes(notes.value)))
+    add_tag.on_click(lambda _: ws.add_tag(tag.value.strip()))
+    remove_tag.on_click(lambda _: ws.remove_tag(tag.value.strip()))
+    save_notes.on_click(lambda _: ws.set_notes(notes.value))
     flag_frame.on_update(lambda _: ws.go_to_frame(int(flag_frame.value)))
     flag.on_click(lambda _: ws.flag_current())
-    unflag.on_click(lambda _: ws.act(lambda s: s.clear_flag()))
+    unflag.on_click(lambda _: ws.clear_flag())
     goto_anomaly.on_click(lambda _: ws.goto_anomaly(anomaly.value))
     return h
 

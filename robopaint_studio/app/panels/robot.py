@@ -3,8 +3,10 @@ and the frames the arm cannot reach."""
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Protocol, SupportsFloat
 
 import numpy as np
 import viser
@@ -17,7 +19,19 @@ from .cameras import pose_fields_matrix
 if TYPE_CHECKING:
     from ...render.occlusion import OcclusionReport
     from ...render.playback import RobotPlayback
-    from ..workstation import Workstation
+
+__all__ = ["RobotActions", "RobotHandles", "build_robot", "fill_occlusion", "fill_reach", "unreachable_ranges"]
+
+
+class RobotActions(Protocol):
+    """What the Robot tab's controls do (the workstation provides it)."""
+
+    def report_refused(self, message: str) -> None: ...
+    def show_robot(self, on: bool) -> None: ...
+    def set_arm(self, arm: str) -> None: ...
+    def set_robot_base(self, T_world_robotbase: np.ndarray | None) -> threading.Thread: ...
+    def show_base_gizmo(self, on: bool) -> None: ...
+    def jump_next_unreachable(self) -> None: ...
 
 
 @dataclass
@@ -34,7 +48,7 @@ class RobotHandles:
     occlusion: viser.GuiMarkdownHandle
 
 
-def build_robot(gui: viser.GuiApi, ws: Workstation) -> RobotHandles:
+def build_robot(gui: viser.GuiApi, ws: RobotActions) -> RobotHandles:
     show = gui.add_checkbox("Show robot", initial_value=True)
     arm = Choice(gui.add_dropdown("Arm", tuple(ARMS), initial_value="ur5"), on_refused=ws.report_refused)
     position = gui.add_vector3("Base position (m)", initial_value=(0.0, 0.0, 0.0), step=0.001)
@@ -96,7 +110,7 @@ def fill_occlusion(h: RobotHandles, report: OcclusionReport | None, *, threshold
     h.occlusion.content = "\n".join(lines)
 
 
-def _pct(values: np.ndarray, reduce: Any) -> str:
+def _pct(values: np.ndarray, reduce: Callable[[np.ndarray], SupportsFloat]) -> str:
     """``reduce`` of the fractions in view (NaN: not in view), as a percentage."""
     seen = values[np.isfinite(values)]
     return f"{100 * float(reduce(seen)):.0f} %" if seen.size else "not in view"

@@ -4,17 +4,15 @@ speed, step, previous / next mark, next flagged frame; keyboard shortcuts."""
 from __future__ import annotations
 
 import threading
-import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import viser
 
 from ..marks import MARK_KINDS, TimelineMarks
 from ..offered import Choice
 
-if TYPE_CHECKING:
-    from ..workstation import Workstation
+__all__ = ["SPEEDS", "TimelineActions", "TimelineHandles", "build_timeline", "fill_marks"]
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
 
@@ -34,52 +32,22 @@ class TimelineHandles:
     shared: viser.GuiMarkdownHandle
 
 
-class Player:
-    """Advances the frame at the episode's rate times ``speed`` in a thread; frames the renderer cannot keep
-    up with are skipped (it renders the newest requested), so playback keeps real time."""
+class TimelineActions(Protocol):
+    """What the timeline's controls and keyboard shortcuts do (the workstation provides it)."""
 
-    def __init__(self, ws: Workstation) -> None:
-        self.ws = ws
-        self.speed = 1.0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    @property
-    def playing(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
-    def start(self) -> None:
-        if self.playing:
-            return
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="player", daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(2.0)
-        self._thread = None
-
-    def _run(self) -> None:
-        ws = self.ws
-        if ws.studio.current is None:
-            return
-        fps = ws.studio.current.episode.fps or 30.0
-        t0, f0 = time.perf_counter(), ws.studio.frame
-        n = ws.studio.current.n_frames
-        while not self._stop.is_set():
-            frame = f0 + int((time.perf_counter() - t0) * fps * self.speed)
-            if frame >= n:
-                ws.set_frame(n - 1)
-                break
-            if frame != ws.studio.frame:
-                ws.set_frame(frame)
-            self._stop.wait(0.5 / fps)
-        ws.on_player_stopped()
+    def report_refused(self, message: str) -> None: ...
+    def set_frame(self, frame: int, *, from_slider: bool = False) -> None: ...
+    def toggle_play(self) -> None: ...
+    def set_speed(self, speed: float) -> None: ...
+    def step(self, delta: int) -> None: ...
+    def jump_next_flag(self) -> None: ...
+    def jump_mark(self, direction: int) -> None: ...
+    def flag_current(self) -> None: ...
+    def set_status(self, status: str) -> None: ...
+    def open_next_unreviewed(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None: ...
 
 
-def build_timeline(gui: viser.GuiApi, ws: Workstation) -> TimelineHandles:
+def build_timeline(gui: viser.GuiApi, ws: TimelineActions) -> TimelineHandles:
     frame = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
     time_label = gui.add_markdown("t = 0.00 s")
     play = gui.add_button("Play")

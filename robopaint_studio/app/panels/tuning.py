@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import viser
@@ -17,7 +17,17 @@ from ..offered import Choice
 
 if TYPE_CHECKING:
     from ..studio import PlotSeries
-    from ..workstation import Workstation
+
+__all__ = [
+    "LABELS",
+    "SLIDERS",
+    "TuningActions",
+    "TuningHandles",
+    "build_tuning",
+    "fill_fields",
+    "fill_plots",
+    "params_from_fields",
+]
 
 #: slider spans (min, max, step) of the parameters a reviewer tunes by eye; the others are number fields
 SLIDERS: dict[str, tuple[float, float, float]] = {
@@ -57,6 +67,16 @@ LABELS = {
 }
 
 
+class TuningActions(Protocol):
+    """What the Tuning tab's controls do (the workstation provides it)."""
+
+    def report_refused(self, message: str) -> None: ...
+    def on_param_edit(self, name: str) -> None: ...
+    def load_preset(self, name: str) -> None: ...
+    def save_preset(self, name: str) -> None: ...
+    def apply_params(self, params: RetargetParams) -> None: ...
+
+
 @dataclass
 class TuningHandles:
     fields: dict[str, Any]
@@ -71,7 +91,7 @@ class TuningHandles:
     plot_force: viser.GuiUplotHandle
 
 
-def build_tuning(gui: viser.GuiApi, ws: Workstation) -> TuningHandles:
+def build_tuning(gui: viser.GuiApi, ws: TuningActions) -> TuningHandles:
     defaults = RetargetParams()
     fields: dict[str, Any] = {}
     advanced: list[Any] = []
