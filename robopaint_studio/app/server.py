@@ -14,10 +14,15 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .origin import allow_origins as _allow_origins
 from .origin import normalise_origin, served_origins, serving_with_origins
+
+if TYPE_CHECKING:
+    import viser
+
+    from .workstation import Workstation
 
 __all__ = ["RunningStudio", "is_loopback", "start_studio"]
 
@@ -40,8 +45,8 @@ class RunningStudio:
     """A started workstation: the viser server, the workstation on it, its URL and how long the start took
     (``seconds``: until the server listened and the initial episode, if any, was opened and rendered)."""
 
-    server: Any
-    workstation: Any
+    server: viser.ViserServer
+    workstation: Workstation
     url: str
     seconds: float
     #: the ``Origin`` values whose pages may connect (``None``: clients that send none)

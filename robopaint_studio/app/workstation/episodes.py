@@ -25,9 +25,9 @@ class EpisodeBrowsing(WorkstationCore):
         self.catalog_ready = threading.Event()
 
     def open_episode_async(self, relative: str, *, client: viser.ClientHandle | None = None) -> threading.Thread:
-        """Open an episode in a worker thread with a loading notification on every client."""
+        """Open an episode in a worker thread with a loading notification (on ``client``, or every client)."""
         notes = [c.add_notification("Opening episode", relative, loading=True, with_close_button=False)
-                 for c in ([client] if client is not None else self.server.get_clients().values())]  # fmt: skip
+                 for c in self._clients(client)]  # fmt: skip
 
         def work() -> None:
             with self._opening:
@@ -48,9 +48,8 @@ class EpisodeBrowsing(WorkstationCore):
 
     def write_rerun_async(self, *, client: viser.ClientHandle | None = None) -> threading.Thread:
         """Write the open episode's Rerun recording in a worker thread, with a progress notification."""
-        targets = [client] if client is not None else list(self.server.get_clients().values())
         notes = [c.add_notification("Writing Rerun recording", "", loading=True, with_close_button=False)
-                 for c in targets]  # fmt: skip
+                 for c in self._clients(client)]  # fmt: skip
 
         def work() -> None:
             try:
@@ -93,7 +92,7 @@ class EpisodeBrowsing(WorkstationCore):
         """Open the next unreviewed episode of the folder (a reviewer goes through it with the keyboard)."""
         nxt = self.studio.next_unreviewed()
         if nxt is None:
-            for c in [client] if client is not None else self.server.get_clients().values():
+            for c in self._clients(client):
                 c.add_notification("Review", "No unreviewed episode left in this folder.", auto_close_seconds=5.0)
             return None
         return self.open_episode_async(nxt, client=client)
