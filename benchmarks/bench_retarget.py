@@ -33,7 +33,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 if TYPE_CHECKING:
-    from robopaint_studio.retarget.solver import RetargetProblem
+    from robopaint_studio.retarget import RetargetProblem
 
 #: The vendor's reference data (never part of the repository), beside the repository like the tests' VENDOR.
 VENDOR_URDFS = Path(__file__).resolve().parents[2] / "shared" / "vendor" / "px_omnisharing" / "urdfs"
@@ -58,7 +58,7 @@ def synthetic_inputs(n: int, fps: float, params, *, key: str):
     and the glove (measured) wrist is the robot wrist less ``params``' glove-wrist -> robot-wrist offset, so
     the wrist prior agrees with the targets."""
     from robopaint_studio.models.dexh13 import DexH13Model
-    from robopaint_studio.retarget.solver import EpisodeInputs, RetargetProblem
+    from robopaint_studio.retarget import EpisodeInputs, RetargetProblem
 
     dex = DexH13Model.load(side="right")
     sel = np.arange(0, dex.taxel_positions(np.zeros(16)).shape[0], 3)
@@ -72,16 +72,17 @@ def synthetic_inputs(n: int, fps: float, params, *, key: str):
     return problem, inputs, fk, Q, T
 
 
-def timed_solve(inputs, params, solve_frame):
+def timed_solve(inputs, params):
     """Solve every frame in order (warm started) timing each: (per-frame seconds, solutions)."""
-    from robopaint_studio.retarget.solver import pair_weights
+    from robopaint_studio.retarget import FrameSolver, pair_weights
 
     W = pair_weights(inputs.pair_force, inputs.problem, params)
+    solver = FrameSolver(inputs.problem)
     times, sols, prev = [], [], None
     for i in range(len(inputs)):
         fi = inputs.frame(i, W[i])
         t0 = time.perf_counter()
-        prev = solve_frame(fi, params, warm_start=prev)
+        prev = solver.solve(fi, params, warm_start=prev)
         times.append(time.perf_counter() - t0)
         sols.append(prev)
     return np.array(times), sols
@@ -178,8 +179,8 @@ def main() -> int:
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
 
+    from robopaint_studio.retarget import solve_episode
     from robopaint_studio.retarget.params import RetargetParams
-    from robopaint_studio.retarget.solver import solve_episode, solve_frame
 
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (timings are wall clock, one thread)")
     n = args.frames
@@ -190,8 +191,8 @@ def main() -> int:
     active = int((force[0] > 0).sum())
     print(f"\nsynthetic reachable targets: {n} frames at {args.fps:g} fps, {active} tactile pairs active, all terms on")
 
-    solve_episode(inputs, params, cache=None)  # warm-up (imports, allocator)
-    per_frame, sols = timed_solve(inputs, params, solve_frame)
+    solve_episode(inputs, params)  # warm-up (imports, allocator)
+    per_frame, sols = timed_solve(inputs, params)
     ms = per_frame[1:] * 1e3  # frame 0 is a cold start
     print(
         f"  per frame: median {np.median(ms):.3f} ms, p95 {np.percentile(ms, 95):.3f} ms (budget median <= 0.5 ms);"
@@ -200,7 +201,7 @@ def main() -> int:
     its = np.array([s.iterations for s in sols])
     print(f"  iterations: mean {its.mean():.2f}, max {its.max()}; converged {np.mean([s.converged for s in sols]):.1%}")
     t0 = time.perf_counter()
-    sol = solve_episode(inputs, params, cache=None)
+    sol = solve_episode(inputs, params)
     resolve = time.perf_counter() - t0
     print(f"  {n}-frame episode re-solve: {resolve:.3f} s (budget <= 0.5 s for 900 frames)")
     out = problem.kin.batch_forward(sol.q, sol.T_world_wrist)
@@ -232,8 +233,8 @@ def main() -> int:
 
 def episode_report(path: Path, *, params) -> None:
     from robopaint_studio.episode import open_episode
+    from robopaint_studio.retarget import EpisodeInputs, RetargetProblem, solve_episode
     from robopaint_studio.retarget.metrics import fingertip_errors, tactile_contact_error
-    from robopaint_studio.retarget.solver import EpisodeInputs, RetargetProblem, solve_episode
     from robopaint_studio.retarget.tactile import CONTACT_THRESHOLD
 
     print(f"\nepisode {path} (right hand, default parameters {params.hash()})")
@@ -247,9 +248,9 @@ def episode_report(path: Path, *, params) -> None:
         f"  precompute (glove FK, keypoints, {problem.keypoints.n_taxels} taxels, forces): {pre * 1e3:.1f} ms"
         f" for {n} frames ({pre / n * 1e3:.3f} ms/frame)"
     )
-    solve_episode(inputs, params, cache=None)
+    solve_episode(inputs, params)
     t0 = time.perf_counter()
-    sol = solve_episode(inputs, params, cache=None)
+    sol = solve_episode(inputs, params)
     dt = time.perf_counter() - t0
     print(f"  solve: {dt:.3f} s, {dt / n * 1e3:.3f} ms/frame, iterations mean {sol.iterations.mean():.2f}")
     out = problem.kin.batch_forward(sol.q, sol.T_world_wrist)

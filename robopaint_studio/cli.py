@@ -175,7 +175,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_retarget(args: argparse.Namespace) -> int:
     from .episode.reader import open_episode
     from .export.outputs import OutputError, check_folder, check_space, estimate_df2r_bytes, write_df2r_isolated
-    from .retarget.pipeline import RetargetInputError, resolve_params, retarget_episode
+    from .retarget import RetargetInputError, resolve_params, retarget_episode
 
     src, out = Path(args.episode), Path(args.out)
     try:

@@ -17,7 +17,7 @@ from robopaint_studio.retarget.metrics import (
     tactile_contact_error,
     trimesh_sdf,
 )
-from robopaint_studio.sample.shapes import RevolvedShape
+from robopaint_studio.models.objects import RevolvedShape
 
 
 def test_fingertip_errors():

@@ -1,6 +1,7 @@
-"""The retargeting objective and solver: analytic Jacobians vs finite differences, recovery of reachable
-targets (made by DexH13 FK, bypassing the glove), hard joint bounds, smoothing, cancellation, caching, and the
-glove keypoint precompute."""
+"""The retargeting objective and solver: the compiled objective vs its NumPy reference
+(``tests/reference_objective.py``) and both vs finite differences, recovery of reachable targets (made by
+DexH13 FK, bypassing the glove), hard joint bounds, smoothing, cancellation, caching, and the glove keypoint
+precompute."""
 
 from __future__ import annotations
 
@@ -11,32 +12,32 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from robopaint_studio.models.dexh13 import T_WRIST_PALM, DexH13Model, coupled_joint3
-from robopaint_studio.models.frames import T_WRIST_BASE
-from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GloveModel
-from robopaint_studio.retarget.frame_state import NQ, NX, FrameState, HandKinematics, PointSet, retract_wrist
-from robopaint_studio.retarget.keypoints import GLOVE_TIP_PADS, GloveKeypointModel
-from robopaint_studio.retarget.params import RetargetParams
-from robopaint_studio.retarget.solver import (
+from robopaint_studio.models import (
+    GLOVE_JOINT_NAMES,
+    NX,
+    T_WRIST_BASE,
+    T_WRIST_PALM,
+    DexH13Model,
+    GloveModel,
+    apply_coupling,
+    coupled_joint3,
+)
+from robopaint_studio.models.hand_kinematics import HandKinematics, PointSet
+from robopaint_studio.retarget import (
     EpisodeInputs,
+    FrameInputs,
+    FrameSolver,
+    RetargetParams,
     RetargetProblem,
     SolutionCache,
-    _evaluate,
+    pair_weights,
     solve_episode,
     solve_frame,
 )
-from robopaint_studio.retarget.terms import (
-    CouplingTerm,
-    FrameTargets,
-    RobustPointTerm,
-    RobustRows,
-    SmoothnessTerm,
-    TactileTerm,
-    TipDirectionTerm,
-    TipPositionTerm,
-    WristPriorTerm,
-    accumulate_result,
-)
+from robopaint_studio.retarget.kernels import MIN_PAIR_WEIGHT, TERM_NAMES
+from robopaint_studio.retarget.keypoints import GLOVE_TIP_PADS, GloveKeypointModel
+
+from . import reference_objective as ref
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +106,7 @@ def reachable_inputs(
 # Kinematics
 
 
-def test_frame_state_matches_model_fk(dex: DexH13Model, kin: HandKinematics) -> None:
+def test_hand_kinematics_matches_model_fk(dex: DexH13Model, kin: HandKinematics) -> None:
     rng = np.random.default_rng(1)
     q = rng.uniform(dex.lower, dex.upper)
     T = random_pose(rng)
@@ -119,14 +120,14 @@ def test_frame_state_matches_model_fk(dex: DexH13Model, kin: HandKinematics) -> 
     np.testing.assert_allclose(out["tip_dir"], pads[:, :3, 1] @ T_wp[:3, :3].T, atol=1e-12)
 
 
-def _fd_state(kin, q, T, layout, hard=False):
-    return FrameState(kin, q, T, layout, hard_coupling=hard)
-
-
-def _perturbed(q: np.ndarray, T: np.ndarray, k: int, h: float) -> tuple[np.ndarray, np.ndarray]:
-    dx = np.zeros(NX)
-    dx[k] = h
-    return q + dx[:NQ], retract_wrist(T, dx[NQ : NQ + 3], dx[NQ + 3 :])
+def _fd(fun, q: np.ndarray, T: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central differences of ``fun(q, T)`` (any shape) along the 22 unknowns (palm twist in palm axes)."""
+    cols = []
+    for k in range(NX):
+        dx = np.zeros(NX)
+        dx[k] = h
+        cols.append((np.asarray(fun(*ref.retract(q, T, dx))) - np.asarray(fun(*ref.retract(q, T, -dx)))) / (2 * h))
+    return np.stack(cols, axis=-1)
 
 
 @pytest.mark.parametrize("hard", [False, True])
@@ -134,94 +135,98 @@ def test_point_and_direction_jacobians_match_finite_differences(kin: HandKinemat
     rng = np.random.default_rng(2)
     q = rng.uniform(kin.lower + 0.05, kin.upper - 0.05)
     T = random_pose(rng)
-    layout = kin.layout(PointSet.concat(kin.tips, kin.taxels.take(rng.choice(kin.n_taxels, 40, replace=False))))
-    st = _fd_state(kin, q, T, layout, hard)
-    h = 1e-6
-    J_fd = np.zeros_like(st.J)
-    for k in range(NX):
-        qp, Tp = _perturbed(q, T, k, h)
-        qm, Tm = _perturbed(q, T, k, -h)
-        J_fd[..., k] = (_fd_state(kin, qp, Tp, layout, hard).P - _fd_state(kin, qm, Tm, layout, hard).P) / (2 * h)
-    err = np.linalg.norm(J_fd - st.J) / np.linalg.norm(st.J)
+    sel = rng.choice(kin.n_taxels, 40, replace=False)
+    rows = PointSet.concat(kin.tips, kin.taxels.take(sel), kin.tip_dirs)
+    is_point = np.r_[np.ones(44), np.zeros(4)]
+    P, J = ref.keypoints(kin, q, T, rows, is_point, hard)
+    # the reference's keypoints are the hand's FK (at the coupled joints when hard)
+    fk = kin.forward(apply_coupling(q) if hard else q, T)
+    np.testing.assert_allclose(P[:4], fk["tip_pos"], atol=1e-12)
+    np.testing.assert_allclose(P[4:44], fk["taxels"][sel], atol=1e-12)
+    np.testing.assert_allclose(P[44:], fk["tip_dir"], atol=1e-12)
+    J_fd = _fd(lambda qq, TT: ref.keypoints(kin, qq, TT, rows, is_point, hard)[0], q, T)
+    err = np.linalg.norm(J_fd - J) / np.linalg.norm(J)
     assert err < 1e-6
 
 
-def _targets(kin: HandKinematics, rng: np.random.Generator, n_pairs: int) -> tuple[FrameTargets, object]:
-    tg = FrameTargets(
-        tip_pos=rng.normal(scale=0.2, size=(4, 3)),
-        tip_dir=rng.normal(size=(4, 3)),
-        tac_pos=rng.normal(scale=0.2, size=(n_pairs, 3)),
-        tac_w=rng.uniform(0.1, 1.0, n_pairs),
-        tac_norm=100.0,
-        T_meas=random_pose(rng),
-        q_prev=rng.uniform(kin.lower, kin.upper),
-        T_prev=random_pose(rng),
+def _frame(problem: RetargetProblem, rng: np.random.Generator) -> tuple[FrameInputs, np.ndarray]:
+    """A random frame (targets anywhere) and pair weights with about a third of the pairs active."""
+    P = len(problem.dex_flat)
+    fi = FrameInputs(
+        problem,
+        rng.normal(scale=0.2, size=(4, 3)),
+        rng.normal(size=(4, 3)),
+        rng.normal(scale=0.2, size=(P, 3)),
+        np.zeros(P),
+        random_pose(rng),
     )
-    return tg, tg
+    return fi, np.where(rng.random(P) < 0.3, rng.uniform(0.1, 1.0, P), 0.0)
 
 
-ALL_TERMS = [
-    TipPositionTerm(1.0),
-    TipDirectionTerm(0.3),
-    TactileTerm(2.0),
-    WristPriorTerm(0.5, 0.7),
-    SmoothnessTerm(0.2),
-    CouplingTerm(0.9),
-]
+#: every term on, a wrist offset, a hand scale: the kernel and the reference must agree on all of it
+ALL_ON = dict(
+    coupling=0.9, wrist_prior_pos=0.5, wrist_prior_rot=0.7, smoothness=0.2, lambda_dir=0.3, tactile_weight=2.0,
+    wrist_offset_roll=0.1, wrist_offset_yaw=-0.2, hand_scale=1.05,
+)  # fmt: skip
 
 
-@pytest.mark.parametrize("term", ALL_TERMS, ids=lambda t: t.name)
-def test_term_jacobians_match_finite_differences(kin: HandKinematics, term) -> None:
+@pytest.mark.parametrize("name", TERM_NAMES)
+def test_term_jacobians_match_finite_differences(problem: RetargetProblem, name: str) -> None:
     rng = np.random.default_rng(3)
-    n_pairs = 25
-    tg, _ = _targets(kin, rng, n_pairs)
-    q = rng.uniform(kin.lower + 0.05, kin.upper - 0.05)
-    T = random_pose(rng)
-    layout = kin.layout(PointSet.concat(kin.tips, kin.taxels.take(rng.choice(kin.n_taxels, n_pairs, replace=False))))
-    res = term.compute(_fd_state(kin, q, T, layout), tg)
-    assert res is not None
-    h = 1e-6
-    J_fd = np.zeros_like(res.J)
-    for k in range(NX):
-        qp, Tp = _perturbed(q, T, k, h)
-        qm, Tm = _perturbed(q, T, k, -h)
-        rp = term.compute(_fd_state(kin, qp, Tp, layout), tg).r
-        rm = term.compute(_fd_state(kin, qm, Tm, layout), tg).r
-        J_fd[..., k] = (rp - rm) / (2 * h)
-    err = np.linalg.norm(J_fd - res.J) / np.linalg.norm(res.J)
-    assert err < 1e-5, f"{term.name}: relative Jacobian error {err:.2e}"
+    params = RetargetParams(coupling_mode="soft", **ALL_ON)
+    fi, w = _frame(problem, rng)
+    q_prev, T_prev = rng.uniform(problem.kin.lower, problem.kin.upper), random_pose(rng)
+    q, T = rng.uniform(problem.kin.lower + 0.05, problem.kin.upper - 0.05), random_pose(rng)
+
+    def residuals(qq: np.ndarray, TT: np.ndarray) -> list[np.ndarray]:
+        return [t.r for t in ref.terms(problem, params, fi, w, qq, TT, q_prev, T_prev)[name]]
+
+    terms = ref.terms(problem, params, fi, w, q, T, q_prev, T_prev)[name]
+    assert terms, name
+    for k, t in enumerate(terms):
+        J_fd = _fd(lambda qq, TT, k=k: residuals(qq, TT)[k], q, T)
+        err = np.linalg.norm(J_fd - t.J) / np.linalg.norm(t.J)
+        assert err < 1e-5, f"{name}[{k}]: relative Jacobian error {err:.2e}"
 
 
-def test_normal_equations_are_the_objective_gradient(kin: HandKinematics) -> None:
-    """The solver's IRLS gradient g (fused robust rows + sparse regulariser fast paths) is the gradient of the
-    smoothed objective it reports, and the fast paths add the same H as the generic accumulation."""
+@pytest.mark.parametrize("mode", ["off", "soft", "hard"])
+def test_kernel_objective_matches_reference(problem: RetargetProblem, mode: str) -> None:
+    """The compiled objective (what the solver runs) has the value, gradient, normal equations and term values
+    of the NumPy reference, term by term, with every term on."""
+    rng = np.random.default_rng(13)
+    params = RetargetParams(coupling_mode=mode, **ALL_ON)
+    fi, w = _frame(problem, rng)
+    q_prev, T_prev = rng.uniform(problem.kin.lower, problem.kin.upper), random_pose(rng)
+    q, T = rng.uniform(problem.kin.lower + 0.05, problem.kin.upper - 0.05), random_pose(rng)
+    ev = FrameSolver(problem).evaluate(params, fi, q, T, pair_w=w, q_prev=q_prev, T_prev=T_prev)
+    f, H, g, values = ref.objective(problem, params, fi, w, q, T, q_prev, T_prev)
+    assert ev.f == pytest.approx(f, rel=1e-12)
+    np.testing.assert_allclose(ev.g, g, rtol=1e-10, atol=1e-12 * np.abs(g).max())
+    np.testing.assert_allclose(ev.H, H, rtol=1e-9, atol=1e-10 * np.abs(H).max())
+    for name in TERM_NAMES:
+        assert ev.values[name] == pytest.approx(values[name], rel=1e-12, abs=1e-15), name
+    assert values["tactile"] > 0 and values["smoothness"] > 0 and (values["coupling"] > 0) == (mode == "soft")
+
+
+@pytest.mark.parametrize("mode", ["off", "soft", "hard"])
+def test_kernel_gradient_is_the_objective_gradient(problem: RetargetProblem, mode: str) -> None:
+    """The kernel's IRLS gradient g is the gradient of the smoothed objective f it reports (finite differences
+    of f along the palm twist and every joint), and its H is symmetric positive semidefinite."""
     rng = np.random.default_rng(4)
-    n_pairs = 30
-    tg, _ = _targets(kin, rng, n_pairs)
-    q = rng.uniform(kin.lower + 0.05, kin.upper - 0.05)
-    T = random_pose(rng)
-    layout = kin.layout(PointSet.concat(kin.tips, kin.taxels.take(rng.choice(kin.n_taxels, n_pairs, replace=False))))
-    robust = RobustRows(ALL_TERMS, tg, layout.n_points, layout.n_dirs)
-    others = [t for t in ALL_TERMS if not isinstance(t, RobustPointTerm)]
-    f, H, g, values = _evaluate(kin, q, T, layout, robust, others, tg, False)
-    values.update(robust.values(values.pop("_robust_r")))
-    st = _fd_state(kin, q, T, layout)
-    H2, g2 = np.zeros((NX, NX)), np.zeros(NX)
-    for t in ALL_TERMS:
-        accumulate_result(t.compute(st, tg), H2, g2)
-    np.testing.assert_allclose(H, H2, rtol=1e-10, atol=1e-14)
-    np.testing.assert_allclose(g, g2, rtol=1e-10, atol=1e-14)
-    for t in ALL_TERMS:
-        assert values[t.name] == pytest.approx(t.compute(st, tg).value, rel=1e-12)
-    h = 1e-6
-    g_fd = np.zeros(NX)
-    for k in range(NX):
-        qp, Tp = _perturbed(q, T, k, h)
-        qm, Tm = _perturbed(q, T, k, -h)
-        fp = _evaluate(kin, qp, Tp, layout, robust, others, tg, False)[0]
-        fm = _evaluate(kin, qm, Tm, layout, robust, others, tg, False)[0]
-        g_fd[k] = (fp - fm) / (2 * h)
-    assert np.linalg.norm(g_fd - g) / np.linalg.norm(g) < 1e-5
+    params = RetargetParams(coupling_mode=mode, **ALL_ON)
+    fi, w = _frame(problem, rng)
+    q_prev, T_prev = rng.uniform(problem.kin.lower, problem.kin.upper), random_pose(rng)
+    q, T = rng.uniform(problem.kin.lower + 0.05, problem.kin.upper - 0.05), random_pose(rng)
+    solver = FrameSolver(problem)
+
+    def f(qq: np.ndarray, TT: np.ndarray) -> float:
+        return solver.evaluate(params, fi, qq, TT, pair_w=w, q_prev=q_prev, T_prev=T_prev).f
+
+    ev = solver.evaluate(params, fi, q, T, pair_w=w, q_prev=q_prev, T_prev=T_prev)
+    g_fd = _fd(f, q, T)
+    assert np.linalg.norm(g_fd - ev.g) / np.linalg.norm(ev.g) < 1e-5
+    np.testing.assert_allclose(ev.H, ev.H.T, atol=0)
+    assert np.linalg.eigvalsh(ev.H).min() > -1e-9 * np.abs(ev.H).max()
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -232,7 +237,7 @@ def test_recovers_reachable_targets(dex: DexH13Model, problem: RetargetProblem) 
     Q, T = smooth_trajectory(dex, 80)
     inputs, fk = reachable_inputs(problem, Q, T, key="reachable")
     params = RetargetParams(smoothness=0.0)
-    sol = solve_episode(inputs, params, cache=None)
+    sol = solve_episode(inputs, params, )
     assert sol.n_solved == 80 and sol.converged.mean() > 0.95
     out = problem.kin.batch_forward(sol.q, sol.T_world_wrist)
     tip_mm = np.linalg.norm(out["tip_pos"] - fk["tip_pos"], axis=-1) * 1000
@@ -269,7 +274,7 @@ def test_wrist_offset_prior_target_on_reachable_targets(
     )
     Q, T = smooth_trajectory(dex, 40, seed=11)
     inputs, fk = reachable_inputs(problem, Q, T, key=f"offset{rpy}", params=params)
-    sol = solve_episode(inputs, params, cache=None)
+    sol = solve_episode(inputs, params, )
     T_prior = inputs.T_world_wrist @ params.T_wrist_offset("right")
     np.testing.assert_allclose(T_prior, T, atol=1e-12)
     prior_mm = np.linalg.norm(sol.T_world_wrist[:, :3, 3] - T_prior[:, :3, 3], axis=-1) * 1000
@@ -300,7 +305,7 @@ def test_joint_limits_are_hard(dex: DexH13Model, problem: RetargetProblem) -> No
     c = T[:, None, :3, 3]
     inputs.tip_pos = c + 2.0 * (inputs.tip_pos - c)  # fingertips twice as far from the wrist: unreachable
     inputs.tip_dir = -inputs.tip_dir  # pointing backwards
-    sol = solve_episode(inputs, RetargetParams(wrist_prior_pos=10.0, wrist_prior_rot=10.0), cache=None)
+    sol = solve_episode(inputs, RetargetParams(wrist_prior_pos=10.0, wrist_prior_rot=10.0), )
     lo, hi = problem.kin.lower, problem.kin.upper
     assert np.all(sol.q >= lo) and np.all(sol.q <= hi)
     assert np.isclose(sol.q, lo).any() or np.isclose(sol.q, hi).any()
@@ -316,7 +321,7 @@ def test_smoothness_reduces_jitter(dex: DexH13Model, problem: RetargetProblem) -
     inputs.tip_pos = inputs.tip_pos + rng.normal(scale=0.002, size=inputs.tip_pos.shape)  # ... seen with 2 mm noise
     jitter = {}
     for s in (0.0, 1.0):
-        sol = solve_episode(inputs, RetargetParams(smoothness=s), cache=None)
+        sol = solve_episode(inputs, RetargetParams(smoothness=s), )
         jitter[s] = np.abs(np.diff(sol.q, axis=0)).mean()
     assert jitter[1.0] < 0.5 * jitter[0.0]
 
@@ -324,10 +329,10 @@ def test_smoothness_reduces_jitter(dex: DexH13Model, problem: RetargetProblem) -
 def test_hard_coupling_drives_joint3(dex: DexH13Model, problem: RetargetProblem) -> None:
     Q, T = smooth_trajectory(dex, 5, seed=8)
     inputs, _ = reachable_inputs(problem, Q, T, key="coupled")
-    sol = solve_episode(inputs, RetargetParams(coupling_mode="hard"), cache=None)
+    sol = solve_episode(inputs, RetargetParams(coupling_mode="hard"), )
     np.testing.assert_allclose(sol.q[:, [3, 7, 11, 15]], coupled_joint3(sol.q[:, [2, 6, 10, 14]]), atol=1e-12)
-    soft = solve_episode(inputs, RetargetParams(coupling_mode="soft", coupling=10.0), cache=None)
-    free = solve_episode(inputs, RetargetParams(), cache=None)
+    soft = solve_episode(inputs, RetargetParams(coupling_mode="soft", coupling=10.0), )
+    free = solve_episode(inputs, RetargetParams(), )
     viol = lambda q: np.abs(q[:, [3, 7, 11, 15]] - coupled_joint3(q[:, [2, 6, 10, 14]])).mean()  # noqa: E731
     assert viol(soft.q) < viol(free.q)
 
@@ -355,10 +360,10 @@ def test_cancellation_stops_promptly(dex: DexH13Model, problem: RetargetProblem)
             ev.set()
 
     cache = SolutionCache()
-    sol = solve_episode(inputs, RetargetParams(), progress=progress, cancel=ev, cache=cache, progress_every=5)
+    sol = cache.solve_episode(inputs, RetargetParams(), progress=progress, cancel=ev, progress_every=5)
     assert sol.cancelled and sol.n_solved == 10 and len(cache) == 0
     calls = []
-    sol2 = solve_episode(inputs, RetargetParams(), cancel=lambda: calls.append(1) or len(calls) > 3, cache=cache)
+    sol2 = cache.solve_episode(inputs, RetargetParams(), cancel=lambda: calls.append(1) or len(calls) > 3)
     assert sol2.cancelled and sol2.n_solved == 3
 
 
@@ -366,12 +371,12 @@ def test_cache_hit_on_same_params_hash(dex: DexH13Model, problem: RetargetProble
     Q, T = smooth_trajectory(dex, 12, seed=11)
     inputs, _ = reachable_inputs(problem, Q, T, key="cached")
     cache = SolutionCache(maxsize=2)
-    a = solve_episode(inputs, RetargetParams(), cache=cache)
-    b = solve_episode(inputs, RetargetParams.from_dict(RetargetParams().to_dict()), cache=cache)
+    a = cache.solve_episode(inputs, RetargetParams())
+    b = cache.solve_episode(inputs, RetargetParams.from_dict(RetargetParams().to_dict()))
     assert b is a and cache.hits == 1
-    c = solve_episode(inputs, RetargetParams(lambda_dir=0.05), cache=cache)
+    c = cache.solve_episode(inputs, RetargetParams(lambda_dir=0.05))
     assert c is not a and c.params_hash != a.params_hash
-    solve_episode(inputs, RetargetParams(lambda_dir=0.07), cache=cache)
+    cache.solve_episode(inputs, RetargetParams(lambda_dir=0.07))
     assert len(cache) == 2 and cache.get("cached", a.params_hash) is None  # evicted (LRU of 2)
 
 
@@ -385,8 +390,7 @@ def test_glove_keypoints_vectorised_match_model(side: str) -> None:
     kp = GloveKeypointModel(glove)
     rng = np.random.default_rng(12)
     n = 5
-    lo = np.asarray(glove._model.lowerPositionLimit)[glove._q_idx]
-    hi = np.asarray(glove._model.upperPositionLimit)[glove._q_idx]
+    lo, hi = glove.lower, glove.upper  # pinocchio's limits of our joints
     Q = rng.uniform(lo, hi, size=(n, len(GLOVE_JOINT_NAMES)))
     T = np.stack([random_pose(rng) for _ in range(n)])
     fr = kp.frames(Q, T)
@@ -411,64 +415,22 @@ def test_episode_inputs_from_arrays_left_hand() -> None:
     T = np.tile(np.eye(4), (n, 1, 1))
     inputs = EpisodeInputs.from_arrays(problem, Q, T, None, key="left")
     assert inputs.pair_pos.shape == (n, len(problem.glove_flat), 3)
-    sol = solve_episode(inputs, RetargetParams(), cache=None)
+    sol = solve_episode(inputs, RetargetParams(), )
     assert sol.q.shape == (n, 16) and np.isfinite(sol.losses["total"]).all()
 
 
-@pytest.mark.parametrize("mode", ["off", "soft", "hard"])
-def test_fused_evaluation_matches_terms(kin: HandKinematics, problem: RetargetProblem, mode: str) -> None:
-    """The solver's fused per-frame evaluation (palm-frame twist) has the value, gradient and normal equations
-    of the terms' generic evaluation (world-aligned twist): f equal, g_palm = V^T g, H_palm = V^T H V with
-    V = diag(I, R_palm, R_palm) (1e-12 added to the joint diagonal)."""
-    from robopaint_studio.retarget.solver import _Fused, _plan, _solve_core
-    from robopaint_studio.retarget.terms import terms_from_params
-
-    rng = np.random.default_rng(13)
-    params = RetargetParams(
-        coupling_mode=mode, coupling=0.9, wrist_prior_pos=0.5, wrist_prior_rot=0.7, smoothness=0.2,
-        lambda_dir=0.3, tactile_weight=2.0,
-    )  # fmt: skip
-    P = len(problem.dex_flat)
-    w = np.where(rng.random(P) < 0.3, rng.uniform(0.1, 1.0, P), 0.0)
-    tip_pos, tip_dir = rng.normal(scale=0.2, size=(4, 3)), rng.normal(size=(4, 3))
-    pair_pos = rng.normal(scale=0.2, size=(P, 3))
-    T_meas, T_prev, q_prev = random_pose(rng), random_pose(rng), rng.uniform(kin.lower, kin.upper)
-    q, T = rng.uniform(kin.lower + 0.05, kin.upper - 0.05), random_pose(rng)
-    f, H, g = _solve_core(
-        _Fused.of(problem), _plan(params, problem), tip_pos, tip_dir, pair_pos, w, T_meas, q, T, q_prev, T_prev,
-        1e-2, probe=True,
-    )  # fmt: skip
-    active = np.flatnonzero(w > 1e-3)
-    layout = problem.kin.layout(PointSet.concat(problem.kin.tips, problem.pair_points.take(active)))
-    tg = FrameTargets(tip_pos, tip_dir, pair_pos[active], w[active], problem.tactile_norm, T_meas, q_prev, T_prev)
-    terms = terms_from_params(params)
-    robust = RobustRows(terms, tg, layout.n_points, layout.n_dirs)
-    others = [t for t in terms if not isinstance(t, RobustPointTerm)]
-    f2, H2, g2, _ = _evaluate(problem.kin, q, T, layout, robust, others, tg, mode == "hard")
-    R = (T @ T_WRIST_PALM)[:3, :3]
-    V = np.eye(NX)
-    V[NQ : NQ + 3, NQ : NQ + 3] = V[NQ + 3 :, NQ + 3 :] = R
-    assert f == pytest.approx(f2, rel=1e-12)
-    np.testing.assert_allclose(g, V.T @ g2, rtol=1e-10, atol=1e-12 * np.abs(g).max())
-    np.testing.assert_allclose(H, V.T @ H2 @ V, rtol=1e-9, atol=1e-10 * np.abs(H).max())
-
-
-def test_fused_solve_frame_losses_match_terms(dex: DexH13Model, problem: RetargetProblem) -> None:
-    """solve_frame's reported losses are the terms' exact values at its solution."""
+def test_solve_frame_losses_are_the_reference_term_values(dex: DexH13Model, problem: RetargetProblem) -> None:
+    """solve_frame's reported losses are the reference's exact term values at its solution."""
     Q, T = smooth_trajectory(dex, 3, seed=14)
     inputs, _ = reachable_inputs(problem, Q, T, key="losses")
     p = RetargetParams(coupling_mode="soft", coupling=0.3, smoothness=0.05)
-    s0 = solve_frame(inputs.frame(0), p)
-    s1 = solve_frame(inputs.frame(1), p, warm_start=s0)
-    from robopaint_studio.retarget.solver import pair_weights
-    from robopaint_studio.retarget.terms import MIN_PAIR_WEIGHT, terms_from_params
-
+    solver = FrameSolver(problem)
+    s0 = solve_frame(inputs.frame(0), p, solver=solver)
+    s1 = solve_frame(inputs.frame(1), p, warm_start=s0, solver=solver)
     fi = inputs.frame(1)
     w = pair_weights(fi.pair_force, problem, p)
-    active = np.flatnonzero(w > MIN_PAIR_WEIGHT)
-    layout = problem.kin.layout(PointSet.concat(problem.kin.tips, problem.pair_points.take(active)))
-    st = FrameState(problem.kin, s1.q, s1.T_world_wrist, layout)
-    tg = FrameTargets(fi.tip_pos, fi.tip_dir, fi.pair_pos[active], w[active], problem.tactile_norm,
-                      fi.T_world_wrist, s0.q, s0.T_world_wrist)  # fmt: skip
-    for t in terms_from_params(p):
-        assert s1.losses[t.name] == pytest.approx(t.compute(st, tg).value, rel=1e-9, abs=1e-15), t.name
+    assert (w > MIN_PAIR_WEIGHT).sum() > 0
+    _, _, _, values = ref.objective(problem, p, fi, w, s1.q, s1.T_world_wrist, s0.q, s0.T_world_wrist)
+    for name in TERM_NAMES:
+        assert s1.losses[name] == pytest.approx(values[name], rel=1e-9, abs=1e-15), name
+    assert s1.losses["total"] == pytest.approx(sum(values.values()), rel=1e-9)

@@ -41,11 +41,16 @@ from ..render.placement import estimate_table_pose
 from ..render.playback import RobotPlayback, build_robot_scene
 from ..render.robot import ARMS, RobotScene
 from ..render.views import ViewInfo, episode_views, find_view
-from ..retarget.jobs import RetargetSession, SolveHandle
-from ..retarget.params import RetargetParams
-from ..retarget.pipeline import frame_errors
-from ..retarget.presets import load_preset, preset_for_object, save_preset
-from ..retarget.solver import FrameSolution
+from ..retarget import (
+    FrameSolution,
+    RetargetParams,
+    RetargetSession,
+    SolveHandle,
+    frame_errors,
+    load_preset,
+    preset_for_object,
+    save_preset,
+)
 from ..review.sidecar import EpisodeSidecar, VirtualView
 from ..review.state import StateDir
 from ..review.store import STATUSES, EpisodeReview, ReadOnlyStoreError, open_store

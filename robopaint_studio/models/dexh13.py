@@ -53,6 +53,24 @@ COUPLING_Q2: np.ndarray = np.array([0.0, 0.2, 0.6, 1.0, 1.4, 1.57])
 COUPLING_Q3: np.ndarray = np.array([0.0, 0.265, 0.726, 1.104, 1.430, 1.565])
 _COUPLING = PchipInterpolator(COUPLING_Q2, COUPLING_Q3, extrapolate=False)
 _COUPLING_D = _COUPLING.derivative()
+#: The linkage curve as its PCHIP pieces (the one definition every evaluator uses): breakpoints
+#: ``COUPLING_PCHIP_X`` (nseg + 1,) and per-segment cubic coefficients ``COUPLING_PCHIP_C`` (4, nseg), highest
+#: power first: ``c0 dx^3 + c1 dx^2 + c2 dx + c3`` with ``dx = q2 - x[i]`` on segment i.
+COUPLING_PCHIP_X: np.ndarray = np.ascontiguousarray(_COUPLING.x, dtype=np.float64)
+COUPLING_PCHIP_C: np.ndarray = np.ascontiguousarray(_COUPLING.c, dtype=np.float64)
+COUPLING_PCHIP_X.setflags(write=False)
+COUPLING_PCHIP_C.setflags(write=False)
+
+#: Joints of the DexH13 (the length of every joint vector, ``DEXH13_JOINT_NAMES`` order).
+NQ = 16
+#: Unknowns of the retargeting solve: the NQ joints, then a 6-dof twist of the palm (linear, angular).
+NX = NQ + 6
+#: joint_2 of every finger (index, middle, ring, thumb) in ``DEXH13_JOINT_NAMES`` order; each finger's joint_3,
+#: the joint the linkage drives, is the next column (``J3_IDX``).
+J2_IDX: np.ndarray = np.array([4 * k + 2 for k in range(4)])
+J3_IDX: np.ndarray = J2_IDX + 1
+J2_IDX.setflags(write=False)
+J3_IDX.setflags(write=False)
 
 
 def _check_side(side: str) -> None:
@@ -105,8 +123,18 @@ def coupled_joint3_derivative(q2: np.ndarray | float) -> np.ndarray:
     return np.where(inside, _COUPLING_D(np.clip(q2, COUPLING_Q2[0], COUPLING_Q2[-1])), 0.0)
 
 
-_J2 = np.array([4 * k + 2 for k in range(4)])
-_J3 = _J2 + 1
+def coupling_value_and_slope(q2: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """``(coupled_joint3(q2), coupled_joint3_derivative(q2))`` from the PCHIP pieces, without SciPy's per-call
+    overhead (the solver's path; same curve: q2 clipped to [0, 1.57], slope 0 outside)."""
+    q2 = np.asarray(q2, dtype=np.float64)
+    qc = np.clip(q2, COUPLING_Q2[0], COUPLING_Q2[-1])
+    i = np.clip(np.searchsorted(COUPLING_PCHIP_X, qc, side="right") - 1, 0, COUPLING_PCHIP_C.shape[1] - 1)
+    dx = qc - COUPLING_PCHIP_X[i]
+    c0, c1, c2, c3 = COUPLING_PCHIP_C[0, i], COUPLING_PCHIP_C[1, i], COUPLING_PCHIP_C[2, i], COUPLING_PCHIP_C[3, i]
+    val = ((c0 * dx + c1) * dx + c2) * dx + c3
+    slope = (3.0 * c0 * dx + 2.0 * c1) * dx + c2
+    inside = (q2 >= COUPLING_Q2[0]) & (q2 <= COUPLING_Q2[-1])
+    return val, np.where(inside, slope, 0.0)
 
 
 def apply_coupling(q: np.ndarray) -> np.ndarray:
@@ -115,7 +143,7 @@ def apply_coupling(q: np.ndarray) -> np.ndarray:
     q = np.array(q, dtype=np.float64)
     if q.shape[-1] != 16:
         raise ValueError(f"q must have 16 values on its last axis, got {q.shape[-1]}")
-    q[..., _J3] = coupled_joint3(q[..., _J2])
+    q[..., J3_IDX] = coupled_joint3(q[..., J2_IDX])
     return q
 
 
@@ -125,8 +153,8 @@ def coupling_jacobian(q: np.ndarray) -> np.ndarray:
     ``J_coupled = J @ coupling_jacobian(q)``."""
     q = np.asarray(q, dtype=np.float64).reshape(16)
     C = np.eye(16)
-    C[_J3, _J3] = 0.0
-    C[_J3, _J2] = coupled_joint3_derivative(q[_J2])
+    C[J3_IDX, J3_IDX] = 0.0
+    C[J3_IDX, J2_IDX] = coupled_joint3_derivative(q[J2_IDX])
     return C
 
 

@@ -200,6 +200,22 @@ class KinematicModel:
         self._frame_ids: dict[str, int] = {}
 
     # ------------------------------------------------------------------------------------------------
+    @property
+    def pin_model(self) -> pin.Model:
+        """The loaded pinocchio model (kinematics only). Callers that run their own FK (the retargeting
+        solver, batched keypoints) create their own ``pin_model.createData()``; never modify the model."""
+        return self._model
+
+    @property
+    def pin_q_index(self) -> np.ndarray:
+        """(n,) index into pinocchio's configuration vector of each of our joints (``joint_names`` order)."""
+        return self._q_idx.copy()
+
+    @property
+    def pin_v_index(self) -> np.ndarray:
+        """(n,) index into pinocchio's velocity vector (Jacobian columns) of each of our joints."""
+        return self._v_idx.copy()
+
     def q_from_named(self, values: Mapping[str, float] | np.ndarray, names: Sequence[str] | None = None) -> np.ndarray:
         """(..., n) joint vector in ``joint_names`` order from a name->value mapping, or from an array
         (..., k) whose last axis is ordered as ``names``. Missing joints are 0; unknown names are ignored."""

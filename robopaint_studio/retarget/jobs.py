@@ -13,7 +13,7 @@ cancel flag every frame, so it stops within about a millisecond) and the new one
 has returned. ``on_progress(done, total)`` and ``on_done(handle)`` are called in the worker thread: a GUI
 hands them to its own loop.
 
-Caching. Complete episode solutions are kept in a :class:`~robopaint_studio.retarget.solver.SolutionCache`
+Caching. Complete episode solutions are kept in the session's :class:`SolutionCache`
 keyed by (episode + hand + models, ``params.hash()``): a solve with parameters seen before returns at once,
 and :meth:`solve_current` returns the cached frame when the episode was solved with exactly these parameters.
 Otherwise it warm-starts from the neighbouring frame (t - 1) of the most recent complete episode solution
@@ -26,31 +26,87 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from robopaint_studio.models.kinematic_model import urdfs_by_side
+from robopaint_studio.retarget.episode_solver import CancelFlag, EpisodeSolution, ProgressFn, solve_episode
+from robopaint_studio.retarget.frame_solver import FrameSolution, FrameSolver
 from robopaint_studio.retarget.params import RetargetParams
-from robopaint_studio.retarget.solver import (
-    EpisodeInputs,
-    EpisodeSolution,
-    FrameSolution,
-    RetargetProblem,
-    SolutionCache,
-    solve_episode,
-    solve_frame,
-)
+from robopaint_studio.retarget.problem import EpisodeInputs, RetargetProblem
 
-__all__ = ["RetargetSession", "SolveHandle", "SIDES", "usable_sides"]
+if TYPE_CHECKING:
+    from robopaint_studio.episode import Episode
+
+__all__ = ["SIDES", "RetargetSession", "SolutionCache", "SolveHandle", "UrdfPaths", "usable_sides"]
 
 SIDES: tuple[str, ...] = ("right", "left")
 
-ProgressFn = Callable[[int, int], Any]
+
+class SolutionCache:
+    """A tiny in-memory LRU of :class:`EpisodeSolution` by (episode key, params hash); thread-safe."""
+
+    def __init__(self, maxsize: int = 8) -> None:
+        self.maxsize = int(maxsize)
+        self._d: OrderedDict[tuple[str, str], EpisodeSolution] = OrderedDict()
+        self._lock = threading.Lock()
+        self.hits = 0
+        self.misses = 0
+
+    def get(self, key: str, params_hash: str) -> EpisodeSolution | None:
+        with self._lock:
+            sol = self._d.get((key, params_hash))
+            if sol is None:
+                self.misses += 1
+                return None
+            self._d.move_to_end((key, params_hash))
+            self.hits += 1
+            return sol
+
+    def put(self, sol: EpisodeSolution) -> None:
+        with self._lock:
+            self._d[(sol.key, sol.params_hash)] = sol
+            self._d.move_to_end((sol.key, sol.params_hash))
+            while len(self._d) > self.maxsize:
+                self._d.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._d.clear()
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+    def solve_episode(
+        self,
+        inputs: EpisodeInputs,
+        params: RetargetParams,
+        *,
+        progress: ProgressFn | None = None,
+        cancel: CancelFlag | None = None,
+        progress_every: int = 10,
+        solver: FrameSolver | None = None,
+    ) -> EpisodeSolution:
+        """:func:`~robopaint_studio.retarget.episode_solver.solve_episode` through this cache: a solution of
+        (``inputs.key``, ``params.hash()``) seen before is returned as is (``progress`` told it is done);
+        otherwise solved and, when complete (not cancelled), kept."""
+        hit = self.get(inputs.key, params.hash())
+        if hit is not None:
+            if progress is not None:
+                progress(hit.n_solved, len(inputs))
+            return hit
+        sol = solve_episode(
+            inputs, params, progress=progress, cancel=cancel, progress_every=progress_every, solver=solver
+        )
+        if not sol.cancelled:
+            self.put(sol)
+        return sol
 
 
-def usable_sides(episode: Any) -> list[str]:
+def usable_sides(episode: Episode) -> list[str]:
     """The hands of ``episode`` that have joints and wrist poses (right first)."""
     out = []
     for side in SIDES:
@@ -124,7 +180,7 @@ class RetargetSession:
 
     def __init__(
         self,
-        episode: Any,
+        episode: Episode,
         *,
         sides: Iterable[str] | None = None,
         hand_urdf: UrdfPaths = None,
@@ -155,11 +211,11 @@ class RetargetSession:
             self.inputs[side] = EpisodeInputs.from_episode(episode, problem, key=f"{self.key}:{side}")
         # A second set of kinematics (own pinocchio Data) for the background worker; arrays are shared.
         self._worker_inputs = {
-            side: dataclasses.replace(
-                inp, problem=RetargetProblem(inp.problem.dex, inp.problem.correspondence, glove=inp.problem.glove)
-            )
-            for side, inp in self.inputs.items()
+            side: dataclasses.replace(inp, problem=inp.problem.copy()) for side, inp in self.inputs.items()
         }
+        # The per-frame solvers of each set (their row sets and plans persist between solves)
+        self._live_solvers = {side: FrameSolver(inp.problem) for side, inp in self.inputs.items()}
+        self._worker_solvers = {side: FrameSolver(inp.problem) for side, inp in self._worker_inputs.items()}
         self._live_lock = threading.Lock()
         self._job_lock = threading.Lock()
         self._job: SolveHandle | None = None
@@ -211,7 +267,7 @@ class RetargetSession:
                 if sol is not None and frame < sol.n_solved:
                     out[side] = sol.frame(frame)
                     continue
-                fs = solve_frame(inp.frame(frame), params, warm_start=self._neighbour(side, frame))
+                fs = self._live_solvers[side].solve(inp.frame(frame), params, warm_start=self._neighbour(side, frame))
                 self._live[side] = (frame, fs)
                 out[side] = fs
         return out
@@ -226,15 +282,23 @@ class RetargetSession:
         *,
         progress: ProgressFn | None = None,
         cancel: threading.Event | Callable[[], bool] | None = None,
-        progress_per_side: Callable[[str, int, int], Any] | None = None,
+        progress_per_side: Callable[[str, int, int], object] | None = None,
     ) -> dict[str, EpisodeSolution]:
         """Solve every frame of every hand in the caller's thread (cached). ``progress(done, total)`` counts
         frames over all hands; ``progress_per_side(side, done, n)`` per hand. A cancelled solve returns what
         it has, marked ``cancelled``, and stops before the next hand."""
         with self._live_lock:
-            return self._solve_all(self.inputs, params, progress, cancel, progress_per_side)
+            return self._solve_all(self.inputs, self._live_solvers, params, progress, cancel, progress_per_side)
 
-    def _solve_all(self, inputs, params, progress, cancel, progress_per_side) -> dict[str, EpisodeSolution]:
+    def _solve_all(
+        self,
+        inputs: dict[str, EpisodeInputs],
+        solvers: dict[str, FrameSolver],
+        params: RetargetParams,
+        progress: ProgressFn | None,
+        cancel: CancelFlag | None,
+        progress_per_side: Callable[[str, int, int], object] | None,
+    ) -> dict[str, EpisodeSolution]:
         total = sum(len(inp) for inp in inputs.values())
         out: dict[str, EpisodeSolution] = {}
         offset = 0
@@ -246,7 +310,7 @@ class RetargetSession:
                 if progress_per_side is not None:
                     progress_per_side(_side, i, n)
 
-            sol = solve_episode(inp, params, progress=cb, cancel=cancel, cache=self.cache)
+            sol = self.cache.solve_episode(inp, params, progress=cb, cancel=cancel, solver=solvers[side])
             out[side] = sol
             self._remember(side, sol)
             offset += len(inp)
@@ -259,7 +323,7 @@ class RetargetSession:
         self,
         params: RetargetParams,
         on_progress: ProgressFn | None = None,
-        on_done: Callable[[SolveHandle], Any] | None = None,
+        on_done: Callable[[SolveHandle], object] | None = None,
     ) -> SolveHandle:
         """Solve the whole episode (every hand) in a background thread; cancels a solve still running."""
         handle = SolveHandle(params, params.hash(), n_sides=len(self.inputs))
@@ -290,13 +354,15 @@ class RetargetSession:
         handle: SolveHandle,
         previous: SolveHandle | None,
         on_progress: ProgressFn | None,
-        on_done: Callable[[SolveHandle], Any] | None,
+        on_done: Callable[[SolveHandle], object] | None,
     ) -> None:
         try:
             if previous is not None and previous._thread is not None:
                 previous._thread.join()
             if not handle.cancel_requested:
-                handle.result = self._solve_all(self._worker_inputs, handle.params, on_progress, handle._event, None)
+                handle.result = self._solve_all(
+                    self._worker_inputs, self._worker_solvers, handle.params, on_progress, handle._event, None
+                )
         except BaseException as exc:  # noqa: BLE001 - reported on the handle, never lost in the thread
             handle.error = exc
         finally:

@@ -1,20 +1,60 @@
-"""Compiled (numba) inner loops of the per-frame solver: one objective + normal-equations evaluation, and one
-Levenberg-Marquardt step with the joint-limit active set.
+"""The per-frame retargeting objective, compiled (numba): the objective + IRLS normal equations in one pass
+(:func:`evaluate`), and one Levenberg-Marquardt step with the joint-limit active set (:func:`lm_step`). This is
+the only implementation of the objective; ``tests/reference_objective.py`` is a slow NumPy transcription of
+this docstring that the tests hold the kernels to (values, gradients, normal equations), and finite
+differences hold both to their derivatives.
+
+Unknowns (NX = 22): ``x = [q (16), v (3), w (3)]``: the DexH13 joints (rad, ``DEXH13_JOINT_NAMES`` order) and
+a twist of the PALM IN PALM AXES, applied by the retraction ``R_p <- R_p Exp(w)``, ``t_p <- t_p + R_p v``
+(``T_p = [R_p | t_p]`` = ``T_world_palm`` = ``T_world_wrist @ T_WRIST_PALM``; the palm origin is the wrist's,
+so this is also a wrist twist). Metres and radians throughout.
+
+Objective (per frame t), with weights named as the fields of
+:class:`~robopaint_studio.retarget.params.RetargetParams`::
+
+    L(x) = L_tip + L_dir + L_tac + L_prior + L_smooth + L_coupling
+
+    L_tip   = lambda_pos / N  sum_i |p_i(x) - p*_i|                    N = 4 fingertips, metres
+    L_dir   = lambda_dir / N  sum_i |d_i(x) - d*_i|                    unit pointing vectors (dimensionless)
+    L_tac   = tactile_weight / M  sum_j w_j |p_NN(j)(x) - g_j|          metres
+              w_j = c_j * sigmoid(force_k * (clip(F_j / force_full_scale, 0, 1) - force_f0))
+    L_prior = wrist_prior_pos |t - t_prior|^2 + wrist_prior_rot |rot(R R_prior^T)|^2
+              T_prior = T_meas @ T_wrist_offset(side)                  (glove wrist -> robot wrist)
+    L_smooth   = smoothness (|q - q_prev|^2 + |t - t_prev|^2 + |rot(R R_prev^T)|^2)    (t - 1's solution)
+    L_coupling = coupling sum_fingers (q_3 - c(q_2))^2                  (coupling_mode "soft")
+
+- Targets: ``p*_i``, ``g_j`` the glove fingertips and taxels scaled by ``hand_scale`` about the measured wrist
+  (world frame); ``d*_i`` the glove's tip directions. ``p_i``, ``d_i``, ``p_NN(j)``: the DexH13 fingertip
+  sites, distal-pad +y axes and the taxel paired with glove taxel j, by DexH13 FK at x. ``c_j``: the
+  correspondence's pair weight; ``F_j`` the glove taxel's normal force (N). ``M``: the distinct glove taxels of
+  the correspondence, fixed (pairs with ``w_j <= MIN_PAIR_WEIGHT`` are dropped from the solve but still count
+  in M, so L_tac does not jump as contacts come and go).
+- Norm terms (tip, dir, tactile: the paper's norms, not squared): residuals are formed in PALM axes,
+  ``r = Hb p_local - R_p^T (target - w t_p)`` (w = 1 points, 0 directions; the norm is the world norm).
+  The solver minimises each norm smoothed to ``sqrt(|r|^2 + eps^2) - eps`` (:data:`EPS_POS` = 0.1 mm for
+  points, :data:`EPS_DIR` = 1e-3 for directions) by IRLS: weight ``coef / sqrt(|r|^2 + eps^2)`` on
+  ``J^T J`` and ``J^T r`` (Gauss-Newton on the row Jacobians ``dr/dq_k = w Jv_k + Jw_k x p`` for the body's
+  ancestor joints k, ``dr/dv = w I``, ``dr/dw_j = e_j x p``, from pinocchio's palm-frame Jacobian). ``g`` is
+  the exact gradient of the smoothed objective. Reported values (``values``) are the exact, unsmoothed norms.
+- Squared terms (prior, smoothness, soft coupling): Gauss-Newton. ``rot(M) = vee((M - M^T) / 2)`` =
+  sin(angle) * axis (rotation vector to first order); the pose residuals are taken in WORLD axes
+  (``t - t_ref``, ``rot(R_p R_ref,p^T)`` with ``R_ref,p = R_ref R_WRIST_PALM``, which equals the wrist-frame
+  ``rot(R R_ref^T)``) and their gradient / Gauss-Newton block mapped to the palm twist by ``R_p^T``.
+- Hard coupling (``coupling_mode "hard"``): not a term. Every joint_3 is replaced by c(joint_2) before FK
+  and its Jacobian column folded into joint_2's (chain rule, slope c'); :func:`lm_step` holds joint_3.
+- Joint limits: hard bounds in :func:`lm_step` (projected Newton active set + clipping), not a term.
+  ``1e-12`` on the joint diagonal keeps a joint no term moves solvable.
+- ``c``: the DexH13 linkage joint_3 = c(joint_2), the PCHIP pieces of
+  :data:`~robopaint_studio.models.dexh13.COUPLING_PCHIP_X` / ``COUPLING_PCHIP_C`` (slope 0 outside [0, 1.57]).
+
+``values`` (6,) are the terms in :data:`TERM_NAMES` order (tips, directions, tactile, wrist prior, smoothness,
+coupling; the wrist part of the smoothness counts in "smoothness").
 
 Why compiled: a frame takes ~5 evaluations of ~130 rows; as numpy that is ~40 small array operations per
 evaluation, whose per-call overhead (not the arithmetic) set the frame time at ~0.7 ms. Pinocchio still does
-the kinematics: the caller runs ``computeJointJacobians`` and hands these kernels the body placements and the
-spatial Jacobian, so the model (ours or a vendor URDF) stays pinocchio's.
-
-Conventions (those of :mod:`robopaint_studio.retarget.solver`): unknowns ``x = [q (16), v (3), w (3)]`` with
-``(v, w)`` a twist of the palm in palm axes (``R_p <- R_p Exp(w)``, ``t_p <- t_p + R_p v``); pinocchio's model
-is rooted at the palm, so its placements ``Hb`` (B, 4, 4) and Jacobian ``J6`` (6, 16; linear rows first,
-velocity at the palm origin) are palm-frame. A row i (a fingertip, a tip direction or a taxel pair) is the
-homogeneous local point ``local_h[i]`` (w = 1 point, 0 direction) on body ``row_body[i]``, its residual in palm
-axes ``r_i = Hb p_local - R_p^T (target_i - w t_p)``, its cost ``coef_i sqrt(|r_i|^2 + eps_i^2)`` (IRLS:
-weight ``coef_i / sqrt(..)`` on ``J_i^T J_i``). Row Jacobians (world-residual Gauss-Newton, as the terms
-module): ``dr/dq_k = w Jv_k + Jw_k x p`` for the ancestor joints k of the body, ``dr/dv = w I``,
-``dr/dw_j = e_j x p``. Regularisers are squared norms with Gauss-Newton blocks.
+the kinematics: the caller runs ``computeJointJacobians`` and hands these kernels the body placements ``Hb``
+(B, 4, 4) and the spatial Jacobian ``J6`` (6, 16; linear rows first, velocity at the palm origin), both
+palm-frame (the model is rooted at the palm), so the model (ours or a vendor URDF) stays pinocchio's.
 """
 
 from __future__ import annotations
@@ -24,15 +64,35 @@ import math
 import numpy as np
 from numba import njit
 
-from robopaint_studio.retarget.frame_state import _PCHIP_C, _PCHIP_X
+from robopaint_studio.models.dexh13 import COUPLING_PCHIP_C, COUPLING_PCHIP_X, J2_IDX, NQ, NX
 
-NQ = 16
-NX = 22
-#: joint_2 of every finger (``DEXH13_JOINT_NAMES`` order); joint_3 is the next column
-_J2 = (2, 6, 10, 14)
+__all__ = [
+    "EPS_DIR",
+    "EPS_POS",
+    "MIN_PAIR_WEIGHT",
+    "N_TIPS",
+    "TERM_NAMES",
+    "apply_coupling",
+    "coupling",
+    "evaluate",
+    "lm_step",
+]
 
-_PX = np.ascontiguousarray(_PCHIP_X, dtype=np.float64)
-_PC = np.ascontiguousarray(_PCHIP_C.T, dtype=np.float64)  # (nseg, 4): c0 dx^3 + c1 dx^2 + c2 dx + c3
+#: smoothing of the point norms (m) and of the unit-direction norms (dimensionless)
+EPS_POS = 1e-4
+EPS_DIR = 1e-3
+#: tactile pairs whose weight w_j is at most this are left out of a frame's solve (they still count in M)
+MIN_PAIR_WEIGHT = 1e-3
+#: matched fingertips (index, middle, ring, thumb)
+N_TIPS = 4
+#: the order of :func:`evaluate`'s ``values``
+TERM_NAMES: tuple[str, ...] = ("tip_position", "tip_direction", "tactile", "wrist_prior", "smoothness", "coupling")
+
+# compile-time constants of the kernels (numba freezes globals): joint_2 columns as a tuple, the PCHIP pieces
+# as C-contiguous (nseg, 4) rows
+_J2 = tuple(int(j) for j in J2_IDX)
+_PX = np.ascontiguousarray(COUPLING_PCHIP_X, dtype=np.float64)
+_PC = np.ascontiguousarray(COUPLING_PCHIP_C.T, dtype=np.float64)  # (nseg, 4): c0 dx^3 + c1 dx^2 + c2 dx + c3
 
 
 @njit(cache=True, nogil=True)
@@ -352,7 +412,7 @@ def _spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def _retract_palm(Tp: np.ndarray, step: np.ndarray, out: np.ndarray) -> None:
     """``out`` = the palm pose moved by the palm-frame twist ``step[16:22]`` = (v, w): R_p Exp(w), t + R_p v
-    (Rodrigues as in :func:`~robopaint_studio.retarget.frame_state.exp_so3_rows`, compiled)."""
+    (Rodrigues)."""
     v0, v1, v2 = step[NQ], step[NQ + 1], step[NQ + 2]
     wx, wy, wz = step[NQ + 3], step[NQ + 4], step[NQ + 5]
     th2 = wx * wx + wy * wy + wz * wz

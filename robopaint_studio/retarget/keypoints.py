@@ -8,7 +8,7 @@ Matched fingertip keypoints (the glove's little finger X has no DexH13 counterpa
   row v = 1 nearest u = 0.5, averaged), mirroring the DexH13 ``{side}_{finger}_tip`` sites, which sit at the
   end of the distal pad's mid-line at its last taxel row;
 - pointing direction: the distal pad's +y axis (along the finger, base -> tip) on both hands (DexH13: the
-  distal tactile link's +y, see :class:`~robopaint_studio.retarget.frame_state.HandKinematics`).
+  distal tactile link's +y, see :class:`~robopaint_studio.models.hand_kinematics.HandKinematics`).
 
 All world positions: the glove base_link is at ``T_world_wrist @ T_WRIST_BASE``. Glove taxels are every
 taxel of the glove model, concatenated in ``pad_names`` order (the ``glove_flat`` index space of a
@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GloveModel
+from robopaint_studio.models.hand_kinematics import HandKinematics
 
 __all__ = [
     "GRASP_CLOSURE",
@@ -75,7 +76,7 @@ class GloveKeypointModel:
     def __init__(self, glove: GloveModel) -> None:
         self.glove = glove
         self.side = glove.side
-        model: pin.Model = glove._model  # noqa: SLF001
+        model: pin.Model = glove.pin_model
         self._model = model
         self._data = model.createData()
         self.pads = tuple(glove.pad_names)
@@ -87,7 +88,7 @@ class GloveKeypointModel:
         self.taxel_offsets = np.concatenate([[0], np.cumsum(counts)])
         self.taxel_local = [glove.taxel_poses(p)[:, :3, 3] for p in self.pads]
         self.n_taxels = int(self.taxel_offsets[-1])
-        self._q_idx = glove._q_idx  # noqa: SLF001
+        self._q_idx = glove.pin_q_index
         self._qp = np.zeros(model.nq)
 
     def pad_poses(self, Q: np.ndarray) -> np.ndarray:
@@ -137,8 +138,6 @@ def estimate_wrist_offset(glove: GloveModel, dex: object, *, fingers: tuple[int,
     and is that one's starting point; ``dex`` is a :class:`~robopaint_studio.models.dexh13.DexH13Model` of
     the same side.
     """
-    from robopaint_studio.retarget.frame_state import HandKinematics
-
     zero = np.zeros((1, len(GLOVE_JOINT_NAMES)))
     g_tips = GloveKeypointModel(glove).frames(zero, np.eye(4)[None], taxels=False).tip_pos[0]
     d_tips = HandKinematics(dex).forward(np.zeros(16), np.eye(4))["tip_pos"]  # type: ignore[arg-type]
@@ -194,7 +193,6 @@ def estimate_grasp_wrist_offset(
     from scipy.spatial.transform import Rotation
 
     from robopaint_studio.retarget.correspondence import build_default_correspondence
-    from robopaint_studio.retarget.frame_state import HandKinematics
 
     Qg = np.atleast_2d(np.asarray(glove_poses, dtype=np.float64))
     n_poses = len(Qg)

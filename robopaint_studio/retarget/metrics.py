@@ -88,7 +88,7 @@ def penetration_depth(points_obj_frame: np.ndarray, sdf_fn: Callable[[np.ndarray
     """(n,) deepest penetration (m, >= 0) of hand points into an object, per frame.
 
     ``points_obj_frame``: (n, P, 3) points in the object frame (m); ``sdf_fn``: (N, 3) -> (N,) signed distance,
-    NEGATIVE inside (e.g. :meth:`robopaint_studio.sample.shapes.RevolvedShape.sdf`; wrap a mesh with
+    NEGATIVE inside (e.g. :meth:`robopaint_studio.models.objects.RevolvedShape.sdf`; wrap a mesh with
     :func:`trimesh_sdf`). Non-finite points are skipped; a frame with none finite gives NaN.
     """
     pts = np.asarray(points_obj_frame, np.float64)

@@ -25,7 +25,7 @@ from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GloveModel
 from robopaint_studio.paths import ASSETS_DIR
 from robopaint_studio.sample.rig import TABLE_TOP_Z, Rig
-from robopaint_studio.sample.shapes import RevolvedShape, bottle_shape, cup_shape
+from robopaint_studio.models.objects import RevolvedShape, bottle_shape, cup_shape
 
 OBJECTS_DIR = ASSETS_DIR / "objects"
 

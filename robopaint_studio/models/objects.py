@@ -1,7 +1,8 @@
-"""Analytic solids of revolution (bottle, cup) with an exact signed distance, and their meshes.
+"""The bundled objects (bottle, cup): analytic solids of revolution with an exact signed distance, and their
+meshes (``assets/objects/{bottle,cup}.obj`` are :meth:`RevolvedShape.write_obj` of these profiles).
 
 A shape is a closed 2-D profile in the (r, z) half-plane (r >= 0) revolved about the local z axis. The
-object frame has its origin at the centre of the base, z up along the axis.
+object frame has its origin at the centre of the base, z up along the axis; metres.
 """
 
 from __future__ import annotations
@@ -11,9 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["RevolvedShape", "bottle_shape", "cup_shape"]
+
 
 @dataclass(frozen=True)
 class RevolvedShape:
+    """A solid of revolution: ``profile`` revolved about the object frame's z axis."""
+
     #: (M, 2) profile vertices (r, z), ordered, from the axis at the bottom to the axis at the top
     #: (the closing segment along the axis is implied).
     profile: np.ndarray
