@@ -34,7 +34,7 @@ def main() -> int:
         os.sched_setaffinity(0, {args.pin})
 
     from robopaint_studio.episode import open_episode
-    from robopaint_studio.retarget.pipeline import df2r_path_for, retarget_episode, write_df2r
+    from robopaint_studio.retarget import df2r_path_for, retarget_episode, write_df2r
 
     with tempfile.TemporaryDirectory(prefix="bench_retarget_") as tmp:
         src = args.episode

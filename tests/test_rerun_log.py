@@ -16,7 +16,7 @@ from robopaint_studio.logging import LAYOUT_RBL, log_episode, log_image_frames, 
 from robopaint_studio.logging import rerun_log as rl
 from robopaint_studio.logging.hevc_poc import hevc_display_order
 from robopaint_studio.logging.remux import RemuxError
-from robopaint_studio.retarget.solver import EpisodeSolution
+from robopaint_studio.retarget import EpisodeSolution
 from robopaint_studio.video.h5io import H5ByteReader
 
 

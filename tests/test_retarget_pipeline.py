@@ -20,13 +20,14 @@ from robopaint_studio.episode import open_episode
 from robopaint_studio.geometry import pose7_wxyz_to_matrix
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES
 from robopaint_studio.models.frames import T_WRIST_BASE
-from robopaint_studio.retarget.jobs import RetargetSession
-from robopaint_studio.retarget.params import RetargetParams
-from robopaint_studio.retarget.pipeline import (
+from robopaint_studio.retarget import (
     METRICS_GROUP,
     RetargetInputError,
-    _penetration,
+    RetargetParams,
+    RetargetSession,
+    frame_errors,
     known_object_sdfs,
+    penetration,
     retarget_episode,
     write_df2r,
 )
@@ -90,8 +91,6 @@ def test_result_both_hands_with_metrics(result, episode):
 
 def test_frame_errors_are_evaluate_hands_own(result, episode):
     """The workstation's cheap per-frame errors are the very figures the full evaluation reports."""
-    from robopaint_studio.retarget.pipeline import frame_errors
-
     session = RetargetSession(episode)
     solved = session.solve_episode(result.params)
     for side, h in result.hands.items():
@@ -109,14 +108,14 @@ def test_penetration_known_and_unknown_objects():
     T = np.tile(np.eye(4), (n, 1, 1))
     valid = np.array([True, True, False])
     sdfs = known_object_sdfs()
-    combined, per_object, how = _penetration(taxels, [("bottle", T, valid)], sdfs)
+    combined, per_object, how = penetration(taxels, [("bottle", T, valid)], sdfs)
     assert how.startswith("DexH13 taxels into bottle")
     assert combined[0] == 0.0 and combined[1] == pytest.approx(0.035, abs=1e-6) and np.isnan(combined[2])
-    combined, per_object, how = _penetration(taxels, [("spoon", T, valid)], sdfs)
+    combined, per_object, how = penetration(taxels, [("spoon", T, valid)], sdfs)
     assert combined is None and per_object == {} and how == "not computed: no known shape for spoon"
-    combined, _, how = _penetration(taxels, [("bottle", T, valid), ("spoon", T, valid)], sdfs)
+    combined, _, how = penetration(taxels, [("bottle", T, valid), ("spoon", T, valid)], sdfs)
     assert combined is not None and "not computed for spoon" in how
-    assert _penetration(taxels, [], sdfs)[2] == "not computed: no tracked object in the episode"
+    assert penetration(taxels, [], sdfs)[2] == "not computed: no tracked object in the episode"
 
 
 # ---------------------------------------------------------------------------------------------------------------

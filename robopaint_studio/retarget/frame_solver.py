@@ -22,14 +22,14 @@ a vendor URDF), then :func:`kernels.evaluate` builds every row's residual in the
 the IRLS normal equations and the regularisers in one pass, and :func:`kernels.lm_step` takes each damped,
 bounded step.
 
-A :class:`FrameSolver` holds the per-problem constants (every candidate row, its body, pinocchio placement
-references) and the plan of the last parameters it saw (:class:`SolvePlan`); like its problem's pinocchio
-``Data``, it serves one thread at a time.
+A :class:`FrameSolver` holds the per-problem constants (:class:`~robopaint_studio.retarget.solve_plan.FrameRows`)
+and the plan of the last parameters it saw (:class:`~robopaint_studio.retarget.solve_plan.SolvePlan`); like
+its problem's pinocchio ``Data``, it serves one thread at a time.
 """
 
 from __future__ import annotations
 
-from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,9 +38,11 @@ import pinocchio as pin
 from robopaint_studio.models.dexh13 import J2_IDX, J3_IDX, NQ, NX, T_WRIST_PALM, coupling_value_and_slope
 from robopaint_studio.models.hand_kinematics import PALM_AT_WRIST, R_WRIST_PALM
 from robopaint_studio.retarget import kernels
-from robopaint_studio.retarget.kernels import EPS_DIR, EPS_POS, MIN_PAIR_WEIGHT, N_TIPS, TERM_NAMES
+from robopaint_studio.retarget.kernels import MIN_PAIR_WEIGHT, N_TIPS, TERM_NAMES
+from robopaint_studio.retarget.lm_step import lm_step
 from robopaint_studio.retarget.params import RetargetParams
 from robopaint_studio.retarget.problem import FrameInputs, RetargetProblem, pair_weights
+from robopaint_studio.retarget.solve_plan import FrameRows, SolvePlan, prior_target
 
 __all__ = [
     "ABS_TOL",
@@ -49,9 +51,6 @@ __all__ = [
     "FrameSolution",
     "FrameSolver",
     "ObjectiveEvaluation",
-    "RowSet",
-    "SolvePlan",
-    "prior_target",
     "solve_frame",
 ]
 
@@ -67,6 +66,8 @@ EXTRAPOLATE = True
 if not PALM_AT_WRIST:  # pragma: no cover - the DexH13 palm frame is the wrist frame rotated
     raise ImportError("the solver assumes the palm origin is the wrist origin (T_WRIST_PALM translation 0)")
 _T_PALM_WRIST = np.linalg.inv(T_WRIST_PALM)
+#: a frame's objective: (q (16,), palm pose (4, 4), H out (22, 22), g out (22,), term values out (6,)) -> f
+ObjectiveFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], float]
 _NO_SLOPE = np.zeros(4)
 
 
@@ -99,118 +100,14 @@ class ObjectiveEvaluation:
     values: dict[str, float]
 
 
-class RowSet:
-    """The kernel arrays of one row set (4 tips, 4 directions, then the active pairs), restricted to the
-    bodies those rows sit on and sorted by body: ``perm`` (n,) the canonical row of each sorted row among the
-    8 tip rows, ``src`` the canonical row (0..7 tips and directions, 8 + pair) of each sorted row, ``group``
-    (n,) its term (0 tips, 1 directions, 2 tactile), ``refs`` pinocchio's placements of the used bodies,
-    ``row_body`` (n,) each row's used body, ``anc`` (B, 4) the ancestor joint columns of each used body (-1
-    padded), ``local_h`` (n, 4) homogeneous local coordinates, ``eps2`` (n,) the smoothing of each norm."""
-
-    __slots__ = ("n", "B", "perm", "src", "group", "refs", "row_body", "anc", "local_h", "eps2")
-
-    def __init__(self, solver: FrameSolver, rows: np.ndarray) -> None:
-        perm = np.argsort(solver.body[rows], kind="stable")
-        self.perm = perm
-        rows = rows[perm]
-        self.src = rows
-        used, inv = np.unique(solver.body[rows], return_inverse=True)
-        self.n, self.B = len(rows), len(used)
-        self.group = np.minimum(rows // N_TIPS, 2).astype(np.int64)
-        self.refs = [solver.refs[int(b)] for b in used]
-        self.row_body = inv.astype(np.int64)
-        self.anc = solver.anc[used]
-        self.local_h = np.ascontiguousarray(solver.local_h[rows])
-        self.eps2 = solver.eps[rows] ** 2
-
-
-class SolvePlan:
-    """The parameter-dependent constants of the per-frame solve of one problem (built once per params)."""
-
-    __slots__ = (
-        "params", "coef8", "tac_scale", "tactile", "smooth", "wp", "wr", "wc", "hard", "scale",
-        "mu0", "tol", "max_it", "T_off",
-    )  # fmt: skip
-
-    def __init__(self, params: RetargetParams, problem: RetargetProblem) -> None:
-        self.params = params
-        lp, ld = float(params.lambda_pos), float(params.lambda_dir)
-        #: coefficients of the 4 tip rows then the 4 direction rows (lambda / N)
-        self.coef8 = np.concatenate([np.full(N_TIPS, lp / N_TIPS), np.full(N_TIPS, ld / N_TIPS)])
-        tw = float(params.tactile_weight)
-        self.tactile = tw > 0 and len(problem.glove_flat) > 0
-        #: tactile_weight / M
-        self.tac_scale = tw / max(problem.tactile_norm, 1.0)
-        self.smooth = float(params.smoothness)
-        self.wp, self.wr = float(params.wrist_prior_pos), float(params.wrist_prior_rot)
-        self.wc = float(params.coupling) if params.coupling_mode == "soft" else 0.0
-        self.hard = params.coupling_mode == "hard"
-        self.scale = float(params.hand_scale)
-        self.mu0 = float(params.damping)
-        self.tol = float(params.tolerance)
-        self.max_it = int(params.iterations)
-        #: T_gloveWrist_robotWrist of the problem's side (None: identity): the wrist prior's target is
-        #: T_meas @ T_off (see :func:`prior_target`)
-        self.T_off = (
-            np.asarray(params.T_wrist_offset(problem.side), dtype=np.float64) if params.has_wrist_offset else None
-        )
-
-
-def prior_target(plan: SolvePlan, T_meas: np.ndarray) -> np.ndarray:
-    """The wrist prior's target of a frame: the measured wrist ``T_meas`` (4, 4) composed with the plan's
-    glove-wrist -> robot-wrist offset (``T_meas`` itself when there is none)."""
-    return T_meas if plan.T_off is None else T_meas @ plan.T_off
-
-
 class FrameSolver:
-    """Per-problem constants of the per-frame solve: every candidate row (the 4 fingertips, their 4 pointing
-    directions, then every correspondence pair's DexH13 taxel) with its body and homogeneous local coordinates
-    (w = 1 points, 0 directions), each body's ancestor joints, and references to pinocchio's joint placements
-    (read after each ``computeJointJacobians``, never looked up again). Row sets are kept by their active
-    pairs (contacts persist over many frames), the plan of the last parameters seen is kept too. One solver
-    (its problem's pinocchio data) serves one thread at a time."""
+    """The per-frame solver of one problem: its :class:`FrameRows` and the :class:`SolvePlan` of the last
+    parameters seen. One solver (its problem's pinocchio data) serves one thread at a time."""
 
     def __init__(self, problem: RetargetProblem) -> None:
-        kin = problem.kin
         self.problem = problem
-        self.model, self.data = kin.model, kin.data
-        self.identity = kin.identity_order
-        self.refs = [kin.data.oMi[j] for j in kin.body_joint_ids]
-        sets = [kin.tips, kin.tip_dirs, problem.pair_points]
-        self.body = np.concatenate([s.body for s in sets]).astype(np.intp)
-        n_all = len(self.body)
-        local_h = np.zeros((n_all, 4))
-        local_h[:, :3] = np.concatenate([s.local for s in sets])
-        local_h[:N_TIPS, 3] = 1.0
-        local_h[2 * N_TIPS :, 3] = 1.0
-        self.local_h = local_h
-        eps = np.full(n_all, EPS_POS)
-        eps[N_TIPS : 2 * N_TIPS] = EPS_DIR
-        self.eps = eps
-        #: (B, 4) the ancestor joint columns of every body, -1 padded (a finger chain has at most 4)
-        self.anc = np.full((len(kin.body_joint_ids), 4), -1, dtype=np.int64)
-        for b, m in enumerate(kin.body_mask[:, :NQ]):
-            cols = np.flatnonzero(m)
-            if len(cols) > 4:
-                raise ValueError("the solver's kernels take at most 4 joints between the palm and a tactile link")
-            self.anc[b, : len(cols)] = cols
-        self.q_idx, self.v_idx = kin.pin_q_index, kin.pin_v_index
-        self.qp = np.zeros(kin.model.nq)
-        self.lo, self.hi = kin.lower, kin.upper
-        self.base_rows = RowSet(self, np.arange(2 * N_TIPS))
-        self._rows: OrderedDict[bytes, RowSet] = OrderedDict()
+        self.rows = FrameRows(problem)
         self._plan: SolvePlan | None = None
-
-    def rows(self, active: np.ndarray) -> RowSet:
-        """The row set of the 8 tip rows and the pairs ``active`` (kept: the last 512 sets)."""
-        key = active.tobytes()
-        r = self._rows.get(key)
-        if r is None:
-            r = RowSet(self, np.concatenate([np.arange(2 * N_TIPS), active + 2 * N_TIPS]))
-            self._rows[key] = r
-            if len(self._rows) > 512:
-                self._rows.popitem(last=False)
-        return r
 
     def plan(self, params: RetargetParams) -> SolvePlan:
         """The plan of ``params`` (the last one is kept: a slider drag re-solves with the same params)."""
@@ -236,7 +133,7 @@ class FrameSolver:
         w = None
         if pl.tactile:
             w = inputs.pair_w if inputs.pair_w is not None else pair_weights(inputs.pair_force, self.problem, params)
-        q0, T0, q_prev, T_prev = _warm_start(self.lo, self.hi, T_meas, warm_start, pl.hard)
+        q0, T0, q_prev, T_prev = _warm_start(self.rows.lo, self.rows.hi, T_meas, warm_start, pl.hard)
         if warm_start is None and pl.T_off is not None:
             T0 = prior_target(pl, T_meas)  # a cold start at the offset wrist
         rel_tol = REL_TOL if warm_start is not None else REL_TOL * 1e-2  # a cold start has far to go
@@ -286,7 +183,7 @@ class FrameSolver:
         q0: np.ndarray,
         q_prev: np.ndarray | None,
         T_prev: np.ndarray | None,
-    ):  # noqa: ANN202 - a closure of the frame's constants, (q, Tp, H, g, vals) -> f
+    ) -> ObjectiveFn:
         """The frame's objective as a closure ``(q, palm pose Tp, H, g, vals) -> f`` over its rows, targets
         and regulariser references: FK at (q, Tp) and :func:`kernels.evaluate`."""
         s = pl.scale
@@ -299,12 +196,13 @@ class FrameSolver:
             active = np.flatnonzero(w > MIN_PAIR_WEIGHT)
             if not len(active):
                 active = None
+        fr = self.rows
         if active is None:
-            R = self.base_rows
+            R = fr.base_rows
             src = np.empty((2 * N_TIPS, 3))
             coef = pl.coef8.take(R.perm)
         else:
-            R = self.rows(active)
+            R = fr.rows(active)
             src = np.empty((2 * N_TIPS + len(pair_pos), 3))  # type: ignore[arg-type]
             src[2 * N_TIPS :] = pair_pos
             if s != 1.0:
@@ -332,8 +230,8 @@ class FrameSolver:
             reg_R[1] = reg_R[0]
         q_ref = q_prev if sm > 0 else q0
         hard, wc = pl.hard, pl.wc
-        model, data, identity, refs = self.model, self.data, self.identity, R.refs
-        qp, q_idx, v_idx = self.qp, self.q_idx, self.v_idx
+        model, data, identity, refs = fr.model, fr.data, fr.identity, R.refs
+        qp, q_idx, v_idx = fr.qp, fr.q_idx, fr.v_idx
         cJJ = pin.computeJointJacobians
         evaluate = kernels.evaluate
         rows = (R.row_body, R.local_h, coef, R.eps2, tgt, R.group, R.anc)
@@ -382,11 +280,11 @@ class FrameSolver:
         f = objective(q, Tp, H, g, vals)
         H2, g2, vals2 = np.empty((NX, NX)), np.empty(NX), np.empty(6)
         q_new, Tp_new = np.empty(NQ), np.empty((4, 4))
-        lo, hi = self.lo, self.hi
+        lo, hi = self.rows.lo, self.rows.hi
         mu = pl.mu0
         tol2 = pl.tol * pl.tol
         max_it = pl.max_it
-        step_ = kernels.lm_step
+        step_ = lm_step
         converged = False
         it = 0
         last_dec = 0.0
