@@ -15,10 +15,10 @@ from robopaint_studio.retarget.correspondence import (
     Correspondence,
     build_default_correspondence,
     default_pad_map,
-    load_vendor_correspondence,
     normalised_pad_uv,
 )
 from robopaint_studio.retarget.params import RetargetParams
+from robopaint_studio.retarget.vendor_correspondence import load_vendor_correspondence
 
 from .vendor_data import vendor_path
 

@@ -10,7 +10,10 @@ The palm sits at ``T_world_wrist @ T_WRIST_PALM``; ``T_WRIST_PALM`` is the glove
 hand models share ``base_tf_rel_wrist``).
 
 Joint coupling: the real hand drives joint_3 of every finger from joint_2 through a linkage. The URDF keeps the
-16 joints independent; :func:`apply_coupling` / :func:`coupled_joint3` impose the vendor's linkage table.
+16 joints independent; :func:`apply_coupling` / :func:`coupled_joint3` impose the vendor's linkage table. The curve
+is defined once here: its PCHIP pieces ``COUPLING_PCHIP_X`` / ``COUPLING_PCHIP_C`` (which the retargeting kernels
+evaluate), with the joint vector's size ``NQ``, the solver's unknowns ``NX`` and the joint_2 / joint_3 columns
+``J2_IDX`` / ``J3_IDX``.
 """
 
 from __future__ import annotations
@@ -36,6 +39,31 @@ from robopaint_studio.models.kinematic_model import (
     parse_visuals,
 )
 from robopaint_studio.paths import ASSETS_DIR
+
+__all__ = [
+    "COUPLING_PCHIP_C",
+    "COUPLING_PCHIP_X",
+    "COUPLING_Q2",
+    "COUPLING_Q3",
+    "DEXH13_ASSETS",
+    "DEXH13_FINGERS",
+    "DEXH13_JOINT_NAMES",
+    "DEXH13_PAD_NAMES",
+    "DEXH13_TIP_NAMES",
+    "J2_IDX",
+    "J3_IDX",
+    "NQ",
+    "NX",
+    "T_WRIST_PALM",
+    "DexH13Model",
+    "Side",
+    "apply_coupling",
+    "coupled_joint3",
+    "coupled_joint3_derivative",
+    "coupling_jacobian",
+    "coupling_value_and_slope",
+    "palm_link",
+]
 
 Side = Literal["right", "left"]
 

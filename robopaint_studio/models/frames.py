@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["T_WRIST_BASE"]
+
 #: ``T_wrist_base`` (4x4): the vendor's ``base_tf_rel_wrist`` (rotation rows [[0, 0, 1], [0, -1, 0], [1, 0, 0]],
 #: zero translation), read as the pose of the hand-model ``base_link`` in the wrist frame.
 #:

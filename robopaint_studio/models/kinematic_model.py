@@ -20,6 +20,21 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
+__all__ = [
+    "GeomPrimitive",
+    "KinematicModel",
+    "add_fixed_frame",
+    "apply_anchor_dir",
+    "fixed_child_origin",
+    "fixed_child_parent",
+    "load_taxel_npz",
+    "load_urdf_kinematics",
+    "parse_visuals",
+    "urdf_origin",
+    "urdf_side",
+    "urdfs_by_side",
+]
+
 
 @dataclass(frozen=True)
 class GeomPrimitive:

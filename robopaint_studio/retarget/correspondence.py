@@ -8,7 +8,8 @@ Pad map (per side; DexH13 names carry the side prefix, e.g. ``right_index_tactil
     S22L / Z22L / W22L -> {index, middle, ring}_tactile_link_0   (proximal)
     X6L, X22L (little finger), palm_sensor1, J32L, J42L (palm)   -> no counterpart
 
-The vendor's ``exrh_to_dh13rh_pre.json`` / ``exlh_to_dh13lh_pre.json`` agree where they map taxels (M6L, S6L,
+The vendor's ``exrh_to_dh13rh_pre.json`` / ``exlh_to_dh13lh_pre.json`` (read by
+:mod:`~robopaint_studio.retarget.vendor_correspondence`) agree where they map taxels (M6L, S6L,
 Z6L, W6L carry a ``map_index``). Elsewhere they map glove *links*, not pads, without taxel maps: ``M4L`` (the
 link carrying M42L) -> thumb_tactile_link_0 and ``S3L``/``Z3L``/``W3L`` (carrying S32L...) ->
 tactile_link_1, as above; ``M1L`` -> thumb_link_0 and ``S1L``/``Z1L``/``W1L`` -> {finger}_link_0, non-tactile
@@ -27,14 +28,15 @@ Flat indices: ``glove_flat`` / ``dex_flat`` index the concatenation of all pads'
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from robopaint_studio.models.dexh13 import DexH13Model
+from robopaint_studio.models.glove import GloveModel
+from robopaint_studio.models.kinematic_model import KinematicModel
 
 __all__ = [
     "GLOVE_TO_DEX_PADS",
@@ -42,9 +44,9 @@ __all__ = [
     "Correspondence",
     "build_default_correspondence",
     "default_pad_map",
-    "load_vendor_correspondence",
+    "concat_indices",
+    "nearest_rows",
     "normalised_pad_uv",
-    "vendor_params",
 ]
 
 #: Glove pad -> DexH13 tactile link, without the side prefix.
@@ -138,8 +140,8 @@ class Correspondence:
     @classmethod
     def from_models(
         cls,
-        glove: Any,
-        dex: Any,
+        glove: GloveModel,
+        dex: DexH13Model,
         glove_pad: Sequence[str],
         glove_taxel: Sequence[int],
         dex_link: Sequence[str],
@@ -225,7 +227,7 @@ def _minmax01(a: np.ndarray) -> np.ndarray:
     return np.where(span > 1e-12, (a - lo) / np.where(span > 1e-12, span, 1.0), 0.5)
 
 
-def normalised_pad_uv(model: Any, pad: str) -> np.ndarray:
+def normalised_pad_uv(model: KinematicModel, pad: str) -> np.ndarray:
     """(N, 2) (u across, v base -> tip) of a pad's taxels, min-max normalised to [0, 1] per axis.
 
     From ``model.taxel_uv(pad)`` where the model has it, else from the taxels' pad-frame (x, y) (x across,
@@ -238,17 +240,20 @@ def normalised_pad_uv(model: Any, pad: str) -> np.ndarray:
     return _minmax01(uv) if len(uv) else uv
 
 
-def _cat(parts: list[np.ndarray]) -> np.ndarray:
+def concat_indices(parts: list[np.ndarray]) -> np.ndarray:
+    """The index arrays ``parts`` end to end (an empty int64 array for none)."""
     return np.concatenate(parts) if parts else np.zeros(0, np.int64)
 
 
-def _nearest(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def nearest_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """For each row of a (N, d), the index of the nearest row of b (K, d) (ties: the lowest index)."""
     d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=-1)
     return np.argmin(d2, axis=1)
 
 
-def build_default_correspondence(glove: Any, dex: Any, pad_map: Mapping[str, str] | None = None) -> Correspondence:
+def build_default_correspondence(
+    glove: GloveModel, dex: DexH13Model, pad_map: Mapping[str, str] | None = None
+) -> Correspondence:
     """Every taxel of every mapped glove pad -> the nearest-(u, v) taxel of its DexH13 link.
 
     ``pad_map``: ``{glove pad: DexH13 link}``; None = :func:`default_pad_map` of the glove's side. Pads absent
@@ -261,7 +266,7 @@ def build_default_correspondence(glove: Any, dex: Any, pad_map: Mapping[str, str
         if gpad not in glove.pad_names or dlink not in dex.pad_names:
             skipped.append(gpad)
             continue
-        idx = _nearest(normalised_pad_uv(glove, gpad), normalised_pad_uv(dex, dlink))
+        idx = nearest_rows(normalised_pad_uv(glove, gpad), normalised_pad_uv(dex, dlink))
         gp += [gpad] * len(idx)
         gt.append(np.arange(len(idx)))
         dl += [dlink] * len(idx)
@@ -270,195 +275,8 @@ def build_default_correspondence(glove: Any, dex: Any, pad_map: Mapping[str, str
         glove,
         dex,
         gp,
-        _cat(gt),
+        concat_indices(gt),
         dl,
-        _cat(dt),
+        concat_indices(dt),
         meta={"source": "default (nearest normalised uv)", "skipped_pads": skipped},
     )
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# The vendor's retarget JSON
-
-
-def vendor_params(cfg: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(RetargetParams-compatible dict, ignored vendor settings) from a parsed vendor retarget JSON.
-
-    ``anchor_position_cost`` -> ``lambda_pos`` and ``tactile_weight`` (the vendor's anchors are both link
-    keypoints and taxels); ``anchor_direction_cost`` -> ``lambda_dir``; ``wrist_cost`` -> ``wrist_prior_pos``
-    and ``wrist_prior_rot``; ``consistent_cost`` -> ``smoothness``; ``max_iterations`` -> ``iterations``;
-    ``src_hand_scale / tgt_hand_scale`` -> ``hand_scale``. Ignored: ``joint_limit_cost`` (our joint limits are
-    hard bounds), ``lr`` and ``tau`` (the vendor's gradient-descent step and stopping rule, no counterpart in
-    a Gauss-Newton solver).
-    """
-    ik = dict(cfg.get("ik_cfg", {}))
-    w = dict(ik.get("cost_weights", {}))
-    out: dict[str, Any] = {}
-    ignored: dict[str, Any] = {}
-    table = {
-        "anchor_position_cost": ("lambda_pos", "tactile_weight"),
-        "anchor_direction_cost": ("lambda_dir",),
-        "wrist_cost": ("wrist_prior_pos", "wrist_prior_rot"),
-        "consistent_cost": ("smoothness",),
-    }
-    for k, v in w.items():
-        if k in table:
-            for name in table[k]:
-                out[name] = float(v)
-        else:
-            ignored[f"cost_weights.{k}"] = v
-    if "max_iterations" in ik:
-        out["iterations"] = int(ik["max_iterations"])
-    for k in ("lr", "tau"):
-        if k in ik:
-            ignored[k] = ik[k]
-    src, tgt = float(cfg.get("src_hand_scale", 1.0)), float(cfg.get("tgt_hand_scale", 1.0))
-    if tgt > 0:
-        out["hand_scale"] = src / tgt
-    return out, ignored
-
-
-def _vendor_anchor_dir(json_path: Path, cfg: Mapping[str, Any], key: str) -> Path | None:
-    """``<vendor>/urdfs/<urdf_description>/anchor_points`` of the hand named by ``cfg[key]``, or None."""
-    ref = cfg.get(key)
-    if not isinstance(ref, str):
-        return None
-    hand_cfg_root = json_path.resolve().parents[1]  # retarget_config/ (${HAND_CONFIG_PATH})
-    p = Path(ref.replace("${HAND_CONFIG_PATH}", str(hand_cfg_root)))
-    p = Path(os.path.expandvars(str(p)))
-    try:
-        desc = json.loads(p.read_text())["urdf_description"]
-    except (OSError, ValueError, KeyError):
-        return None
-    d = hand_cfg_root.parent / "urdfs" / str(desc) / "anchor_points"
-    return d if d.is_dir() else None
-
-
-def _to_model_indices(model: Any, pad: str, anchors_dir: Path | None, what: str) -> np.ndarray:
-    """For each vendor anchor of ``pad`` (vendor order), the model's nearest taxel (pad frame)."""
-    ours = model.taxel_poses(pad)[:, :3, 3]
-    f = None if anchors_dir is None else anchors_dir / f"{pad}.npy"
-    if f is not None and f.exists():
-        vend = np.asarray(np.load(f), dtype=np.float64).reshape(-1, 4, 4)[:, :3, 3]
-        return _nearest(vend, ours)
-    if model.taxel_uv(pad) is None:  # loaded from the vendor's anchors: the vendor's order
-        return np.arange(len(ours))
-    raise ValueError(
-        f"the vendor's map_index for {pad} refers to the vendor's {what} anchor order, but the vendor anchors "
-        f"({f if f is not None else 'anchor_points folder'}) were not found and the model uses our own taxel "
-        "layout: pass the anchors folder or load the model with anchors_dir"
-    )
-
-
-def load_vendor_correspondence(
-    json_path: str | Path,
-    glove: Any,
-    dex: Any,
-    *,
-    glove_anchors_dir: str | Path | None = None,
-    dex_anchors_dir: str | Path | None = None,
-    fill_defaults: bool = False,
-) -> tuple[Correspondence, dict[str, Any]]:
-    """The vendor's taxel map and weights: ``(correspondence, RetargetParams-compatible dict)``.
-
-    ``map_index`` (one list per glove pad in ``mapping_dict``): entry j is the index, among the DexH13
-    ``target_link``'s anchors (vendor order, ``anchor_points/<link>.npy``), of the counterpart of the glove
-    pad's anchor j (vendor order, ``anchor_points/<pad>.npy``); its length is the glove pad's taxel count
-    (M6L 116, S6L 96) and its values run up to the link's count (120). Several glove taxels may share one
-    DexH13 taxel.
-
-    Our models' taxel layouts are not the vendor's, so indices are translated by position in the pad frame:
-    each of our glove taxels takes the vendor glove anchor nearest to it, that anchor's ``map_index`` entry,
-    and the DexH13 taxel of ours nearest to that vendor DexH13 anchor. With models loaded from the vendor's
-    anchors this is the identity. The anchors folders are found from the JSON's ``src_hand`` / ``tgt_hand``
-    (``<vendor>/urdfs/<urdf_description>/anchor_points``) unless given.
-
-    Mapping entries without ``map_index`` (glove links such as M4L, S3L, S1L -> a DexH13 link, with a
-    ``target_scale``) are link-level anchors: they go to ``meta["link_anchors"]``. ``fill_defaults``: add the
-    default (u, v) map for pads of :func:`default_pad_map` the vendor leaves without a taxel map (M42L, S32L,
-    S22L, ...); off by default, to reproduce the vendor. Raises ``ValueError`` on a malformed file.
-    """
-    json_path = Path(json_path)
-    try:
-        cfg = json.loads(json_path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{json_path}: cannot read the vendor retarget config: {exc}") from exc
-    mapping = cfg.get("mapping_dict")
-    if not isinstance(mapping, dict):
-        raise ValueError(f"{json_path}: no mapping_dict")
-    g_dir = Path(glove_anchors_dir) if glove_anchors_dir else _vendor_anchor_dir(json_path, cfg, "src_hand")
-    d_dir = Path(dex_anchors_dir) if dex_anchors_dir else _vendor_anchor_dir(json_path, cfg, "tgt_hand")
-
-    gp, gt, dl, dt = [], [], [], []
-    link_anchors: dict[str, dict[str, Any]] = {}
-    for src, entry in mapping.items():
-        target = entry.get("target_link")
-        if "map_index" not in entry:
-            link_anchors[src] = {"target_link": target, "target_scale": entry.get("target_scale")}
-            continue
-        if src not in glove.pad_names:
-            raise ValueError(f"{json_path}: mapping_dict.{src}: not a pad of the glove model")
-        if target not in dex.pad_names:
-            raise ValueError(f"{json_path}: mapping_dict.{src}.target_link {target!r} is not a DexH13 tactile link")
-        mi = np.asarray(entry["map_index"], dtype=np.int64).reshape(-1)
-        if not len(mi):
-            raise ValueError(f"{json_path}: mapping_dict.{src}.map_index is empty")
-        g_ours_to_vendor = _nearest(glove.taxel_poses(src)[:, :3, 3], _vendor_positions(g_dir, src, glove, mi))
-        d_vendor_to_ours = _to_model_indices(dex, target, d_dir, "DexH13")
-        if mi.min() < 0 or mi.max() >= len(d_vendor_to_ours):
-            raise ValueError(
-                f"{json_path}: mapping_dict.{src}.map_index values must be in 0..{len(d_vendor_to_ours) - 1}"
-            )
-        idx = d_vendor_to_ours[mi[g_ours_to_vendor]]
-        gp += [src] * len(idx)
-        gt.append(np.arange(len(idx)))
-        dl += [target] * len(idx)
-        dt.append(idx)
-        link_anchors[src] = {"target_link": target, "target_scale": entry.get("target_scale"), "taxels": True}
-    filled: list[str] = []
-    if fill_defaults:
-        default = build_default_correspondence(glove, dex)
-        for pad in default.pad_map:
-            if pad not in gp:
-                sel = default.pairs_of(pad)
-                gp += [pad] * len(sel)
-                gt.append(default.glove_taxel[sel])
-                dl += default.dex_link[sel].tolist()
-                dt.append(default.dex_taxel[sel])
-                filled.append(pad)
-    params, ignored = vendor_params(cfg)
-    corr = Correspondence.from_models(
-        glove,
-        dex,
-        gp,
-        _cat(gt),
-        dl,
-        _cat(dt),
-        meta={
-            "source": str(json_path),
-            "link_anchors": link_anchors,
-            "ignored_vendor_settings": ignored,
-            "filled_by_default_map": filled,
-            "glove_anchors_dir": None if g_dir is None else str(g_dir),
-            "dex_anchors_dir": None if d_dir is None else str(d_dir),
-        },
-    )
-    return corr, params
-
-
-def _vendor_positions(anchors_dir: Path | None, pad: str, glove: Any, map_index: np.ndarray) -> np.ndarray:
-    """(len(map_index), 3) vendor glove anchor positions of ``pad`` (pad frame), vendor order."""
-    f = None if anchors_dir is None else anchors_dir / f"{pad}.npy"
-    if f is not None and f.exists():
-        vend = np.asarray(np.load(f), dtype=np.float64).reshape(-1, 4, 4)[:, :3, 3]
-    elif glove.taxel_uv(pad) is None:  # the glove was loaded from the vendor's anchors
-        vend = glove.taxel_poses(pad)[:, :3, 3]
-    else:
-        raise ValueError(
-            f"the vendor's map_index for {pad} refers to the vendor's glove anchor order, but the vendor anchors "
-            f"({f if f is not None else 'anchor_points folder'}) were not found and the glove model uses our own "
-            "taxel layout: pass glove_anchors_dir or load the glove with anchors_dir"
-        )
-    if len(vend) != len(map_index):
-        raise ValueError(f"map_index for {pad} has {len(map_index)} entries but the pad has {len(vend)} anchors")
-    return vend

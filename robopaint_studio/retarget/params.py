@@ -3,17 +3,9 @@
 Units follow the project (metres, radians, newtons) except where a field says otherwise: the tactile
 attenuation's ``alpha`` / ``beta`` are per millimetre / millimetres, because the paper states them in mm.
 
-Objective (per frame, see issue 3)::
-
-    L = lambda_pos * L_pos + lambda_dir * L_dir            fingertip keypoints (L_kin)
-      + tactile_weight * 1/M sum_j w_j |g_j - NN_Dex(g_j)|   (L_tac, w_j = sigmoid(force_k * (F_j - force_f0)))
-      + wrist_prior_pos * |p_wrist - p_prior| + wrist_prior_rot * angle(R_wrist, R_prior)
-            T_prior = T_world_wrist_measured @ T_offset   (wrist_offset_*: glove wrist -> robot wrist)
-      + smoothness * |x_t - x_{t-1}|  + coupling * |q3 - c(q2)|   (coupling_mode "soft")
-
-Each weight multiplies its residual's norm in the units stated on the field; a least-squares solver that
-squares residuals applies them to the squared norms (equivalently scales residuals by sqrt(weight)), which
-keeps the relative balance of terms at the operating point. Field metadata (``unit``, ``doc``, ``range``)
+The objective these weights enter, term by term with its norms, frames and units, is documented once, at
+the top of :mod:`robopaint_studio.retarget.kernels` (the norm terms take a weight times a norm, the
+regularisers a weight times a squared norm). Field metadata (``unit``, ``doc``, ``range``)
 lets a GUI build one slider per field: see :func:`describe`.
 
 Choices made here (documented again on the fields):

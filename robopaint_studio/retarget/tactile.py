@@ -23,12 +23,13 @@ taxel. DexH13 taxels with no counterpart read 0.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from robopaint_studio.episode.tactile import HEADER_WIDTH, VALUES_PER_TAXEL, TactileLayout
+from robopaint_studio.models.dexh13 import DexH13Model
 from robopaint_studio.retarget.correspondence import Correspondence
+from robopaint_studio.retarget.params import RetargetParams
 
 __all__ = [
     "CONTACT_THRESHOLD",
@@ -85,7 +86,7 @@ def attenuation(delta_m: np.ndarray | float, *, alpha: float, beta: float) -> np
 # ---------------------------------------------------------------------------------------------------------------
 
 
-def gather_glove_forces(glove_forces_per_pad: Mapping[str, Any], corr: Correspondence) -> np.ndarray:
+def gather_glove_forces(glove_forces_per_pad: Mapping[str, np.ndarray], corr: Correspondence) -> np.ndarray:
     """(..., M, 3) glove force vectors of the M pairs from ``{pad: (..., N_pad, 3)}``.
 
     Values may be arrays or :class:`~robopaint_studio.episode.tactile.PadFrames`. A pad that is missing, or
@@ -113,18 +114,20 @@ def gather_glove_forces(glove_forces_per_pad: Mapping[str, Any], corr: Correspon
     return out
 
 
-def pair_force_weights(glove_forces_per_pad: Mapping[str, Any], corr: Correspondence, params: Any) -> np.ndarray:
+def pair_force_weights(
+    glove_forces_per_pad: Mapping[str, np.ndarray], corr: Correspondence, params: RetargetParams
+) -> np.ndarray:
     """(..., M) tactile-term weights ``corr.weight * force_weight(normalised_force(...))`` of the pairs."""
     F = normalised_force(gather_glove_forces(glove_forces_per_pad, corr), full_scale=params.force_full_scale)
     return corr.weight * force_weight(F, k=params.force_k, f0=params.force_f0)
 
 
 def synthesize_dex_tactile(
-    glove_forces_per_pad: Mapping[str, Any],
+    glove_forces_per_pad: Mapping[str, np.ndarray],
     corr: Correspondence,
     delta_per_pair: np.ndarray,
-    dex_model: Any,
-    params: Any,
+    dex_model: DexH13Model,
+    params: RetargetParams,
 ) -> dict[str, np.ndarray]:
     """The DexH13 taxels' signals: ``{link: (..., N_link, 3)}`` for every link in ``dex_model.pad_names``.
 
@@ -184,7 +187,7 @@ def dex_tactile_headers(
     return out
 
 
-def dex_tactile_layout(dex_model: Any) -> TactileLayout:
+def dex_tactile_layout(dex_model: DexH13Model) -> TactileLayout:
     """The DF-2R tactile row layout of a DexH13 model: ``sensor_names`` = its ``pad_names``, lengths
     ``30 + 3 N`` (3750 wide for 1140 taxels)."""
     names = list(dex_model.pad_names)
