@@ -19,8 +19,8 @@ does, or after ``iterations``.
 
 Evaluation: one pinocchio ``computeJointJacobians`` per trial point (pinocchio stays the kinematics: ours or
 a vendor URDF), then :func:`kernels.evaluate` builds every row's residual in the palm frame, the objective,
-the IRLS normal equations and the regularisers in one pass, and :func:`kernels.lm_step` takes each damped,
-bounded step.
+the IRLS normal equations and the regularisers in one pass, and :func:`~robopaint_studio.retarget.lm_step.lm_step`
+takes each damped, bounded step.
 
 A :class:`FrameSolver` holds the per-problem constants (:class:`~robopaint_studio.retarget.solve_plan.FrameRows`)
 and the plan of the last parameters it saw (:class:`~robopaint_studio.retarget.solve_plan.SolvePlan`); like
@@ -66,8 +66,10 @@ EXTRAPOLATE = True
 if not PALM_AT_WRIST:  # pragma: no cover - the DexH13 palm frame is the wrist frame rotated
     raise ImportError("the solver assumes the palm origin is the wrist origin (T_WRIST_PALM translation 0)")
 _T_PALM_WRIST = np.linalg.inv(T_WRIST_PALM)
+_T_PALM_WRIST.setflags(write=False)
 #: a frame's objective: (q (16,), palm pose (4, 4), H out (22, 22), g out (22,), term values out (6,)) -> f
 ObjectiveFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], float]
+#: the (unused) joint_3 slopes handed to the kernel without hard coupling; never written
 _NO_SLOPE = np.zeros(4)
 
 
