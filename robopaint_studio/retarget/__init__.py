@@ -4,8 +4,9 @@ Layers, bottom up: :mod:`.params` (every weight), :mod:`.kernels` (THE objective
 there), :mod:`.problem` (one hand's models and per-episode inputs), :mod:`.frame_solver` (one frame:
 Levenberg-Marquardt), :mod:`.episode_solver` (every frame in order), :mod:`.jobs` (the GUI's session:
 caching, background threads), :mod:`.evaluate` (tactile synthesis + metrics), :mod:`.pipeline` (a whole
-episode to DF-2R). Beside them: :mod:`.correspondence`, :mod:`.keypoints`, :mod:`.tactile`, :mod:`.metrics`,
-:mod:`.presets`.
+episode to DF-2R). Beside them: :mod:`.correspondence` (and the vendor's map, :mod:`.vendor_correspondence`),
+:mod:`.keypoints`, :mod:`.tactile`, :mod:`.metrics`, :mod:`.presets`. Internals of the per-frame solve:
+:mod:`.solve_plan` (its constants), :mod:`.lm_step` (one compiled step).
 """
 
 from .correspondence import Correspondence, build_default_correspondence
