@@ -76,12 +76,12 @@ def real(args: argparse.Namespace) -> None:
 
     from robopaint_studio.episode import open_episode
     from robopaint_studio.export.run import export_episodes
-    from robopaint_studio.render.views import episode_views
+    from robopaint_studio.render.views import episode_views, has_video
     from robopaint_studio.review.sidecar import EpisodeSidecar
 
     with open_episode(path) as ep:
         seconds, n = ep.duration_s, ep.n_frames
-        views = [v.name for v in episode_views(ep, EpisodeSidecar.load(path)) if v.has_video][: args.views]
+        views = [v.name for v in episode_views(ep, EpisodeSidecar.load(path)) if has_video(ep, v)][: args.views]
     print(f"episode {path.name}: {seconds:.1f} s, {n} frames; views {', '.join(views)} at {args.size} px ({args.fit})")
 
     with tempfile.TemporaryDirectory() as tmp:

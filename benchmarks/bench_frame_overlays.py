@@ -23,7 +23,6 @@ from robopaint_studio.episode import Episode, open_episode
 from robopaint_studio.overlay.compose import (
     OverlayLayers,
     aligned_video_frame,
-    camera_view,
     compose_camera_view,
     render_camera_thumbnail,
 )
@@ -69,7 +68,7 @@ def run(path: Path, *, n_frames: int, max_width: int, proxy: bool, seed: int) ->
             rng = np.random.default_rng(seed)
             frames = [int(i) for i in rng.integers(0, episode.n_frames, n_frames)]
             sol = _solution(episode, models, frames[0])
-            views = {name: camera_view(episode.camera(name)) for name in cams}
+            views = {name: episode.camera(name).camera() for name in cams}
             t_geom, t_dec, t_comp, t_thumb, t_update, t_total = [], [], [], [], [], []
             for i in frames:
                 t0 = time.perf_counter()

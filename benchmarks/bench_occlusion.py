@@ -93,7 +93,7 @@ def main() -> None:
         full = measure_occlusion(old, views[:1], stride=5, max_width=None)
         low = old_report.view(views[0].name)[0][::5]
         print(f"resolution check (old base, {views[0].name}, every 5th frame): hand hidden mean "
-              f"{np.nanmean(full.hand_hidden[0]):.1%} at {views[0].view.width} px vs {np.nanmean(low):.1%} at "
+              f"{np.nanmean(full.hand_hidden[0]):.1%} at {views[0].width} px vs {np.nanmean(low):.1%} at "
               f"{args.width} px")  # fmt: skip
 
 

@@ -16,12 +16,12 @@ Budgets: painted <= 60 ms, depth only <= 25 ms (median).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 
 import numpy as np  # noqa: E402
 
-from robopaint_studio.overlay.draw import CameraView  # noqa: E402
 from robopaint_studio.render.camera import CameraRenderer  # noqa: E402
 from robopaint_studio.render.paint import geom_ids_of_bodies, paint, paint_mask  # noqa: E402
 from robopaint_studio.sample.render import SceneRenderer  # noqa: E402
@@ -58,7 +58,7 @@ def main() -> None:
     K = np.asarray(base.K, dtype=np.float64).copy()
     K[0] *= args.width / cam.width
     K[1] *= args.height / cam.height
-    view = CameraView(T_world_cam=base.T_world_cam, K=K, dist=base.dist, width=args.width, height=args.height)
+    view = dataclasses.replace(base, K=K, width=args.width, height=args.height)
     model, data = scene.model, scene.data
     renderer = CameraRenderer(model, offsamples=None if args.offsamples < 0 else args.offsamples)
     robot = geom_ids_of_bodies(model, ["R_mount", "L_mount"])
@@ -116,7 +116,6 @@ def robot_preview(path: str, width: int, height: int, n: int) -> None:
     episode), robot + objects rendered from the first RGB camera's pose and intrinsics scaled to
     ``width`` x ``height``, painted over that camera's clean plate (``render.preview.Painter``)."""
     from robopaint_studio.episode import open_episode
-    from robopaint_studio.overlay.compose import camera_view
     from robopaint_studio.render.episode_video import replay_on_robot
     from robopaint_studio.render.preview import Painter
     from robopaint_studio.review.sidecar import EpisodeSidecar
@@ -124,20 +123,20 @@ def robot_preview(path: str, width: int, height: int, n: int) -> None:
     with open_episode(path) as ep:
         _, playback = replay_on_robot(ep, EpisodeSidecar.load(path))
         cam = next(c for c in ep.cameras if c.kind == "rgb")
-        base = camera_view(cam)
+        base = cam.camera()
         K = np.asarray(base.K, dtype=np.float64).copy()
         K[0] *= width / cam.width
         K[1] *= height / cam.height
-        view = CameraView(T_world_cam=base.T_world_cam, K=K, dist=base.dist, width=width, height=height)
+        view = dataclasses.replace(base, K=K, width=width, height=height)
         painter = Painter(ep, playback, max_width=width)
         frames = np.linspace(0, ep.n_frames - 1, n).astype(int)
-        painter.frame(int(frames[0]), name=cam.name, view=view)  # warm-up: contexts, the clean plate
+        painter.frame(int(frames[0]), view)  # warm-up: contexts, the clean plate
         t_paint, t_depth = [], []
         for i in frames:
             t0 = time.perf_counter()
-            painter.frame(int(i), name=cam.name, view=view)
+            painter.frame(int(i), view)
             t1 = time.perf_counter()
-            painter.depth(int(i), view=view)
+            painter.depth(int(i), view)
             t_paint.append(t1 - t0)
             t_depth.append(time.perf_counter() - t1)
         model = playback.scene.model

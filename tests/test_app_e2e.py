@@ -110,7 +110,7 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
             sidecar = sidecar_path_for(folder / sample.name)
             poll_until(lambda: sidecar.exists() and EpisodeSidecar.load(folder / sample.name).view("view_1"),
                        timeout_s=20, what="the new view in the sidecar")  # fmt: skip
-            view = EpisodeSidecar.load(folder / sample.name).view("view_1")
+            view = EpisodeSidecar.load(folder / sample.name).view("view_1").camera
             assert view.width == 640 and view.height > 100 and view.K[0, 0] > 0
             poll_until(lambda: "view_1" in ws.scene.frustums, timeout_s=10, what="the view's frustum")
             # a fresh name is offered, the page's camera stepped back so the frustum does not cover the view,
@@ -124,7 +124,7 @@ def test_workstation_in_a_real_browser(sample: Path, tmp_path: Path) -> None:
             select_dropdown(page, "Camera", "RGB_Camera0")
             page.locator("button[id]").filter(has_text="Remove this virtual view").wait_for(state="hidden")
             # an edited camera says so, on its frustum and its view
-            moved = studio.camera("RGB_Camera0").view.T_world_cam.copy()
+            moved = studio.camera("RGB_Camera0").T_world_cam.copy()
             moved[:3, 3] += [0.0, 0.0, 0.01]
             ws.set_camera_pose("RGB_Camera0", moved)
             poll_until(lambda: ws.scene.frustum_labels["RGB_Camera0"].text == "RGB_Camera0 (edited)", timeout_s=10,

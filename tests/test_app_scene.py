@@ -50,8 +50,8 @@ def test_builds_static_nodes(scene: EpisodeScene, episode: Episode) -> None:
         f = scene.frustums[cam.name]
         fov, aspect = frustum_fov_aspect(cam.K, cam.width, cam.height)
         assert f.fov == pytest.approx(fov) and f.aspect == pytest.approx(cam.width / cam.height) == aspect
-        np.testing.assert_allclose(f.position, cam.T_world_cam()[:3, 3], atol=1e-9)
-        _same_rotation(f.wxyz, cam.T_world_cam())
+        np.testing.assert_allclose(f.position, cam.camera().T_world_cam[:3, 3], atol=1e-9)
+        _same_rotation(f.wxyz, cam.camera().T_world_cam)
     np.testing.assert_allclose(scene.robot_base_frame.position, [0.1, 0.2, 0.9])
     T_table = estimate_table_pose(episode)
     assert abs(np.linalg.det(T_table[:3, :3]) - 1.0) < 1e-9

@@ -160,19 +160,19 @@ def test_camera_edits_go_to_the_sidecar_not_the_source(served) -> None:
     ep = ws.studio.current
     source_bytes = ep.path.read_bytes()
     name = ws.cameras.camera.options[0]
-    T0 = ws.studio.camera(name).view.T_world_cam.copy()
+    T0 = ws.studio.camera(name).T_world_cam.copy()
     ws.cameras.camera.value = name
     x, y, z = ws.cameras.position.value
     ws.cameras.position.value = (x + 0.05, y, z)
     ws.cameras.apply.value = True
     assert ws.flush(30)
     moved = ws.studio.camera(name)
-    assert moved.edited and moved.view.T_world_cam[0, 3] == pytest.approx(T0[0, 3] + 0.05, abs=1e-6)
-    assert np.allclose(ws.scene.frustums[name].position, moved.view.T_world_cam[:3, 3])
+    assert moved.edited and moved.T_world_cam[0, 3] == pytest.approx(T0[0, 3] + 0.05, abs=1e-6)
+    assert np.allclose(ws.scene.frustums[name].position, moved.T_world_cam[:3, 3])
     saved = EpisodeSidecar.load(ep.path)
-    assert np.allclose(saved.camera_pose(name), moved.view.T_world_cam)
+    assert np.allclose(saved.camera_pose(name), moved.T_world_cam)
     # a virtual view: listed, drawn (overlays on a blank canvas) and saved
-    ws.studio.add_view("top_view", T_world_cam=T0, K=ws.studio.camera(name).view.K, width=640, height=400)
+    ws.studio.add_view("top_view", T_world_cam=T0, K=ws.studio.camera(name).K, width=640, height=400)
     assert "top_view" in ws.cameras.camera.options
     assert "top_view" in ws.scene.frustums
     ws.cameras.shown["top_view"].value = True
@@ -242,7 +242,6 @@ def test_the_robot_replays_the_episode_and_its_base_moves(served) -> None:
 
 
 def test_the_painted_preview_follows_the_timeline(served) -> None:
-    from robopaint_studio.render.preview import scaled_view
 
     ws = served.workstation
     studio = ws.studio
@@ -275,7 +274,7 @@ def test_the_painted_preview_follows_the_timeline(served) -> None:
         assert ws.last_paint is not None
         paints.append(ws.last_paint.copy())
     first, second = paints
-    plate = ws._painter.background(name, scaled_view(studio.camera(name).view, studio.max_width), "real")
+    plate = ws._painter.background(studio.camera(name).scaled(studio.max_width))
     robot_px = [float((np.abs(p.astype(int) - plate.astype(int)).sum(-1) > 0).mean()) for p in paints]
     assert min(robot_px) > 0.01, f"the robot covers {robot_px} of {name}'s painted frames {frames}"
     assert first.shape == second.shape and np.abs(first.astype(int) - second.astype(int)).mean() > 0.2, robot_px

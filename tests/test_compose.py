@@ -12,7 +12,6 @@ from robopaint_studio.episode import Episode
 from robopaint_studio.geometry import project_points
 from robopaint_studio.overlay.compose import (
     OverlayLayers,
-    camera_view,
     compose_camera_view,
     placeholder_image,
     render_camera_thumbnail,
@@ -48,7 +47,7 @@ def image(episode: Episode, frame: int) -> np.ndarray:
 
 def _pixel_uv(episode: Episode, point: np.ndarray, scale: float = 1.0) -> tuple[int, int]:
     cam = episode.camera(CAMERA)
-    uv, depth = project_points(point[None], T_world_cam=cam.T_world_cam(), K=cam.K, dist=cam.dist)
+    uv, depth = project_points(point[None], T_world_cam=cam.camera().T_world_cam, K=cam.K, dist=cam.dist)
     assert depth[0] > 0
     u, v = np.round(uv[0] * scale).astype(int)
     assert 0 <= u < cam.width * scale and 0 <= v < cam.height * scale, "pick a camera that sees the wrist"
@@ -62,7 +61,7 @@ def _changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def test_wrist_axes_where_projected_and_only_when_on(
     episode: Episode, geometry: FrameGeometry, image: np.ndarray
 ) -> None:
-    view = camera_view(episode.camera(CAMERA))
+    view = episode.camera(CAMERA).camera()
     right_only = dataclasses.replace(geometry, gloves={"right": geometry.gloves["right"]}, dexh13={})
     T = geometry.gloves["right"].T_world_wrist
     u, v = _pixel_uv(episode, T[:3, 3])
@@ -81,7 +80,7 @@ def test_wrist_axes_where_projected_and_only_when_on(
 
 
 def test_taxels_coloured_by_force(episode: Episode, geometry: FrameGeometry, image: np.ndarray) -> None:
-    view = camera_view(episode.camera(CAMERA))
+    view = episode.camera(CAMERA).camera()
     hand = geometry.gloves["right"]
     out = compose_camera_view(image, view, geometry, layers=OverlayLayers.only("glove_taxels"), taxel_min_force=0.0)
     k = int(np.argmax(hand.taxel_forces))  # drawn last: its own colour sits on its pixel
@@ -92,7 +91,7 @@ def test_taxels_coloured_by_force(episode: Episode, geometry: FrameGeometry, ima
 
 
 def test_layers_draw_near_their_geometry(episode: Episode, geometry: FrameGeometry, image: np.ndarray) -> None:
-    view = camera_view(episode.camera(CAMERA))
+    view = episode.camera(CAMERA).camera()
     cases = {
         "glove_outline": geometry.gloves["right"].T_world_base[:3, 3],
         "glove_skeleton": geometry.gloves["right"].T_world_base[:3, 3],

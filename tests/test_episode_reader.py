@@ -65,7 +65,7 @@ def test_reads_hands_objects_cameras(tiny):
         assert (rgb.width, rgb.height, rgb.kind) == (64, 48, "rgb")
         assert rgb.dist.shape == (8,)
         left = ep.camera("RGBD_0/left")
-        np.testing.assert_allclose(left.T_world_cam()[:3, 3], [-0.03, 0, 0], atol=1e-9)
+        np.testing.assert_allclose(left.camera().T_world_cam[:3, 3], [-0.03, 0, 0], atol=1e-9)
         assert ep.instruction == "把水倒进杯子里"
         assert ep.meta["task_name"] == "倒水" and ep.meta["vendor"] == "paxini"
         assert ep.audio_samplerate == 16000 and ep.audio().shape == (1600,)
@@ -96,10 +96,10 @@ def test_extrinsics_probe_both_directions(tmp_path, convention):
     with open_episode(path) as ep:
         probe = ep.extrinsics_probe
         assert probe.chosen == convention and probe.decisive, probe.describe()
-        np.testing.assert_allclose(ep.camera("RGB_Camera3").T_world_cam(), rgb_camera_pose(), atol=1e-9)
+        np.testing.assert_allclose(ep.camera("RGB_Camera3").camera().T_world_cam, rgb_camera_pose(), atol=1e-9)
         other = "T_cam_world" if convention == "T_world_cam" else "T_world_cam"
-        np.testing.assert_allclose(ep.camera("RGB_Camera3").T_world_cam(other), invert_transform(rgb_camera_pose()),
-                                   atol=1e-9)
+        np.testing.assert_allclose(ep.camera("RGB_Camera3").camera(other).T_world_cam,
+                                   invert_transform(rgb_camera_pose()), atol=1e-9)
     with open_episode(path, extrinsics="T_world_cam") as ep:
         assert ep.extrinsics_probe is None and ep.extrinsics_convention == "T_world_cam"
 

@@ -9,7 +9,7 @@ from robopaint_studio.export.finite import BadFramesError
 from robopaint_studio.export.outputs import OutputError
 from robopaint_studio.logging.remux import RemuxError
 from robopaint_studio.render.arm_ik import ArmIKCancelled
-from robopaint_studio.render.camera import RenderBackendError
+from robopaint_studio.render.gl_context import RenderBackendError
 from robopaint_studio.retarget.pipeline import RetargetCancelled, RetargetInputError
 from robopaint_studio.review.sidecar import SidecarError
 from robopaint_studio.review.state import ReadOnlyError, StateDirError

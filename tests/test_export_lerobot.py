@@ -327,13 +327,13 @@ def test_real_sample_episode(sample: Path, tmp_path: Path) -> None:
     from robopaint_studio.episode import open_episode
     from robopaint_studio.export.episode import episode_data_from_playback
     from robopaint_studio.render.episode_video import replay_on_robot
-    from robopaint_studio.render.views import episode_views
+    from robopaint_studio.render.views import episode_views, has_video
     from robopaint_studio.review.sidecar import EpisodeSidecar
 
     sidecar = EpisodeSidecar.load(sample)
     with open_episode(sample) as episode:
         solution, playback = replay_on_robot(episode, sidecar)
-        view = next(v for v in episode_views(episode, sidecar) if v.has_video)
+        view = next(v for v in episode_views(episode, sidecar) if has_video(episode, v))
         data = episode_data_from_playback(episode, playback, [view], side=next(iter(solution)))
         w = LeRobotWriter(tmp_path, fps=data.fps)
         res = w.add_episode(data, source=str(sample), params_hash=next(iter(solution.values())).params_hash)

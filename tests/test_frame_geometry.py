@@ -125,16 +125,9 @@ def test_correspondence_lines(episode: Episode, models: OverlayModels) -> None:
     assert frame_geometry(episode, i, models=models, solution=sol, correspondence="none").correspondences == {}
 
 
-def test_reads_only_one_frame(episode: Episode, models: OverlayModels, monkeypatch: pytest.MonkeyPatch) -> None:
-    reads: list[tuple[str, object]] = []
-    original = episode._src.read
-
-    def spy(path: str, frames: object = slice(None), *, expected: str) -> np.ndarray:
-        reads.append((path, frames))
-        return original(path, frames, expected=expected)
-
-    monkeypatch.setattr(episode._src, "read", spy)
-    frame_geometry(episode, 42, models=models, solution={"right": _dex_pose(models, episode, 42)})
+def test_reads_only_one_frame(episode: Episode, models: OverlayModels) -> None:
+    with episode.record_reads() as reads:
+        frame_geometry(episode, 42, models=models, solution={"right": _dex_pose(models, episode, 42)})
     assert reads, "frame_geometry read nothing"
     for path, sel in reads:
         assert isinstance(sel, slice) and (sel.start, sel.stop) == (42, 43), (path, sel)

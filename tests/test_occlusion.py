@@ -11,7 +11,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from robopaint_studio.overlay.draw import CameraView  # noqa: E402
+from robopaint_studio.camera import Camera  # noqa: E402
 from robopaint_studio.render.occlusion import (  # noqa: E402
     OcclusionMeter,
     OcclusionReport,
@@ -34,7 +34,8 @@ SCENE = """
   </worldbody>
 </mujoco>
 """
-VIEW = CameraView(np.eye(4), np.array([[200.0, 0, 99.5], [0, 200.0, 99.5], [0, 0, 1]]), np.zeros(5), 200, 200)
+VIEW = Camera(name="v", kind="virtual", T_world_cam=np.eye(4),
+              K=np.array([[200.0, 0, 99.5], [0, 200.0, 99.5], [0, 0, 1]]), dist=np.zeros(5), width=200, height=200)
 
 
 def test_hidden_fractions_count_hand_and_object_pixels_under_the_arm() -> None:

@@ -8,9 +8,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from robopaint_studio.camera import Camera
 from robopaint_studio.geometry import look_at, make_transform
 from robopaint_studio.overlay import (
-    CameraView,
     colormap_legend,
     draw_axes,
     draw_mesh_outline,
@@ -23,13 +23,14 @@ from robopaint_studio.overlay import (
 K = np.array([[300.0, 0, 159.5], [0, 300.0, 119.5], [0, 0, 1]])
 
 
-def _camera(dist: np.ndarray | None = None) -> CameraView:
+def _camera(dist: np.ndarray | None = None) -> Camera:
     """320 x 240 camera 1 m in front of (0, 0, 0.5) looking along +y: world x -> +u, world z -> -v."""
     T = look_at(eye=[0, -1, 0.5], target=[0, 0, 0.5])
-    return CameraView(T, K, np.zeros(5) if dist is None else dist, 320, 240)
+    return Camera(name="synthetic", kind="virtual", T_world_cam=T, K=K, dist=np.zeros(5) if dist is None else dist,
+                  width=320, height=240)
 
 
-def _pixel(cam: CameraView, point: list[float]) -> tuple[int, int]:
+def _pixel(cam: Camera, point: list[float]) -> tuple[int, int]:
     uv, _ = cam.project(np.array([point]))
     u, v = np.round(uv[0]).astype(int)
     return int(u), int(v)
@@ -166,7 +167,7 @@ def test_glove_overlay_on_sample_frame(sample, tmp_path):
     """The right glove (skeleton, taxels, wrist axes) drawn onto a decoded sample frame; the picture is written
     for a person to look at."""
     from robopaint_studio.episode import open_episode
-    from robopaint_studio.overlay import OverlayLayers, OverlayModels, camera_view, compose_camera_view, frame_geometry
+    from robopaint_studio.overlay import OverlayLayers, OverlayModels, compose_camera_view, frame_geometry
 
     with open_episode(sample) as ep:
         cam = ep.camera("RGB_Camera5")
@@ -175,7 +176,7 @@ def test_glove_overlay_on_sample_frame(sample, tmp_path):
         geom = frame_geometry(ep, i, models=OverlayModels.for_episode(ep))
         geom = dataclasses.replace(geom, gloves={"right": geom.gloves["right"]}, dexh13={}, objects=())
         glove = geom.gloves["right"]
-        view = camera_view(cam)
+        view = cam.camera()
         layers = OverlayLayers.only("glove_skeleton", "glove_taxels", "wrist_axes")
         out = compose_camera_view(frame, view, geom, layers=layers, taxel_min_force=0.0)
         changed = np.abs(out.astype(int) - frame).sum(axis=2) > 30

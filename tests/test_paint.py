@@ -10,8 +10,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from robopaint_studio.camera import Camera  # noqa: E402
 from robopaint_studio.geometry import look_at  # noqa: E402
-from robopaint_studio.overlay.draw import CameraView  # noqa: E402
 from robopaint_studio.render.background import (  # noqa: E402
     clean_plate_from_stream,
     sample_indices,
@@ -100,7 +100,9 @@ def scene():
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     r = CameraRenderer(model)
-    view = CameraView(
+    view = Camera(
+        name="real",
+        kind="rgb",
         T_world_cam=look_at([0.35, -0.35, 0.35], [0.0, 0.0, 0.08]),
         K=np.array([[150.0, 0, 83.2], [0, 150.0, 45.1], [0, 0, 1]]),
         dist=np.array([-0.1, 0.02, 0.0, 0.0, 0.0]),
@@ -205,9 +207,7 @@ def test_splat_background_into_novel_view(scene):
     model, data, r, view = scene
     src = r.render(data, view, rgb=True, depth=True, segmentation=True)
     # A static RGB-D frame (table only visible far away is fine); re-project into a nearby novel view.
-    dst = CameraView(
-        T_world_cam=look_at([0.37, -0.31, 0.36], [0.0, 0.0, 0.08]), K=view.K, dist=view.dist, width=W, height=H
-    )
+    dst = view.with_pose(look_at([0.37, -0.31, 0.36], [0.0, 0.0, 0.08]))
     depth = np.where(src.segmentation >= 0, src.depth, 0.0).astype(np.float32)
     rgb, d = splat_background(src.rgb, depth, view, dst)
     ref = r.render(data, dst, rgb=True, depth=True, segmentation=True)

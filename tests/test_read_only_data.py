@@ -175,7 +175,7 @@ def test_sidecar_edits_and_decisions_land_in_the_state_dir(sample: Path, tmp_pat
             studio.refresh_catalog()
             studio.open("day1/" + sample.name)
             cam = studio.cameras()[0]
-            T = np.array(cam.view.T_world_cam, dtype=np.float64)
+            T = np.array(cam.T_world_cam, dtype=np.float64)
             T[:3, 3] += (0.01, 0.0, 0.0)
             studio.set_camera_pose(cam.name, T)
             studio.set_status("approved")
@@ -208,7 +208,7 @@ def test_read_only_studio_browses_and_refuses_every_change(sample: Path, tmp_pat
             studio.open(sample.name)
             assert studio.frame_view(3).images  # plays
             name = studio.cameras()[0].name
-            T = np.array(studio.cameras()[0].view.T_world_cam)
+            T = np.array(studio.cameras()[0].T_world_cam)
             for change in (lambda: studio.set_status("rejected"), lambda: studio.flag_frame(2),
                            lambda: studio.set_camera_pose(name, T), lambda: studio.set_extrinsics_convention(None),
                            lambda: studio.set_robot_base(None), studio.write_rerun):  # fmt: skip

@@ -13,8 +13,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from robopaint_studio.camera import Camera  # noqa: E402
 from robopaint_studio.geometry import look_at, project_points  # noqa: E402
-from robopaint_studio.overlay.draw import CameraView  # noqa: E402
 from robopaint_studio.render.camera import CameraRenderer, check_projection, render_view  # noqa: E402
 
 POINT = np.array([0.12, -0.07, 0.09])  # world (model) frame, metres
@@ -37,11 +37,11 @@ SCENE = f"""
 """
 
 
-def _view(*, dist: bool = True, width: int = 320, height: int = 240) -> CameraView:
+def _view(*, dist: bool = True, width: int = 320, height: int = 240) -> Camera:
     K = np.array([[290.0, 0.0, 171.3], [0.0, 287.5, 109.6], [0.0, 0.0, 1.0]])
     d = np.array([-0.32, 0.12, 0.0015, -0.001, -0.03]) if dist else np.zeros(5)
     T = look_at([0.45, -0.55, 0.5], [0.35, 0.22, -0.12])  # the tip sits far off the optical axis
-    return CameraView(T_world_cam=T, K=K, dist=d, width=width, height=height)
+    return Camera(name="test", kind="virtual", T_world_cam=T, K=K, dist=d, width=width, height=height)
 
 
 @pytest.fixture(scope="module")
@@ -99,10 +99,10 @@ def test_plane_depth_is_optical_axis_z(scene):
 
 def test_renderer_per_size_is_reused(scene):
     _, data, r = scene
-    before = dict(r._targets)
+    before = r.canvas_sizes
     for _ in range(3):
         r.render(data, _view(), depth=True)
-    assert len(r._targets) == max(1, len(before))
+    assert len(r.canvas_sizes) == max(1, len(before))
     small = r.render(data, _view(width=160, height=120)).rgb
     assert small.shape == (120, 160, 3)
 
@@ -134,13 +134,12 @@ def test_a_robot_fingertip_renders_where_our_camera_model_projects_it(episode) -
     the UR5 posed so that the hand is in view, each DexH13 fingertip marker's rendered centroid within 1 px of
     ``project_points`` of the fingertip site (other geoms hidden so nothing occludes the markers)."""
     from robopaint_studio.geometry import look_at
-    from robopaint_studio.overlay.compose import camera_view
     from robopaint_studio.render.camera import CameraRenderer, check_projection
     from robopaint_studio.render.robot import RobotScene
 
     scene = RobotScene.build(tip_markers=True)
     scene.set_state(q_arm=scene.home(), q_hand=np.full(16, 0.3))
-    view = camera_view(episode.camera("RGB_Camera0"))
+    view = episode.camera("RGB_Camera0").camera()
     centre = np.mean([scene.T_world_site(t)[:3, 3] for t in scene.tip_site_names], axis=0)
     # the calibrated intrinsics and distortion, posed 0.7 m from the fingertips
     T_world_cam = look_at(eye=centre + np.array([0.5, -0.4, 0.3]), target=centre, up=np.array([0.0, 0.0, 1.0]))

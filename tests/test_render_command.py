@@ -13,13 +13,12 @@ import numpy as np
 def test_render_writes_an_mp4_of_the_episode(sample: Path, tmp_path: Path) -> None:
     from robopaint_studio.cli import main
     from robopaint_studio.episode import open_episode
-    from robopaint_studio.overlay.compose import camera_view
     from robopaint_studio.review.sidecar import EpisodeSidecar
 
     episode = tmp_path / sample.name
     shutil.copy(sample, episode)
     with open_episode(episode) as ep:
-        view = camera_view(ep.camera("RGB_Camera0"))
+        view = ep.camera("RGB_Camera0").camera()
     T = view.T_world_cam.copy()
     T[:3, 3] += T[:3, :3] @ np.array([0.1, 0.0, 0.0])
     sidecar = EpisodeSidecar.load(episode)

@@ -129,7 +129,7 @@ def test_scene_entities(logged):
 def test_remux_annexb_and_matroska(episode):
     kinds = {}
     for cam in episode.cameras:
-        ds = episode._src.dataset(cam.paths.data)
+        ds = cam.payload()
         mp4 = mp4_for_rerun(ds, fps=30)
         kinds[mp4.container] = cam
         assert mp4.remuxed and mp4.data[4:8] == b"ftyp"
@@ -138,7 +138,7 @@ def test_remux_annexb_and_matroska(episode):
     assert {"hevc", "matroska"} <= set(kinds), "the sample has Annex-B HEVC and Matroska payloads"
     for container in ("hevc", "matroska"):  # stream copy: the MP4 decodes to the very same pictures
         cam = kinds[container]
-        mp4 = mp4_for_rerun(episode._src.dataset(cam.paths.data), fps=30)
+        mp4 = mp4_for_rerun(cam.payload(), fps=30)
         with av.open(H5ByteReader(mp4.data), format="mp4") as c:
             frames = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
         assert len(frames) == cam.video().num_frames
@@ -148,7 +148,7 @@ def test_remux_annexb_and_matroska(episode):
 
 def test_hevc_display_order_matches_decoder(episode):
     cam = next(c for c in episode.cameras if c.video().container == "hevc")
-    ds = episode._src.dataset(cam.paths.data)
+    ds = cam.payload()
     with av.open(H5ByteReader(ds), format="hevc") as c:
         aus = [bytes(p) for p in c.demux(video=0) if p.size]
     ctx = av.CodecContext.create("hevc", "r")

@@ -61,15 +61,15 @@ def test_objects_are_painted_as_the_cameras_see_them(playback, episode, camera) 
     the first frame (the hands far from it) has the colour the camera sees there, not a made-up one."""
     import cv2
 
-    from robopaint_studio.overlay.compose import aligned_video_frame, camera_view
+    from robopaint_studio.overlay.compose import aligned_video_frame
     from robopaint_studio.render.preview import Painter
 
     pb, _ = playback
     cam = episode.camera(camera)
-    view = camera_view(cam)
+    view = cam.camera()
     painter = Painter(episode, pb, max_width=None)
     try:
-        painted = painter.frame(0, name=camera, view=view)
+        painted = painter.frame(0, view)
         seg = painter.renderer.render(pb.scene.data, view, rgb=False, segmentation=True).segmentation
     finally:
         painter.close()

@@ -155,14 +155,14 @@ def _box(visual) -> trimesh.Trimesh:
 def _side_view_colours(scene: RobotScene, name: str) -> tuple[np.ndarray, np.ndarray]:
     """Median rendered colour (RGB uint8) of the upper and the lower half of object ``name`` (at the origin),
     seen from the side."""
+    from robopaint_studio.camera import Camera
     from robopaint_studio.geometry import look_at
-    from robopaint_studio.overlay.draw import CameraView
     from robopaint_studio.render.camera import CameraRenderer
 
     away = make_transform(translation=[0.0, 0.0, -5.0])  # the other objects out of sight
     scene.set_state(T_world_objects={n: np.eye(4) if n == name else away for n in scene.object_names})
-    view = CameraView(look_at([0.4, 0.1, 0.05], [0.0, 0.0, 0.05]), np.array([[400.0, 0, 80], [0, 400, 80], [0, 0, 1]]),
-                      np.zeros(5), 160, 160)  # fmt: skip
+    view = Camera(name="side", kind="virtual", T_world_cam=look_at([0.4, 0.1, 0.05], [0.0, 0.0, 0.05]),
+                  K=np.array([[400.0, 0, 80], [0, 400, 80], [0, 0, 1]]), dist=np.zeros(5), width=160, height=160)
     with CameraRenderer(scene.model) as r:
         out = r.render(scene.data, view, rgb=True, segmentation=True, groups=(GEOM_GROUPS["object"],))
     mask = np.isin(out.segmentation, sorted(scene.object_geom_ids[name]))

@@ -148,7 +148,7 @@ def test_extrinsics_probe_on_sample_both_directions(sample, tmp_path):
     with open_episode(sample) as ep, h5py.File(sample) as f:
         assert ep.extrinsics_probe.chosen == "T_world_cam" and ep.extrinsics_probe.decisive
         for cam in ep.cameras:
-            np.testing.assert_allclose(cam.T_world_cam(), f[f"{GROUND_TRUTH_GROUP}/T_world_cam/{cam.name}"][:],
+            np.testing.assert_allclose(cam.camera().T_world_cam, f[f"{GROUND_TRUTH_GROUP}/T_world_cam/{cam.name}"][:],
                                        atol=1e-9)
     flipped = tmp_path / "flipped_glove.hdf5"
     shutil.copy(sample, flipped)
@@ -161,7 +161,7 @@ def test_extrinsics_probe_on_sample_both_directions(sample, tmp_path):
         assert ep.extrinsics_probe.chosen == "T_cam_world" and ep.extrinsics_probe.decisive, \
             ep.extrinsics_probe.describe()
         cam = ep.camera("RGB_Camera5")
-        np.testing.assert_allclose(cam.T_world_cam(), f[f"{GROUND_TRUTH_GROUP}/T_world_cam/RGB_Camera5"][:],
+        np.testing.assert_allclose(cam.camera().T_world_cam, f[f"{GROUND_TRUTH_GROUP}/T_world_cam/RGB_Camera5"][:],
                                    atol=1e-9)
 
 
@@ -217,7 +217,7 @@ def test_reprojection_through_the_reader_lands_on_rendered_pixels(sample, scene)
             face_centres = np.array([c for c, _ in faces])
             face_normals = np.array([nrm for _, nrm in faces])
             for cam in ep.cameras:
-                T_world_cam = cam.T_world_cam()
+                T_world_cam = cam.camera().T_world_cam
                 eye = T_world_cam[:3, 3]
                 axis_point = T_obj[:3, :3] @ [0, 0, 0.35 * height] + T_obj[:3, 3]
                 towards = eye - axis_point

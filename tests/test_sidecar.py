@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -13,7 +14,6 @@ import numpy as np
 import pytest
 
 from robopaint_studio.geometry import look_at
-from robopaint_studio.review import sidecar as sidecar_module
 from robopaint_studio.review.sidecar import SIDECAR_VERSION, EpisodeSidecar, SidecarError, sidecar_path_for
 from tests.df2_factory import K_SMALL, rgb_camera_pose, write_tiny_episode
 
@@ -67,7 +67,9 @@ def test_round_trip_and_source_untouched(tmp_path: Path, tiny: Path) -> None:
     assert [v.name for v in back.views] == ["overhead", "side"]
     for a, b in zip(sc.views, back.views, strict=True):
         assert a.to_json() == b.to_json()
-    assert back.views[1].dist is None and back.views[0].dist is not None
+    assert not back.views[1].camera.has_distortion and back.views[1].to_json()["dist"] is None  # null on disk
+    assert back.views[0].to_json()["dist"] == [0.1, -0.05, 0.001, 0.002, 0.0]
+    assert all(v.camera.kind == "virtual" and not v.camera.edited for v in back.views)
     assert back.to_json() == sc.to_json()
     data = json.loads(sc.path.read_text())
     assert data["schema_version"] == SIDECAR_VERSION and len(data["virtual_views"][0]["T_world_cam"]) == 4
@@ -132,7 +134,7 @@ def test_edits_are_checked(tmp_path: Path) -> None:
     assert isinstance(SidecarError("f", "k", "x"), ValueError)
     assert [v.name for v in sc.views] == ["a"]
     with pytest.raises(ValueError, match="read-only"):
-        sc.views[0].K[0, 0] = 1.0
+        sc.views[0].camera.K[0, 0] = 1.0
 
 
 def _write(episode: Path, content: str | dict) -> Path:
@@ -190,7 +192,7 @@ def test_failed_save_keeps_old_file(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     with pytest.raises(SidecarError, match="finite"):
         broken.save()
     unserialisable = EpisodeSidecar.load(episode)
-    unserialisable.views[0] = sidecar_module.VirtualView(**{**vars(unserialisable.views[0]), "created_by": object()})
+    unserialisable.views[0] = dataclasses.replace(unserialisable.views[0], created_by=object())
     with pytest.raises(SidecarError, match="created_by"):
         unserialisable.save()
 

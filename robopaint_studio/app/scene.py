@@ -30,9 +30,10 @@ import cv2
 import numpy as np
 import viser
 
+from ..camera import Camera
 from ..geometry import make_transform, matrix_to_pose7_wxyz
 from ..models.kinematic_model import KinematicModel
-from ..overlay.draw import CameraView, force_colors
+from ..overlay.draw import force_colors
 from ..overlay.frame_geometry import (
     UNIT_BOX_FACES,
     UNIT_BOX_VERTICES,
@@ -45,7 +46,7 @@ from ..overlay.frame_geometry import (
 from ..render.placement import estimate_table_pose
 
 if TYPE_CHECKING:
-    from ..episode.reader import Camera, Episode
+    from ..episode import CameraStream, Episode
 
 __all__ = ["EpisodeScene", "SceneLayers", "frustum_fov_aspect"]
 
@@ -182,7 +183,7 @@ class EpisodeScene:
         self.force_arrow_scale = float(force_arrow_scale)
         self.pad_force_max = float(pad_force_max)
         self.frustum_image_width = int(frustum_image_width)
-        self.cameras: list[Camera] = list(episode.cameras)
+        self.cameras: list[CameraStream] = list(episode.cameras)
         self.T_world_robotbase = np.eye(4) if T_world_robotbase is None else np.asarray(T_world_robotbase, float)
         self.T_world_table = estimate_table_pose(episode) if T_world_table is None else np.asarray(T_world_table)
         api, r = self.api, self.root_name
@@ -332,11 +333,11 @@ class EpisodeScene:
 
     # -- per frame --------------------------------------------------------------------------------------
     def refresh_cameras(self) -> None:
-        """Re-pose the frustums from ``T_world_cam()`` (after the episode's extrinsics convention changed)."""
+        """Re-pose the frustums from the streams' cameras (after the episode's extrinsics convention changed)."""
         with self._atomic():
             for cam in self.cameras:
                 try:
-                    pos, wxyz = _pose(cam.T_world_cam())
+                    pos, wxyz = _pose(cam.camera().T_world_cam)
                 except Exception:  # a camera without extrinsics: hide it rather than fail the scene
                     self.frustums[cam.name].visible = False
                     continue
@@ -348,8 +349,8 @@ class EpisodeScene:
         self.T_world_robotbase = np.asarray(T_world_robotbase, dtype=np.float64)
         self.robot_base_frame.position, self.robot_base_frame.wxyz = _pose(self.T_world_robotbase)
 
-    def set_camera_poses(self, views: Mapping[str, CameraView], *, edited: Collection[str] = ()) -> None:
-        """Pose the frustums from ``{camera name: CameraView}`` (edited poses included; their names in
+    def set_camera_poses(self, views: Mapping[str, Camera], *, edited: Collection[str] = ()) -> None:
+        """Pose the frustums from ``{camera name: Camera}`` (edited poses included; their names in
         ``edited`` are labelled so); names that are not episode cameras are virtual views: their frustums are
         added, and removed once no longer listed."""
         with self._atomic():

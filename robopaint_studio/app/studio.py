@@ -22,6 +22,7 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
+from ..camera import Camera
 from ..episode import open_episode
 from ..episode.catalog import EpisodeEntry, resolve_inside, scan_folder
 from ..episode.errors import Anomaly
@@ -40,18 +41,18 @@ from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
 from ..render.placement import estimate_table_pose
 from ..render.playback import RobotPlayback, build_robot_scene
 from ..render.robot import ARMS, RobotScene
-from ..render.views import ViewInfo, episode_views, find_view
+from ..render.views import episode_views, find_view, has_video
 from ..retarget.jobs import RetargetSession, SolveHandle
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import frame_errors
 from ..retarget.presets import load_preset, preset_for_object, save_preset
 from ..retarget.solver import FrameSolution
-from ..review.sidecar import EpisodeSidecar, VirtualView
+from ..review.sidecar import EpisodeSidecar, SidecarView
 from ..review.state import StateDir
 from ..review.store import STATUSES, EpisodeReview, ReadOnlyStoreError, open_store
 from .marks import TimelineMarks
 
-__all__ = ["CameraInfo", "ExtrinsicsState", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
+__all__ = ["ExtrinsicsState", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioEvent"]
 
 
 StudioEvent = Literal[
@@ -65,10 +66,6 @@ StudioEvent = Literal[
     "robot",  # the robot replay (arm IK over the episode) is ready: payload RobotPlayback
     "occlusion",  # how much the arm hides the hand and objects in the shown views: payload OcclusionReport
 ]
-
-
-#: a camera the workstation can show (see :class:`~robopaint_studio.render.views.ViewInfo`)
-CameraInfo = ViewInfo
 
 
 @dataclass
@@ -268,7 +265,7 @@ class Studio:
             self.series = None
             self.robot = None
             self.occlusion = None
-            shown = [c.name for c in self.cameras() if c.has_video]
+            shown = [c.name for c in self.cameras() if has_video(loaded.episode, c)]
             self.cameras_shown = shown[:4]
         if previous is not None:
             previous.close()
@@ -301,12 +298,12 @@ class Studio:
         return self.current
 
     # -- cameras --------------------------------------------------------------------------------------
-    def cameras(self) -> list[CameraInfo]:
+    def cameras(self) -> list[Camera]:
         """The open episode's colour cameras (sidecar pose overrides applied), then its virtual views."""
         ep = self._require()
         return episode_views(ep.episode, ep.sidecar)
 
-    def camera(self, name: str) -> CameraInfo:
+    def camera(self, name: str) -> Camera:
         ep = self._require()
         return find_view(self.cameras(), name, label=ep.relative)
 
@@ -327,8 +324,9 @@ class Studio:
             if view is not None:
                 ep.sidecar.remove_view(name)
                 ep.sidecar.add_view(
-                    name, T_world_cam=T_world_cam, K=view.K, width=view.width, height=view.height,
-                    dist=view.dist, created_by=view.created_by, created_at=view.created_at,
+                    name, T_world_cam=T_world_cam, K=view.camera.K, width=view.camera.width,
+                    height=view.camera.height, dist=view.camera.dist if view.camera.has_distortion else None,
+                    created_by=view.created_by, created_at=view.created_at,
                 )  # fmt: skip
             else:
                 self.camera(name)  # KeyError for an unknown camera
@@ -359,7 +357,7 @@ class Studio:
             ep.episode.set_extrinsics_convention(convention)  # type: ignore[arg-type]
         self._emit("cameras")
 
-    def add_view(self, name: str, *, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int) -> VirtualView:
+    def add_view(self, name: str, *, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int) -> SidecarView:
         """A virtual camera in the episode's view set (the sidecar), saved at once."""
         ep = self._require()
         self._writable()
@@ -417,11 +415,11 @@ class Studio:
         futures = [self._pool.submit(self.camera_image, cam, frame, geometry) for cam in shown]
         return {cam.name: f.result() for cam, f in zip(shown, futures, strict=True)}
 
-    def camera_image(self, camera: CameraInfo, frame: int, geometry: FrameGeometry | None) -> np.ndarray:
+    def camera_image(self, camera: Camera, frame: int, geometry: FrameGeometry | None) -> np.ndarray:
         """One camera's picture at ``frame`` with the overlays (a virtual view: overlays on a dark canvas)."""
         ep = self._require()
-        if camera.kind == "virtual":
-            v = camera.view
+        if camera.is_virtual:
+            v = camera
             w = min(self.max_width, v.width)
             h = max(2, round(v.height * w / v.width))
             canvas = placeholder_image(w, h, []) if geometry is None else np.full((h, w, 3), 32, np.uint8)
@@ -430,7 +428,7 @@ class Studio:
             return compose_camera_view(canvas, v, geometry, layers=self.layers, scale=w / v.width)
         return render_camera_thumbnail(
             ep.episode, camera.name, frame, geometry, max_width=self.max_width, layers=self.layers,
-            proxy=self.proxy, view=camera.view,
+            proxy=self.proxy, view=camera,
         )  # fmt: skip
 
     # -- retargeting ----------------------------------------------------------------------------------
@@ -571,7 +569,7 @@ class Studio:
         MuJoCo renderer: safe beside the painter); emits ``occlusion``."""
         ep = self._require()
         playback = playback if playback is not None else self.robot
-        views = [(c.name, c.view) for c in self.cameras() if c.name in self.cameras_shown]
+        views = [c for c in self.cameras() if c.name in self.cameras_shown]
         if playback is None or not views:
             return None
         report = measure_occlusion(playback.with_own_data(), views, stride=stride)

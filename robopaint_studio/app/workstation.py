@@ -531,7 +531,7 @@ class Workstation:
             self.preview_status.content = f"{md_text(name)}: no such camera in this episode (frame {frame} not painted)"
             return
         t0 = time.perf_counter()
-        image = self._painter.frame(frame, name=name, view=cam.view, kind=cam.paint_kind)
+        image = self._painter.frame(frame, cam)
         self.preview_image.image = image
         self.last_paint = image
         ms = (time.perf_counter() - t0) * 1000
@@ -601,12 +601,12 @@ class Workstation:
             cam = self.studio.camera(name)
         except KeyError:
             return
-        fill_pose_fields(self.cameras, cam.view.T_world_cam)
-        self.cameras.remove_view.visible = cam.kind == "virtual"  # only a virtual view can be removed
-        K = cam.view.K
+        fill_pose_fields(self.cameras, cam.T_world_cam)
+        self.cameras.remove_view.visible = cam.is_virtual  # only a virtual view can be removed
+        K = cam.K
         self.cameras.info.content = (
             f"**{md_text(cam.name)}** ({cam.kind}{', edited' if cam.edited else ''})"
-            f" {cam.view.width}x{cam.view.height}, fx {K[0, 0]:.1f} fy {K[1, 1]:.1f}"
+            f" {cam.width}x{cam.height}, fx {K[0, 0]:.1f} fy {K[1, 1]:.1f}"
         )
         if self._gizmo is not None:
             self.show_gizmo(True)
@@ -660,7 +660,7 @@ class Workstation:
             return
         from ..geometry import matrix_to_pose7_wxyz
 
-        pose = matrix_to_pose7_wxyz(self.studio.camera(name).view.T_world_cam[None])[0]
+        pose = matrix_to_pose7_wxyz(self.studio.camera(name).T_world_cam[None])[0]
         gizmo = self.server.scene.add_transform_controls(
             "/camera_gizmo", scale=0.15, position=tuple(pose[:3]), wxyz=tuple(pose[3:])
         )
@@ -713,7 +713,7 @@ class Workstation:
         cameras = self.studio.cameras()
         if tuple(c.name for c in cameras) != tuple(self.cameras.camera.options):
             self._fill_camera_panel()  # a view was added or removed
-        self.scene.set_camera_poses({c.name: c.view for c in cameras}, edited={c.name for c in cameras if c.edited})
+        self.scene.set_camera_poses({c.name: c for c in cameras}, edited={c.name for c in cameras if c.edited})
         self._edited = {c.name for c in cameras if c.edited}
         self.renderer.submit(self.studio.frame)
 

@@ -1,24 +1,33 @@
-"""Episode I/O: lazy DF-2 / DF-2R reading, layout probing, clocks, conventions and validation."""
+"""Episode I/O: lazy DF-2 / DF-2R reading, layout probing, clocks, conventions and validation.
+
+:func:`open_episode` gives an :class:`Episode`: its :class:`Hand` and :class:`ObjectTrack` tracks, its
+:class:`CameraStream` video streams (each with its :class:`~robopaint_studio.camera.Camera`), clocks and metadata.
+"""
 
 from .clock import Alignment, align_nearest
 from .conventions import DepthUnit, ExtrinsicsConvention, ExtrinsicsProbe, probe_extrinsics
 from .errors import Anomaly, EpisodeError
-from .reader import Camera, Episode, Hand, ObjectTrack, open_episode
+from .reader import Episode, open_episode
+from .source import Frames, Read
+from .streams import CameraStream
 from .tactile import PadFrames, PadLayout, TactileLayout
+from .tracks import Hand, ObjectTrack
 
 __all__ = [
     "Alignment",
     "Anomaly",
-    "Camera",
+    "CameraStream",
     "DepthUnit",
     "Episode",
     "EpisodeError",
     "ExtrinsicsConvention",
     "ExtrinsicsProbe",
+    "Frames",
     "Hand",
     "ObjectTrack",
     "PadFrames",
     "PadLayout",
+    "Read",
     "TactileLayout",
     "align_nearest",
     "open_episode",

@@ -11,7 +11,8 @@ import numpy as np
 
 from ..video.errors import VideoError
 from .errors import Anomaly, EpisodeError
-from .reader import Episode, Hand
+from .reader import Episode
+from .tracks import Hand
 
 BLOCK = 256
 

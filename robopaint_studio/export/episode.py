@@ -23,6 +23,7 @@ from typing import Any, ClassVar, Literal
 import cv2
 import numpy as np
 
+from robopaint_studio.camera import Camera
 from robopaint_studio.geometry import invert_transform
 
 from .features import HandArrays
@@ -105,7 +106,7 @@ class PaintedFrames:
 
     episode_path: Path
     playback: Any  # RobotPlayback
-    view: Any  # ViewInfo
+    view: Camera
     size: tuple[int, int]
     fit: Fit = "pad"
     extrinsics_convention: str | None = None
@@ -126,37 +127,37 @@ class PaintedFrames:
 
         v = self.view
         own = self.playback.with_own_data()
-        width = render_width((v.view.width, v.view.height), self.size, self.fit)
+        width = render_width((v.width, v.height), self.size, self.fit)
         with open_episode(self.episode_path) as episode:
             if self.extrinsics_convention is not None:
                 episode.set_extrinsics_convention(self.extrinsics_convention)  # type: ignore[arg-type]
             painter = Painter(episode, own, max_width=width, offsamples=self.offsamples)
             try:
                 for i in self._indices():
-                    yield fit_frame(painter.frame(i, name=v.name, view=v.view, kind=v.paint_kind), self.size, self.fit)
+                    yield fit_frame(painter.frame(i, v), self.size, self.fit)
             finally:
                 painter.close()
 
 
-def prepare_view(episode_path: Path, view: Any, size: tuple[int, int], fit: Fit,
+def prepare_view(episode_path: Path, view: Camera, size: tuple[int, int], fit: Fit,
                  extrinsics_convention: str | None = None) -> None:  # fmt: skip
     """Make (and cache) the clean plate a :class:`PaintedFrames` of a calibrated ``view`` will paint over, ahead
     of time: an exporter runs this in a worker while it retargets. Novel views need nothing."""
     from ..episode import open_episode
     from ..render.background import clean_plate
 
-    if view.paint_kind != "real":
+    if view.is_virtual:
         return
     with open_episode(episode_path) as episode:
         if extrinsics_convention is not None:
             episode.set_extrinsics_convention(extrinsics_convention)  # type: ignore[arg-type]
-        clean_plate(episode, view.name, max_width=render_width((view.view.width, view.view.height), size, fit))
+        clean_plate(episode, view.name, max_width=render_width((view.width, view.height), size, fit))
 
 
 def episode_data_from_playback(
     episode: Any,
     playback: Any,
-    views: list[Any],
+    views: list[Camera],
     *,
     side: str = "right",
     size: tuple[int, int] = (224, 224),
@@ -168,7 +169,7 @@ def episode_data_from_playback(
 ) -> EpisodeData:
     """``episode`` (an open :class:`~robopaint_studio.episode.reader.Episode`), its ``playback``
     (:class:`~robopaint_studio.render.playback.RobotPlayback` of hand ``side``) and the ``views``
-    (:class:`~robopaint_studio.render.views.ViewInfo`) to export as ``observation.images.<name>`` (``/`` in a
+    (:class:`~robopaint_studio.camera.Camera`) to export as ``observation.images.<name>`` (``/`` in a
     name becomes ``_``), each a :class:`PaintedFrames` at ``size`` fitted by ``fit``. ``tactile``
     (n, n_pads): per-pad totals of the DexH13 tactile signals, optional. ``keep``: the frames exported, in order
     (None: all); the others are left out of every feature and view alike."""

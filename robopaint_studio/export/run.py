@@ -45,12 +45,13 @@ from typing import Any, Literal, NamedTuple
 import h5py
 import numpy as np
 
+from ..camera import Camera
 from ..episode import open_episode
 from ..episode.catalog import scan_folder
 from ..episode.tactile import decode_pad
 from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
 from ..render.playback import RobotPlayback
-from ..render.views import ViewInfo, episode_views, find_view
+from ..render.views import episode_views, find_view, has_video
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import RetargetResult, df2r_path_for, resolve_params, retarget_episode
 from ..review.sidecar import EpisodeSidecar
@@ -577,14 +578,14 @@ def _df2r_hash(path: Path) -> str | None:
     return None if value is None else str(value)
 
 
-def _views(episode: Any, sidecar: EpisodeSidecar, names: Sequence[str], *, label: str) -> list[ViewInfo]:
+def _views(episode: Any, sidecar: EpisodeSidecar, names: Sequence[str], *, label: str) -> list[Camera]:
     """The views to paint, by name (none: the first colour camera with video); KeyError names what there is."""
     every = episode_views(episode, sidecar)
-    names = list(names) or [next(v.name for v in every if v.has_video)]
+    names = list(names) or [next(v.name for v in every if has_video(episode, v))]
     return [find_view(every, n, label=label) for n in names]
 
 
-def _replay(episode: Any, sidecar: EpisodeSidecar, result: RetargetResult, *, views: list[ViewInfo],
+def _replay(episode: Any, sidecar: EpisodeSidecar, result: RetargetResult, *, views: list[Camera],
             arm: str) -> RobotPlayback:  # fmt: skip
     """The retargeted right hand (else the only one) replayed on ``arm``, based where the sidecar says, else where
     it hides the least of the hand and the objects in ``views`` (the views to be painted)."""
@@ -661,7 +662,7 @@ def _lerobot_episode(
     file: Path,
     result: RetargetResult,
     *,
-    views: list[ViewInfo],
+    views: list[Camera],
     size: int,
     fit: Fit,
     plates: Sequence[Future] = (),

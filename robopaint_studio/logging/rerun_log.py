@@ -6,7 +6,7 @@
     log_episode(episode, None, spawn=True, solution="solve")          # viewer, with the retargeted DexH13
 
 Timelines: ``frame`` (sequence: observation frame index) and ``time`` (timestamp from the episode's
-microsecond clock; video frames carry their own camera clock). Entity tree (``<cam>`` is ``Camera.name``,
+microsecond clock; video frames carry their own camera clock). Entity tree (``<cam>`` is ``CameraStream.name``,
 ``<side>`` ``right``/``left``)::
 
     world/cameras/<cam>                  Transform3D T_world_cam (static), Pinhole (K, size, RDF = OpenCV)
@@ -52,7 +52,7 @@ from .blueprint import APPLICATION_ID, camera_entity, episode_blueprint
 from .remux import RemuxError, mp4_for_rerun
 
 if TYPE_CHECKING:
-    from ..episode.reader import Camera, Episode
+    from ..episode import CameraStream, Episode
     from ..models.kinematic_model import KinematicModel
     from ..overlay.frame_geometry import ModelLayout
 
@@ -172,15 +172,15 @@ def log_image_frames(
 # cameras
 
 
-def _is_main_stream(cam: Camera) -> bool:
+def _is_main_stream(cam: CameraStream) -> bool:
     """RGB cameras and RGB-D colour streams (not the stereo eyes)."""
     return cam.kind == "rgb" or cam.stream == "color"
 
 
-def _log_camera_static(rec: rr.RecordingStream, cam: Camera) -> None:
+def _log_camera_static(rec: rr.RecordingStream, cam: CameraStream) -> None:
     ent = camera_entity(cam.name)
     try:
-        T = cam.T_world_cam()
+        T = cam.camera().T_world_cam
         rec.log(ent, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
     except Exception:  # noqa: BLE001 - a camera without extrinsics still shows its images
         pass
@@ -196,7 +196,7 @@ def _log_camera_static(rec: rr.RecordingStream, cam: Camera) -> None:
     )
 
 
-def _camera_fps(cam: Camera) -> float:
+def _camera_fps(cam: CameraStream) -> float:
     ts = cam.timestamps_us
     if len(ts) < 2:
         return 30.0
@@ -205,11 +205,11 @@ def _camera_fps(cam: Camera) -> float:
 
 
 def _log_camera_video(
-    rec: rr.RecordingStream, ep: Episode, cam: Camera, *, image_max_width: int, jpeg_quality: int
+    rec: rr.RecordingStream, ep: Episode, cam: CameraStream, *, image_max_width: int, jpeg_quality: int
 ) -> tuple[str, str]:
     """AssetVideo + frame references (returns ("video", source container)) or JPEG frames ("images", why)."""
     ent = camera_entity(cam.name) + "/video"
-    ds = ep._src.dataset(cam.paths.data)  # the payload dataset, read in blocks by the remuxer
+    ds = cam.payload()  # the payload dataset, read in blocks by the remuxer
     cam_ts = cam.timestamps_us
     obs_ts = ep.timestamps_us
     try:
@@ -479,7 +479,7 @@ def log_episode(
 def _log_all(
     rec: rr.RecordingStream,
     ep: Episode,
-    cams: list[Camera],
+    cams: list[CameraStream],
     *,
     solution: SolutionArg,
     progress: ProgressFn | None,
@@ -539,7 +539,7 @@ def _log_all(
         if not wanted:
             continue
         with contextlib.suppress(Exception):
-            views.append((cam, cam.T_world_cam()))
+            views.append((cam, cam.camera().T_world_cam))
             for side in gloves:
                 base = camera_entity(cam.name) + f"/overlay/glove_{side}"
                 rgb = GLOVE_RGB.get(side, (255, 255, 255))
@@ -597,7 +597,7 @@ def _log_all(
 
 def _log_overlays(
     rec: rr.RecordingStream,
-    views: list[tuple[Camera, np.ndarray]],
+    views: list[tuple[CameraStream, np.ndarray]],
     layout: ModelLayout,
     frames: np.ndarray,
     times_us: np.ndarray,
@@ -711,15 +711,12 @@ def _log_robot(rec: rr.RecordingStream, playback: Any, obs_ts: np.ndarray, *, ch
 def _log_painted(rec: rr.RecordingStream, ep: Episode, name: str, painter: Any, *, jpeg_quality: int) -> None:
     """The painted render of camera ``name`` at every observation frame, as a camera of its own beside the
     real one (``<camera entity>_painted``: same pose, its pinhole at the render size)."""
-    from ..overlay.compose import camera_view
-    from ..render.preview import scaled_view
-
-    view = scaled_view(camera_view(ep.camera(name)), painter.max_width)
+    view = ep.camera(name).camera().scaled(painter.max_width)
     entity = camera_entity(name) + "_painted"
     rec.log(entity, rr.Transform3D(translation=view.T_world_cam[:3, 3], mat3x3=view.T_world_cam[:3, :3]), static=True)
     rec.log(entity, rr.Pinhole(image_from_camera=view.K, resolution=[view.width, view.height],
                                camera_xyz=rr.ViewCoordinates.RDF), static=True)  # fmt: skip
     n = ep.n_frames
-    images = (painter.frame(i, name=name, view=view) for i in range(n))
+    images = (painter.frame(i, view) for i in range(n))
     log_image_frames(rec, entity + "/image", images, frames=range(n), times_us=ep.timestamps_us[:n],
                      jpeg_quality=jpeg_quality)  # fmt: skip

@@ -2,9 +2,8 @@
 :mod:`.draw`), one frame's shared world geometry (:mod:`.frame_geometry`) and composed camera views
 (:mod:`.compose`)."""
 
-from .compose import OverlayLayers, camera_view, compose_camera_view, render_camera_thumbnail
+from .compose import OverlayLayers, compose_camera_view, render_camera_thumbnail
 from .draw import (
-    CameraView,
     colormap_legend,
     draw_axes,
     draw_mesh_outline,
@@ -18,7 +17,6 @@ from .draw import (
 from .frame_geometry import DexPose, FrameGeometry, HandGeometry, OverlayModels, frame_geometry
 
 __all__ = [
-    "CameraView",
     "colormap_legend",
     "draw_axes",
     "draw_mesh_outline",
@@ -33,7 +31,6 @@ __all__ = [
     "HandGeometry",
     "OverlayLayers",
     "OverlayModels",
-    "camera_view",
     "compose_camera_view",
     "frame_geometry",
     "render_camera_thumbnail",

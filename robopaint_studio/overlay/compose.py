@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from ..camera import Camera
 from .draw import (
-    CameraView,
     Color,
     colormap_legend,
     draw_axes,
@@ -33,12 +33,11 @@ from .draw import (
 from .frame_geometry import FrameGeometry, HandGeometry
 
 if TYPE_CHECKING:
-    from ..episode.reader import Camera, Episode
+    from ..episode import CameraStream, Episode
 
 __all__ = [
     "OverlayLayers",
     "aligned_video_frame",
-    "camera_view",
     "compose_camera_view",
     "placeholder_image",
     "render_camera_thumbnail",
@@ -96,7 +95,7 @@ def _legend_bar(height: int, width: int, vmax: float) -> np.ndarray:
 
 def _hand(
     image: np.ndarray,
-    view: CameraView,
+    view: Camera,
     hand: HandGeometry,
     color: Color,
     *,
@@ -115,7 +114,7 @@ def _hand(
 
 def _taxels(
     image: np.ndarray,
-    view: CameraView,
+    view: Camera,
     hand: HandGeometry,
     *,
     force_max: float,
@@ -160,7 +159,7 @@ def _text(image: np.ndarray, text: str, org: tuple[int, int], font_scale: float)
 
 def compose_camera_view(
     image: np.ndarray,
-    camera_view: CameraView,
+    camera: Camera,
     geometry: FrameGeometry | None,
     *,
     layers: OverlayLayers = OverlayLayers(),
@@ -172,8 +171,8 @@ def compose_camera_view(
 ) -> np.ndarray:
     """The overlays of ``geometry`` drawn onto a copy of ``image`` (H, W, 3) uint8 RGB (the input is untouched).
 
-    ``camera_view``: the camera's calibration (at its calibration size); ``scale``: image pixels per
-    calibration pixel (None: ``W / camera_view.width``, right for a thumbnail decoded with the aspect kept).
+    ``camera``: the camera the image was seen from (at its calibration size); ``scale``: image pixels per
+    calibration pixel (None: ``W / camera.width``, right for a thumbnail decoded with the aspect kept).
     ``force_max``: the force (N) at the top of the taxel colormap; ``taxel_min_force``: taxels below this
     force are not drawn (default 0.02 N: the contacts only; 0: every taxel). ``force_arrow_scale``: metres of
     pad-force segment per newton (from the pad centre along its outward normal). ``caption``: text drawn at the
@@ -183,7 +182,7 @@ def compose_camera_view(
     if out.ndim != 3 or out.shape[2] != 3:
         raise ValueError(f"image must be (H, W, 3) RGB, got shape {out.shape}")
     h, w = out.shape[:2]
-    s = float(w / camera_view.width if scale is None else scale)
+    s = float(w / camera.width if scale is None else scale)
     th = max(1, round(w / 400))
     radius = max(1, round(w / 500))
     if geometry is not None:
@@ -191,34 +190,34 @@ def compose_camera_view(
             for obj in geometry.objects:
                 verts = obj.vertices_world()
                 if verts is not None and obj.mesh is not None:
-                    draw_mesh_outline(out, camera_view, verts, obj.mesh.faces, OBJECT_COLOR, thickness=th, scale=s)
+                    draw_mesh_outline(out, camera, verts, obj.mesh.faces, OBJECT_COLOR, thickness=th, scale=s)
         for side, glove in geometry.gloves.items():
             color = GLOVE_COLORS.get(side, (255, 255, 255))
-            _hand(out, camera_view, glove, color, outline=layers.glove_outline, skeleton=layers.glove_skeleton,
+            _hand(out, camera, glove, color, outline=layers.glove_outline, skeleton=layers.glove_skeleton,
                   thickness=th, scale=s)  # fmt: skip
         for side, dex in geometry.dexh13.items():
             color = DEX_COLORS.get(side, (255, 0, 255))
-            _hand(out, camera_view, dex, color, outline=layers.dex_outline, skeleton=layers.dex_skeleton,
+            _hand(out, camera, dex, color, outline=layers.dex_outline, skeleton=layers.dex_skeleton,
                   thickness=th, scale=s)  # fmt: skip
         if layers.correspondence:
             for lines in geometry.correspondences.values():
-                draw_segments(out, camera_view, lines.starts, lines.ends, CORRESPONDENCE_COLOR, thickness=1, scale=s)
+                draw_segments(out, camera, lines.starts, lines.ends, CORRESPONDENCE_COLOR, thickness=1, scale=s)
         for hand, on in [(g, layers.glove_taxels) for g in geometry.gloves.values()] + [
             (d, layers.dex_taxels) for d in geometry.dexh13.values()
         ]:
             if on:
-                _taxels(out, camera_view, hand, force_max=force_max, min_force=taxel_min_force, radius=radius,
+                _taxels(out, camera, hand, force_max=force_max, min_force=taxel_min_force, radius=radius,
                         scale=s)  # fmt: skip
         if layers.pad_forces:
             for hand in geometry.hands():
                 k = hand.pad_force > 1e-3
                 tips = hand.pad_center[k] + hand.pad_normal[k] * (force_arrow_scale * hand.pad_force[k])[:, None]
-                draw_segments(out, camera_view, hand.pad_center[k], tips, PAD_FORCE_COLOR, thickness=th, scale=s)
+                draw_segments(out, camera, hand.pad_center[k], tips, PAD_FORCE_COLOR, thickness=th, scale=s)
         if layers.wrist_axes:
             hands = geometry.hands()
             lengths = np.array([0.05 if hand.kind == "glove" else 0.035 for hand in hands])
             frames = np.array([hand.T_world_wrist for hand in hands]).reshape(-1, 4, 4)
-            draw_axes(out, camera_view, frames, length=lengths, thickness=th, scale=s)
+            draw_axes(out, camera, frames, length=lengths, thickness=th, scale=s)
     if layers.force_legend and geometry is not None and (layers.glove_taxels or layers.dex_taxels):
         _legend(out, force_max=force_max)
     if layers.caption and caption:
@@ -228,11 +227,6 @@ def compose_camera_view(
 
 # ---------------------------------------------------------------------------------------------------------------
 # Thumbnails
-
-
-def camera_view(camera: Camera) -> CameraView:
-    """The drawing calibration of an episode camera (pose under the episode's extrinsics convention)."""
-    return CameraView(camera.T_world_cam(), camera.K, camera.dist, camera.width, camera.height)
 
 
 def thumbnail_size(width: int, height: int, *, max_width: int | None) -> tuple[int, int]:
@@ -261,12 +255,14 @@ def placeholder_image(width: int, height: int, lines: list[str] | tuple[str, ...
     return img
 
 
-def aligned_video_frame(camera: Camera, frame: int) -> int:
+def aligned_video_frame(camera: CameraStream, frame: int) -> int:
     """The camera's own frame nearest in time to observation frame ``frame`` (the reader's alignment)."""
     return int(camera.alignment().frame[frame])
 
 
-def _resolve_camera(episode: Episode, camera: str | Camera) -> tuple[Camera | None, str, str | None]:
+def _resolve_camera(
+    episode: Episode, camera: str | CameraStream
+) -> tuple[CameraStream | None, str, str | None]:
     """(camera or None, display name, why there is no picture or None)."""
     if not isinstance(camera, str):
         return camera, camera.name, None if camera.has_video else _no_video_reason(episode, camera.group)
@@ -287,7 +283,7 @@ def _no_video_reason(episode: Episode, group: str) -> str:
 
 def render_camera_thumbnail(
     episode: Episode,
-    camera: str | Camera,
+    camera: str | CameraStream,
     frame: int,
     geometry: FrameGeometry | None,
     *,
@@ -296,17 +292,18 @@ def render_camera_thumbnail(
     proxy: bool = False,
     force_max: float = 1.0,
     taxel_min_force: float = 0.02,
-    view: CameraView | None = None,
+    view: Camera | None = None,
 ) -> np.ndarray:
     """Observation frame ``frame`` of ``camera`` (a name such as ``RGB_Camera0`` / ``RGBD_0/color``, or a
-    :class:`Camera`) as (h, w, 3) uint8 RGB at most ``max_width`` wide, with ``geometry``'s overlays (None:
+    :class:`~robopaint_studio.episode.CameraStream`)
+    as (h, w, 3) uint8 RGB at most ``max_width`` wide, with ``geometry``'s overlays (None:
     the bare frame). The video frame is the one the reader's clock alignment pairs with ``frame``.
 
     ``proxy``: open the stream with its MJPEG proxy (fast random access once built; see
     :meth:`Episode.video`). A camera without video (e.g. ``RGBD_0/depth``, or a stream missing from the
     file) or a frame that cannot be decoded gives a placeholder card with the reason, never an exception;
     an unknown camera name raises ``KeyError``. ``view``: the calibration to draw with (e.g. a corrected pose;
-    default: :func:`camera_view` of the camera).
+    default: the stream's :meth:`~robopaint_studio.episode.CameraStream.camera`).
     """
     from ..episode.errors import EpisodeError
     from ..video.errors import VideoError
@@ -329,7 +326,7 @@ def render_camera_thumbnail(
     caption = f"{name}  #{frame}  ({k})"
     return compose_camera_view(
         image,
-        camera_view(cam) if view is None else view,
+        cam.camera() if view is None else view,
         geometry,
         layers=layers,
         scale=image.shape[1] / (cam.width if view is None else view.width),

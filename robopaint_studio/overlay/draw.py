@@ -1,6 +1,6 @@
 """Drawing world-space things onto camera images: points, segments, skeletons, axes, mesh outlines, a force colormap.
 
-Pure, batched functions over arrays. The ``draw_*`` functions take the camera as a :class:`CameraView`
+Pure, batched functions over arrays. The ``draw_*`` functions take a :class:`~robopaint_studio.camera.Camera`
 (OpenCV model, the same one :func:`robopaint_studio.geometry.project_points` uses), world points in metres
 and the image they draw on, (H, W, 3) uint8 RGB, which they modify in place and return. ``scale`` maps the
 calibration's pixels to the image's (a thumbnail decoded at a quarter of the width has ``scale=0.25``).
@@ -14,34 +14,17 @@ taxels per camera.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
 import numpy as np
 
-from ..geometry import project_points
+from ..camera import Camera
 
 Color = tuple[int, int, int]
 
 #: Colours of a frame's x, y, z axes (red, green, blue).
 AXIS_COLORS: tuple[Color, Color, Color] = ((230, 40, 40), (40, 200, 40), (40, 90, 240))
-
-
-@dataclass(frozen=True)
-class CameraView:
-    """A camera's calibration, as the drawing functions need it (``T_world_cam`` maps camera to world)."""
-
-    T_world_cam: np.ndarray
-    K: np.ndarray
-    dist: np.ndarray
-    width: int
-    height: int
-
-    def project(self, points_world: np.ndarray, *, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-        """(N, 2) pixel coordinates in an image ``scale`` times the calibration size, and (N,) depth in metres."""
-        uv, depth = project_points(points_world, T_world_cam=self.T_world_cam, K=self.K, dist=self.dist)
-        return uv * scale, depth
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -121,7 +104,7 @@ def draw_projected_segments(
 
 def draw_points(
     image: np.ndarray,
-    camera: CameraView,
+    camera: Camera,
     points_world: np.ndarray,
     colors: np.ndarray | Color,
     *,
@@ -137,7 +120,7 @@ def draw_points(
 
 def draw_segments(
     image: np.ndarray,
-    camera: CameraView,
+    camera: Camera,
     starts_world: np.ndarray,
     ends_world: np.ndarray,
     color: Color,
@@ -156,7 +139,7 @@ def draw_segments(
 
 def draw_skeleton(
     image: np.ndarray,
-    camera: CameraView,
+    camera: Camera,
     joints_world: np.ndarray,
     edges: np.ndarray,
     color: Color,
@@ -176,7 +159,7 @@ def draw_skeleton(
 
 def draw_axes(
     image: np.ndarray,
-    camera: CameraView,
+    camera: Camera,
     T_world_frames: np.ndarray,
     *,
     length: float | np.ndarray = 0.05,
@@ -202,7 +185,7 @@ def draw_axes(
 
 def draw_mesh_outline(
     image: np.ndarray,
-    camera: CameraView,
+    camera: Camera,
     vertices_world: np.ndarray,
     faces: np.ndarray,
     color: Color,

@@ -24,14 +24,14 @@ import cv2
 import numpy as np
 
 from ..atomic import atomic_open
+from ..camera import Camera
 from ..geometry import project_points, transform_points
 from ..paths import cache_dir
 
 if TYPE_CHECKING:
-    from ..episode.reader import Episode
+    from ..episode import Episode
     from ..overlay.frame_geometry import OverlayModels
     from ..video.stream import VideoStream
-    from .camera import ViewLike
 
 __all__ = [
     "clean_plate",
@@ -161,11 +161,10 @@ def _clean_plate_at(
         obs_frames, picks = None, None
     mask_fn = None
     if mask_hands and episode.hands and obs_frames is not None:
-        from ..overlay.draw import CameraView
         from ..overlay.frame_geometry import OverlayModels as _Models
 
         models = _Models.for_episode(episode)
-        view = CameraView(T_world_cam=cam.T_world_cam(), K=cam.K, dist=cam.dist, width=cam.width, height=cam.height)
+        view = cam.camera()
 
         def mask_fn(k: int, shape: tuple[int, int]) -> np.ndarray:
             obs = int(np.argmin(np.abs(obs_frames - k)))  # the observation frame this stream frame serves
@@ -183,7 +182,7 @@ def _clean_plate_at(
 def hand_mask(
     episode: Episode,
     frame: int,
-    view: ViewLike,
+    view: Camera,
     *,
     shape: tuple[int, int],
     models: OverlayModels,
@@ -247,7 +246,7 @@ def static_rgbd(episode: Episode, camera: str, *, n: int = 15) -> tuple[np.ndarr
     return colour, depth
 
 
-def _unproject(depth: np.ndarray, view: ViewLike) -> tuple[np.ndarray, np.ndarray]:
+def _unproject(depth: np.ndarray, view: Camera) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) camera-frame points of the valid pixels of ``depth`` (H, W) and their (N,) flat pixel indices."""
     h, w = depth.shape
     sx, sy = w / view.width, h / view.height  # depth may be a downscaled copy of the calibration size
@@ -255,8 +254,7 @@ def _unproject(depth: np.ndarray, view: ViewLike) -> tuple[np.ndarray, np.ndarra
     idx = np.flatnonzero(valid)
     v, u = np.divmod(idx, w)
     uv = np.stack([(u + 0.5) / sx - 0.5, (v + 0.5) / sy - 0.5], axis=1).astype(np.float64)
-    dist = np.zeros(5) if view.dist is None else np.asarray(view.dist, dtype=np.float64).ravel()
-    norm = cv2.undistortPoints(uv.reshape(-1, 1, 2), np.asarray(view.K, np.float64), dist).reshape(-1, 2)
+    norm = cv2.undistortPoints(uv.reshape(-1, 1, 2), view.K, view.dist).reshape(-1, 2)
     z = depth.ravel()[idx].astype(np.float64)
     return np.concatenate([norm * z[:, None], z[:, None]], axis=1), idx
 
@@ -264,8 +262,8 @@ def _unproject(depth: np.ndarray, view: ViewLike) -> tuple[np.ndarray, np.ndarra
 def splat_background(
     colour: np.ndarray,
     depth: np.ndarray,
-    src: ViewLike,
-    dst: ViewLike,
+    src: Camera,
+    dst: Camera,
     *,
     splat_px: int = 1,
     fill_iterations: int = 8,

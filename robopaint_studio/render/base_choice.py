@@ -189,7 +189,7 @@ def rank_robot_bases(
 ) -> list[BaseCandidate]:
     """Every candidate base, best first (verified ones first; see the module docstring).
 
-    ``views``: the views being rendered (``ViewInfo`` list or ``{name: CameraView}``); ``hand``: the replayed
+    ``views``: the views being rendered (``Camera`` list or ``{name: Camera}``); ``hand``: the replayed
     hand (``q`` (n, 16), ``T_world_wrist`` (n, 4, 4), e.g. an ``EpisodeSolution``), default the measured wrists
     with the default wrist offset and an open hand (the occlusion then only approximates the replay's);
     ``models``: the episode's ``OverlayModels`` (object meshes; default ``OverlayModels.for_episode``);

@@ -1,10 +1,9 @@
 """Headless MuJoCo rendering of any ``mujoco.MjModel`` through a calibrated camera's exact model.
 
-A view is anything with ``T_world_cam`` (4, 4, camera -> model world, OpenCV optical frame: x right, y down,
-z forward, metres), ``K`` (3, 3, pixel centres at integers), ``dist`` (OpenCV distortion coefficients),
-``width`` and ``height`` (pixels): :class:`robopaint_studio.overlay.draw.CameraView`, an episode's camera
-wrapped in one, or the sample rig's ``CameraSpec``. ``T_world_cam`` must be expressed in the model's world
-frame (compose with the model-from-DF-2-world transform first when they differ).
+A view is a :class:`robopaint_studio.camera.Camera`: ``T_world_cam`` (4, 4, camera -> model world, OpenCV optical
+frame: x right, y down, z forward, metres), ``K`` (3, 3, pixel centres at integers), ``dist`` (OpenCV distortion
+coefficients), ``width`` and ``height`` (pixels). ``T_world_cam`` must be expressed in the model's world frame
+(compose with the model-from-DF-2-world transform first when they differ).
 
 How: the view is rendered as an ideal pinhole with the same focal lengths on a canvas a little larger than
 the image (the scene's OpenGL camera frustum is set from ``K``, so no camera is needed in the model), then
@@ -22,7 +21,8 @@ pixel where MuJoCo drew it. Outputs:
 depth and no segmentation costs one draw; segmentation is a second, flat-shaded draw.
 
 ``MUJOCO_GL`` defaults to ``egl`` when unset (the package's ``__init__`` sets it before mujoco is imported).
-A missing or broken GL backend raises :class:`RenderBackendError`, which names the backend and what to install.
+A missing or broken GL backend raises :class:`~.gl_context.RenderBackendError`, which names the backend and what
+to install.
 
 One GL context (what a ``mujoco.Renderer`` holds) is kept per canvas size and reused between frames; GL contexts cannot
 cross processes, so build a :class:`CameraRenderer` inside each worker.
@@ -30,59 +30,22 @@ cross processes, so build a :class:`CameraRenderer` inside each worker.
 
 from __future__ import annotations
 
-import os
+# first: with a bad MUJOCO_GL, mujoco's import then raises RenderBackendError (naming what to install)
+from .gl_context import RenderTarget
 
-from ..errors import RobopaintError
+# isort: split
+from collections.abc import Collection
+from dataclasses import dataclass
 
+import cv2
+import mujoco
+import numpy as np
 
-class RenderBackendError(RobopaintError, RuntimeError):
-    """No OpenGL backend could be created for headless MuJoCo rendering."""
+from ..camera import Camera
+from ..geometry import project_points
+from .camera_maps import CameraMaps, IntrinsicsKey
 
-
-def _backend_message(err: BaseException) -> str:
-    backend = os.environ.get("MUJOCO_GL", "")
-    return (
-        f"cannot create a headless OpenGL context for MuJoCo with MUJOCO_GL={backend!r} "
-        f"({type(err).__name__}: {err}). Use MUJOCO_GL=egl (default) with the Mesa EGL/GL packages installed "
-        "(Debian/Ubuntu: libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgles2; scripts/install-system-deps.sh "
-        "installs them), or MUJOCO_GL=osmesa with libosmesa6, or MUJOCO_GL=glfw with a display."
-    )
-
-
-try:  # an invalid MUJOCO_GL already fails inside ``import mujoco``
-    import mujoco
-except RuntimeError as _err:  # pragma: no cover - exercised in a subprocess by the tests
-    raise RenderBackendError(_backend_message(_err)) from _err
-
-from collections.abc import Collection  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from typing import Protocol  # noqa: E402
-
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..geometry import project_points  # noqa: E402
-
-__all__ = [
-    "CameraMaps",
-    "CameraRenderer",
-    "RenderBackendError",
-    "ProjectionCheck",
-    "RenderedView",
-    "ViewLike",
-    "check_projection",
-    "render_view",
-]
-
-
-class ViewLike(Protocol):
-    """The calibration a render needs (see the module docstring for frames and units)."""
-
-    T_world_cam: np.ndarray
-    K: np.ndarray
-    dist: np.ndarray
-    width: int
-    height: int
+__all__ = ["CameraRenderer", "ProjectionCheck", "RenderedView", "check_projection", "render_view"]
 
 
 @dataclass
@@ -95,141 +58,6 @@ class RenderedView:
     depth: np.ndarray | None = None
     segmentation: np.ndarray | None = None
     drawn: np.ndarray | None = None
-
-
-class CameraMaps:
-    """Canvas size, pinhole render intrinsics and (lazily built) distortion remap tables of one calibration.
-
-    ``canvas``: (Wc, Hc) pixels of the ideal pinhole render; ``K_render``: its (3, 3) intrinsics (``K`` with the
-    principal point shifted by the canvas margin). :meth:`maps` gives, per output pixel, the canvas pixel
-    that OpenCV's distortion model maps onto it.
-    """
-
-    _CRIT = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 60, 1e-10)
-
-    def __init__(self, K: np.ndarray, dist: np.ndarray | None, width: int, height: int) -> None:
-        W, H = int(width), int(height)
-        self._K = np.asarray(K, dtype=np.float64)
-        self._dist = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64).ravel()
-        self._size = (W, H)
-        # The canvas must contain the undistorted image of the output's border (cheap: border pixels only).
-        u = np.arange(W, dtype=np.float64)
-        v = np.arange(H, dtype=np.float64)
-        border = np.concatenate(
-            [
-                np.stack([u, np.zeros(W)], 1),
-                np.stack([u, np.full(W, H - 1.0)], 1),
-                np.stack([np.zeros(H), v], 1),
-                np.stack([np.full(H, W - 1.0), v], 1),
-            ]
-        )
-        und = self._undistort(border)
-        lo = np.floor(und.min(axis=0)).astype(int)
-        hi = np.ceil(und.max(axis=0)).astype(int)
-        self._mx = int(max(0, -lo[0], hi[0] - (W - 1))) + 2
-        self._my = int(max(0, -lo[1], hi[1] - (H - 1))) + 2
-        self.canvas = (W + 2 * self._mx, H + 2 * self._my)
-        self.K_render = self._K.copy()
-        self.K_render[0, 2] += self._mx
-        self.K_render[1, 2] += self._my
-        self._maps: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
-
-    @classmethod
-    def for_view(cls, view: ViewLike) -> CameraMaps:
-        return cls(view.K, view.dist, view.width, view.height)
-
-    @staticmethod
-    def key(view: ViewLike) -> tuple:
-        """Hashable identity of a calibration's intrinsics (pose excluded)."""
-        dist = np.zeros(5) if view.dist is None else np.asarray(view.dist, dtype=np.float64).ravel()
-        return (int(view.width), int(view.height), np.asarray(view.K, dtype=np.float64).tobytes(), dist.tobytes())
-
-    def _undistort(self, pts: np.ndarray) -> np.ndarray:
-        return cv2.undistortPoints(pts.reshape(-1, 1, 2), self._K, self._dist, None, None, self._K, self._CRIT).reshape(
-            -1, 2
-        )
-
-    def maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(map1, map2) fixed-point maps for colour, (mapx, mapy) (H, W) float32 canvas pixels for depth/ids."""
-        if self._maps is None:
-            W, H = self._size
-            u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
-            und = self._undistort(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(H, W, 2)
-            mapx = (und[..., 0] + self._mx).astype(np.float32)
-            mapy = (und[..., 1] + self._my).astype(np.float32)
-            map1, map2 = cv2.convertMaps(mapx, mapy, cv2.CV_16SC2)
-            self._maps = (map1, map2, mapx, mapy)
-        return self._maps
-
-
-class _Target:
-    """One offscreen GL context + ``MjrContext`` + ``MjvScene`` of a canvas size (what ``mujoco.Renderer``
-    holds), driven directly so that one segmentation-mode draw yields both depth and geom ids."""
-
-    def __init__(self, model: mujoco.MjModel, size: tuple[int, int], max_geom: int) -> None:
-        self.model = model
-        self.width, self.height = size
-        self.gl = None
-        self.ctx = None
-        try:
-            self.gl = mujoco.GLContext(self.width, self.height)
-            self.gl.make_current()
-            self.ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
-        except Exception as err:  # missing libEGL/libOSMesa surface as ImportError, AttributeError, ...
-            self.close()
-            raise RenderBackendError(_backend_message(err)) from err
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self.ctx)
-        self.ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
-        self.scene = mujoco.MjvScene(model=model, maxgeom=max_geom)
-        self.option = mujoco.MjvOption()
-        self.rect = mujoco.MjrRect(0, 0, self.width, self.height)
-
-    def draw(self, *, segment: bool, rgb: np.ndarray | None, depth: np.ndarray | None) -> None:
-        """Render the scene (as ids when ``segment``) and read back into (H, W, 3) uint8 / (H, W) float32
-        buffers (GL rows: bottom first; depth-buffer values, 0 where nothing was drawn)."""
-        flags = self.scene.flags
-        saved = flags.copy()
-        if segment:
-            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
-            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
-        try:
-            self.gl.make_current()
-            mujoco.mjr_render(self.rect, self.scene, self.ctx)
-            mujoco.mjr_readPixels(rgb, depth, self.rect, self.ctx)
-        finally:
-            np.copyto(flags, saved)
-
-    def linear_depth(self, raw: np.ndarray) -> np.ndarray:
-        """(H, W) float32 depth-buffer values -> camera z in metres (as ``mujoco.Renderer`` computes it)."""
-        extent = self.model.stat.extent
-        zfar = np.float32(self.model.vis.map.zfar * extent)
-        znear = np.float32(self.model.vis.map.znear * extent)
-        c_coef = -(zfar + znear) / (zfar - znear)
-        d_coef = -(np.float32(2) * zfar * znear) / (zfar - znear)
-        c_coef = np.float32(-0.5) * c_coef - np.float32(0.5)
-        d_coef = np.float32(-0.5) * d_coef
-        return (d_coef / (raw.astype(np.float64) + c_coef)).astype(np.float32)
-
-    def segment_ids(self, rgb: np.ndarray) -> np.ndarray:
-        """(H, W, 3) uint8 id colours -> (H, W) int32 geom ids (-1: no geom)."""
-        seg = rgb[..., 0].astype(np.int64) | (rgb[..., 1].astype(np.int64) << 8) | (rgb[..., 2].astype(np.int64) << 16)
-        n = self.scene.ngeom
-        lut = np.full(n + 2, -1, dtype=np.int32)  # colour = segid + 1, 0 = background
-        geom = int(mujoco.mjtObj.mjOBJ_GEOM)
-        for g in self.scene.geoms[:n]:
-            if g.segid != -1 and g.objtype == geom:
-                lut[g.segid + 1] = g.objid
-        return lut[np.clip(seg, 0, n + 1)]
-
-    def close(self) -> None:
-        if self.ctx is not None:
-            if self.gl is not None:
-                self.gl.make_current()
-            self.ctx.free()
-            self.ctx = None
-        if self.gl is not None:
-            self.gl.free()
-            self.gl = None
 
 
 class CameraRenderer:
@@ -258,22 +86,22 @@ class CameraRenderer:
         self.shadows = shadows
         self.reflections = reflections
         self.max_geom = max_geom
-        self._maps: dict[tuple, CameraMaps] = {}
-        self._targets: dict[tuple[int, int], _Target] = {}
+        self._maps: dict[IntrinsicsKey, CameraMaps] = {}
+        self._targets: dict[tuple[int, int], RenderTarget] = {}
         self._free = mujoco.MjvCamera()
         mujoco.mjv_defaultFreeCamera(model, self._free)
 
     # ------------------------------------------------------------------------------------------ helpers
-    def camera_maps(self, view: ViewLike) -> CameraMaps:
+    def camera_maps(self, view: Camera) -> CameraMaps:
         """The (cached) :class:`CameraMaps` of ``view``'s intrinsics."""
         key = CameraMaps.key(view)
         cm = self._maps.get(key)
         if cm is None:
-            cm = CameraMaps.for_view(view)
+            cm = CameraMaps.for_camera(view)
             self._maps[key] = cm
         return cm
 
-    def target(self, size: tuple[int, int]) -> _Target:
+    def target(self, size: tuple[int, int]) -> RenderTarget:
         """The GL target of canvas ``size`` = (width, height), made once (raises :class:`RenderBackendError`)."""
         t = self._targets.get(size)
         if t is None:
@@ -285,13 +113,18 @@ class CameraRenderer:
             if self.offsamples is not None:
                 quality.offsamples = int(self.offsamples)  # read when the MjrContext makes its buffers
             try:
-                t = _Target(self.model, size, self.max_geom)
+                t = RenderTarget(self.model, size, self.max_geom)
             finally:
                 quality.offsamples = saved
             t.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
             t.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = self.reflections
             self._targets[size] = t
         return t
+
+    @property
+    def canvas_sizes(self) -> list[tuple[int, int]]:
+        """The (width, height) canvas sizes that hold a GL context now (one per size, reused between renders)."""
+        return list(self._targets)
 
     def close(self) -> None:
         """Free every GL context (the renderer stays usable: contexts are remade on demand)."""
@@ -307,7 +140,7 @@ class CameraRenderer:
 
     def _update(
         self,
-        t: _Target,
+        t: RenderTarget,
         data: mujoco.MjData,
         T_world_cam: np.ndarray,
         cm: CameraMaps,
@@ -340,7 +173,7 @@ class CameraRenderer:
     def render(
         self,
         data: mujoco.MjData,
-        view: ViewLike,
+        view: Camera,
         *,
         rgb: bool = True,
         depth: bool = False,
@@ -381,7 +214,7 @@ class CameraRenderer:
 def render_view(
     renderer: CameraRenderer,
     data: mujoco.MjData,
-    view: ViewLike,
+    view: Camera,
     *,
     rgb: bool = True,
     depth: bool = False,
@@ -412,7 +245,7 @@ class ProjectionCheck:
 
 
 def check_projection(
-    renderer: CameraRenderer, data: mujoco.MjData, view: ViewLike, geom_id: int, point_world: np.ndarray
+    renderer: CameraRenderer, data: mujoco.MjData, view: Camera, geom_id: int, point_world: np.ndarray
 ) -> ProjectionCheck:
     """Render ``view`` and compare geom ``geom_id`` (a small sphere, e.g. a fingertip marker, centred on
     ``point_world`` (3,) in the model's world frame, metres) with its projection by the camera model."""

@@ -25,7 +25,7 @@ from .paint import set_geom_appearance
 from .placement import episode_robot_base, estimate_table_pose
 from .playback import RobotPlayback, build_robot_scene
 from .preview import Painter
-from .views import episode_views, find_view
+from .views import episode_views, find_view, has_video
 
 __all__ = ["render_episode_video", "replay_hand", "replay_on_robot"]
 
@@ -125,7 +125,7 @@ def render_episode_video(
         if not out.parent.is_dir():
             raise ValueError(f"{out}: its folder {out.parent} does not exist")
         for v in chosen:  # a corrupt stream is found now, not after the retargeting
-            if v.paint_kind == "real" and v.has_video:
+            if has_video(episode, v):
                 episode.camera(v.name).video().ensure_index()
         _, playback = replay_on_robot(episode, sidecar, preset=preset, arm=arm, progress=progress, views=chosen)
         swap = None
@@ -141,7 +141,7 @@ def render_episode_video(
             set_geom_appearance(playback.scene.model, sorted(ids), rgba=(*rgb, 1.0))
         painter = Painter(episode, playback, max_width=max_width, background=swap)
         try:
-            tiles = [painter.frame(index[0], name=v.name, view=v.view, kind=v.paint_kind) for v in chosen]
+            tiles = [painter.frame(index[0], v) for v in chosen]
             height = _even(min(t.shape[0] for t in tiles))
             widths = [_even(round(t.shape[1] * height / t.shape[0])) for t in tiles]
             with atomic_path(out) as tmp, VideoEncoder(
@@ -149,7 +149,7 @@ def render_episode_video(
             ) as enc:
                 for k, i in enumerate(index):
                     row = [
-                        cv2.resize(painter.frame(i, name=v.name, view=v.view, kind=v.paint_kind), (w, height),
+                        cv2.resize(painter.frame(i, v), (w, height),
                                    interpolation=cv2.INTER_AREA)
                         for v, w in zip(chosen, widths, strict=True)
                     ]  # fmt: skip

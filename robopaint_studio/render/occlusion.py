@@ -1,6 +1,6 @@
 """How much of the hand and of the objects the arm hides, per view and frame, measured by segmentation.
 
-    report = measure_occlusion(playback, views, stride=3)           # views: ViewInfo list or {name: view}
+    report = measure_occlusion(playback, views, stride=3)           # views: Camera list or {name: Camera}
     report.hand_hidden[v, k], report.object_hidden[v, k]           # fraction in [0, 1] (NaN: not in view)
     flag_frames(report, threshold=0.3)                              # observation frames to look at
 
@@ -24,15 +24,14 @@ from __future__ import annotations
 import copy
 from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
-from ..overlay.draw import CameraView
+from ..camera import Camera
 from .camera import CameraRenderer
 from .playback import RobotPlayback
-from .preview import scaled_view
 from .robot import ARM_PREFIX, HAND_PREFIX, RobotScene
 
 __all__ = [
@@ -136,15 +135,16 @@ def flag_frames(
     return np.asarray(report.frames, dtype=np.int64)[over]
 
 
-ViewsArg = Sequence[Any] | Mapping[str, CameraView]
+#: views to measure: cameras (named by their ``name``), ``(name, camera)`` pairs, or ``{name: camera}``
+ViewsArg = Sequence[Camera | tuple[str, Camera]] | Mapping[str, Camera]
 
 
-def named_views(views: ViewsArg) -> list[tuple[str, CameraView]]:
-    """``(name, calibration)`` pairs from ``{name: CameraView}``, or a sequence of
-    :class:`~robopaint_studio.render.views.ViewInfo` (anything with ``name`` and ``view``) or of such pairs."""
+def named_views(views: ViewsArg) -> list[tuple[str, Camera]]:
+    """``(name, camera)`` pairs from ``{name: Camera}``, a sequence of :class:`~robopaint_studio.camera.Camera`
+    (each named by its ``name``) or a sequence of such pairs."""
     if isinstance(views, Mapping):
         return [(str(n), v) for n, v in views.items()]
-    return [(str(v[0]), v[1]) if isinstance(v, tuple) else (v.name, v.view) for v in views]
+    return [(str(v[0]), v[1]) if isinstance(v, tuple) else (v.name, v) for v in views]
 
 
 class OcclusionMeter:
@@ -190,9 +190,9 @@ class OcclusionMeter:
             max_width=max_width,
         )
 
-    def measure(self, data: mujoco.MjData, view: CameraView) -> FrameOcclusion:
+    def measure(self, data: mujoco.MjData, view: Camera) -> FrameOcclusion:
         """One view of ``data`` (kinematics computed)."""
-        v = scaled_view(view, self.max_width)
+        v = view.scaled(self.max_width)
         both = self.renderer.render(data, v, rgb=False, segmentation=True, groups=(_TARGET_GROUP, _ARM_GROUP))
         alone = self.renderer.render(data, v, rgb=False, segmentation=True, groups=(_TARGET_GROUP,))
         assert both.segmentation is not None and alone.segmentation is not None

@@ -22,8 +22,8 @@ import numpy as np
 
 from ..episode.reader import Episode
 from ..geometry import invert_transform
-from .appearance import object_colours_from_cameras
 from .arm_ik import ArmIKParams, ArmTrajectory, solve_arm_ik
+from .object_colours import object_colours_from_cameras
 from .paint import set_geom_appearance
 from .robot import RobotScene
 

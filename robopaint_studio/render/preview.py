@@ -3,7 +3,7 @@ camera's clean plate (a calibrated camera: the person is gone) or over the stati
 RGB-D camera (a novel view).
 
     painter = Painter(episode, playback, max_width=640)
-    image   = painter.frame(i, name="RGB_Camera0", view=camera_view)          # (h, w, 3) uint8 RGB
+    image   = painter.frame(i, episode.camera("RGB_Camera0").camera())     # (h, w, 3) uint8 RGB
 
 A calibrated camera's image already shows the real table, so only the robot and the objects are drawn there,
 less what the table (rendered once per view, as depth) hides; a novel view draws the table too. One draw per
@@ -14,35 +14,21 @@ A painter owns GL contexts: create and use it in one thread.
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Literal
-
 import numpy as np
 
-from ..episode.reader import Episode
-from ..overlay.compose import camera_view
-from ..overlay.draw import CameraView
+from ..camera import Camera
+from ..episode import Episode
 from .background import clean_plate, splat_background, static_rgbd
-from .camera import CameraMaps, CameraRenderer
+from .camera import CameraRenderer
+from .camera_maps import CameraMaps
 from .paint import occluded, paint
 from .playback import RobotPlayback
 from .robot import GEOM_GROUPS
 
-__all__ = ["Painter", "scaled_view"]
+__all__ = ["PAINTED_OVER_REAL", "Painter"]
 
-ViewKind = Literal["real", "virtual"]
 #: geom groups drawn over a calibrated camera's clean plate (its own image shows the table)
 PAINTED_OVER_REAL = (GEOM_GROUPS["robot"], GEOM_GROUPS["object"])
-
-
-def scaled_view(view: CameraView, max_width: int | None) -> CameraView:
-    """``view`` at most ``max_width`` pixels wide (K scaled with the image; aspect kept)."""
-    if max_width is None or view.width <= max_width:
-        return view
-    s = max_width / view.width
-    K = np.asarray(view.K, dtype=np.float64).copy()
-    K[:2] *= s
-    return dataclasses.replace(view, K=K, width=int(max_width), height=max(2, round(view.height * s)))
 
 
 class Painter:
@@ -72,17 +58,18 @@ class Painter:
         self._backgrounds: dict[tuple[str, int, int], np.ndarray] = {}
         self._table_depths: dict[tuple, np.ndarray] = {}
         self._rgbd_camera = rgbd_camera
-        self._static: tuple[np.ndarray, np.ndarray, CameraView] | None = None
+        self._static: tuple[np.ndarray, np.ndarray, Camera] | None = None
 
     def close(self) -> None:
         self.renderer.close()
 
-    def frame(self, i: int, *, name: str, view: CameraView, kind: ViewKind = "real") -> np.ndarray:
-        """Frame ``i`` painted from ``view`` (a real camera ``name`` of the episode, or a virtual view)."""
-        v = scaled_view(view, self.max_width)
+    def frame(self, i: int, camera: Camera) -> np.ndarray:
+        """Frame ``i`` painted from ``camera``: a camera of the episode (over its clean plate) or a virtual one
+        (over the static scene), at most ``max_width`` wide."""
+        v = camera.scaled(self.max_width)
         self.playback.set_frame(i)
         data = self.playback.scene.data
-        if kind == "real":
+        if not v.is_virtual:
             r = self.renderer.render(data, v, rgb=True, depth=True, groups=PAINTED_OVER_REAL)
             assert r.drawn is not None and r.depth is not None and r.rgb is not None
             mask = r.drawn & ~occluded(r.depth, self.table_depth(v))
@@ -90,9 +77,9 @@ class Painter:
             r = self.renderer.render(data, v, rgb=True, depth=True)
             assert r.drawn is not None and r.rgb is not None
             mask = r.drawn
-        return paint(self.background(name, v, kind), r.rgb, mask)
+        return paint(self.background(v), r.rgb, mask)
 
-    def table_depth(self, view: CameraView) -> np.ndarray:
+    def table_depth(self, view: Camera) -> np.ndarray:
         """(h, w) float32 camera-z depth of the scene's table seen from ``view`` (inf where it is not seen):
         the table stands still, so it is rendered once per view."""
         key = (CameraMaps.key(view), np.asarray(view.T_world_cam, dtype=np.float64).tobytes())
@@ -108,28 +95,29 @@ class Painter:
             self._table_depths[key] = depth
         return depth
 
-    def depth(self, i: int, *, view: CameraView) -> np.ndarray:
+    def depth(self, i: int, camera: Camera) -> np.ndarray:
         """(h, w) float32 camera-z depth of the robot scene at frame ``i`` (metres)."""
-        v = scaled_view(view, self.max_width)
+        v = camera.scaled(self.max_width)
         self.playback.set_frame(i)
         return self.renderer.render(self.playback.scene.data, v, rgb=False, depth=True).depth
 
-    def background(self, name: str, view: CameraView, kind: ViewKind) -> np.ndarray:
-        """(h, w, 3) uint8: the clean plate of a real camera, or the static RGB-D scene seen from ``view``."""
+    def background(self, view: Camera) -> np.ndarray:
+        """(h, w, 3) uint8 at ``view``'s size: the clean plate of a camera of the episode, or the static RGB-D
+        scene seen from a virtual ``view``."""
         if self.background_swap is not None:
             return self.background_swap
-        key = (name, view.width, view.height)
+        key = (view.name, view.width, view.height)
         bg = self._backgrounds.get(key)
         if bg is None:
-            if kind == "real":
-                bg = clean_plate(self.episode, name, max_width=view.width)
+            if not view.is_virtual:
+                bg = clean_plate(self.episode, view.name, max_width=view.width)
             else:
                 colour, depth, src = self._static_scene()
                 bg = splat_background(colour, depth, src, view)[0]
             self._backgrounds[key] = bg
         return bg
 
-    def _static_scene(self) -> tuple[np.ndarray, np.ndarray, CameraView]:
+    def _static_scene(self) -> tuple[np.ndarray, np.ndarray, Camera]:
         if self._static is None:
             name = self._rgbd_camera or next(
                 (c.name for c in self.episode.layout.cameras if c.aligned_depth), None
@@ -138,6 +126,6 @@ class Painter:
                 raise ValueError(f"{self.episode.label}: no RGB-D camera with aligned depth to back a novel view")
             colour, depth = static_rgbd(self.episode, name)
             cam = self.episode.camera(name if "/" in name else f"{name}/color")
-            src = scaled_view(camera_view(cam), depth.shape[1])
+            src = cam.camera().scaled(depth.shape[1])
             self._static = (colour, depth, src)
         return self._static

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from robopaint_studio.geometry import invert_transform, make_transform
 from robopaint_studio.models.dexh13 import DEXH13_ASSETS, DEXH13_JOINT_NAMES, DEXH13_TIP_NAMES, T_WRIST_PALM
-from robopaint_studio.render.appearance import PaintedMesh, load_painted_mesh
+from robopaint_studio.render.painted_mesh import PaintedMesh, load_painted_mesh
 
 ARM_PREFIX = "arm/"
 HAND_PREFIX = "hand/"

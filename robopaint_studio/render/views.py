@@ -1,58 +1,38 @@
 """An episode's view set: its colour cameras (with the sidecar's pose overrides) and the sidecar's virtual
-views, as the calibrations renders and overlays draw with."""
+views, as the :class:`~robopaint_studio.camera.Camera` s renders and overlays draw with."""
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
-from typing import Literal
+from collections.abc import Sequence
 
-import numpy as np
-
-from ..episode.reader import Episode
-from ..overlay.compose import camera_view
-from ..overlay.draw import CameraView
+from ..camera import Camera
+from ..episode import Episode
 from ..review.sidecar import EpisodeSidecar
 
-__all__ = ["ViewInfo", "episode_views", "find_view"]
+__all__ = ["episode_views", "find_view", "has_video"]
 
 
-@dataclass(frozen=True)
-class ViewInfo:
-    """One view: a real stream of the episode or a virtual view of the sidecar. ``view``: its calibration as
-    drawn (``T_world_cam`` maps camera to world; the sidecar's override applied); ``edited``: pose overridden."""
-
-    name: str
-    kind: Literal["rgb", "rgbd", "virtual"]
-    view: CameraView
-    has_video: bool
-    edited: bool = False
-
-    @property
-    def paint_kind(self) -> Literal["real", "virtual"]:
-        """How a :class:`~robopaint_studio.render.preview.Painter` paints it: over the camera's clean plate
-        (``real``) or over the re-projected static scene (``virtual``)."""
-        return "virtual" if self.kind == "virtual" else "real"
-
-
-def episode_views(episode: Episode, sidecar: EpisodeSidecar) -> list[ViewInfo]:
-    """The colour cameras of ``episode`` (RGB-D eyes are left out), then the sidecar's virtual views."""
+def episode_views(episode: Episode, sidecar: EpisodeSidecar) -> list[Camera]:
+    """The colour cameras of ``episode`` (RGB-D eyes are left out; a pose the sidecar overrides is applied and
+    the camera marked ``edited``), then the sidecar's virtual views."""
     out = []
-    for cam in episode.cameras:
-        if cam.kind == "rgbd" and not cam.name.endswith("/color"):
+    for stream in episode.cameras:
+        if stream.kind == "rgbd" and not stream.name.endswith("/color"):
             continue
-        view = camera_view(cam)
-        override = sidecar.camera_pose(cam.name)
-        if override is not None:
-            view = dataclasses.replace(view, T_world_cam=override)
-        out.append(ViewInfo(cam.name, cam.kind, view, cam.has_video, override is not None))
-    for v in sidecar.views:
-        dist = v.dist if v.dist is not None else np.zeros(5)
-        out.append(ViewInfo(v.name, "virtual", CameraView(v.T_world_cam, v.K, dist, v.width, v.height), False))
+        camera = stream.camera()
+        override = sidecar.camera_pose(stream.name)
+        out.append(camera if override is None else camera.with_pose(override))
+    out.extend(v.camera for v in sidecar.views)
     return out
 
 
-def find_view(views: list[ViewInfo], name: str, *, label: str = "episode") -> ViewInfo:
+def has_video(episode: Episode, camera: Camera) -> bool:
+    """``camera`` is a stream of ``episode`` with a video payload (a virtual view has none)."""
+    return not camera.is_virtual and episode.camera(camera.name).has_video
+
+
+def find_view(views: Sequence[Camera], name: str, *, label: str = "episode") -> Camera:
+    """The view called ``name``; ``KeyError`` naming the views there are."""
     for v in views:
         if v.name == name:
             return v

@@ -10,7 +10,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .sidecar import EpisodeSidecar, SidecarError, VirtualView, check_intrinsics, check_rigid, sidecar_path_for
+    from .sidecar import EpisodeSidecar, SidecarError, SidecarView, check_intrinsics, check_rigid, sidecar_path_for
     from .state import ReadOnlyError, StateDir, StateDirError
     from .store import (
         STATUSES,
@@ -37,10 +37,10 @@ __all__ = [
     "ReviewStore",
     "ReviewStoreError",
     "SidecarError",
+    "SidecarView",
     "StateDir",
     "StateDirError",
     "Status",
-    "VirtualView",
     "check_intrinsics",
     "check_rigid",
     "episode_key",
@@ -48,7 +48,7 @@ __all__ = [
     "sidecar_path_for",
     "store_path",
 ]
-_SIDECAR = {"EpisodeSidecar", "SidecarError", "VirtualView", "check_intrinsics", "check_rigid", "sidecar_path_for"}
+_SIDECAR = {"EpisodeSidecar", "SidecarError", "SidecarView", "check_intrinsics", "check_rigid", "sidecar_path_for"}
 
 
 _STATE = {"ReadOnlyError", "StateDir", "StateDirError"}

@@ -26,13 +26,14 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_write_text
+from ..camera import Camera
 from ..episode.conventions import EXTRINSICS_CONVENTIONS
 from ..episode.errors import EpisodeError
 from .state import SIDECAR_SUFFIX, StateDir, sidecar_name
 
 SIDECAR_VERSION = 1
-__all__ = ["SIDECAR_SUFFIX", "EpisodeSidecar", "SidecarError", "VirtualView", "check_intrinsics", "check_rigid",
-           "sidecar_path_for"]  # fmt: skip
+__all__ = ["SIDECAR_SUFFIX", "SIDECAR_VERSION", "EpisodeSidecar", "SidecarError", "SidecarView", "check_intrinsics",
+           "check_rigid", "sidecar_path_for"]  # fmt: skip
 #: Largest |R^T R - I| entry accepted for a rigid transform's rotation.
 ORTHONORMAL_TOL = 1e-6
 DIST_SIZES = (4, 5, 8, 12, 14)
@@ -144,54 +145,53 @@ def _timestamp(value: Any, file: str, key: str) -> str:
 
 
 @dataclass(frozen=True, eq=False)
-class VirtualView:
-    """A camera that is not in the episode: pose ``T_world_cam`` (4x4, camera -> DF-2 world, metres), pinhole
-    ``K`` (3x3, pixels), image ``width`` x ``height`` (pixels), optional OpenCV ``dist``; who made it and when
-    (``created_at`` UTC ISO 8601). Its arrays are read-only; compared by identity."""
+class SidecarView:
+    """A virtual view of the sidecar: its ``camera`` (kind ``virtual``: pose, pinhole ``K``, size, OpenCV
+    ``dist``; see :class:`~robopaint_studio.camera.Camera`) and who made it and when (``created_at`` UTC
+    ISO 8601). Compared by identity.
 
-    name: str
-    T_world_cam: np.ndarray
-    K: np.ndarray
-    width: int
-    height: int
-    dist: np.ndarray | None
+    On disk (``virtual_views[i]``): ``name``, ``T_world_cam``, ``K``, ``width``, ``height``, ``dist`` (``null``
+    for a camera without distortion: all coefficients zero), ``created_at``, ``created_by``."""
+
+    camera: Camera
     created_at: str
     created_by: str
 
-    def __post_init__(self) -> None:
-        for name in ("T_world_cam", "K", "dist"):
-            value = getattr(self, name)
-            if value is not None:
-                array = np.array(value, dtype=np.float64)  # a private copy, frozen
-                array.setflags(write=False)
-                object.__setattr__(self, name, array)
+    @property
+    def name(self) -> str:
+        return self.camera.name
 
     def to_json(self) -> dict[str, Any]:
+        cam = self.camera
         return {
-            "name": self.name,
-            "T_world_cam": np.asarray(self.T_world_cam, dtype=np.float64).tolist(),
-            "K": np.asarray(self.K, dtype=np.float64).tolist(),
-            "width": int(self.width),
-            "height": int(self.height),
-            "dist": None if self.dist is None else np.asarray(self.dist, dtype=np.float64).tolist(),
+            "name": cam.name,
+            "T_world_cam": cam.T_world_cam.tolist(),
+            "K": cam.K.tolist(),
+            "width": int(cam.width),
+            "height": int(cam.height),
+            "dist": cam.dist.tolist() if cam.has_distortion else None,
             "created_at": self.created_at,
             "created_by": self.created_by,
         }
 
     @classmethod
-    def from_json(cls, data: Any, *, file: str, key: str) -> VirtualView:
+    def from_json(cls, data: Any, *, file: str, key: str) -> SidecarView:
         if not isinstance(data, dict):
             raise SidecarError(file, key, "an object with name, T_world_cam, K, width, height", _short(data))
         for required in ("name", "T_world_cam", "K", "width", "height", "created_at", "created_by"):
             if required not in data:
                 raise SidecarError(file, f"{key}.{required}", "a value", "nothing (key missing)")
-        return cls(
+        camera = Camera(
             name=_text(data["name"], file, f"{key}.name"),
+            kind="virtual",
             T_world_cam=check_rigid(data["T_world_cam"], file=file, key=f"{key}.T_world_cam"),
             K=check_intrinsics(data["K"], file=file, key=f"{key}.K"),
             width=_positive_int(data["width"], file, f"{key}.width"),
             height=_positive_int(data["height"], file, f"{key}.height"),
             dist=_dist(data.get("dist"), file, f"{key}.dist"),
+        )
+        return cls(
+            camera=camera,
             created_at=_timestamp(data["created_at"], file, f"{key}.created_at"),
             created_by=_text(data["created_by"], file, f"{key}.created_by"),
         )
@@ -208,7 +208,7 @@ class EpisodeSidecar:
     path: Path
     extrinsics_convention: str | None = None
     camera_poses: dict[str, np.ndarray] = field(default_factory=dict)
-    views: list[VirtualView] = field(default_factory=list)
+    views: list[SidecarView] = field(default_factory=list)
     #: where the robot stands: ``T_world_robotbase`` (4x4, robot base -> DF-2 world; the issue's M is its
     #: inverse), None: the default placement
     T_world_robotbase: np.ndarray | None = None
@@ -274,7 +274,7 @@ class EpisodeSidecar:
         if not isinstance(views, list):
             raise SidecarError(file, "virtual_views", "a list of views", _short(views))
         for i, item in enumerate(views):
-            view = VirtualView.from_json(item, file=file, key=f"virtual_views[{i}]")
+            view = SidecarView.from_json(item, file=file, key=f"virtual_views[{i}]")
             if sidecar.view(view.name) is not None:
                 raise SidecarError(file, f"virtual_views[{i}].name", "a name no other view has", repr(view.name))
             sidecar.views.append(view)
@@ -338,7 +338,7 @@ class EpisodeSidecar:
         T = self.camera_poses.get(name)
         return None if T is None else T.copy()
 
-    def view(self, name: str) -> VirtualView | None:
+    def view(self, name: str) -> SidecarView | None:
         return next((v for v in self.views if v.name == name), None)
 
     def add_view(
@@ -352,20 +352,24 @@ class EpisodeSidecar:
         created_by: str,
         dist: np.ndarray | None = None,
         created_at: str | None = None,
-    ) -> VirtualView:
+    ) -> SidecarView:
         """Add a virtual view (checked: unique name, rigid pose, pinhole K, positive size); returns it."""
         file = str(self.path)
         key = f"virtual_views[{len(self.views)}]"
         name = _text(name, file, f"{key}.name")
         if self.view(name) is not None:
             raise SidecarError(file, f"{key}.name", "a name no other view has", repr(name))
-        view = VirtualView(
+        camera = Camera(
             name=name,
+            kind="virtual",
             T_world_cam=check_rigid(T_world_cam, file=file, key=f"{key}.T_world_cam"),
             K=check_intrinsics(K, file=file, key=f"{key}.K"),
             width=_positive_int(width, file, f"{key}.width"),
             height=_positive_int(height, file, f"{key}.height"),
             dist=_dist(None if dist is None else np.asarray(dist).tolist(), file, f"{key}.dist"),
+        )
+        view = SidecarView(
+            camera=camera,
             created_at=_timestamp(
                 created_at or datetime.now(UTC).isoformat(timespec="seconds"), file, f"{key}.created_at"
             ),
@@ -374,7 +378,7 @@ class EpisodeSidecar:
         self.views.append(view)
         return view
 
-    def remove_view(self, name: str) -> VirtualView:
+    def remove_view(self, name: str) -> SidecarView:
         """Remove and return the view ``name``; ``KeyError`` naming the views there are when there is none."""
         view = self.view(name)
         if view is None:

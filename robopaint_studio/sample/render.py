@@ -22,12 +22,13 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
+from robopaint_studio.camera import Camera  # noqa: E402
 from robopaint_studio.geometry import invert_transform  # noqa: E402
 from robopaint_studio.models.frames import T_WRIST_BASE  # noqa: E402
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES as _GLOVE_JOINTS  # noqa: E402
-from robopaint_studio.overlay.draw import CameraView  # noqa: E402
 from robopaint_studio.paths import ASSETS_DIR  # noqa: E402
-from robopaint_studio.render.camera import CameraMaps, CameraRenderer  # noqa: E402
+from robopaint_studio.render.camera import CameraRenderer  # noqa: E402
+from robopaint_studio.render.camera_maps import CameraMaps  # noqa: E402
 from robopaint_studio.sample.rig import TABLE_SIZE, TABLE_TOP_Z, CameraSpec, Rig  # noqa: E402
 from robopaint_studio.sample.script import ObjectSpec, SceneState  # noqa: E402
 
@@ -215,7 +216,7 @@ class SceneRenderer:
         self.rig = rig
         self.objects = list(objects)
         self.markers = markers
-        canvases = [CameraMaps.for_view(c).canvas for c in rig.all_cameras()]
+        canvases = [CameraMaps(c.K, c.dist, c.width, c.height).canvas for c in rig.all_cameras()]
         self._last_state: SceneState | None = None
         self._build((max(c[0] for c in canvases), max(c[1] for c in canvases)))
 
@@ -255,12 +256,11 @@ class SceneRenderer:
             d.mocap_quat[i] = _quat_wxyz(T[:3, :3])
         mujoco.mj_kinematics(m, d)
 
-    def view(self, cam: CameraSpec) -> CameraView:
+    def view(self, cam: CameraSpec) -> Camera:
         """``cam`` posed in the model's (room) frame."""
         T_room_cam = self._T_room_world @ np.asarray(cam.T_world_cam, dtype=np.float64)
-        return CameraView(
-            T_world_cam=T_room_cam, K=np.asarray(cam.K), dist=np.asarray(cam.dist), width=cam.width, height=cam.height
-        )
+        return Camera(name=cam.name, kind="rgb" if cam.kind == "rgb" else "rgbd", K=cam.K, dist=cam.dist,
+                      width=cam.width, height=cam.height, T_world_cam=T_room_cam)  # fmt: skip
 
     # -------------------------------------------------------------------------------------------- API
     def render(

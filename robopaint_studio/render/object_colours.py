@@ -1,17 +1,9 @@
-"""What an episode's objects look like when painted: the mesh file's own colour or texture, else the colour the
-episode's cameras see.
+"""The colour the episode's cameras see on objects whose mesh file carries none (CAD exports, bare scans).
 
-    mesh = load_painted_mesh(path)              # vertices, faces, uv and the file's own appearance (or None)
-    rgb  = object_colours_from_cameras(episode, scene, ["bottle"], T_world_objects, objects_valid)
+    rgb = object_colours_from_cameras(episode, scene, ["bottle"], T_world_objects, objects_valid)
 
-:func:`load_painted_mesh` reads any format trimesh reads; ``appearance`` comes from its visual: a texture with
-UVs (a material's image, glTF base colour texture), else one colour (the median of face / vertex colours,
-which MuJoCo cannot draw per vertex, or a material's diffuse / base colour). A file without any (trimesh's
-placeholder material) has none.
-
-:func:`object_colours_from_cameras` is for meshes that carry none (CAD exports, bare scans): at the valid
-frame where the demonstrator's hands are farthest from the object, it renders the object in each colour
-camera with the robot scene's own lighting, takes the median colour of the pixels it covers in that
+At the valid frame where the demonstrator's hands are farthest from the object, it renders the object in each
+colour camera with the robot scene's own lighting, takes the median colour of the pixels it covers in that
 camera's video frame (less the projected hands, :func:`~.background.hand_mask`) and divides by the median
 shading of a white object there, so that the object painted in that colour looks as the cameras see it.
 Results are cached per episode file and object (``paths.cache_dir("object_colours")``).
@@ -22,131 +14,32 @@ Colours are RGB in 0..1; images (H, W, 3) uint8 RGB; ``T_world_*`` (4, 4) map th
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import json
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
 import cv2
+import mujoco
 import numpy as np
 
 from ..atomic import atomic_open
+from ..episode import Episode
+from ..overlay.compose import aligned_video_frame
+from ..overlay.frame_geometry import OverlayModels
 from ..paths import cache_dir
 from ..video.errors import VideoError
+from .background import hand_mask
+from .camera import CameraRenderer
+from .gl_context import RenderBackendError
+from .robot import GEOM_GROUPS, RobotScene
 
-if TYPE_CHECKING:
-    from ..episode.reader import Episode
-    from .robot import RobotScene
+__all__ = ["object_colours_from_cameras"]
 
-__all__ = ["MeshAppearance", "PaintedMesh", "load_painted_mesh", "object_colours_from_cameras"]
-
-#: Textures are downsized to this many pixels on their longest side: painted views are at most a few hundred
-#: pixels wide, and the model (texture included) is pickled to every export worker.
-MAX_TEXTURE_PX = 1024
 #: Cache format version (bump when the sampling changes).
 _COLOUR_VERSION = 1
-
-
-@dataclass(frozen=True)
-class MeshAppearance:
-    """A mesh file's own look: ``rgba`` (4,) in 0..1 and, for a textured mesh, ``texture`` (H, W, 3) uint8
-    RGB with row 0 at v = 1 (as image files store it; ``rgba`` then multiplies it)."""
-
-    rgba: tuple[float, float, float, float]
-    texture: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class PaintedMesh:
-    """An object's mesh as the robot scene draws it: ``vertices`` (V, 3) metres in the object frame, ``faces``
-    (F, 3), ``uv`` (V, 2) texture coordinates of a textured mesh (else None) and the file's ``appearance``
-    (None: the file gives no colour)."""
-
-    path: Path
-    vertices: np.ndarray
-    faces: np.ndarray
-    uv: np.ndarray | None
-    appearance: MeshAppearance | None
-
-
-def load_painted_mesh(path: str | Path) -> PaintedMesh:
-    """Load a mesh file (metres, object frame) once per file version; later calls return the cached arrays
-    (do not modify them)."""
-    p = Path(path).resolve()
-    return _load_cached(str(p), p.stat().st_mtime_ns)
-
-
-@lru_cache(maxsize=32)
-def _load_cached(path: str, mtime_ns: int) -> PaintedMesh:
-    import trimesh
-
-    # process=False: the vertices stay those of the file (and of the overlays, which load it the same way)
-    mesh = trimesh.load(path, force="mesh", process=False)
-    vertices = np.asarray(mesh.vertices, dtype=np.float64)
-    faces = np.asarray(mesh.faces, dtype=np.int64)
-    appearance, uv = _visual_appearance(mesh.visual, len(vertices))
-    return PaintedMesh(Path(path), vertices, faces, uv, appearance)
-
-
-def _visual_appearance(visual: Any, n_vertices: int) -> tuple[MeshAppearance | None, np.ndarray | None]:
-    """(appearance or None, uv (V, 2) or None) of a trimesh visual."""
-    from trimesh.visual.material import PBRMaterial, SimpleMaterial, empty_material
-
-    kind = getattr(visual, "kind", None)
-    if kind in ("face", "vertex"):
-        colours = np.asarray(visual.face_colors if kind == "face" else visual.vertex_colors, dtype=np.float64)
-        # MuJoCo has no per-vertex colour: one robust colour stands for them all
-        return MeshAppearance(_rgba(np.median(colours, axis=0) / 255.0)), None
-    if kind != "texture":
-        return None, None
-    mat = visual.material
-    uv = None if visual.uv is None else np.asarray(visual.uv, dtype=np.float64)
-    if uv is not None and uv.shape != (n_vertices, 2):
-        uv = None
-    if isinstance(mat, PBRMaterial):
-        image = mat.baseColorTexture
-        factor = None if mat.baseColorFactor is None else np.asarray(mat.baseColorFactor, np.float64) / 255.0
-    elif isinstance(mat, SimpleMaterial):
-        if _same_image(mat.image, empty_material().image):
-            return None, None  # trimesh's stand-in for a file (an OBJ with UVs but no MTL) that names no material
-        image, factor = mat.image, np.asarray(mat.diffuse, np.float64) / 255.0
-        if image is not None:
-            factor = None  # an MTL's Kd defaults to trimesh's grey; the image is the colour (as trimesh draws it)
-    else:
-        return None, None
-    if image is not None and uv is not None:
-        return MeshAppearance(_rgba(np.ones(4) if factor is None else factor), _texture_array(image)), uv
-    if image is not None:  # an image without UVs: its median colour is the best one colour for it
-        colour = np.median(_texture_array(image).reshape(-1, 3), axis=0) / 255.0
-        return MeshAppearance(_rgba(colour if factor is None else colour * factor[:3])), None
-    return (None, None) if factor is None else (MeshAppearance(_rgba(factor)), None)
-
-
-def _rgba(c: np.ndarray) -> tuple[float, float, float, float]:
-    c = np.clip(np.asarray(c, dtype=np.float64).ravel(), 0.0, 1.0)
-    return (float(c[0]), float(c[1]), float(c[2]), float(c[3]) if c.size > 3 else 1.0)
-
-
-def _same_image(a: Any, b: Any) -> bool:
-    return a is not None and b is not None and a.size == b.size and a.tobytes() == b.tobytes()
-
-
-def _texture_array(image: Any) -> np.ndarray:
-    """(H, W, 3) uint8 RGB of a PIL image, downsized to :data:`MAX_TEXTURE_PX`."""
-    arr = np.ascontiguousarray(np.asarray(image.convert("RGB"), dtype=np.uint8))
-    s = MAX_TEXTURE_PX / max(arr.shape[:2])
-    if s < 1:
-        size = (max(1, round(arr.shape[1] * s)), max(1, round(arr.shape[0] * s)))
-        arr = cv2.resize(arr, size, interpolation=cv2.INTER_AREA)
-    return arr
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# Colours seen by the cameras
 
 
 def object_colours_from_cameras(
@@ -180,8 +73,6 @@ def object_colours_from_cameras(
         todo.append((name, path))
     if not todo:
         return out
-    from .camera import RenderBackendError
-
     try:
         sampler = _ColourSampler(episode, scene, T_world_objects, objects_valid, max_width, min_pixels)
     except RenderBackendError as err:
@@ -224,13 +115,6 @@ class _ColourSampler:
         max_width: int,
         min_pixels: int,
     ) -> None:
-        import dataclasses
-
-        import mujoco
-
-        from .camera import CameraRenderer
-        from .robot import GEOM_GROUPS
-
         self.episode, self.poses, self.valid = episode, T_world_objects, objects_valid
         self.max_width, self.min_pixels = max_width, min_pixels
         model = copy.copy(scene.model)
@@ -241,7 +125,7 @@ class _ColourSampler:
         self.group = GEOM_GROUPS["object"]
         self.renderer = CameraRenderer(model)
         self.cameras = [c for c in episode.cameras if c.has_video and (c.kind == "rgb" or c.name.endswith("/color"))]
-        self._models: Any = None
+        self._models: OverlayModels | None = None
 
     def close(self) -> None:
         self.renderer.close()
@@ -260,11 +144,6 @@ class _ColourSampler:
         return int(valid[int(np.argmax(dist))])
 
     def colour(self, name: str) -> np.ndarray | None:
-        from ..overlay.compose import aligned_video_frame, camera_view
-        from ..overlay.frame_geometry import OverlayModels
-        from .background import hand_mask
-        from .preview import scaled_view  # here: preview imports the playback, which imports this module
-
         i = self._frame(name)
         if i is None:
             return None
@@ -277,8 +156,8 @@ class _ColourSampler:
         ids = np.array(sorted(self.scene.object_geom_ids[name]), dtype=np.int32)
         albedos, weights = [], []
         for cam in self.cameras:
-            full = camera_view(cam)
-            view = scaled_view(full, self.max_width)
+            full = cam.camera()
+            view = full.scaled(self.max_width)
             r = self.renderer.render(self.scene.data, view, rgb=True, segmentation=True, groups=(self.group,))
             assert r.rgb is not None and r.segmentation is not None
             # eroded: edge pixels mix with the background, and calibration is never exact to the pixel
