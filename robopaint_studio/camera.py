@@ -56,7 +56,7 @@ class Camera:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "K", _frozen(self.K, (3, 3), "K"))
-        object.__setattr__(self, "dist", _frozen(np.zeros(5) if self.dist is None else self.dist, None, "dist"))
+        object.__setattr__(self, "dist", _frozen(self.dist, None, "dist"))
         object.__setattr__(self, "T_world_cam", _frozen(self.T_world_cam, (4, 4), "T_world_cam"))
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))

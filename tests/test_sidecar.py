@@ -251,3 +251,32 @@ def test_robot_base_round_trips_and_is_checked(tmp_path):
     again.set_robot_base(None)
     again.save()
     assert EpisodeSidecar.load(episode).T_world_robotbase is None
+
+
+LEGACY = {  # a version-1 file as written before the views held a Camera: it loads and saves back unchanged
+    "schema_version": 1,
+    "extrinsics_convention": "T_world_cam",
+    "camera_poses": {"RGB_Camera0": {"T_world_cam": [[1.0, 0.0, 0.0, 0.1], [0.0, 1.0, 0.0, 0.0],
+                                                     [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]}},
+    "virtual_views": [
+        {"name": "top", "T_world_cam": np.eye(4).tolist(), "K": [[60.0, 0.0, 31.5], [0.0, 60.0, 23.5], [0.0, 0.0, 1.0]],
+         "width": 64, "height": 48, "dist": None, "created_at": "2026-01-02T03:04:05+00:00", "created_by": "ana"},
+        {"name": "low", "T_world_cam": np.eye(4).tolist(), "K": [[60.0, 0.0, 31.5], [0.0, 60.0, 23.5], [0.0, 0.0, 1.0]],
+         "width": 64, "height": 48, "dist": [0.1, -0.05, 0.0, 0.0, 0.01], "created_at": "2026-01-02T03:04:05+00:00",
+         "created_by": "bo"},
+    ],
+    "T_world_robotbase": None,
+}  # fmt: skip
+
+
+def test_existing_files_load_and_save_back_unchanged(tmp_path: Path) -> None:
+    episode = tmp_path / "ep_glove.hdf5"
+    _write(episode, LEGACY)
+    sc = EpisodeSidecar.load(episode)
+    top, low = sc.views
+    assert (top.name, top.camera.kind, top.camera.width, top.created_by) == ("top", "virtual", 64, "ana")
+    np.testing.assert_array_equal(top.camera.dist, np.zeros(5))
+    np.testing.assert_array_equal(low.camera.dist, LEGACY["virtual_views"][1]["dist"])
+    assert sc.to_json() == LEGACY
+    sc.save()
+    assert json.loads(sc.path.read_text()) == LEGACY

@@ -111,9 +111,10 @@ def _text(value: Any, file: str, key: str, *, empty: bool = False) -> str:
     return value
 
 
-def _dist(value: Any, file: str, key: str) -> np.ndarray | None:
+def _dist(value: Any, file: str, key: str) -> np.ndarray:
+    """OpenCV distortion coefficients; ``null``: none (zeros)."""
     if value is None:
-        return None
+        return np.zeros(5)
     try:
         d = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
