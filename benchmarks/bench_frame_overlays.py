@@ -26,7 +26,8 @@ from robopaint_studio.overlay.compose import (
     compose_camera_view,
     render_camera_thumbnail,
 )
-from robopaint_studio.overlay.frame_geometry import DexPose, OverlayModels, frame_geometry
+from robopaint_studio.overlay.frame_geometry import DexPose, frame_geometry
+from robopaint_studio.overlay.overlay_models import OverlayModels
 
 
 def _stats(name: str, seconds: list[float]) -> None:

@@ -35,6 +35,6 @@ def episode(sample):
 @pytest.fixture(scope="module")
 def models(episode):
     """The overlay models (glove, DexH13, correspondences, object meshes) of :func:`episode`."""
-    from robopaint_studio.overlay.frame_geometry import OverlayModels
+    from robopaint_studio.overlay.overlay_models import OverlayModels
 
     return OverlayModels.for_episode(episode)

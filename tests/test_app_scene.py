@@ -15,7 +15,8 @@ from robopaint_studio.geometry import matrix_to_pose7_wxyz
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
 from robopaint_studio.overlay.draw import force_colors
-from robopaint_studio.overlay.frame_geometry import DexPose, OverlayModels, frame_geometry
+from robopaint_studio.overlay.frame_geometry import DexPose, frame_geometry
+from robopaint_studio.overlay.overlay_models import OverlayModels
 from robopaint_studio.render.placement import estimate_table_pose
 
 

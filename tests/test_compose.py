@@ -18,7 +18,8 @@ from robopaint_studio.overlay.compose import (
     thumbnail_size,
 )
 from robopaint_studio.overlay.draw import force_colors
-from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, OverlayModels, frame_geometry
+from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, frame_geometry
+from robopaint_studio.overlay.overlay_models import OverlayModels
 
 CAMERA = "RGB_Camera5"
 

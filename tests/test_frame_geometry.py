@@ -11,7 +11,8 @@ from robopaint_studio.geometry import transform_points
 from robopaint_studio.models.dexh13 import T_WRIST_PALM
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
-from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, OverlayModels, frame_geometry
+from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, frame_geometry
+from robopaint_studio.overlay.overlay_models import OverlayModels
 
 
 def _contact_frame(episode: Episode) -> int:

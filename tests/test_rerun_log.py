@@ -223,7 +223,7 @@ def test_robot_and_painted_renders_are_logged(sample, tmp_path):
     series and a painted render per frame of one camera."""
     from robopaint_studio.episode import open_episode
     from robopaint_studio.logging import log_episode
-    from robopaint_studio.overlay.frame_geometry import OverlayModels
+    from robopaint_studio.overlay.overlay_models import OverlayModels
     from robopaint_studio.render.placement import default_T_world_robotbase, estimate_table_pose
     from robopaint_studio.render.playback import RobotPlayback, build_robot_scene
     from robopaint_studio.render.preview import Painter

@@ -166,7 +166,7 @@ def test_estimate_grasp_wrist_offset_fits_a_grasp():
     from robopaint_studio.models.glove import GloveModel
     from robopaint_studio.retarget.keypoints import GRASP_CLOSURE, estimate_grasp_wrist_offset, offset_xyz_rpy
     from robopaint_studio.retarget.params import wrist_offset_matrix
-    from robopaint_studio.sample.script import design_grasp
+    from robopaint_studio.sample.grasp import design_grasp
 
     def estimate(side: str) -> np.ndarray:
         q_open, q_grasp, _ = design_grasp(side)

@@ -12,14 +12,8 @@ from scipy.spatial.transform import Rotation
 from robopaint_studio.geometry import make_transform
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES, T_WRIST_PALM, DexH13Model
 from robopaint_studio.paths import ASSETS_DIR
-from robopaint_studio.render.robot import (
-    ARMS,
-    GEOM_GROUPS,
-    WRIST_SITE,
-    RobotScene,
-    example_robot_data_dir,
-    resolve_arm,
-)
+from robopaint_studio.render.arms import ARMS, example_robot_data_dir, resolve_arm
+from robopaint_studio.render.robot import GEOM_GROUPS, WRIST_SITE, RobotScene
 
 T_BW = make_transform(Rotation.from_euler("zyx", [0.4, 0.1, -0.2]).as_matrix(), [0.3, -0.5, -0.75])
 T_FW = make_transform(Rotation.from_euler("xyz", [0.0, 0.0, 0.7]).as_matrix(), [0.0, 0.0, 0.02])

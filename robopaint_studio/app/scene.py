@@ -34,15 +34,8 @@ from ..camera import Camera
 from ..geometry import make_transform, matrix_to_pose7_wxyz
 from ..models.kinematic_model import KinematicModel
 from ..overlay.draw import force_colors
-from ..overlay.frame_geometry import (
-    UNIT_BOX_FACES,
-    UNIT_BOX_VERTICES,
-    FrameGeometry,
-    HandGeometry,
-    ModelLayout,
-    OverlayModels,
-    load_object_mesh,
-)
+from ..overlay.frame_geometry import UNIT_BOX_FACES, UNIT_BOX_VERTICES, FrameGeometry, HandGeometry
+from ..overlay.overlay_models import ModelLayout, OverlayModels, load_object_mesh
 from ..render.placement import estimate_table_pose
 
 if TYPE_CHECKING:

@@ -34,13 +34,15 @@ from ..overlay.compose import (
     placeholder_image,
     render_camera_thumbnail,
 )
-from ..overlay.frame_geometry import FrameGeometry, OverlayModels, frame_geometry
+from ..overlay.frame_geometry import FrameGeometry, frame_geometry
+from ..overlay.overlay_models import OverlayModels
 from ..render.arm_ik import ArmIKCancelled
+from ..render.arms import ARMS
 from ..render.base_choice import choose_robot_base
 from ..render.occlusion import OcclusionReport, flag_frames, measure_occlusion
 from ..render.placement import estimate_table_pose
 from ..render.playback import RobotPlayback, build_robot_scene
-from ..render.robot import ARMS, RobotScene
+from ..render.robot import RobotScene
 from ..render.views import episode_views, find_view, has_video
 from ..retarget.jobs import RetargetSession, SolveHandle
 from ..retarget.params import RetargetParams

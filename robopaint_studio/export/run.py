@@ -589,7 +589,7 @@ def _replay(episode: Any, sidecar: EpisodeSidecar, result: RetargetResult, *, vi
             arm: str) -> RobotPlayback:  # fmt: skip
     """The retargeted right hand (else the only one) replayed on ``arm``, based where the sidecar says, else where
     it hides the least of the hand and the objects in ``views`` (the views to be painted)."""
-    from ..overlay.frame_geometry import OverlayModels
+    from ..overlay.overlay_models import OverlayModels
     from ..render.episode_video import replay_hand
 
     models = OverlayModels.for_episode(episode)

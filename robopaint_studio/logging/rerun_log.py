@@ -54,7 +54,7 @@ from .remux import RemuxError, mp4_for_rerun
 if TYPE_CHECKING:
     from ..episode import CameraStream, Episode
     from ..models.kinematic_model import KinematicModel
-    from ..overlay.frame_geometry import ModelLayout
+    from ..overlay.overlay_models import ModelLayout
 
 __all__ = ["LogStats", "log_episode", "log_image_frames"]
 
@@ -489,7 +489,7 @@ def _log_all(
     image_max_width: int,
     jpeg_quality: int,
 ) -> LogStats:
-    from ..overlay.frame_geometry import OverlayModels
+    from ..overlay.overlay_models import OverlayModels
 
     secs: dict[str, float] = {}
     t0 = time.perf_counter()

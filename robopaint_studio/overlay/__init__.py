@@ -1,9 +1,19 @@
 """Overlays: projecting glove, object, taxels and robot onto camera images (batched drawing primitives in
-:mod:`.draw`), one frame's shared world geometry (:mod:`.frame_geometry`) and composed camera views
-(:mod:`.compose`)."""
+:mod:`.draw`), the models an episode's overlays need (:mod:`.overlay_models`), one frame's shared world
+geometry (:mod:`.frame_geometry`) and composed camera views (:mod:`.compose`). Cameras are
+:class:`robopaint_studio.camera.Camera`."""
 
-from .compose import OverlayLayers, compose_camera_view, render_camera_thumbnail
+from .compose import (
+    OverlayLayers,
+    aligned_video_frame,
+    compose_camera_view,
+    placeholder_image,
+    render_camera_thumbnail,
+    thumbnail_size,
+)
 from .draw import (
+    AXIS_COLORS,
+    Color,
     colormap_legend,
     draw_axes,
     draw_mesh_outline,
@@ -14,10 +24,54 @@ from .draw import (
     force_colors,
     stamp_points,
 )
-from .frame_geometry import DexPose, FrameGeometry, HandGeometry, OverlayModels, frame_geometry
+from .frame_geometry import (
+    UNIT_BOX_FACES,
+    UNIT_BOX_VERTICES,
+    CorrespondenceLines,
+    CorrespondenceMode,
+    DexPose,
+    DexPoseLike,
+    FrameGeometry,
+    HandGeometry,
+    ObjectGeometry,
+    frame_geometry,
+    pose_hand,
+    with_solution,
+)
+from .overlay_models import (
+    MESH_SUFFIXES,
+    SIDES,
+    HandKind,
+    ModelLayout,
+    ObjectMesh,
+    OverlayModels,
+    Side,
+    load_object_mesh,
+)
 
 __all__ = [
+    "AXIS_COLORS",
+    "MESH_SUFFIXES",
+    "SIDES",
+    "UNIT_BOX_FACES",
+    "UNIT_BOX_VERTICES",
+    "Color",
+    "CorrespondenceLines",
+    "CorrespondenceMode",
+    "DexPose",
+    "DexPoseLike",
+    "FrameGeometry",
+    "HandGeometry",
+    "HandKind",
+    "ModelLayout",
+    "ObjectGeometry",
+    "ObjectMesh",
+    "OverlayLayers",
+    "OverlayModels",
+    "Side",
+    "aligned_video_frame",
     "colormap_legend",
+    "compose_camera_view",
     "draw_axes",
     "draw_mesh_outline",
     "draw_points",
@@ -25,13 +79,12 @@ __all__ = [
     "draw_segments",
     "draw_skeleton",
     "force_colors",
-    "stamp_points",
-    "DexPose",
-    "FrameGeometry",
-    "HandGeometry",
-    "OverlayLayers",
-    "OverlayModels",
-    "compose_camera_view",
     "frame_geometry",
+    "load_object_mesh",
+    "placeholder_image",
+    "pose_hand",
     "render_camera_thumbnail",
+    "stamp_points",
+    "thumbnail_size",
+    "with_solution",
 ]

@@ -21,6 +21,20 @@ import numpy as np
 
 from ..camera import Camera
 
+__all__ = [
+    "AXIS_COLORS",
+    "Color",
+    "colormap_legend",
+    "draw_axes",
+    "draw_mesh_outline",
+    "draw_points",
+    "draw_projected_segments",
+    "draw_segments",
+    "draw_skeleton",
+    "force_colors",
+    "stamp_points",
+]
+
 Color = tuple[int, int, int]
 
 #: Colours of a frame's x, y, z axes (red, green, blue).

@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 from robopaint_studio.errors import RobopaintError
 from robopaint_studio.render.robot import WRIST_SITE, RobotScene
 
+__all__ = ["ArmIK", "ArmIKCancelled", "ArmIKParams", "ArmTrajectory", "solve_arm_ik", "solve_arm_ik_frame"]
+
 
 @dataclass(frozen=True)
 class ArmIKParams:

@@ -30,7 +30,7 @@ from ..paths import cache_dir
 
 if TYPE_CHECKING:
     from ..episode import Episode
-    from ..overlay.frame_geometry import OverlayModels
+    from ..overlay.overlay_models import OverlayModels
     from ..video.stream import VideoStream
 
 __all__ = [
@@ -161,7 +161,7 @@ def _clean_plate_at(
         obs_frames, picks = None, None
     mask_fn = None
     if mask_hands and episode.hands and obs_frames is not None:
-        from ..overlay.frame_geometry import OverlayModels as _Models
+        from ..overlay.overlay_models import OverlayModels as _Models
 
         models = _Models.for_episode(episode)
         view = cam.camera()

@@ -198,7 +198,7 @@ def rank_robot_bases(
     if not named:
         raise ValueError("rank_robot_bases needs at least one view")
     if models is None:
-        from ..overlay.frame_geometry import OverlayModels
+        from ..overlay.overlay_models import OverlayModels
 
         models = OverlayModels.for_episode(episode)
     target = _measured_hand(episode, side) if hand is None else hand

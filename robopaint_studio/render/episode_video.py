@@ -13,7 +13,7 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..episode import open_episode
-from ..overlay.frame_geometry import OverlayModels
+from ..overlay.overlay_models import OverlayModels
 from ..retarget.jobs import RetargetSession
 from ..retarget.presets import load_preset, preset_for_object
 from ..review.sidecar import EpisodeSidecar

@@ -28,7 +28,7 @@ import numpy as np
 from ..atomic import atomic_open
 from ..episode import Episode
 from ..overlay.compose import aligned_video_frame
-from ..overlay.frame_geometry import OverlayModels
+from ..overlay.overlay_models import OverlayModels
 from ..paths import cache_dir
 from ..video.errors import VideoError
 from .background import hand_mask

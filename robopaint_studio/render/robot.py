@@ -7,22 +7,18 @@ Frames (4x4, metres):
   (UR5 ``tool0``, Panda ``panda_link8``). The palm link is at ``T_flange_wrist @ T_WRIST_PALM``. A site
   :data:`WRIST_SITE` marks the wrist frame, and one site per fingertip sits on the tip links.
 - Objects are mocap bodies (no joints); ``set_state`` poses them with ``T_world_object``. They are drawn with
-  their mesh file's own colour or texture (:mod:`.appearance`); those without are coloured as the episode's
+  their mesh file's own colour or texture (:mod:`.painted_mesh`); those without are coloured as the episode's
   cameras see them once the episode is known (:meth:`~robopaint_studio.render.playback.RobotPlayback.solve`).
 
 Names: arm elements carry the prefix ``arm/`` and hand elements ``hand/`` (``hand/right_index_joint_0``).
 Geom groups: 0 table, 1 robot (arm + hand), 2 objects; :attr:`RobotScene.segment_ids` lists geom ids per class.
 
-Arms come from URDF (any path, or a name in :data:`ARMS`: URDFs shipped by the PyPI package
-``example-robot-data``). Mesh paths (``package://``, relative) are resolved to files; visual meshes MuJoCo cannot
-read (COLLADA ``.dae``) are dropped and those links show their collision meshes (STL) instead; links below the
-flange (a gripper) are removed.
+Arms come from URDF (any path, or a name in :data:`~.arms.ARMS`; see :mod:`.arms`); links below the flange (a
+gripper) are removed.
 """
 
 from __future__ import annotations
 
-import importlib.metadata
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +28,11 @@ from numpy.typing import NDArray
 
 from robopaint_studio.geometry import invert_transform, make_transform
 from robopaint_studio.models.dexh13 import DEXH13_ASSETS, DEXH13_JOINT_NAMES, DEXH13_TIP_NAMES, T_WRIST_PALM
+from robopaint_studio.render.arms import ArmSpec, pos_quat_wxyz, resolve_arm, urdf_to_spec
 from robopaint_studio.render.painted_mesh import PaintedMesh, load_painted_mesh
+
+__all__ = ["ARM_PREFIX", "GEOM_GROUPS", "HAND_PREFIX", "OBJECT_PREFIX", "TABLE_BODY", "UNSEEN_OBJECT_RGBA",
+           "WRIST_SITE", "RobotScene", "default_T_flange_wrist"]  # fmt: skip
 
 ARM_PREFIX = "arm/"
 HAND_PREFIX = "hand/"
@@ -42,147 +42,15 @@ TABLE_BODY = "table"
 WRIST_SITE = "wrist"
 #: Geom group per segmentation class.
 GEOM_GROUPS: dict[str, int] = {"table": 0, "robot": 1, "object": 2}
-#: Mesh formats MuJoCo reads.
-_MJ_MESH_EXT = (".stl", ".obj", ".msh")
 #: An object whose mesh file gives no colour, until it is coloured as the cameras see it: a neutral grey says
 #: "colour unknown" rather than inventing one.
 UNSEEN_OBJECT_RGBA = (0.6, 0.6, 0.6, 1.0)
 
 
-@dataclass(frozen=True)
-class ArmSpec:
-    """An arm URDF: ``urdf`` path, ``flange`` link (the hand mounts there), ``home`` posture (rad, one per arm
-    joint in URDF order; None: mid-range) used as the IK start."""
-
-    urdf: Path
-    flange: str
-    home: tuple[float, ...] | None = None
-
-
-def example_robot_data_dir() -> Path:
-    """``.../share/example-robot-data/robots`` of the installed ``example-robot-data`` package (located through
-    the package's metadata; it has no importable module)."""
-    dist = importlib.metadata.distribution("example-robot-data")
-    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
-    if not path.is_dir():
-        raise FileNotFoundError(f"example-robot-data is installed but {path} is missing")
-    return path
-
-
-#: Named arms: (URDF path inside example-robot-data's ``robots/``, flange link, home posture (rad)).
-ARMS: dict[str, tuple[str, str, tuple[float, ...]]] = {
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0", (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)),
-    "panda": ("panda_description/urdf/panda.urdf", "panda_link8", (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)),
-}
-
-
-def resolve_arm(arm: str | Path | ArmSpec, flange: str | None = None) -> ArmSpec:
-    """An :class:`ArmSpec` from a name in :data:`ARMS`, a URDF path or a spec. ``flange`` overrides the flange
-    link; for a path without one, the URDF's single leaf link is used."""
-    if isinstance(arm, ArmSpec):
-        return arm if flange is None else ArmSpec(arm.urdf, flange, arm.home)
-    if isinstance(arm, str) and arm in ARMS:
-        rel, default_flange, home = ARMS[arm]
-        return ArmSpec(example_robot_data_dir() / rel, flange or default_flange, home)
-    path = Path(arm)
-    if not path.is_file():
-        raise ValueError(f"arm {arm!r} is neither a name in {sorted(ARMS)} nor a URDF file")
-    if flange is None:
-        root = ET.parse(path).getroot()
-        parents = {j.find("parent").get("link") for j in root.iter("joint") if j.find("parent") is not None}
-        leaves = [link.get("name") for link in root.findall("link") if link.get("name") not in parents]
-        if len(leaves) != 1:
-            raise ValueError(f"{path}: cannot guess the flange among leaf links {leaves}; pass flange=")
-        flange = leaves[0]
-    return ArmSpec(path, flange)
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# URDF -> MjSpec
-
-
-def _resolve_mesh(filename: str, urdf_dir: Path) -> Path:
-    """A URDF mesh ``filename`` (``package://pkg/rest``, ``file://``, relative or absolute) as a file path."""
-    if filename.startswith("file://"):
-        return Path(filename[len("file://") :])
-    if filename.startswith("package://"):
-        pkg, _, rest = filename[len("package://") :].partition("/")
-        candidates = [p / rest for p in (urdf_dir, *urdf_dir.parents) if p.name == pkg]
-        if pkg == "example-robot-data":
-            candidates.insert(0, example_robot_data_dir().parent / rest)
-        candidates += [p / pkg / rest for p in (urdf_dir, *urdf_dir.parents)]
-        for c in candidates:
-            if c.is_file():
-                return c
-        raise FileNotFoundError(f"cannot resolve mesh {filename!r} from {urdf_dir}")
-    path = Path(filename)
-    return path if path.is_absolute() else urdf_dir / path
-
-
-def _mesh_ok(elem: ET.Element) -> bool:
-    mesh = elem.find("geometry/mesh")
-    return mesh is None or Path(mesh.get("filename", "")).suffix.lower() in _MJ_MESH_EXT
-
-
-def _prune_below(root: ET.Element, link: str) -> None:
-    """Remove every link (and joint) below ``link``."""
-    children: dict[str, list[ET.Element]] = {}
-    for j in root.findall("joint"):
-        children.setdefault(j.find("parent").get("link"), []).append(j)
-    doomed, stack = set(), [link]
-    while stack:
-        for j in children.get(stack.pop(), []):
-            root.remove(j)
-            child = j.find("child").get("link")
-            doomed.add(child)
-            stack.append(child)
-    for elem in root.findall("link"):
-        if elem.get("name") in doomed:
-            root.remove(elem)
-    for tag in ("transmission", "gazebo"):
-        for elem in root.findall(tag):
-            root.remove(elem)
-
-
-def _urdf_to_spec(urdf: Path, *, prune_below: str | None = None) -> tuple[mujoco.MjSpec, dict[str, float]]:
-    """Load a URDF as an MjSpec with mesh paths resolved, each link's readable visuals kept (else its collision
-    geoms), every link its own body. Also returns the URDF velocity limits (rad/s or m/s) by joint name."""
-    root = ET.parse(urdf).getroot()
-    if prune_below is not None:
-        if prune_below not in {link.get("name") for link in root.findall("link")}:
-            raise ValueError(f"{urdf}: no link {prune_below!r}")
-        _prune_below(root, prune_below)
-    for mesh in root.iter("mesh"):
-        mesh.set("filename", str(_resolve_mesh(mesh.get("filename", ""), urdf.parent).resolve()))
-    for link in root.findall("link"):
-        visuals = [v for v in link.findall("visual") if _mesh_ok(v)]
-        drop = link.findall("visual") if not visuals else [v for v in link.findall("visual") if not _mesh_ok(v)]
-        drop += link.findall("collision") if visuals else [c for c in link.findall("collision") if not _mesh_ok(c)]
-        for elem in drop:
-            link.remove(elem)
-    for elem in root.findall("mujoco"):
-        root.remove(elem)
-    mj = ET.SubElement(root, "mujoco")
-    ET.SubElement(mj, "compiler", strippath="false", fusestatic="false", discardvisual="false", balanceinertia="true")
-    vmax = {}
-    for j in root.findall("joint"):
-        lim = j.find("limit")
-        if j.get("type") != "fixed" and lim is not None and float(lim.get("velocity", 0) or 0) > 0:
-            vmax[j.get("name")] = float(lim.get("velocity"))
-    return mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode")), vmax
-
-
-def _pos_quat_wxyz(T: NDArray) -> tuple[list[float], list[float]]:
-    """(4, 4) -> position (3,) and unit quaternion wxyz (4,), as MjSpec frames want them."""
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3], dtype=np.float64).reshape(9))
-    return list(map(float, T[:3, 3])), list(map(float, quat))
-
-
 def _attach_arm(parent: mujoco.MjsBody, spec: ArmSpec, T_world_robotbase: NDArray) -> dict[str, float]:
     """Attach the arm (prefixed :data:`ARM_PREFIX`) under ``parent`` at ``T_world_robotbase``; velocity limits."""
-    arm_spec, vmax = _urdf_to_spec(spec.urdf, prune_below=spec.flange)
-    pos, quat = _pos_quat_wxyz(T_world_robotbase)
+    arm_spec, vmax = urdf_to_spec(spec.urdf, prune_below=spec.flange)
+    pos, quat = pos_quat_wxyz(T_world_robotbase)
     frame = parent.add_frame(pos=pos, quat=quat)
     frame.attach_body(arm_spec.worldbody.first_body(), ARM_PREFIX, "")
     return {ARM_PREFIX + k: v for k, v in vmax.items()}
@@ -192,7 +60,7 @@ def _add_wrist_site(spec: mujoco.MjSpec, flange: str, T_flange_wrist: NDArray) -
     body = spec.body(ARM_PREFIX + flange)
     if body is None:
         raise ValueError(f"flange link {flange!r} is not a body of the arm (fixed-joint links must survive)")
-    pos, quat = _pos_quat_wxyz(T_flange_wrist)
+    pos, quat = pos_quat_wxyz(T_flange_wrist)
     body.add_site(name=WRIST_SITE, pos=pos, quat=quat, size=[0.005, 0.005, 0.005], group=4)
     return body
 
@@ -250,7 +118,7 @@ class RobotScene:
     ) -> RobotScene:
         """Build the scene.
 
-        ``arm``: a name in :data:`ARMS` or a URDF path (``flange`` names its flange link). ``hand_urdf``: a DexH13
+        ``arm``: a name in :data:`.arms.ARMS` or a URDF path (``flange`` names its flange link). ``hand_urdf``: a DexH13
         URDF (default ours, ``assets/dexh13/dexh13_{hand_side}.urdf``). ``T_flange_wrist``: default
         :func:`default_T_flange_wrist` (identity). ``T_robotbase_world``: default identity. ``objects``: name ->
         mesh file (any format trimesh reads, metres, object frame), drawn with the file's own colour or texture
@@ -268,8 +136,8 @@ class RobotScene:
         scene.modelname = "robopaint_robot_scene"
         vmax = _attach_arm(scene.worldbody, spec_arm, T_world_base)
         flange_body = _add_wrist_site(scene, spec_arm.flange, T_fw)
-        hand_spec, _ = _urdf_to_spec(hand_path)
-        pos, quat = _pos_quat_wxyz(T_fw @ T_WRIST_PALM)
+        hand_spec, _ = urdf_to_spec(hand_path)
+        pos, quat = pos_quat_wxyz(T_fw @ T_WRIST_PALM)
         flange_body.add_frame(pos=pos, quat=quat).attach_body(hand_spec.worldbody.first_body(), HAND_PREFIX, "")
         tips = tuple(HAND_PREFIX + t for t in DEXH13_TIP_NAMES(hand_side))
         for tip in tips:
@@ -287,7 +155,7 @@ class RobotScene:
                 unpainted.append(name)
         if table is not None:
             T_wt, size = np.asarray(table[0], dtype=np.float64), np.asarray(table[1], dtype=np.float64)
-            pos, quat = _pos_quat_wxyz(T_wt)
+            pos, quat = pos_quat_wxyz(T_wt)
             body = scene.worldbody.add_body(name=TABLE_BODY, pos=pos, quat=quat)
             body.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_BOX, size=list(size / 2), pos=[0, 0, -size[2] / 2], rgba=[0.6, 0.5, 0.4, 1]
@@ -358,7 +226,7 @@ class RobotScene:
             d.qpos[self._hand_qadr] = np.asarray(q_hand, dtype=np.float64).reshape(16)
         for name, T in (T_world_objects or {}).items():
             i = self._mocap[name]
-            d.mocap_pos[i], d.mocap_quat[i] = _pos_quat_wxyz(np.asarray(T, dtype=np.float64))
+            d.mocap_pos[i], d.mocap_quat[i] = pos_quat_wxyz(np.asarray(T, dtype=np.float64))
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_camlight(self.model, d)
 

@@ -42,6 +42,8 @@ from ..episode.writer import (
 from ..geometry import invert_transform, matrix_to_pose7_wxyz
 
 #: Tactile pads of the glove in the order real files store them.
+__all__ = ["AUDIO_RATE", "GROUND_TRUTH_GROUP", "INSTRUCTION", "OBS_FPS", "RGB_FPS", "SampleOptions", "generate_sample"]
+
 STORED_PAD_ORDER = (
     "palm_sensor1", "J32L", "J42L", "M6L", "S22L", "S32L", "S6L", "Z22L", "Z32L", "Z6L",
     "W22L", "W32L", "W6L", "X22L", "X6L",

@@ -32,6 +32,17 @@ from robopaint_studio.render.camera_maps import CameraMaps  # noqa: E402
 from robopaint_studio.sample.rig import TABLE_SIZE, TABLE_TOP_Z, CameraSpec, Rig  # noqa: E402
 from robopaint_studio.sample.script import ObjectSpec, SceneState  # noqa: E402
 
+__all__ = [
+    "FOREARM",
+    "GLOVE_DIR",
+    "MARKERS",
+    "MARKER_RADIUS",
+    "SCENE_DIR",
+    "SceneRenderer",
+    "ensure_scene_textures",
+    "make_renderer",
+]
+
 SCENE_DIR = ASSETS_DIR / "scene"
 GLOVE_DIR = ASSETS_DIR / "glove"
 

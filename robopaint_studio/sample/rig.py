@@ -18,6 +18,8 @@ import numpy as np
 from robopaint_studio.geometry import invert_transform, look_at, make_transform
 
 #: Height of the table top in the room frame (metres).
+__all__ = ["TABLE_SIZE", "TABLE_TOP_Z", "WORKSPACE_CENTER_ROOM", "CameraSpec", "Rig", "RgbdSpec", "make_rig"]
+
 TABLE_TOP_Z = 0.75
 #: Table top extent (x, y) in metres, centred on the room origin.
 TABLE_SIZE = (1.2, 0.8)

@@ -22,6 +22,8 @@ import numpy as np
 from robopaint_studio.geometry import invert_transform
 
 #: Distance above the surface (metres) where the force starts rising.
+__all__ = ["CONTACT_THRESHOLD", "DEFAULT_STUCK", "glove_tactile", "stuck_values"]
+
 CONTACT_OFFSET = 0.001
 #: Normal stiffness (N per metre of penetration per taxel).
 STIFFNESS = 400.0

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import viser
 
-from ...render.robot import ARMS
+from ...render.arms import ARMS
 from ..offered import Choice
 from ..text import md_text
 from .cameras import pose_fields_matrix
