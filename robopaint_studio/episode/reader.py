@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 
 __all__ = ["Episode", "open_episode"]
 
+
 @dataclass
 class Episode:
     """An open DF-2 / DF-2R episode. Use as a context manager or call :meth:`close`."""

@@ -130,6 +130,8 @@ def check_rows(
 
 
 def read_hand(src: EpisodeSource, side: str, paths: HandPaths, n: int, anomalies: list[Anomaly]) -> Hand:
+    """The hand ``side`` of an ``n``-frame episode: its datasets checked (unusable ones left out, with an
+    anomaly), its joint names and tactile layout read from their attributes."""
     f = src.file
     joints = check_rows(src, paths.joints, n, None, "joint angles", anomalies)
     names: list[str] = []
@@ -182,6 +184,7 @@ def read_hand(src: EpisodeSource, side: str, paths: HandPaths, n: int, anomalies
 
 
 def read_object_track(src: EpisodeSource, path: str, n: int, anomalies: list[Anomaly]) -> ObjectTrack | None:
+    """The object track at ``path`` (``obj_name`` / ``obj_id`` attributes), None when its rows are unusable."""
     if check_rows(src, path, n, 17, "object rows (16 pose values + validity)", anomalies) is None:
         return None
     ds = src.dataset(path)

@@ -295,9 +295,9 @@ def render_camera_thumbnail(
     view: Camera | None = None,
 ) -> np.ndarray:
     """Observation frame ``frame`` of ``camera`` (a name such as ``RGB_Camera0`` / ``RGBD_0/color``, or a
-    :class:`~robopaint_studio.episode.CameraStream`)
-    as (h, w, 3) uint8 RGB at most ``max_width`` wide, with ``geometry``'s overlays (None:
-    the bare frame). The video frame is the one the reader's clock alignment pairs with ``frame``.
+    :class:`~robopaint_studio.episode.CameraStream`) as (h, w, 3) uint8 RGB at most ``max_width`` wide, with
+    ``geometry``'s overlays (None: the bare frame). The video frame is the one the reader's clock alignment pairs
+    with ``frame``.
 
     ``proxy``: open the stream with its MJPEG proxy (fast random access once built; see
     :meth:`Episode.video`). A camera without video (e.g. ``RGBD_0/depth``, or a stream missing from the

@@ -22,6 +22,7 @@ __all__ = ["ARMS", "ArmSpec", "example_robot_data_dir", "pos_quat_wxyz", "resolv
 #: Mesh formats MuJoCo reads.
 _MJ_MESH_EXT = (".stl", ".obj", ".msh")
 
+
 @dataclass(frozen=True)
 class ArmSpec:
     """An arm URDF: ``urdf`` path, ``flange`` link (the hand mounts there), ``home`` posture (rad, one per arm

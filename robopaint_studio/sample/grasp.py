@@ -31,6 +31,7 @@ GRASP_SQUEEZE = 0.0015
 #: Clearance of the open hand's distal pads from the bottle at the grasp pose (metres).
 OPEN_CLEARANCE = 0.015
 
+
 def _keepout_points(model: GloveModel, chain_links: set[str]) -> dict[str, np.ndarray]:
     """Per link of a chain: (8, 3) corners of its box (link frame), which must stay outside the object."""
     out: dict[str, np.ndarray] = {}
