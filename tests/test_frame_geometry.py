@@ -11,7 +11,8 @@ from robopaint_studio.geometry import transform_points
 from robopaint_studio.models.dexh13 import T_WRIST_PALM
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
-from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, OverlayModels, frame_geometry
+from robopaint_studio.overlay.frame_geometry import DexPose, FrameGeometry, frame_geometry
+from robopaint_studio.overlay.overlay_models import OverlayModels
 
 
 def _contact_frame(episode: Episode) -> int:
@@ -125,16 +126,9 @@ def test_correspondence_lines(episode: Episode, models: OverlayModels) -> None:
     assert frame_geometry(episode, i, models=models, solution=sol, correspondence="none").correspondences == {}
 
 
-def test_reads_only_one_frame(episode: Episode, models: OverlayModels, monkeypatch: pytest.MonkeyPatch) -> None:
-    reads: list[tuple[str, object]] = []
-    original = episode._src.read
-
-    def spy(path: str, frames: object = slice(None), *, expected: str) -> np.ndarray:
-        reads.append((path, frames))
-        return original(path, frames, expected=expected)
-
-    monkeypatch.setattr(episode._src, "read", spy)
-    frame_geometry(episode, 42, models=models, solution={"right": _dex_pose(models, episode, 42)})
+def test_reads_only_one_frame(episode: Episode, models: OverlayModels) -> None:
+    with episode.record_reads() as reads:
+        frame_geometry(episode, 42, models=models, solution={"right": _dex_pose(models, episode, 42)})
     assert reads, "frame_geometry read nothing"
     for path, sel in reads:
         assert isinstance(sel, slice) and (sel.start, sel.stop) == (42, 43), (path, sel)

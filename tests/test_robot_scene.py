@@ -12,14 +12,8 @@ from scipy.spatial.transform import Rotation
 from robopaint_studio.geometry import make_transform
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES, T_WRIST_PALM, DexH13Model
 from robopaint_studio.paths import ASSETS_DIR
-from robopaint_studio.render.robot import (
-    ARMS,
-    GEOM_GROUPS,
-    WRIST_SITE,
-    RobotScene,
-    example_robot_data_dir,
-    resolve_arm,
-)
+from robopaint_studio.render.arms import ARMS, example_robot_data_dir, resolve_arm
+from robopaint_studio.render.robot import GEOM_GROUPS, WRIST_SITE, RobotScene
 
 T_BW = make_transform(Rotation.from_euler("zyx", [0.4, 0.1, -0.2]).as_matrix(), [0.3, -0.5, -0.75])
 T_FW = make_transform(Rotation.from_euler("xyz", [0.0, 0.0, 0.7]).as_matrix(), [0.0, 0.0, 0.02])
@@ -155,14 +149,14 @@ def _box(visual) -> trimesh.Trimesh:
 def _side_view_colours(scene: RobotScene, name: str) -> tuple[np.ndarray, np.ndarray]:
     """Median rendered colour (RGB uint8) of the upper and the lower half of object ``name`` (at the origin),
     seen from the side."""
+    from robopaint_studio.camera import Camera
     from robopaint_studio.geometry import look_at
-    from robopaint_studio.overlay.draw import CameraView
     from robopaint_studio.render.camera import CameraRenderer
 
     away = make_transform(translation=[0.0, 0.0, -5.0])  # the other objects out of sight
     scene.set_state(T_world_objects={n: np.eye(4) if n == name else away for n in scene.object_names})
-    view = CameraView(look_at([0.4, 0.1, 0.05], [0.0, 0.0, 0.05]), np.array([[400.0, 0, 80], [0, 400, 80], [0, 0, 1]]),
-                      np.zeros(5), 160, 160)  # fmt: skip
+    view = Camera(name="side", kind="virtual", T_world_cam=look_at([0.4, 0.1, 0.05], [0.0, 0.0, 0.05]),
+                  K=np.array([[400.0, 0, 80], [0, 400, 80], [0, 0, 1]]), dist=np.zeros(5), width=160, height=160)
     with CameraRenderer(scene.model) as r:
         out = r.render(scene.data, view, rgb=True, segmentation=True, groups=(GEOM_GROUPS["object"],))
     mask = np.isin(out.segmentation, sorted(scene.object_geom_ids[name]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -13,7 +14,6 @@ import numpy as np
 import pytest
 
 from robopaint_studio.geometry import look_at
-from robopaint_studio.review import sidecar as sidecar_module
 from robopaint_studio.review.sidecar import SIDECAR_VERSION, EpisodeSidecar, SidecarError, sidecar_path_for
 from tests.df2_factory import K_SMALL, rgb_camera_pose, write_tiny_episode
 
@@ -67,7 +67,9 @@ def test_round_trip_and_source_untouched(tmp_path: Path, tiny: Path) -> None:
     assert [v.name for v in back.views] == ["overhead", "side"]
     for a, b in zip(sc.views, back.views, strict=True):
         assert a.to_json() == b.to_json()
-    assert back.views[1].dist is None and back.views[0].dist is not None
+    assert not back.views[1].camera.has_distortion and back.views[1].to_json()["dist"] is None  # null on disk
+    assert back.views[0].to_json()["dist"] == [0.1, -0.05, 0.001, 0.002, 0.0]
+    assert all(v.camera.kind == "virtual" and not v.camera.edited for v in back.views)
     assert back.to_json() == sc.to_json()
     data = json.loads(sc.path.read_text())
     assert data["schema_version"] == SIDECAR_VERSION and len(data["virtual_views"][0]["T_world_cam"]) == 4
@@ -132,7 +134,7 @@ def test_edits_are_checked(tmp_path: Path) -> None:
     assert isinstance(SidecarError("f", "k", "x"), ValueError)
     assert [v.name for v in sc.views] == ["a"]
     with pytest.raises(ValueError, match="read-only"):
-        sc.views[0].K[0, 0] = 1.0
+        sc.views[0].camera.K[0, 0] = 1.0
 
 
 def _write(episode: Path, content: str | dict) -> Path:
@@ -190,7 +192,7 @@ def test_failed_save_keeps_old_file(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     with pytest.raises(SidecarError, match="finite"):
         broken.save()
     unserialisable = EpisodeSidecar.load(episode)
-    unserialisable.views[0] = sidecar_module.VirtualView(**{**vars(unserialisable.views[0]), "created_by": object()})
+    unserialisable.views[0] = dataclasses.replace(unserialisable.views[0], created_by=object())
     with pytest.raises(SidecarError, match="created_by"):
         unserialisable.save()
 
@@ -249,3 +251,32 @@ def test_robot_base_round_trips_and_is_checked(tmp_path):
     again.set_robot_base(None)
     again.save()
     assert EpisodeSidecar.load(episode).T_world_robotbase is None
+
+
+LEGACY = {  # a version-1 file as written before the views held a Camera: it loads and saves back unchanged
+    "schema_version": 1,
+    "extrinsics_convention": "T_world_cam",
+    "camera_poses": {"RGB_Camera0": {"T_world_cam": [[1.0, 0.0, 0.0, 0.1], [0.0, 1.0, 0.0, 0.0],
+                                                     [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]}},
+    "virtual_views": [
+        {"name": "top", "T_world_cam": np.eye(4).tolist(), "K": [[60.0, 0.0, 31.5], [0.0, 60.0, 23.5], [0.0, 0.0, 1.0]],
+         "width": 64, "height": 48, "dist": None, "created_at": "2026-01-02T03:04:05+00:00", "created_by": "ana"},
+        {"name": "low", "T_world_cam": np.eye(4).tolist(), "K": [[60.0, 0.0, 31.5], [0.0, 60.0, 23.5], [0.0, 0.0, 1.0]],
+         "width": 64, "height": 48, "dist": [0.1, -0.05, 0.0, 0.0, 0.01], "created_at": "2026-01-02T03:04:05+00:00",
+         "created_by": "bo"},
+    ],
+    "T_world_robotbase": None,
+}  # fmt: skip
+
+
+def test_existing_files_load_and_save_back_unchanged(tmp_path: Path) -> None:
+    episode = tmp_path / "ep_glove.hdf5"
+    _write(episode, LEGACY)
+    sc = EpisodeSidecar.load(episode)
+    top, low = sc.views
+    assert (top.name, top.camera.kind, top.camera.width, top.created_by) == ("top", "virtual", 64, "ana")
+    np.testing.assert_array_equal(top.camera.dist, np.zeros(5))
+    np.testing.assert_array_equal(low.camera.dist, LEGACY["virtual_views"][1]["dist"])
+    assert sc.to_json() == LEGACY
+    sc.save()
+    assert json.loads(sc.path.read_text()) == LEGACY

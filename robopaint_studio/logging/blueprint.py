@@ -22,7 +22,7 @@ APPLICATION_ID = "robopaint_studio"
 #: The blueprint kept in the repository (``layouts/episode.rbl``).
 LAYOUT_RBL = Path(__file__).resolve().parents[2] / "layouts" / "episode.rbl"
 
-#: Camera streams of the DF-2 capture rig (11 RGB cameras and 3 RGB-D colour streams), as ``Camera.name``.
+#: Camera streams of the DF-2 capture rig (11 RGB cameras and 3 RGB-D colour streams), as ``CameraStream.name``.
 DEFAULT_RIG_CAMERAS: tuple[str, ...] = (
     *(f"RGB_Camera{i}" for i in (0, 1, 2, 4, 6, 7, 8, 9, 11, 12, 14)),
     *(f"RGBD_{i}/color" for i in range(3)),
@@ -39,7 +39,7 @@ def episode_blueprint(
 ) -> rrb.Blueprint:
     """Camera grid (left), 3D scene over the glove / tactile / retargeting series (right).
 
-    ``cameras``: camera names (``Camera.name``) in grid order; RGB-D stereo eyes are best left out (they
+    ``cameras``: camera names (``CameraStream.name``) in grid order; RGB-D stereo eyes are best left out (they
     stay reachable in the entity tree).
     """
     cols = max(1, math.ceil(math.sqrt(len(cameras))))

@@ -15,20 +15,20 @@ from .images import log_image_frames
 from .remux import RemuxError, mp4_for_rerun
 
 if TYPE_CHECKING:
-    from ..episode.reader import Camera, Episode
+    from ..episode import CameraStream, Episode
 
 __all__ = ["camera_fps", "is_main_stream", "log_camera_static", "log_camera_video"]
 
 
-def is_main_stream(cam: Camera) -> bool:
+def is_main_stream(cam: CameraStream) -> bool:
     """RGB cameras and RGB-D colour streams (not the stereo eyes)."""
     return cam.kind == "rgb" or cam.stream == "color"
 
 
-def log_camera_static(rec: rr.RecordingStream, cam: Camera) -> None:
+def log_camera_static(rec: rr.RecordingStream, cam: CameraStream) -> None:
     ent = camera_entity(cam.name)
     try:
-        T = cam.T_world_cam()
+        T = cam.camera().T_world_cam
         rec.log(ent, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
     except Exception:  # noqa: BLE001 - a camera without extrinsics still shows its images
         pass
@@ -44,7 +44,7 @@ def log_camera_static(rec: rr.RecordingStream, cam: Camera) -> None:
     )
 
 
-def camera_fps(cam: Camera) -> float:
+def camera_fps(cam: CameraStream) -> float:
     ts = cam.timestamps_us
     if len(ts) < 2:
         return 30.0
@@ -53,11 +53,11 @@ def camera_fps(cam: Camera) -> float:
 
 
 def log_camera_video(
-    rec: rr.RecordingStream, ep: Episode, cam: Camera, *, image_max_width: int, jpeg_quality: int
+    rec: rr.RecordingStream, ep: Episode, cam: CameraStream, *, image_max_width: int, jpeg_quality: int
 ) -> tuple[str, str]:
     """AssetVideo + frame references (returns ("video", source container)) or JPEG frames ("images", why)."""
     ent = camera_entity(cam.name) + "/video"
-    ds = ep._src.dataset(cam.paths.data)  # the payload dataset, read in blocks by the remuxer
+    ds = cam.payload()  # the payload dataset, read in blocks by the remuxer
     cam_ts = cam.timestamps_us
     obs_ts = ep.timestamps_us
     try:

@@ -17,9 +17,9 @@ from ._columns import frame_column, matrix_to_xyzw, rgba8, send_transforms, time
 from .blueprint import camera_entity
 
 if TYPE_CHECKING:
-    from ..episode.reader import Camera, Hand
+    from ..episode import CameraStream, Hand
     from ..models.kinematic_model import KinematicModel
-    from ..overlay.frame_geometry import ModelLayout
+    from ..overlay.overlay_models import ModelLayout
 
 __all__ = ["DEX_RGB", "FORCE_VMAX", "GLOVE_RGB", "HandLog", "glove_forces", "log_glove_overlays"]
 
@@ -136,7 +136,7 @@ def glove_forces(hand: Hand, layout: ModelLayout, rows: np.ndarray) -> tuple[np.
 
 def log_glove_overlays(
     rec: rr.RecordingStream,
-    views: list[tuple[Camera, np.ndarray]],
+    views: list[tuple[CameraStream, np.ndarray]],
     layout: ModelLayout,
     frames: np.ndarray,
     times_us: np.ndarray,

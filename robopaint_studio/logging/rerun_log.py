@@ -6,7 +6,7 @@
     log_episode(episode, None, spawn=True, solution="solve")          # viewer, with the retargeted DexH13
 
 Timelines: ``frame`` (sequence: observation frame index) and ``time`` (timestamp from the episode's
-microsecond clock; video frames carry their own camera clock). Entity tree (``<cam>`` is ``Camera.name``,
+microsecond clock; video frames carry their own camera clock). Entity tree (``<cam>`` is ``CameraStream.name``,
 ``<side>`` ``right``/``left``)::
 
     world/cameras/<cam>                  Transform3D T_world_cam (static), Pinhole (K, size, RDF = OpenCV)
@@ -52,7 +52,7 @@ from .retargeting import SolutionArg, log_solution_series, resolve_solutions
 from .robot import log_painted, log_robot
 
 if TYPE_CHECKING:
-    from ..episode.reader import Camera, Episode
+    from ..episode import CameraStream, Episode
     from ..render.playback import RobotPlayback
     from ..render.preview import Painter
 
@@ -165,7 +165,7 @@ def log_episode(
 def _log_all(
     rec: rr.RecordingStream,
     ep: Episode,
-    cams: list[Camera],
+    cams: list[CameraStream],
     *,
     solution: SolutionArg,
     progress: ProgressFn | None,
@@ -175,7 +175,7 @@ def _log_all(
     image_max_width: int,
     jpeg_quality: int,
 ) -> LogStats:
-    from ..overlay.frame_geometry import OverlayModels
+    from ..overlay.overlay_models import OverlayModels
 
     secs: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -227,7 +227,7 @@ def _log_all(
         if not wanted:
             continue
         with contextlib.suppress(Exception):
-            views.append((cam, cam.T_world_cam()))
+            views.append((cam, cam.camera().T_world_cam))
             for side in gloves:
                 base = camera_entity(cam.name) + f"/overlay/glove_{side}"
                 rgb = GLOVE_RGB.get(side, (255, 255, 255))

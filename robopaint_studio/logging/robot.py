@@ -54,15 +54,12 @@ def log_robot(rec: rr.RecordingStream, playback: RobotPlayback, obs_ts: np.ndarr
 def log_painted(rec: rr.RecordingStream, ep: Episode, name: str, painter: Painter, *, jpeg_quality: int) -> None:
     """The painted render of camera ``name`` at every observation frame, as a camera of its own beside the
     real one (``<camera entity>_painted``: same pose, its pinhole at the render size)."""
-    from ..overlay.compose import camera_view
-    from ..render.preview import scaled_view
-
-    view = scaled_view(camera_view(ep.camera(name)), painter.max_width)
+    view = ep.camera(name).camera().scaled(painter.max_width)
     entity = camera_entity(name) + "_painted"
     rec.log(entity, rr.Transform3D(translation=view.T_world_cam[:3, 3], mat3x3=view.T_world_cam[:3, :3]), static=True)
     rec.log(entity, rr.Pinhole(image_from_camera=view.K, resolution=[view.width, view.height],
                                camera_xyz=rr.ViewCoordinates.RDF), static=True)  # fmt: skip
     n = ep.n_frames
-    images = (painter.frame(i, name=name, view=view) for i in range(n))
+    images = (painter.frame(i, view) for i in range(n))
     log_image_frames(rec, entity + "/image", images, frames=range(n), times_us=ep.timestamps_us[:n],
                      jpeg_quality=jpeg_quality)  # fmt: skip

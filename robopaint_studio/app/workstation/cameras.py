@@ -52,12 +52,12 @@ class CameraEditing(WorkstationCore):
             cam = self.studio.camera(name)
         except KeyError:
             return
-        fill_pose_fields(self.cameras, cam.view.T_world_cam)
-        self.cameras.remove_view.visible = cam.kind == "virtual"  # only a virtual view can be removed
-        K = cam.view.K
+        fill_pose_fields(self.cameras, cam.T_world_cam)
+        self.cameras.remove_view.visible = cam.is_virtual  # only a virtual view can be removed
+        K = cam.K
         self.cameras.info.content = (
             f"**{md_text(cam.name)}** ({cam.kind}{', edited' if cam.edited else ''})"
-            f" {cam.view.width}x{cam.view.height}, fx {K[0, 0]:.1f} fy {K[1, 1]:.1f}"
+            f" {cam.width}x{cam.height}, fx {K[0, 0]:.1f} fy {K[1, 1]:.1f}"
         )
         if self._gizmo is not None:
             self.show_gizmo(True)
@@ -109,7 +109,7 @@ class CameraEditing(WorkstationCore):
         name = self.cameras.camera.value
         if not on or self.studio.current is None or name == "(none)":
             return
-        pose = matrix_to_pose7_wxyz(self.studio.camera(name).view.T_world_cam[None])[0]
+        pose = matrix_to_pose7_wxyz(self.studio.camera(name).T_world_cam[None])[0]
         gizmo = self.server.scene.add_transform_controls(
             "/camera_gizmo", scale=0.15, position=tuple(pose[:3]), wxyz=tuple(pose[3:])
         )
@@ -158,7 +158,7 @@ class CameraEditing(WorkstationCore):
         cameras = self.studio.cameras()
         if tuple(c.name for c in cameras) != tuple(self.cameras.camera.options):
             self._fill_camera_panel()  # a view was added or removed
-        self.scene.set_camera_poses({c.name: c.view for c in cameras}, edited={c.name for c in cameras if c.edited})
+        self.scene.set_camera_poses({c.name: c for c in cameras}, edited={c.name for c in cameras if c.edited})
         self._edited = {c.name for c in cameras if c.edited}
         self.renderer.submit(self.studio.frame)
 

@@ -108,7 +108,7 @@ class FrameRendering(WorkstationCore):
             self.preview_status.content = f"{md_text(name)}: no such camera in this episode (frame {frame} not painted)"
             return
         t0 = time.perf_counter()
-        image = self._painter.frame(frame, name=name, view=cam.view, kind=cam.paint_kind)
+        image = self._painter.frame(frame, cam)
         self.preview_image.image = image
         self.last_paint = image
         ms = (time.perf_counter() - t0) * 1000
