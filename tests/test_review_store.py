@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-import robopaint_studio.review.store as store_module
-from robopaint_studio.review.store import (
+import robopaint_studio.review.history as history_module
+from robopaint_studio.review import (
     MAX_TAGS,
     SCHEMA_VERSION,
     STATUSES,
@@ -171,7 +171,7 @@ def test_text_sizes_are_limited_in_the_store(tmp_path: Path) -> None:
 def test_an_episode_history_is_bounded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """History is append-only, so its growth is bounded per episode: past the limit a change is refused
     (and nothing of it written), other episodes are unaffected."""
-    monkeypatch.setattr(store_module, "HISTORY_LIMIT_ROWS", 5)
+    monkeypatch.setattr(history_module, "HISTORY_LIMIT_ROWS", 5)
     with ReviewStore.open(tmp_path) as store:
         for k in range(5):
             store.set_notes("a.hdf5", f"v{k}", user="ana")
@@ -180,8 +180,8 @@ def test_an_episode_history_is_bounded(tmp_path: Path, monkeypatch: pytest.Monke
         assert store.get("a.hdf5").notes == "v4" and store.get("a.hdf5").flags == ()
         assert len(store.history("a.hdf5")) == 5
         store.set_notes("b.hdf5", "fine", user="ana")
-    monkeypatch.setattr(store_module, "HISTORY_LIMIT_ROWS", 1000)
-    monkeypatch.setattr(store_module, "HISTORY_LIMIT_BYTES", 50_000)
+    monkeypatch.setattr(history_module, "HISTORY_LIMIT_ROWS", 1000)
+    monkeypatch.setattr(history_module, "HISTORY_LIMIT_BYTES", 50_000)
     with ReviewStore.open(tmp_path) as store:
         store.set_notes("c.hdf5", "y" * 20_000, user="ana")
         with pytest.raises(ReviewStoreError, match="full"):

@@ -1,6 +1,10 @@
 """The review workstation's data layer: review decisions (SQLite, beside the data) and per-episode sidecars,
 and where they live (:class:`StateDir`: the data folder, or ``--state-dir``).
 
+The review store's parts: :mod:`.store` (:class:`ReviewStore`, the API), :mod:`.records` (what it holds),
+:mod:`.limits` (what it accepts), :mod:`.history` (the append-only audit history), :mod:`.schema`,
+:mod:`.database` (opening the file with SQLite), :mod:`.connection` (one connection per process and file).
+
 Names are imported on first use, so ``robopaint_studio.review.store`` stays light (no numpy / h5py).
 """
 
@@ -10,25 +14,39 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from .history import HISTORY_LIMIT_BYTES, HISTORY_LIMIT_ROWS
+    from .limits import MAX_TAGS, TEXT_LIMITS
+    from .records import STATUSES, Action, Change, ChangeValue, EpisodeReview, Flag, Status, episode_key
+    from .schema import SCHEMA_VERSION
     from .sidecar import EpisodeSidecar, SidecarError, VirtualView, check_intrinsics, check_rigid, sidecar_path_for
-    from .state import ReadOnlyError, StateDir, StateDirError
-    from .store import (
-        STATUSES,
-        Change,
-        EpisodeReview,
-        Flag,
-        ReadOnlyStoreError,
-        ReviewStore,
-        ReviewStoreError,
-        Status,
-        episode_key,
-        open_store,
-        store_path,
+    from .state import (
+        READ_ONLY_ERRNOS,
+        SIDECAR_SUFFIX,
+        STORE_DIR,
+        STORE_NAME,
+        ReadOnlyError,
+        StateDir,
+        StateDirError,
+        is_read_only_error,
+        sidecar_name,
     )
+    from .store import ReviewStore, open_store, store_path
+    from .store_errors import ReadOnlyStoreError, ReviewStoreError, read_only_message
 
 __all__ = [
+    "HISTORY_LIMIT_BYTES",
+    "HISTORY_LIMIT_ROWS",
+    "MAX_TAGS",
+    "READ_ONLY_ERRNOS",
+    "SCHEMA_VERSION",
+    "SIDECAR_SUFFIX",
     "STATUSES",
+    "STORE_DIR",
+    "STORE_NAME",
+    "TEXT_LIMITS",
+    "Action",
     "Change",
+    "ChangeValue",
     "EpisodeReview",
     "EpisodeSidecar",
     "Flag",
@@ -44,21 +62,41 @@ __all__ = [
     "check_intrinsics",
     "check_rigid",
     "episode_key",
+    "is_read_only_error",
     "open_store",
+    "read_only_message",
+    "sidecar_name",
     "sidecar_path_for",
     "store_path",
 ]
 _SIDECAR = {"EpisodeSidecar", "SidecarError", "VirtualView", "check_intrinsics", "check_rigid", "sidecar_path_for"}
 
-
-_STATE = {"ReadOnlyError", "StateDir", "StateDirError"}
+#: the names of each module (the sidecar's: :data:`_SIDECAR`)
+_NAMES_BY_MODULE: dict[str, tuple[str, ...]] = {
+    ".history": ("HISTORY_LIMIT_BYTES", "HISTORY_LIMIT_ROWS"),
+    ".limits": ("MAX_TAGS", "TEXT_LIMITS"),
+    ".records": ("STATUSES", "Action", "Change", "ChangeValue", "EpisodeReview", "Flag", "Status", "episode_key"),
+    ".schema": ("SCHEMA_VERSION",),
+    ".state": (
+        "READ_ONLY_ERRNOS",
+        "SIDECAR_SUFFIX",
+        "STORE_DIR",
+        "STORE_NAME",
+        "ReadOnlyError",
+        "StateDir",
+        "StateDirError",
+        "is_read_only_error",
+        "sidecar_name",
+    ),
+    ".store": ("ReviewStore", "open_store", "store_path"),
+    ".store_errors": ("ReadOnlyStoreError", "ReviewStoreError", "read_only_message"),
+}
+_MODULES = {name: module for module, names in _NAMES_BY_MODULE.items() for name in names}
 
 
 def __getattr__(name: str) -> Any:
-    if name in _STATE:
-        return getattr(importlib.import_module(".state", __name__), name)
     if name in _SIDECAR:
         return getattr(importlib.import_module(".sidecar", __name__), name)
-    if name in __all__:
-        return getattr(importlib.import_module(".store", __name__), name)
+    if name in _MODULES:
+        return getattr(importlib.import_module(_MODULES[name], __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -27,7 +27,18 @@ from pathlib import Path
 
 from ..errors import RobopaintError
 
-__all__ = ["READ_ONLY_ERRNOS", "ReadOnlyError", "StateDir", "StateDirError", "is_read_only_error"]
+__all__ = [
+    "READ_ONLY_ERRNOS",
+    "SIDECAR_SUFFIX",
+    "STATE_FILE",
+    "STORE_DIR",
+    "STORE_NAME",
+    "ReadOnlyError",
+    "StateDir",
+    "StateDirError",
+    "is_read_only_error",
+    "sidecar_name",
+]
 
 STORE_DIR = ".robopaint"
 STORE_NAME = "review.sqlite"

@@ -1,0 +1,133 @@
+"""The review store's SQL schema (version :data:`SCHEMA_VERSION`, in ``PRAGMA user_version``), its migrations,
+and the check that a file is a review store.
+
+Tables: ``episodes`` (the current state per episode, keyed by its path relative to the folder, POSIX style; the
+status decision's own parameters, preset, who and when in ``status_*``), ``tags``, ``flags`` (one per frame: a
+label and a note) and ``history`` (every change: :mod:`.history`), append-only (triggers refuse UPDATE and
+DELETE). Schema 1 had no ``status_*`` decision columns; opening it where it can be written migrates it.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from collections.abc import Sequence
+from pathlib import Path
+
+from .records import STATUSES
+from .store_errors import ReviewStoreError
+
+__all__ = [
+    "MIGRATE_1_2",
+    "SCHEMA",
+    "SCHEMA_VERSION",
+    "TABLES",
+    "check_schema",
+    "schema_statements",
+    "split_statements",
+    "upgrade_statements",
+]
+
+#: ``PRAGMA user_version`` of the schema below (1: before the ``status_*`` decision columns).
+SCHEMA_VERSION = 2
+
+SCHEMA = f"""
+CREATE TABLE episodes (
+    episode TEXT PRIMARY KEY,
+    status TEXT NOT NULL DEFAULT 'unreviewed' CHECK (status IN ({", ".join(repr(s) for s in STATUSES)})),
+    notes TEXT NOT NULL DEFAULT '',
+    revision INTEGER NOT NULL DEFAULT 0,
+    updated_by TEXT,
+    updated_at TEXT,
+    updated_epoch REAL,
+    params_hash TEXT,
+    status_params_hash TEXT,
+    status_params TEXT,
+    status_preset TEXT,
+    status_by TEXT,
+    status_at TEXT,
+    status_epoch REAL
+);
+CREATE TABLE tags (
+    episode TEXT NOT NULL REFERENCES episodes(episode),
+    tag TEXT NOT NULL,
+    PRIMARY KEY (episode, tag)
+);
+CREATE TABLE flags (
+    episode TEXT NOT NULL REFERENCES episodes(episode),
+    frame INTEGER NOT NULL CHECK (frame >= 0),
+    label TEXT NOT NULL,
+    note TEXT NOT NULL DEFAULT '',
+    PRIMARY KEY (episode, frame)
+);
+CREATE TABLE history (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    episode TEXT NOT NULL,
+    revision INTEGER NOT NULL,
+    action TEXT NOT NULL,
+    frame INTEGER,
+    before TEXT,
+    after TEXT,
+    user TEXT NOT NULL,
+    at TEXT NOT NULL,
+    epoch REAL NOT NULL,
+    params_hash TEXT
+);
+CREATE INDEX history_by_episode ON history (episode, id);
+CREATE TRIGGER history_no_update BEFORE UPDATE ON history BEGIN SELECT RAISE(ABORT, 'history is append-only'); END;
+CREATE TRIGGER history_no_delete BEFORE DELETE ON history BEGIN SELECT RAISE(ABORT, 'history is append-only'); END;
+"""
+TABLES = {"episodes", "tags", "flags", "history"}
+# schema 1 -> 2: the decision's own columns, filled from the history for decisions made before
+MIGRATE_1_2 = (
+    "ALTER TABLE episodes ADD COLUMN status_params TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_preset TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_by TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_at TEXT",
+    "ALTER TABLE episodes ADD COLUMN status_epoch REAL",
+    "UPDATE episodes SET (status_by, status_at, status_epoch) = (SELECT h.user, h.at, h.epoch FROM history h "
+    "WHERE h.episode = episodes.episode AND h.action = 'status' ORDER BY h.id DESC LIMIT 1)",
+)
+
+
+def check_schema(db: sqlite3.Connection, path: Path) -> int:
+    """The store's schema version, 0 for an empty database; :class:`ReviewStoreError` for anything else."""
+    version = int(db.execute("PRAGMA user_version").fetchone()[0])
+    tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")} - {"sqlite_sequence"}
+    if version == 0 and not tables:
+        return 0
+    if version > SCHEMA_VERSION:
+        raise ReviewStoreError(
+            f"{path}: review store schema {version} is newer than this program's ({SCHEMA_VERSION}); update it"
+        )
+    if version not in (1, SCHEMA_VERSION) or not TABLES.issubset(tables):
+        raise ReviewStoreError(
+            f"{path}: a SQLite file that is not a review store (schema {version}, tables {sorted(tables)}); "
+            "it was left untouched"
+        )
+    return version
+
+
+def split_statements(script: str) -> list[str]:
+    """Split the schema into statements (triggers hold ``;`` inside ``BEGIN ... END``)."""
+    out, buf = [], ""
+    for line in script.strip().splitlines():
+        buf += line + "\n"
+        if sqlite3.complete_statement(buf):
+            out.append(buf.strip())
+            buf = ""
+    return out
+
+
+def schema_statements() -> list[str]:
+    """The statements that create the current schema in an empty database."""
+    return split_statements(SCHEMA)
+
+
+def upgrade_statements(version: int) -> Sequence[str]:
+    """The statements that bring a store of schema ``version`` (0: an empty database; see :func:`check_schema`)
+    to :data:`SCHEMA_VERSION`."""
+    if version == 0:
+        return schema_statements()
+    if version == 1:
+        return MIGRATE_1_2
+    return ()
