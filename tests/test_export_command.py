@@ -198,7 +198,7 @@ def test_export_chooses_a_base_the_arm_does_not_hide_the_scene_from(sample: Path
     """No base in the sidecar: the exported view gets a base where the arm hides (almost) nothing, and the
     manifest records the occlusion measured in that view (every 3rd frame), with no frame flagged."""
     from robopaint_studio.cli import main
-    from robopaint_studio.export.run import OCCLUSION_STRIDE
+    from robopaint_studio.export import OCCLUSION_STRIDE
 
     folder = tmp_path / "episodes"
     folder.mkdir()
@@ -264,8 +264,8 @@ def test_a_base_that_hides_the_hand_is_flagged_or_refused(sample: Path, tmp_path
 def test_occlusion_record_and_warnings() -> None:
     """Per view: rounded fractions (None: never in view) and the frames over the threshold, told as runs of
     the measured frames; a manifest entry without the record (an older export) loads and is written as before."""
+    from robopaint_studio.export import occlusion_record, occlusion_warnings
     from robopaint_studio.export.manifest import ManifestEntry
-    from robopaint_studio.export.run import occlusion_record, occlusion_warnings
     from robopaint_studio.render.occlusion import OcclusionReport
 
     nan = float("nan")

@@ -15,12 +15,17 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..episode import Episode
 from ..episode.inspect import hand_input_anomalies
 from ..errors import RobopaintError
+
+if TYPE_CHECKING:
+    from ..retarget.pipeline import RetargetResult
 
 __all__ = ["BadFrames", "BadFramesError", "bad_rows", "find_bad_frames", "frame_runs"]
 
@@ -71,7 +76,7 @@ class BadFrames:
         named = self.sources or {f"the retargeted {k}": v for k, v in self.exported.items()}
         return "; ".join(f"{k} (frames {frame_runs(v)})" for k, v in named.items())
 
-    def describe(self, file: Any) -> str:
+    def describe(self, file: str | Path) -> str:
         """The refusal, one line."""
         n = len(self.frames)
         return (f"{file}: non-finite values in {n} frame{'s' if n != 1 else ''} ({frame_runs(self.frames)}): "
@@ -89,7 +94,7 @@ class BadFrames:
         return BadFrames(tuple(frames), {**self.exported, **more}, dict(self.sources))
 
 
-def find_bad_frames(episode: Any, result: Any) -> BadFrames:
+def find_bad_frames(episode: Episode, result: RetargetResult) -> BadFrames:
     """The frames of ``result`` (a :class:`~robopaint_studio.retarget.pipeline.RetargetResult` of ``episode``)
     whose retargeted hands are not finite, and the source datasets that hold non-finite values in them."""
     exported: dict[str, tuple[int, ...]] = {}
@@ -111,7 +116,7 @@ def find_bad_frames(episode: Any, result: Any) -> BadFrames:
     return BadFrames(tuple(frames), exported, {**_source_bad_frames(episode, set(frames)), **filled})
 
 
-def _source_bad_frames(episode: Any, frames: set[int]) -> dict[str, tuple[int, ...]]:
+def _source_bad_frames(episode: Episode, frames: set[int]) -> dict[str, tuple[int, ...]]:
     """Per source hand dataset (HDF5 path), its frames among ``frames`` with non-finite values."""
     out: dict[str, tuple[int, ...]] = {}
     n = int(episode.n_frames)

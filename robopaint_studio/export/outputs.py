@@ -22,13 +22,18 @@ import signal
 import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
+from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import h5py
 
 from ..atomic import remove_stale_temporaries, temporary_writer
 from ..errors import RobopaintError
+
+if TYPE_CHECKING:
+    from ..episode import Episode
+    from ..retarget.pipeline import RetargetResult
 
 __all__ = [
     "WRITE_ERRNOS",
@@ -153,7 +158,7 @@ def _mb(n: int) -> str:
 def _stored_bytes(group: h5py.Group) -> int:
     total = 0
 
-    def add(_name: str, item: Any) -> None:
+    def add(_name: str, item: object) -> None:
         nonlocal total
         if isinstance(item, h5py.Dataset):
             total += item.id.get_storage_size()
@@ -162,7 +167,7 @@ def _stored_bytes(group: h5py.Group) -> int:
     return total
 
 
-def estimate_df2r_bytes(episode: Any, *, link_cameras: bool = False) -> int:
+def estimate_df2r_bytes(episode: Episode, *, link_cameras: bool = False) -> int:
     """About how many bytes :func:`~robopaint_studio.retarget.pipeline.write_df2r` writes for ``episode``: the
     source file less its glove hands (replaced) and, with ``link_cameras``, its cameras (linked), plus the robot
     hands and metrics. Payloads are copied as stored (same chunks and filters), so this errs on the large side
@@ -184,13 +189,13 @@ def estimate_df2r_bytes(episode: Any, *, link_cameras: bool = False) -> int:
 
 
 def write_df2r_isolated(
-    result: Any,
-    episode: Any,
+    result: RetargetResult,
+    episode: Episode,
     target: str | Path,
     *,
     link_cameras: bool = False,
     extra_attrs: Mapping[str, str] | None = None,
-    progress: Callable[[str, int, int], Any] | None = None,
+    progress: Callable[[str, int, int], object] | None = None,
 ) -> Path:
     """:func:`~robopaint_studio.retarget.pipeline.write_df2r` of ``result`` for ``episode`` (an open episode: its
     path and extrinsics convention are reopened in the child) to ``target``, run in a spawned child process
@@ -233,7 +238,7 @@ def write_df2r_isolated(
     raise OutputError(f"{target}: writing the DF-2R file failed: {text}")
 
 
-def _df2r_child(conn: Any, result: Any, episode_path: str, convention: str | None, target: str,
+def _df2r_child(conn: Connection, result: RetargetResult, episode_path: str, convention: str | None, target: str,
                 link_cameras: bool, extra_attrs: dict[str, str], report_progress: bool) -> None:  # fmt: skip
     """The writer process: write, say "done", or at the first failure remove the temporary file, say why and
     exit at once (the HDF5 library is not asked to close a file it failed to write)."""
@@ -249,7 +254,7 @@ def _df2r_child(conn: Any, result: Any, episode_path: str, convention: str | Non
                 conn.send(("failed", None, f"{type(exc).__name__}: {exc}"))
         os._exit(3)
 
-    def unraisable(u: Any) -> None:
+    def unraisable(u: sys.UnraisableHookArgs) -> None:
         # h5py reports write failures of closed-over objects here ("Exception ignored in ... __dealloc__")
         fail(u.exc_value if u.exc_value is not None else RuntimeError("HDF5 write failed"))
 
