@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from robopaint_studio.models.dexh13 import COUPLING_Q2, COUPLING_Q3, coupled_joint3
+from robopaint_studio.models.objects import RevolvedShape
 from robopaint_studio.retarget.metrics import (
     EpisodeMetrics,
     coupling_violation,
@@ -17,7 +18,6 @@ from robopaint_studio.retarget.metrics import (
     tactile_contact_error,
     trimesh_sdf,
 )
-from robopaint_studio.models.objects import RevolvedShape
 
 
 def test_fingertip_errors():

@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from ..camera import Camera
 from ..episode import Episode
 from ..episode.tactile import decode_pad
 from ..render.playback import RobotPlayback
-from ..camera import Camera
 from ..retarget.pipeline import RetargetResult
 from ..review.records import EpisodeReview
 from ..review.sidecar import EpisodeSidecar

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, NamedTuple
 
+from ..camera import Camera
 from ..episode import Episode, open_episode
 from ..episode.catalog import EpisodeEntry, scan_folder
-from ..camera import Camera
 from ..render.views import episode_views, find_view, has_video
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import resolve_params

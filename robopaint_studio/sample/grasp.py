@@ -14,7 +14,7 @@ from scipy.optimize import least_squares
 
 from robopaint_studio.geometry import invert_transform, make_transform, transform_points
 from robopaint_studio.models.glove import GloveModel
-from robopaint_studio.sample.shapes import bottle_shape
+from robopaint_studio.models.objects import bottle_shape
 
 __all__ = ["GRASP_SQUEEZE", "OPEN_CLEARANCE", "design_grasp"]
 

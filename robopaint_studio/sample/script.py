@@ -21,10 +21,10 @@ from scipy.spatial.transform import Rotation, Slerp
 from robopaint_studio.geometry import invert_transform, make_transform
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GloveModel
+from robopaint_studio.models.objects import RevolvedShape, bottle_shape, cup_shape
 from robopaint_studio.paths import ASSETS_DIR
 from robopaint_studio.sample.grasp import design_grasp
 from robopaint_studio.sample.rig import TABLE_TOP_Z, Rig
-from robopaint_studio.models.objects import RevolvedShape, bottle_shape, cup_shape
 
 __all__ = ["OBJECTS_DIR", "STANDOFF", "ObjectSpec", "SampleScript", "SceneState", "sample_objects"]
 
