@@ -143,7 +143,7 @@ def test_a_robot_fingertip_renders_where_our_camera_model_projects_it(episode) -
     centre = np.mean([scene.T_world_site(t)[:3, 3] for t in scene.tip_site_names], axis=0)
     # the calibrated intrinsics and distortion, posed 0.7 m from the fingertips
     T_world_cam = look_at(eye=centre + np.array([0.5, -0.4, 0.3]), target=centre, up=np.array([0.0, 0.0, 1.0]))
-    view = type(view)(T_world_cam, view.K, view.dist, view.width, view.height)
+    view = view.with_pose(T_world_cam, edited=False)
     markers = [scene.model.geom(f"{t}/marker").id for t in scene.tip_site_names]
     scene.model.geom_rgba[[g for g in range(scene.model.ngeom) if g not in markers], 3] = 0.0
     with CameraRenderer(scene.model) as renderer:
