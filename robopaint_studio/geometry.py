@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
@@ -89,7 +89,7 @@ def transform_points(T_a_b: NDArray, points_b: NDArray) -> FloatArray:
     return p @ T_a_b[:3, :3].T + T_a_b[:3, 3]
 
 
-def look_at(eye: NDArray, target: NDArray, up: NDArray = (0.0, 0.0, 1.0)) -> FloatArray:
+def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:
     """``T_world_cam`` of an OpenCV camera at ``eye`` looking at ``target`` (image "up" towards ``up``)."""
     eye = np.asarray(eye, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - eye

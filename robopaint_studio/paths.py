@@ -10,10 +10,10 @@ ASSETS_DIR = Path(os.environ.get("ROBOPAINT_ASSETS", Path(__file__).resolve().pa
 
 
 def _user_dir(env: str, xdg_env: str, xdg_default: str, parts: tuple[str, ...]) -> Path:
-    root = os.environ.get(env)
-    if root is None:
-        root = Path(os.environ.get(xdg_env, Path.home() / xdg_default)) / "robopaint_studio"
-    path = Path(root).joinpath(*parts)
+    chosen = os.environ.get(env)
+    xdg_root = Path(os.environ.get(xdg_env, Path.home() / xdg_default)) / "robopaint_studio"
+    root = Path(chosen) if chosen is not None else xdg_root
+    path = root.joinpath(*parts)
     path.mkdir(parents=True, exist_ok=True)
     return path
 
