@@ -25,7 +25,7 @@ def _is_terminal(stream: TextIO) -> bool:
 
 
 def _known_width(stream: TextIO) -> bool:
-    """Whether the terminal says how wide it is (a pseudo-terminal may say 0 columns: tqdm then draws nothing)."""
+    """Whether the terminal says its size (a pseudo-terminal may say 0 x 0: tqdm then draws nothing)."""
     try:
         return os.get_terminal_size(stream.fileno()).columns > 0
     except (AttributeError, ValueError, OSError):
@@ -53,9 +53,10 @@ class ProgressBar:
             self.finish()
             self._stage, self._started = stage, time.perf_counter()
             if self.interactive:
-                # follows the window's width; 80 columns where the terminal does not say
-                width = {"dynamic_ncols": True} if _known_width(self.stream) else {"ncols": 80}
-                self._bar = tqdm(total=max(total, 0), desc=stage, file=self.stream, leave=True, **width)
+                # follows the window's size; 80 x 24 where the terminal does not say (tqdm hides a bar below
+                # a screen of 0 lines)
+                size = {"dynamic_ncols": True} if _known_width(self.stream) else {"ncols": 80, "nrows": 24}
+                self._bar = tqdm(total=max(total, 0), desc=stage, file=self.stream, leave=True, **size)
         self._done, self._total = done, total
         bar = self._bar
         if bar is not None:
