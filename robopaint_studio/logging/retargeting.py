@@ -14,7 +14,7 @@ from ._columns import send_series, series_names
 if TYPE_CHECKING:
     from ..episode.reader import Episode
     from ..models.kinematic_model import KinematicModel
-    from ..retarget.solver import EpisodeSolution
+    from ..retarget import EpisodeSolution
 
 __all__ = ["SolutionArg", "log_solution_series", "resolve_solutions"]
 
