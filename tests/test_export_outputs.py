@@ -24,7 +24,8 @@ import h5py
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-_PROGRESS = re.compile(r"\[[#.]*\]\s+\d+%")
+#: a finished stage as the CLI's progress bar writes it when stderr is not a terminal (cli/progress.py)
+_PROGRESS = re.compile(r"^[^:]+: \d+/\d+ \(\d+%\) in [\d.]+ s$")
 
 
 def _approve(folder: Path, name: str) -> None:
