@@ -58,13 +58,13 @@ class ExtrinsicsProbe:
     """
 
     chosen: ExtrinsicsConvention
-    scores: dict[str, float]
+    scores: dict[ExtrinsicsConvention, float]
     clarity: float
     samples: int
-    per_camera: dict[str, dict[str, float]]
+    per_camera: dict[ExtrinsicsConvention, dict[str, float]]
     #: Per convention, RMS (over cameras) of the camera x axes' component along the best common "up";
     #: ~0 for an upright rig. ``None`` with fewer than 3 cameras.
-    horizon_rms: dict[str, float] | None = None
+    horizon_rms: dict[ExtrinsicsConvention, float] | None = None
     #: "in_view" or "horizon": which cue decided.
     decided_by: str = "in_view"
 
@@ -105,8 +105,8 @@ def probe_extrinsics(
     """
     pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
     pts = pts[np.isfinite(pts).all(axis=1)]
-    per_camera: dict[str, dict[str, float]] = {c: {} for c in EXTRINSICS_CONVENTIONS}
-    x_axes: dict[str, list[np.ndarray]] = {c: [] for c in EXTRINSICS_CONVENTIONS}
+    per_camera: dict[ExtrinsicsConvention, dict[str, float]] = {c: {} for c in EXTRINSICS_CONVENTIONS}
+    x_axes: dict[ExtrinsicsConvention, list[np.ndarray]] = {c: [] for c in EXTRINSICS_CONVENTIONS}
     hits = dict.fromkeys(EXTRINSICS_CONVENTIONS, 0)
     total = 0
     for cam in cameras:

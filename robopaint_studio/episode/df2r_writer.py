@@ -145,8 +145,8 @@ def write_df2r_file(
             "Retargeting metrics of robopaint_studio (not part of the DF-2R format; readers may ignore it). "
             "Per hand: per-frame arrays (units in the names) and per-episode summary attributes."
         )
-        for key, value in metrics_attrs.items():
-            d_metrics.attrs[key] = value
+        for key, metric_value in metrics_attrs.items():
+            d_metrics.attrs[key] = metric_value
 
         for h in hands:
             side = h.side
@@ -156,28 +156,35 @@ def write_df2r_file(
             hp = layout.hands.get(side)
             if hp is not None and hp.handpose is not None:
                 source_camera = str(src[hp.handpose].attrs.get("source_camera", source_camera))
-            common = dict(
-                joint_names=h.joint_names,
-                description=h.description,
-                source_camera=source_camera,
-                attrs={
-                    "base_tf_rel_wrist": np.asarray(h.base_tf_rel_wrist, dtype=np.float64),
-                    "base_link": h.base_link,
-                    "source_description": h.source_description,
-                    **h.attrs,
-                },
-                handpose_detail=h.handpose_detail,
-            )
+            hand_attrs = {
+                "base_tf_rel_wrist": np.asarray(h.base_tf_rel_wrist, dtype=np.float64),
+                "base_link": h.base_link,
+                "source_description": h.source_description,
+                **h.attrs,
+            }
             write_hand(
                 d_obs.create_group(group_name),
                 joints=h.joints,
+                joint_names=h.joint_names,
                 handpose=pose,
+                description=h.description,
                 tactile=h.tactile,
                 sensor_names=h.sensor_names,
                 sensor_lengths=h.sensor_lengths,
-                **common,  # type: ignore[arg-type]
+                source_camera=source_camera,
+                attrs=hand_attrs,
+                handpose_detail=h.handpose_detail,
             )
-            write_hand(d_act.create_group(group_name), joints=h.joints[nxt], handpose=pose[nxt], **common)  # type: ignore[arg-type]
+            write_hand(
+                d_act.create_group(group_name),
+                joints=h.joints[nxt],
+                joint_names=h.joint_names,
+                handpose=pose[nxt],
+                description=h.description,
+                source_camera=source_camera,
+                attrs=hand_attrs,
+                handpose_detail=h.handpose_detail,
+            )
             write_arrays(d_metrics.create_group(group_name), dict(h.metrics), dict(h.metrics_summary))
         say("write", 1, 1)
     return out_path

@@ -6,6 +6,7 @@ Per-frame data is scanned in blocks so memory stays bounded whatever the episode
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Required, TypedDict
 
 import numpy as np
 
@@ -33,6 +34,25 @@ class CameraSummary:
     relative_to: str
 
 
+class HandSummary(TypedDict, total=False):
+    """One hand of a :class:`Report`: its model, joint count and (with tactile) its pads and peak forces."""
+
+    description: Required[str]
+    joints: Required[int]
+    #: Pad name -> its taxel count, or ``"total only"`` for a pad without per-taxel values.
+    pads: dict[str, int | str]
+    #: Pad name -> the largest total force over the episode.
+    peak_force: dict[str, float]
+
+
+class ObjectSummary(TypedDict):
+    """One object track of a :class:`Report`: how many frames hold a valid pose."""
+
+    name: str
+    id: str
+    valid_frames: int
+
+
 @dataclass
 class Report:
     """Everything ``inspect`` prints, as data (tests and the GUI use it too)."""
@@ -41,8 +61,8 @@ class Report:
     frames: int
     duration_s: float
     fps: float
-    hands: dict[str, dict[str, object]] = field(default_factory=dict)
-    objects: list[dict[str, object]] = field(default_factory=list)
+    hands: dict[str, HandSummary] = field(default_factory=dict)
+    objects: list[ObjectSummary] = field(default_factory=list)
     cameras: list[CameraSummary] = field(default_factory=list)
     conventions: dict[str, str] = field(default_factory=dict)
     instruction: str = ""
@@ -83,9 +103,9 @@ def hand_input_anomalies(hand: Hand) -> list[Anomaly]:
     return anomalies
 
 
-def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> dict[str, object]:
+def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSummary:
     hand = episode.hands[side]
-    info: dict[str, object] = {"description": hand.description, "joints": len(hand.joint_names)}
+    info: HandSummary = {"description": hand.description, "joints": len(hand.joint_names)}
     n = episode.n_frames
     anomalies += hand_input_anomalies(hand)
     layout = hand.tactile_layout
@@ -109,12 +129,13 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> dict[st
                                      f"{bad.size} frames with non-finite tactile values: {_frame_ranges(bad)}",
                                      tuple(int(x) for x in bad)))  # fmt: skip
         if n > 1:
-            for pad in layout.pads:
-                span = hi[pad.offset : pad.offset + pad.width] - lo[pad.offset : pad.offset + pad.width]
+            for pad_layout in layout.pads:
+                cols = slice(pad_layout.offset, pad_layout.offset + pad_layout.width)
+                span = hi[cols] - lo[cols]
                 if np.all(span == 0):
-                    value = float(lo[pad.offset : pad.offset + pad.width].mean())
-                    anomalies.append(Anomaly("stuck_pad", f"{hand.paths.tactile}:{pad.name}",
-                                             f"{side} pad {pad.name} never changes over {n} frames "
+                    value = float(lo[cols].mean())
+                    anomalies.append(Anomaly("stuck_pad", f"{hand.paths.tactile}:{pad_layout.name}",
+                                             f"{side} pad {pad_layout.name} never changes over {n} frames "
                                              f"(mean value {value:.3g}): sensor stuck or disconnected"))
     return info
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import h5py
 import numpy as np
@@ -57,7 +58,7 @@ class CameraPaths:
     """A camera group: ``RGB_Camera{i}`` (one stream) or ``RGBD_{i}`` (colour + stereo eyes)."""
 
     name: str
-    kind: str  # "rgb" | "rgbd"
+    kind: Literal["rgb", "rgbd"]
     group: str
     streams: tuple[StreamPaths, ...]
     inner_extrinsic: str | None = None
@@ -84,6 +85,13 @@ class Layout:
 
 def _join(*parts: str) -> str:
     return "/" + "/".join(p.strip("/") for p in parts if p.strip("/"))
+
+
+def _object_number(data_path: str) -> int:
+    """The number in an object track's group name (``.../obj_3/data`` -> 3), for sorting the tracks."""
+    match = OBJECT_PATTERN.match(data_path.split("/")[-2])
+    assert match is not None, data_path  # only groups whose name matches OBJECT_PATTERN are listed
+    return int(match.group(1))
 
 
 def _first(group: h5py.Group, names: Iterable[str], kind: type | None = None) -> str | None:
@@ -233,7 +241,7 @@ def probe_layout(f: h5py.File, *, file_label: str) -> Layout:
             for name in obs
             if OBJECT_PATTERN.match(name) and isinstance(obs[name], h5py.Group) and "data" in obs[name]
         ),
-        key=lambda p: int(OBJECT_PATTERN.match(p.split("/")[-2]).group(1)),
+        key=_object_number,
     )
     if isinstance(obs.get("image"), h5py.Group):
         layout.image_group = _join(observation, "image")

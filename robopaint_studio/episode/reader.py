@@ -207,8 +207,8 @@ def _build_episode(
 
     hands = {side: read_hand(src, side, p, n, anomalies) for side, p in layout.hands.items()}
     action_hands = {side: read_hand(src, side, p, n, anomalies) for side, p in layout.action_hands.items()}
-    objects = [read_object_track(src, p, n, anomalies) for p in layout.objects]
-    objects = [o for o in objects if o is not None]
+    read_tracks = [read_object_track(src, p, n, anomalies) for p in layout.objects]
+    objects = [o for o in read_tracks if o is not None]
     meta = _read_meta(f, layout)
     root = f[layout.root]
     attrs = {k: attr_text(v) for k, v in root.attrs.items()}

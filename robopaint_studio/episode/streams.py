@@ -210,7 +210,7 @@ def read_camera_streams(
                 kind=cam.kind,
                 stream=sp.stream,
                 width=width,
-                height=height,  # type: ignore[arg-type]
+                height=height,
                 K=K,
                 dist=dist,
                 extrinsics=extrinsics,

@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 
@@ -133,7 +133,8 @@ class ObjectMesh:
 def _load_mesh_cached(path: str, mtime_ns: int) -> ObjectMesh:
     import trimesh
 
-    mesh = trimesh.load(path, force="mesh", process=False)
+    # trimesh annotates load() as returning a Geometry; force="mesh" always gives a Trimesh.
+    mesh = cast("trimesh.Trimesh", trimesh.load(path, force="mesh", process=False))
     return ObjectMesh(Path(path), np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, np.int64))
 
 
@@ -192,11 +193,13 @@ class OverlayModels:
             s: given_gloves[s] if s in given_gloves else GloveModel.load(side=s, urdf_path=glove_urdfs.get(s))
             for s in sides
         }
-        dex = {
+        dex: dict[str, DexH13Model] = {
             s: given_dex[s] if s in given_dex else DexH13Model.load(side=s, urdf_path=dexh13_urdfs.get(s))
             for s in sides
         }
-        corr = {s: correspondences.get(s) or build_default_correspondence(gloves[s], dex[s]) for s in sides}
+        corr: dict[str, Correspondence] = {
+            s: correspondences.get(s) or build_default_correspondence(gloves[s], dex[s]) for s in sides
+        }
         layouts: dict[tuple[str, str], ModelLayout] = {}
         for s in sides:
             layouts[("glove", s)] = ModelLayout.from_model(gloves[s], kind="glove")

@@ -63,8 +63,10 @@ def resolve_arm(arm: str | Path | ArmSpec, flange: str | None = None) -> ArmSpec
         raise ValueError(f"arm {arm!r} is neither a name in {sorted(ARMS)} nor a URDF file")
     if flange is None:
         root = ET.parse(path).getroot()
-        parents = {j.find("parent").get("link") for j in root.iter("joint") if j.find("parent") is not None}
-        leaves = [link.get("name") for link in root.findall("link") if link.get("name") not in parents]
+        parents = {parent.get("link") for j in root.iter("joint") if (parent := j.find("parent")) is not None}
+        # a <link> without a name is no URDF link (and no flange)
+        names = (link.get("name") for link in root.findall("link"))
+        leaves = [name for name in names if name is not None and name not in parents]
         if len(leaves) != 1:
             raise ValueError(f"{path}: cannot guess the flange among leaf links {leaves}; pass flange=")
         flange = leaves[0]
@@ -98,16 +100,26 @@ def _mesh_ok(elem: ET.Element) -> bool:
     return mesh is None or Path(mesh.get("filename", "")).suffix.lower() in _MJ_MESH_EXT
 
 
+def _joint_link(joint: ET.Element, end: str) -> str:
+    """The ``link`` attribute of ``joint``'s ``end`` (``"parent"`` or ``"child"``) element."""
+    elem = joint.find(end)
+    link = elem.get("link") if elem is not None else None
+    if link is None:
+        raise ValueError(f"URDF joint {joint.get('name')!r} has no {end} link")
+    return link
+
+
 def _prune_below(root: ET.Element, link: str) -> None:
     """Remove every link (and joint) below ``link``."""
     children: dict[str, list[ET.Element]] = {}
     for j in root.findall("joint"):
-        children.setdefault(j.find("parent").get("link"), []).append(j)
-    doomed, stack = set(), [link]
+        children.setdefault(_joint_link(j, "parent"), []).append(j)
+    doomed: set[str] = set()
+    stack = [link]
     while stack:
         for j in children.get(stack.pop(), []):
             root.remove(j)
-            child = j.find("child").get("link")
+            child = _joint_link(j, "child")
             doomed.add(child)
             stack.append(child)
     for elem in root.findall("link"):
@@ -138,11 +150,14 @@ def urdf_to_spec(urdf: Path, *, prune_below: str | None = None) -> tuple[mujoco.
         root.remove(elem)
     mj = ET.SubElement(root, "mujoco")
     ET.SubElement(mj, "compiler", strippath="false", fusestatic="false", discardvisual="false", balanceinertia="true")
-    vmax = {}
+    vmax: dict[str, float] = {}
     for j in root.findall("joint"):
         lim = j.find("limit")
-        if j.get("type") != "fixed" and lim is not None and float(lim.get("velocity", 0) or 0) > 0:
-            vmax[j.get("name")] = float(lim.get("velocity"))
+        name = j.get("name")
+        if j.get("type") != "fixed" and lim is not None and name is not None:
+            velocity = float(lim.get("velocity", 0) or 0)
+            if velocity > 0:
+                vmax[name] = velocity
     return mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode")), vmax
 
 

@@ -69,6 +69,7 @@ class RenderTarget:
         if segment:
             flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
             flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        assert self.gl is not None, "RenderTarget drawn after close()"
         try:
             self.gl.make_current()
             mujoco.mjr_render(self.rect, self.scene, self.ctx)

@@ -44,7 +44,7 @@ def occluded(
     """(H, W) bool: rendered pixels behind a known ``background_depth`` (resized to the render's size with
     nearest neighbours if needed; 0, NaN or inf = unknown) by more than ``occlusion_margin_m`` metres."""
     H, W = render_depth.shape
-    bg = np.asarray(background_depth, dtype=np.float32)
+    bg: np.ndarray = np.asarray(background_depth, dtype=np.float32)
     if bg.shape != (H, W):
         bg = cv2.resize(bg, (W, H), interpolation=cv2.INTER_NEAREST)
     return np.isfinite(bg) & (bg > 0) & (render_depth > bg + occlusion_margin_m)

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -61,7 +61,8 @@ def _load_cached(path: str, mtime_ns: int) -> PaintedMesh:
     import trimesh
 
     # process=False: the vertices stay those of the file (and of the overlays, which load it the same way)
-    mesh = trimesh.load(path, force="mesh", process=False)
+    # trimesh annotates load() as returning a Geometry; force="mesh" always gives a Trimesh.
+    mesh = cast("trimesh.Trimesh", trimesh.load(path, force="mesh", process=False))
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces, dtype=np.int64)
     appearance, uv = _visual_appearance(mesh.visual, len(vertices))
@@ -113,7 +114,7 @@ def _same_image(a: Any, b: Any) -> bool:
 
 def _texture_array(image: Any) -> np.ndarray:
     """(H, W, 3) uint8 RGB of a PIL image, downsized to :data:`MAX_TEXTURE_PX`."""
-    arr = np.ascontiguousarray(np.asarray(image.convert("RGB"), dtype=np.uint8))
+    arr: np.ndarray = np.ascontiguousarray(np.asarray(image.convert("RGB"), dtype=np.uint8))
     s = MAX_TEXTURE_PX / max(arr.shape[:2])
     if s < 1:
         size = (max(1, round(arr.shape[1] * s)), max(1, round(arr.shape[0] * s)))

@@ -99,7 +99,9 @@ class Painter:
         """(h, w) float32 camera-z depth of the robot scene at frame ``i`` (metres)."""
         v = camera.scaled(self.max_width)
         self.playback.set_frame(i)
-        return self.renderer.render(self.playback.scene.data, v, rgb=False, depth=True).depth
+        r = self.renderer.render(self.playback.scene.data, v, rgb=False, depth=True)
+        assert r.depth is not None  # asked for with depth=True
+        return r.depth
 
     def background(self, view: Camera) -> np.ndarray:
         """(h, w, 3) uint8 at ``view``'s size: the clean plate of a camera of the episode, or the static RGB-D

@@ -19,6 +19,7 @@ gripper) are removed.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -112,7 +113,7 @@ class RobotScene:
         hand_urdf: str | Path | None = None,
         T_flange_wrist: NDArray | None = None,
         T_robotbase_world: NDArray | None = None,
-        objects: dict[str, str | Path] | None = None,
+        objects: Mapping[str, str | Path] | None = None,
         table: tuple[NDArray, tuple[float, float, float]] | None = None,
         tip_markers: bool = False,
     ) -> RobotScene:

@@ -23,6 +23,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import h5py
 import numpy as np
@@ -86,8 +87,8 @@ class _StreamJob:
     options: SampleOptions
     camera: str  # CameraSpec.name plus "/<kind>" for RGB-D streams
     times_s: np.ndarray
-    codec: str
-    container: str
+    codec: Literal["hevc", "h264"]
+    container: Literal["annexb", "matroska", "mp4"]
     out_path: str
     depth_path: str | None = None  # also render depth at these times, to this .npy (uint16 mm)
 
@@ -288,11 +289,13 @@ def _write_tree(f: h5py.File, options: SampleOptions, rig, script, states, obs_u
         glove = gloves[side]
         joints, poses = _stack_hand(states, side, glove)
         tactile = tactile_rows[side]
-        common = dict(joint_names=STORED_JOINT_ORDER, description=f"exoskeleton_hand_{side}_2_0_description")
-        write_hand(obs.create_group(f"{side}hand"), joints=joints, handpose=poses, tactile=tactile,
-                   sensor_names=layout.names, sensor_lengths=[p.width for p in layout.pads], **common)
+        description = f"exoskeleton_hand_{side}_2_0_description"
+        write_hand(obs.create_group(f"{side}hand"), joints=joints, joint_names=STORED_JOINT_ORDER, handpose=poses,
+                   description=description, tactile=tactile, sensor_names=layout.names,
+                   sensor_lengths=[p.width for p in layout.pads])
         nxt = np.r_[np.arange(1, n), n - 1]
-        write_hand(action.create_group(f"{side}hand"), joints=joints[nxt], handpose=poses[nxt], **common)
+        write_hand(action.create_group(f"{side}hand"), joints=joints[nxt], joint_names=STORED_JOINT_ORDER,
+                   handpose=poses[nxt], description=description)
 
     for k, spec in enumerate(script.objects):
         T = np.stack([s.T_world_obj[spec.name] for s in states])

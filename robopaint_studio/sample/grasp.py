@@ -13,7 +13,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from robopaint_studio.geometry import invert_transform, make_transform, transform_points
-from robopaint_studio.models.glove import GloveModel
+from robopaint_studio.models.glove import GloveModel, Side
 from robopaint_studio.models.objects import bottle_shape
 
 __all__ = ["GRASP_SQUEEZE", "OPEN_CLEARANCE", "design_grasp"]
@@ -49,7 +49,7 @@ def _chain_links(prefix: str) -> set[str]:
 
 
 @functools.lru_cache(maxsize=8)
-def design_grasp(side: str = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def design_grasp(side: Side = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(q_open (29,), q_grasp (29,), T_base_obj (4, 4)): a cylindrical grasp of the bottle.
 
     Bottle axis along the base -y axis (thumb side up), pressed into the palm (+z side of the base); each finger

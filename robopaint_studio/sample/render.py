@@ -73,7 +73,7 @@ def ensure_scene_textures() -> dict[str, Path]:
     n = 256
     yy, xx = np.mgrid[0:n, 0:n] / n
     # Wall: warm plaster with soft blotches and a few coloured "posters".
-    noise = cv2.GaussianBlur(rng.normal(0, 1, (n, n)).astype(np.float32), (0, 0), 6)
+    noise = np.asarray(cv2.GaussianBlur(rng.normal(0, 1, (n, n)).astype(np.float32), (0, 0), 6), np.float32)
     wall = np.stack([200 + 18 * noise, 196 + 16 * noise, 184 + 14 * noise], -1)
     for _ in range(5):
         x0, y0 = rng.integers(10, n - 70, 2)
@@ -283,6 +283,7 @@ class SceneRenderer:
         if state is not None:
             self.set_state(state)
         out = self._camera.render(self.data, self.view(cam), rgb=True, depth=depth)
+        assert out.rgb is not None  # asked for with rgb=True
         return out.rgb, out.depth
 
 

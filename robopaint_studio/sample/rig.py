@@ -171,8 +171,12 @@ def make_rig(*, seed: int, full: bool = False) -> Rig:
     for k, T_room_color in enumerate(rgbd_room):
         name = f"RGBD_{k}"
         T_world_color = np.eye(4) if k == 0 else T_world_room @ T_room_color
-        T_color_left = make_transform(translation=[-0.03 + rng.uniform(-5e-4, 5e-4), rng.uniform(-5e-4, 5e-4), 0])
-        T_color_right = make_transform(translation=[0.02 + rng.uniform(-5e-4, 5e-4), rng.uniform(-5e-4, 5e-4), 0])
+        T_color_left = make_transform(
+            translation=np.array([-0.03 + rng.uniform(-5e-4, 5e-4), rng.uniform(-5e-4, 5e-4), 0])
+        )
+        T_color_right = make_transform(
+            translation=np.array([0.02 + rng.uniform(-5e-4, 5e-4), rng.uniform(-5e-4, 5e-4), 0])
+        )
         specs = {}
         for kind, T_c_eye in (("color", np.eye(4)), ("left", T_color_left), ("right", T_color_right)):
             specs[kind] = CameraSpec(

@@ -136,8 +136,8 @@ class SampleScript:
         bottle_xy = np.array([0.06, -0.02]) + rng.uniform(-0.03, 0.03, size=2)
         cup_xy = np.array([-0.14, 0.06]) + rng.uniform(-0.02, 0.02, size=2)
         yaw_b = rng.uniform(-np.pi, np.pi)
-        self._T_room_bottle0 = make_transform(_rot([0, 0, 1], yaw_b), [*bottle_xy, TABLE_TOP_Z])
-        self._T_room_cup = make_transform(_rot([0, 0, 1], rng.uniform(-np.pi, np.pi)), [*cup_xy, TABLE_TOP_Z])
+        self._T_room_bottle0 = make_transform(_rot([0, 0, 1], yaw_b), np.array([*bottle_xy, TABLE_TOP_Z]))
+        self._T_room_cup = make_transform(_rot([0, 0, 1], rng.uniform(-np.pi, np.pi)), np.array([*cup_xy, TABLE_TOP_Z]))
         self._T_world_room = T_world_room
 
         # Grasp: wrist pose in room such that the bottle (at its table pose) sits in the hand; the hand comes
@@ -187,7 +187,7 @@ class SampleScript:
         T_pour[:3, 3] = cup_top - (mouth - grip) - grip - 0.025 * to_cup
         self._T_room_bottle_pour = T_pour
         place_xy = bottle_xy + rng.uniform(-0.02, 0.02, size=2)
-        self._T_room_bottle_place = make_transform(self._T_room_bottle0[:3, :3], [*place_xy, TABLE_TOP_Z])
+        self._T_room_bottle_place = make_transform(self._T_room_bottle0[:3, :3], np.array([*place_xy, TABLE_TOP_Z]))
         self._T_room_bottle_place_above = self._T_room_bottle_place.copy()
         self._T_room_bottle_place_above[2, 3] += 0.04
         self._T_room_wrist_after = self._T_room_bottle_place @ self._T_obj_wrist_grasp
