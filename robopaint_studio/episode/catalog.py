@@ -23,7 +23,7 @@ from typing import Any
 from ..atomic import atomic_write_text
 from ..paths import cache_dir
 from .inspect import blocks_export, episode_anomalies
-from .reader import open_episode
+from .reader import Episode, open_episode
 
 #: Bump when :class:`EpisodeEntry` or the way it is computed changes: older cache files are then ignored.
 CATALOG_VERSION = 3
@@ -109,7 +109,7 @@ def resolve_inside(folder: str | Path, relative: str | PurePath) -> Path:
 # one file
 
 
-def _kind(episode: Any) -> str:
+def _kind(episode: Episode) -> str:
     """``DF-2R`` when the file says so (``format`` root attribute, as our writer sets it) or its hands are robot
     hands (``dexh13_hand_*`` descriptions, as vendor DF-2R files carry); ``DF-2`` otherwise."""
     fmt = episode.attrs.get("format", "").strip().upper()

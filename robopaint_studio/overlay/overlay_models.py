@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, cast
+from typing import TYPE_CHECKING, Literal, cast
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from ..retarget.correspondence import Correspondence, build_default_corresponden
 
 if TYPE_CHECKING:
     from ..episode import Episode
+    from ..retarget import RetargetSession
 
 __all__ = ["MESH_SUFFIXES", "SIDES", "HandKind", "ModelLayout", "ObjectMesh", "OverlayModels", "Side",
            "load_object_mesh"]  # fmt: skip
@@ -213,7 +214,7 @@ class OverlayModels:
         return cls(gloves, dex, corr, layouts, meshes)
 
     @classmethod
-    def for_session(cls, episode: Episode, session: Any) -> OverlayModels:
+    def for_session(cls, episode: Episode, session: RetargetSession) -> OverlayModels:
         """The models of a :class:`~robopaint_studio.retarget.jobs.RetargetSession` on ``episode`` (its glove,
         DexH13 and correspondence per hand: the overlays draw exactly what was retargeted)."""
         problems = session.problems

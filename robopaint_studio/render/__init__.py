@@ -60,7 +60,7 @@ if TYPE_CHECKING:
     )
     from .painted_mesh import MAX_TEXTURE_PX, MeshAppearance, PaintedMesh, load_painted_mesh
     from .placement import default_T_world_robotbase, episode_robot_base, estimate_table_pose
-    from .playback import TABLE_SIZE, RobotPlayback, build_robot_scene, object_meshes
+    from .playback import TABLE_SIZE, HandReplay, RobotPlayback, build_robot_scene, object_meshes
     from .preview import PAINTED_OVER_REAL, Painter
     from .robot import (
         ARM_PREFIX,
@@ -92,6 +92,7 @@ _MODULE_OF: dict[str, str] = {
     "GEOM_GROUPS": "robot",
     "GeomAppearance": "paint",
     "HAND_PREFIX": "robot",
+    "HandReplay": "playback",
     "IntrinsicsKey": "camera_maps",
     "MAX_TEXTURE_PX": "painted_mesh",
     "MeshAppearance": "painted_mesh",
@@ -175,6 +176,7 @@ __all__ = [
     "GEOM_GROUPS",
     "GeomAppearance",
     "HAND_PREFIX",
+    "HandReplay",
     "IntrinsicsKey",
     "MAX_TEXTURE_PX",
     "MeshAppearance",

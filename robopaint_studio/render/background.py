@@ -75,7 +75,7 @@ def masked_temporal_median(frames: Sequence[np.ndarray], masks: Sequence[np.ndar
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels
         med = np.nanmedian(stack, axis=0)
-    unseen: np.ndarray = ~np.isfinite(med).all(axis=-1)
+    unseen = np.asarray(~np.isfinite(med).all(axis=-1))  # (H, W) bool; asarray: an array to the type checker
     out: np.ndarray = np.clip(np.round(np.nan_to_num(med)), 0, 255).astype(np.uint8)
     if unseen.any():
         out = cv2.inpaint(out, unseen.astype(np.uint8), 5, cv2.INPAINT_TELEA)

@@ -34,7 +34,7 @@ import copy
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -44,8 +44,11 @@ from ..geometry import invert_transform, make_transform
 from .arm_ik import ArmIKParams, solve_arm_ik
 from .occlusion import OcclusionMeter, OcclusionReport, ViewsArg, named_views
 from .placement import episode_robot_base
-from .playback import RobotPlayback, build_robot_scene
+from .playback import HandReplay, RobotPlayback, build_robot_scene
 from .robot import RobotScene
+
+if TYPE_CHECKING:
+    from ..overlay.overlay_models import OverlayModels
 
 __all__ = [
     "BaseCandidate",
@@ -181,8 +184,8 @@ def rank_robot_bases(
     T_world_table: np.ndarray,
     views: ViewsArg,
     *,
-    hand: Any | None = None,
-    models: Any | None = None,
+    hand: HandReplay | None = None,
+    models: OverlayModels | None = None,
     arm: str | Path = "ur5",
     hand_urdf: str | Path | None = None,
     params: BaseChoiceParams = BaseChoiceParams(),
@@ -287,8 +290,8 @@ def choose_robot_base(
     T_world_table: np.ndarray,
     views: ViewsArg = (),
     *,
-    hand: Any | None = None,
-    models: Any | None = None,
+    hand: HandReplay | None = None,
+    models: OverlayModels | None = None,
     arm: str | Path = "ur5",
     hand_urdf: str | Path | None = None,
     params: BaseChoiceParams = BaseChoiceParams(),

@@ -4,16 +4,16 @@ by side, encoded to H.264 MP4 (written under a temporary name, then renamed)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
 
 from ..atomic import atomic_path
-from ..episode import open_episode
+from ..episode import Episode, open_episode
 from ..overlay.overlay_models import OverlayModels
+from ..retarget import EpisodeSolution
 from ..retarget.jobs import RetargetSession
 from ..retarget.presets import load_preset, preset_for_object
 from ..review.sidecar import EpisodeSidecar
@@ -23,13 +23,13 @@ from .base_choice import rank_robot_bases
 from .occlusion import ViewsArg
 from .paint import set_geom_appearance
 from .placement import episode_robot_base, estimate_table_pose
-from .playback import RobotPlayback, build_robot_scene
+from .playback import HandReplay, RobotPlayback, build_robot_scene
 from .preview import Painter
 from .views import episode_views, find_view, has_video
 
 __all__ = ["render_episode_video", "replay_hand", "replay_on_robot"]
 
-Progress = Callable[[str, int, int], Any]
+Progress = Callable[[str, int, int], object]
 
 
 def _even(n: int) -> int:
@@ -37,14 +37,14 @@ def _even(n: int) -> int:
 
 
 def replay_on_robot(
-    episode: Any,
+    episode: Episode,
     sidecar: EpisodeSidecar,
     *,
     preset: str | None = None,
     arm: str = "ur5",
     progress: Progress | None = None,
     views: ViewsArg = (),
-) -> tuple[dict[str, Any], RobotPlayback]:
+) -> tuple[dict[str, EpisodeSolution], RobotPlayback]:
     """Retarget ``episode`` (``preset``, default: by its object) and replay its right hand (else its only one)
     on ``arm``, based where the sidecar says (else chosen for ``views``, else the default placement; see
     :func:`replay_hand`): (solution by side, playback)."""
@@ -58,9 +58,9 @@ def replay_on_robot(
 
 
 def replay_hand(
-    episode: Any,
+    episode: Episode,
     sidecar: EpisodeSidecar,
-    hands: dict[str, Any],
+    hands: Mapping[str, HandReplay],
     *,
     models: OverlayModels,
     arm: str = "ur5",

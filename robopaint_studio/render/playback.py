@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 import mujoco
 import numpy as np
@@ -27,19 +27,33 @@ from .object_colours import object_colours_from_cameras
 from .paint import set_geom_appearance
 from .robot import RobotScene
 
-__all__ = ["TABLE_SIZE", "RobotPlayback", "build_robot_scene", "object_meshes"]
+if TYPE_CHECKING:
+    from ..overlay.overlay_models import OverlayModels
+
+__all__ = ["TABLE_SIZE", "HandReplay", "RobotPlayback", "build_robot_scene", "object_meshes"]
 
 #: the robot scene's table box (x, y, thickness) in metres, its top at the table pose
 TABLE_SIZE = (1.2, 0.8, 0.05)
 
 
-def object_meshes(models: Any) -> dict[str, Path]:
+class HandReplay(Protocol):
+    """What a replay needs of a hand: DexH13 joints ``q`` (n, 16) rad and the robot wrist ``T_world_wrist``
+    (n, 4, 4), metres, DF-2 world (an ``EpisodeSolution``, a DF-2R ``HandResult``, ...)."""
+
+    @property
+    def q(self) -> np.ndarray: ...
+
+    @property
+    def T_world_wrist(self) -> np.ndarray: ...
+
+
+def object_meshes(models: OverlayModels) -> dict[str, Path]:
     """``{track name: mesh file}`` of an :class:`~robopaint_studio.overlay.frame_geometry.OverlayModels`."""
     return {name: Path(m.path) for name, m in models.object_meshes.items() if m is not None}
 
 
 def build_robot_scene(
-    models: Any,
+    models: OverlayModels,
     *,
     T_world_robotbase: np.ndarray,
     T_world_table: np.ndarray,
@@ -78,7 +92,7 @@ class RobotPlayback:
         cls,
         scene: RobotScene,
         episode: Episode,
-        hand_solution: Any,
+        hand_solution: HandReplay,
         *,
         params: ArmIKParams | None = None,
         colour_objects: bool = True,
