@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Literal, cast
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from ..retarget.correspondence import Correspondence, build_default_corresponden
 
 if TYPE_CHECKING:
     from ..episode import Episode
+    from ..retarget import RetargetSession
 
 __all__ = ["MESH_SUFFIXES", "SIDES", "HandKind", "ModelLayout", "ObjectMesh", "OverlayModels", "Side",
            "load_object_mesh"]  # fmt: skip
@@ -133,7 +134,8 @@ class ObjectMesh:
 def _load_mesh_cached(path: str, mtime_ns: int) -> ObjectMesh:
     import trimesh
 
-    mesh = trimesh.load(path, force="mesh", process=False)
+    # trimesh annotates load() as returning a Geometry; force="mesh" always gives a Trimesh.
+    mesh = cast("trimesh.Trimesh", trimesh.load(path, force="mesh", process=False))
     return ObjectMesh(Path(path), np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, np.int64))
 
 
@@ -192,11 +194,13 @@ class OverlayModels:
             s: given_gloves[s] if s in given_gloves else GloveModel.load(side=s, urdf_path=glove_urdfs.get(s))
             for s in sides
         }
-        dex = {
+        dex: dict[str, DexH13Model] = {
             s: given_dex[s] if s in given_dex else DexH13Model.load(side=s, urdf_path=dexh13_urdfs.get(s))
             for s in sides
         }
-        corr = {s: correspondences.get(s) or build_default_correspondence(gloves[s], dex[s]) for s in sides}
+        corr: dict[str, Correspondence] = {
+            s: correspondences.get(s) or build_default_correspondence(gloves[s], dex[s]) for s in sides
+        }
         layouts: dict[tuple[str, str], ModelLayout] = {}
         for s in sides:
             layouts[("glove", s)] = ModelLayout.from_model(gloves[s], kind="glove")
@@ -210,7 +214,7 @@ class OverlayModels:
         return cls(gloves, dex, corr, layouts, meshes)
 
     @classmethod
-    def for_session(cls, episode: Episode, session: Any) -> OverlayModels:
+    def for_session(cls, episode: Episode, session: RetargetSession) -> OverlayModels:
         """The models of a :class:`~robopaint_studio.retarget.jobs.RetargetSession` on ``episode`` (its glove,
         DexH13 and correspondence per hand: the overlays draw exactly what was retargeted)."""
         problems = session.problems
