@@ -251,7 +251,7 @@ class Studio:
         episode = open_episode(path)  # the probe runs, so that "auto" stays available
         try:
             if sidecar.extrinsics_convention is not None:
-                episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
+                episode.set_extrinsics_convention(sidecar.extrinsics_convention)
             session = RetargetSession(episode, hand_urdf=self.hand_urdf, glove_urdf=self.glove_urdf)
             models = OverlayModels.for_session(episode, session)
         except BaseException:

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import cv2
 import numpy as np
@@ -28,6 +28,10 @@ from robopaint_studio.geometry import invert_transform
 
 from .features import HandArrays
 from .lerobot import EpisodeData
+
+if TYPE_CHECKING:
+    from ..episode import Episode, ExtrinsicsConvention
+    from ..render.playback import RobotPlayback
 
 __all__ = [
     "FITS",
@@ -57,7 +61,7 @@ def check_fit(fit: str) -> Fit:
     """``fit`` when it is one of :data:`FITS`; else ValueError naming them."""
     if fit not in FITS:
         raise ValueError(f"fit must be one of {', '.join(FITS)}, not {fit!r}")
-    return fit  # type: ignore[return-value]
+    return fit
 
 
 def render_width(view_size: tuple[int, int], size: tuple[int, int], fit: Fit) -> int:
@@ -105,11 +109,11 @@ class PaintedFrames:
     """
 
     episode_path: Path
-    playback: Any  # RobotPlayback
+    playback: RobotPlayback
     view: Camera
     size: tuple[int, int]
     fit: Fit = "pad"
-    extrinsics_convention: str | None = None
+    extrinsics_convention: ExtrinsicsConvention | None = None
     offsamples: int | None = 0
     frames: tuple[int, ...] | None = None
     spawnable: ClassVar[bool] = True
@@ -130,7 +134,7 @@ class PaintedFrames:
         width = render_width((v.width, v.height), self.size, self.fit)
         with open_episode(self.episode_path) as episode:
             if self.extrinsics_convention is not None:
-                episode.set_extrinsics_convention(self.extrinsics_convention)  # type: ignore[arg-type]
+                episode.set_extrinsics_convention(self.extrinsics_convention)
             painter = Painter(episode, own, max_width=width, offsamples=self.offsamples)
             try:
                 for i in self._indices():
@@ -140,7 +144,7 @@ class PaintedFrames:
 
 
 def prepare_view(episode_path: Path, view: Camera, size: tuple[int, int], fit: Fit,
-                 extrinsics_convention: str | None = None) -> None:  # fmt: skip
+                 extrinsics_convention: ExtrinsicsConvention | None = None) -> None:  # fmt: skip
     """Make (and cache) the clean plate a :class:`PaintedFrames` of a calibrated ``view`` will paint over, ahead
     of time: an exporter runs this in a worker while it retargets. Novel views need nothing."""
     from ..episode import open_episode
@@ -150,13 +154,13 @@ def prepare_view(episode_path: Path, view: Camera, size: tuple[int, int], fit: F
         return
     with open_episode(episode_path) as episode:
         if extrinsics_convention is not None:
-            episode.set_extrinsics_convention(extrinsics_convention)  # type: ignore[arg-type]
+            episode.set_extrinsics_convention(extrinsics_convention)
         clean_plate(episode, view.name, max_width=render_width((view.width, view.height), size, fit))
 
 
 def episode_data_from_playback(
-    episode: Any,
-    playback: Any,
+    episode: Episode,
+    playback: RobotPlayback,
     views: list[Camera],
     *,
     side: str = "right",
@@ -179,9 +183,8 @@ def episode_data_from_playback(
     convention = getattr(episode, "extrinsics_convention", None)
     frames = None if keep is None else tuple(int(i) for i in keep)
     sel = slice(None) if keep is None else np.asarray(keep, dtype=np.int64)
-    images = {
-        v.name.replace("/", "_"): PaintedFrames(path, playback, v, size, fit, convention,  # type: ignore[arg-type]
-                                                frames=frames)
+    images: dict[str, Iterable[np.ndarray]] = {
+        v.name.replace("/", "_"): PaintedFrames(path, playback, v, size, fit, convention, frames=frames)
         for v in views
     }  # fmt: skip
     return EpisodeData(

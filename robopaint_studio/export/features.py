@@ -23,6 +23,7 @@ fits without truncation; two hands (44) need a model with a wider action space.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,7 +81,7 @@ def _sides(hands: dict[str, HandArrays]) -> list[str]:
 
 
 def state_names(
-    sides: list[str] | tuple[str, ...], arm_joint_names: tuple[str, ...] = ()
+    sides: Sequence[str], arm_joint_names: tuple[str, ...] = ()
 ) -> tuple[list[str], list[str]]:
     """(state names, action names) for hands ``sides`` (right first) and optional arm joints."""
     hands = [n for s in SIDE_ORDER if s in sides for n in hand_names(s)]

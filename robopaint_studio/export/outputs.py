@@ -32,7 +32,7 @@ from ..atomic import remove_stale_temporaries, temporary_writer
 from ..errors import RobopaintError
 
 if TYPE_CHECKING:
-    from ..episode import Episode
+    from ..episode import Episode, ExtrinsicsConvention
     from ..retarget.pipeline import RetargetResult
 
 __all__ = [
@@ -229,7 +229,8 @@ def write_df2r_isolated(
         return target
     remove_stale_temporaries(target)  # what a child that died left (its pid is gone now)
     if outcome is None:
-        died = f"signal {signal.Signals(-job.exitcode).name}" if (job.exitcode or 0) < 0 else f"exit {job.exitcode}"
+        code = job.exitcode
+        died = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit {code}"
         raise OutputError(f"{target}: the DF-2R writer process ended ({died}) before the file was complete")
     _kind, exc, text = outcome
     if exc is not None:
@@ -238,8 +239,9 @@ def write_df2r_isolated(
     raise OutputError(f"{target}: writing the DF-2R file failed: {text}")
 
 
-def _df2r_child(conn: Connection, result: RetargetResult, episode_path: str, convention: str | None, target: str,
-                link_cameras: bool, extra_attrs: dict[str, str], report_progress: bool) -> None:  # fmt: skip
+def _df2r_child(conn: Connection, result: RetargetResult, episode_path: str,
+                convention: ExtrinsicsConvention | None, target: str, link_cameras: bool, extra_attrs: dict[str, str],
+                report_progress: bool) -> None:  # fmt: skip
     """The writer process: write, say "done", or at the first failure remove the temporary file, say why and
     exit at once (the HDF5 library is not asked to close a file it failed to write)."""
     _die_with_parent()
@@ -264,7 +266,7 @@ def _df2r_child(conn: Connection, result: RetargetResult, episode_path: str, con
         from ..retarget.pipeline import write_df2r
 
         say = (lambda s, i, n: conn.send(("progress", s, i, n))) if report_progress else None
-        with open_episode(episode_path, extrinsics=convention or "auto") as episode:  # type: ignore[arg-type]
+        with open_episode(episode_path, extrinsics=convention or "auto") as episode:
             write_df2r(result, episode, target, link_cameras=link_cameras, progress=say, extra_attrs=extra_attrs)
     except BaseException as exc:  # noqa: BLE001 - everything goes to the parent
         fail(exc)

@@ -47,7 +47,7 @@ from ..review.sidecar import EpisodeSidecar
 from .df2r import df2r_params_hash, review_record_json
 from .episode import Fit, check_fit, nominal_fps, prepare_view
 from .finite import BadFrames, BadFramesError, find_bad_frames, frame_runs
-from .lerobot import LeRobotWriter
+from .lerobot import LeRobotWriter, check_codebase_version
 from .lerobot_episode import add_lerobot_episode, replay_on_arm, with_replay_bad_frames
 from .occlusion import OCCLUSION_STRIDE, OccludedEpisode, occlusion_record, occlusion_warnings
 from .outputs import OutputError, check_space, estimate_df2r_bytes, write_df2r_isolated, write_failure, writing
@@ -145,7 +145,7 @@ def export_episodes(
                 raise ValueError(f"--fps {fps} differs from the episode's {rate:g} Hz (no resampling)")
             sidecar = EpisodeSidecar.load(file, state=plan.state)
             if sidecar.extrinsics_convention is not None:
-                episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
+                episode.set_extrinsics_convention(sidecar.extrinsics_convention)
             target = None if report.df2r is None else report.df2r / df2r_path_for(file).name
             df2r_done = target is None or (target.exists() and df2r_params_hash(target) == params.hash())
             if not df2r_done:
@@ -155,8 +155,8 @@ def export_episodes(
             if report.lerobot is not None and writer is None:
                 content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
                 with writing(report.lerobot, "the LeRobot dataset"):
-                    writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=lerobot_version,
-                                           content=content)  # fmt: skip
+                    version = check_codebase_version(lerobot_version)
+                    writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=version, content=content)
             lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
             if writer is not None and lerobot_done:
                 # already in the dataset: its warnings as measured when it was written

@@ -65,14 +65,15 @@ class RevolvedShape:
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
         v_coord = arc / arc[-1]
         ang = np.linspace(0.0, 2 * np.pi, segments + 1)
-        verts, uvs = [], []
+        vert_rows: list[list[float]] = []
+        uv_rows: list[list[float]] = []
         for (r, z), v in zip(p, v_coord, strict=True):
             for k, a in enumerate(ang):
-                verts.append([r * np.cos(a), r * np.sin(a), z])
-                uvs.append([k / segments, v])
-        verts = np.array(verts)
-        uvs = np.array(uvs)
-        faces = []
+                vert_rows.append([r * np.cos(a), r * np.sin(a), z])
+                uv_rows.append([k / segments, v])
+        verts = np.array(vert_rows)
+        uvs = np.array(uv_rows)
+        faces: list[list[int]] = []
         n = segments + 1
         for i in range(len(p) - 1):
             for k in range(segments):

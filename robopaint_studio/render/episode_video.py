@@ -112,7 +112,7 @@ def render_episode_video(
     sidecar = EpisodeSidecar.load(path, state=state)
     with open_episode(path) as episode:
         if sidecar.extrinsics_convention is not None:
-            episode.set_extrinsics_convention(sidecar.extrinsics_convention)  # type: ignore[arg-type]
+            episode.set_extrinsics_convention(sidecar.extrinsics_convention)
         chosen = [find_view(episode_views(episode, sidecar), name, label=str(path)) for name in views]
         # everything that can be wrong with the request is checked before the minutes of work
         index = range(episode.n_frames)[frames or slice(None)]

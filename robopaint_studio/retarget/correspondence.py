@@ -124,7 +124,9 @@ class Correspondence:
         self.dex_flat = self._flat(self.dex_link, self.dex_taxel, self.dex_link_offsets, self.dex_counts, "DexH13")
 
     @staticmethod
-    def _flat(pads: np.ndarray, idx: np.ndarray, offsets: dict[str, int], counts: Mapping[str, int], what: str):
+    def _flat(
+        pads: np.ndarray, idx: np.ndarray, offsets: dict[str, int], counts: Mapping[str, int], what: str
+    ) -> np.ndarray:
         out = np.empty(len(pads), dtype=np.int64)
         for pad in set(pads.tolist()):
             if pad not in offsets:
@@ -143,9 +145,9 @@ class Correspondence:
         glove: GloveModel,
         dex: DexH13Model,
         glove_pad: Sequence[str],
-        glove_taxel: Sequence[int],
+        glove_taxel: Sequence[int] | np.ndarray,
         dex_link: Sequence[str],
-        dex_taxel: Sequence[int],
+        dex_taxel: Sequence[int] | np.ndarray,
         weight: Sequence[float] | None = None,
         meta: dict[str, Any] | None = None,
     ) -> Correspondence:

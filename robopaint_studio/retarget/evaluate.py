@@ -25,7 +25,7 @@ import numpy as np
 
 from robopaint_studio.episode.errors import EpisodeError
 from robopaint_studio.episode.inspect import hand_input_anomalies
-from robopaint_studio.episode.tactile import TactileLayout, encode_pads
+from robopaint_studio.episode.tactile import PadFrames, TactileLayout, encode_pads
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES
 from robopaint_studio.models.objects import RevolvedShape, bottle_shape, cup_shape
 from robopaint_studio.retarget.episode_solver import EpisodeSolution
@@ -223,7 +223,7 @@ def evaluate_hand(
     glove_layout = hand.tactile_layout
     if glove_layout is None:
         notes.append("glove has no decodable tactile: DexH13 tactile written as zeros")
-        per_pad: dict[str, np.ndarray] = {}
+        per_pad: dict[str, PadFrames] = {}
     else:
         pads = [p for p in dict.fromkeys(corr.glove_pad.tolist()) if p in glove_layout.names]
         missing = sorted(set(corr.glove_pad.tolist()) - set(pads))

@@ -224,13 +224,14 @@ class FrameSolver:
         reg_t[0] = T_pr[:3, 3]
         reg_R[0] = T_pr[:3, :3] @ R_WRIST_PALM
         reg_w[0] = pl.wp, pl.wr
-        if sm > 0:
-            reg_t[1] = T_prev[:3, 3]  # type: ignore[index]
-            reg_R[1] = T_prev[:3, :3] @ R_WRIST_PALM  # type: ignore[index]
+        # sm > 0 only with both references given (the `is not None` tests just tell the type checker so)
+        if sm > 0 and T_prev is not None:
+            reg_t[1] = T_prev[:3, 3]
+            reg_R[1] = T_prev[:3, :3] @ R_WRIST_PALM
             reg_w[1] = sm, sm
         else:
             reg_R[1] = reg_R[0]
-        q_ref = q_prev if sm > 0 else q0
+        q_ref = q_prev if sm > 0 and q_prev is not None else q0
         hard, wc = pl.hard, pl.wc
         model, data, identity, refs = fr.model, fr.data, fr.identity, R.refs
         qp, q_idx, v_idx = fr.qp, fr.q_idx, fr.v_idx

@@ -22,9 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from robopaint_studio.models.dexh13 import DexH13Model
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GloveModel
 from robopaint_studio.models.hand_kinematics import HandKinematics
+from robopaint_studio.retarget.correspondence import Correspondence, build_default_correspondence
 
 __all__ = [
     "GRASP_CLOSURE",
@@ -126,7 +128,9 @@ def glove_frames(glove: GloveModel, Q: np.ndarray, T_world_wrist: np.ndarray) ->
     return GloveKeypointModel(glove).frames(Q, T_world_wrist)
 
 
-def estimate_wrist_offset(glove: GloveModel, dex: object, *, fingers: tuple[int, ...] = (0, 1, 2)) -> np.ndarray:
+def estimate_wrist_offset(
+    glove: GloveModel, dex: DexH13Model, *, fingers: tuple[int, ...] = (0, 1, 2)
+) -> np.ndarray:
     """The glove-wrist -> robot-wrist translation (3,) (metres, in ``glove``'s side's wrist frame) that puts
     the DexH13's straight fingertips on the glove's: the mean, over ``fingers`` (DexH13 tip order; default
     index, middle, ring), of glove tip minus DexH13 tip with every joint of both hands at 0.
@@ -140,7 +144,7 @@ def estimate_wrist_offset(glove: GloveModel, dex: object, *, fingers: tuple[int,
     """
     zero = np.zeros((1, len(GLOVE_JOINT_NAMES)))
     g_tips = GloveKeypointModel(glove).frames(zero, np.eye(4)[None], taxels=False).tip_pos[0]
-    d_tips = HandKinematics(dex).forward(np.zeros(16), np.eye(4))["tip_pos"]  # type: ignore[arg-type]
+    d_tips = HandKinematics(dex).forward(np.zeros(16), np.eye(4))["tip_pos"]
     idx = list(fingers)
     return (g_tips[idx] - d_tips[idx]).mean(axis=0)
 
@@ -162,12 +166,12 @@ def offset_xyz_rpy(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def estimate_grasp_wrist_offset(
     glove: GloveModel,
-    dex: object,
+    dex: DexH13Model,
     *,
     glove_poses: np.ndarray,
     lambda_dir: float = 0.01,
     contact_weight: float = 5.0,
-    correspondence: object | None = None,
+    correspondence: Correspondence | None = None,
 ) -> np.ndarray:
     """The glove-wrist -> robot-wrist offset ``T_gloveWrist_robotWrist`` (4, 4) (translation AND rotation, in
     ``glove``'s side's wrist frame) from which the DexH13 best reproduces a grasp closure of the glove.
@@ -192,15 +196,13 @@ def estimate_grasp_wrist_offset(
     from scipy.optimize import least_squares
     from scipy.spatial.transform import Rotation
 
-    from robopaint_studio.retarget.correspondence import build_default_correspondence
-
     Qg = np.atleast_2d(np.asarray(glove_poses, dtype=np.float64))
     n_poses = len(Qg)
     gk = GloveKeypointModel(glove).frames(Qg, np.repeat(np.eye(4)[None], n_poses, axis=0), taxels=contact_weight > 0)
-    kin = HandKinematics(dex)  # type: ignore[arg-type]
+    kin = HandKinematics(dex)
     corr = correspondence if correspondence is not None else build_default_correspondence(glove, dex)
-    g_flat = np.asarray(corr.glove_flat, dtype=np.intp)  # type: ignore[attr-defined]
-    d_flat = np.asarray(corr.dex_flat, dtype=np.intp)  # type: ignore[attr-defined]
+    g_flat = np.asarray(corr.glove_flat, dtype=np.intp)
+    d_flat = np.asarray(corr.dex_flat, dtype=np.intp)
     w_dir = float(np.sqrt(lambda_dir))
     w_tac = float(np.sqrt(contact_weight / max(len(np.unique(g_flat)), 1))) if len(g_flat) else 0.0
     nq = len(kin.lower)

@@ -9,11 +9,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robopaint_studio.models.dexh13 import coupled_joint3
+
+if TYPE_CHECKING:
+    import trimesh
 
 __all__ = [
     "EpisodeMetrics",
@@ -107,7 +110,7 @@ def penetration_depth(points_obj_frame: np.ndarray, sdf_fn: Callable[[np.ndarray
     return out
 
 
-def trimesh_sdf(mesh: Any) -> Callable[[np.ndarray], np.ndarray]:
+def trimesh_sdf(mesh: trimesh.Trimesh) -> Callable[[np.ndarray], np.ndarray]:
     """A signed-distance callable (negative inside) for a ``trimesh.Trimesh``. trimesh's own
     ``proximity.signed_distance`` is POSITIVE inside; this flips it."""
     import trimesh
@@ -124,11 +127,11 @@ def trimesh_sdf(mesh: Any) -> Callable[[np.ndarray], np.ndarray]:
 def _stats(x: np.ndarray | None) -> tuple[float, float, float, float]:
     """(mean, median, p95, max) over finite values; NaN when none."""
     if x is None:
-        return (np.nan,) * 4  # type: ignore[return-value]
+        return (np.nan,) * 4
     v = np.asarray(x, np.float64).ravel()
     v = v[np.isfinite(v)]
     if not len(v):
-        return (np.nan,) * 4  # type: ignore[return-value]
+        return (np.nan,) * 4
     return float(v.mean()), float(np.median(v)), float(np.percentile(v, 95)), float(v.max())
 
 

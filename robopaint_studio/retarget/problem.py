@@ -13,6 +13,7 @@ World frame, metres, newtons. A frame whose joints or wrist pose are not finite 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -58,8 +59,8 @@ class RetargetProblem:
         cls,
         side: str,
         *,
-        hand_urdf: str | None = None,
-        glove_urdf: str | None = None,
+        hand_urdf: str | Path | None = None,
+        glove_urdf: str | Path | None = None,
         correspondence: Correspondence | None = None,
     ) -> RetargetProblem:
         """Our (or the given) DexH13 and glove models of ``side`` and the default correspondence."""

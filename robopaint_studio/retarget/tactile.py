@@ -26,7 +26,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from robopaint_studio.episode.tactile import HEADER_WIDTH, VALUES_PER_TAXEL, TactileLayout
+from robopaint_studio.episode.tactile import HEADER_WIDTH, VALUES_PER_TAXEL, PadFrames, TactileLayout
 from robopaint_studio.models.dexh13 import DexH13Model
 from robopaint_studio.retarget.correspondence import Correspondence
 from robopaint_studio.retarget.params import RetargetParams
@@ -86,7 +86,9 @@ def attenuation(delta_m: np.ndarray | float, *, alpha: float, beta: float) -> np
 # ---------------------------------------------------------------------------------------------------------------
 
 
-def gather_glove_forces(glove_forces_per_pad: Mapping[str, np.ndarray], corr: Correspondence) -> np.ndarray:
+def gather_glove_forces(
+    glove_forces_per_pad: Mapping[str, np.ndarray | PadFrames], corr: Correspondence
+) -> np.ndarray:
     """(..., M, 3) glove force vectors of the M pairs from ``{pad: (..., N_pad, 3)}``.
 
     Values may be arrays or :class:`~robopaint_studio.episode.tactile.PadFrames`. A pad that is missing, or
@@ -115,7 +117,7 @@ def gather_glove_forces(glove_forces_per_pad: Mapping[str, np.ndarray], corr: Co
 
 
 def pair_force_weights(
-    glove_forces_per_pad: Mapping[str, np.ndarray], corr: Correspondence, params: RetargetParams
+    glove_forces_per_pad: Mapping[str, np.ndarray | PadFrames], corr: Correspondence, params: RetargetParams
 ) -> np.ndarray:
     """(..., M) tactile-term weights ``corr.weight * force_weight(normalised_force(...))`` of the pairs."""
     F = normalised_force(gather_glove_forces(glove_forces_per_pad, corr), full_scale=params.force_full_scale)
@@ -123,7 +125,7 @@ def pair_force_weights(
 
 
 def synthesize_dex_tactile(
-    glove_forces_per_pad: Mapping[str, np.ndarray],
+    glove_forces_per_pad: Mapping[str, np.ndarray | PadFrames],
     corr: Correspondence,
     delta_per_pair: np.ndarray,
     dex_model: DexH13Model,

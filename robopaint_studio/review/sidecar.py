@@ -27,7 +27,7 @@ import numpy as np
 
 from ..atomic import atomic_write_text
 from ..camera import Camera
-from ..episode.conventions import EXTRINSICS_CONVENTIONS
+from ..episode.conventions import EXTRINSICS_CONVENTIONS, ExtrinsicsConvention
 from ..episode.errors import EpisodeError
 from .state import SIDECAR_SUFFIX, StateDir, sidecar_name
 
@@ -126,7 +126,7 @@ def _dist(value: Any, file: str, key: str) -> np.ndarray:
     return d
 
 
-def _convention(value: Any, file: str, key: str) -> str | None:
+def _convention(value: Any, file: str, key: str) -> ExtrinsicsConvention | None:
     if value is not None and value not in EXTRINSICS_CONVENTIONS:
         raise SidecarError(file, key, f"null or one of {', '.join(EXTRINSICS_CONVENTIONS)}", _short(value))
     return value
@@ -207,7 +207,7 @@ class EpisodeSidecar:
     """
 
     path: Path
-    extrinsics_convention: str | None = None
+    extrinsics_convention: ExtrinsicsConvention | None = None
     camera_poses: dict[str, np.ndarray] = field(default_factory=dict)
     views: list[SidecarView] = field(default_factory=list)
     #: where the robot stands: ``T_world_robotbase`` (4x4, robot base -> DF-2 world; the issue's M is its

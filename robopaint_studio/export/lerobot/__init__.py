@@ -48,6 +48,7 @@ from .layout import (
     VIDEO_FILES_SIZE_IN_MB,
     DatasetLayout,
     Version,
+    check_codebase_version,
 )
 from .meta import dataset_json, write_episodes_parquet, write_meta, write_tasks_parquet
 from .schema import ACTION_INFO, DEFAULT_FEATURES, STATE_INFO, dataset_features, fps_value
@@ -68,6 +69,7 @@ __all__ = [
     "ExportResult",
     "LeRobotWriter",
     "Version",
+    "check_codebase_version",
     "refuse_non_finite",
     "dataset_features",
     "dataset_json",

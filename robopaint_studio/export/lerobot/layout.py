@@ -20,10 +20,11 @@ __all__ = [
     "VIDEO_FILES_SIZE_IN_MB",
     "DatasetLayout",
     "Version",
+    "check_codebase_version",
 ]
 
-CODEBASE_VERSIONS = ("v3.0", "v2.1")
 Version = Literal["v3.0", "v2.1"]
+CODEBASE_VERSIONS: tuple[Version, ...] = ("v3.0", "v2.1")
 DEFAULT_CHUNK_SIZE = 1000
 DATA_FILES_SIZE_IN_MB = 100
 VIDEO_FILES_SIZE_IN_MB = 200
@@ -37,6 +38,13 @@ PATHS: dict[str, dict[str, str]] = {
         "video": "videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4",
     },
 }
+
+
+def check_codebase_version(version: str) -> Version:
+    """``version`` when it is one of :data:`CODEBASE_VERSIONS`; else ValueError naming them."""
+    if version not in CODEBASE_VERSIONS:
+        raise ValueError(f"codebase_version must be one of {CODEBASE_VERSIONS}, not {version!r}")
+    return version
 
 
 @dataclass(frozen=True)

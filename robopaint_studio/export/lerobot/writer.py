@@ -31,7 +31,7 @@ from ..features import state_action
 from ..manifest import Manifest, ManifestEntry, content_hash
 from .data import refuse_non_finite, write_frames
 from .episode_data import EpisodeData
-from .layout import CODEBASE_VERSIONS, DEFAULT_CHUNK_SIZE, DatasetLayout, Version
+from .layout import DEFAULT_CHUNK_SIZE, DatasetLayout, Version, check_codebase_version
 from .meta import dataset_json, write_meta
 from .schema import dataset_features
 from .video import encode_view, views_executor
@@ -74,10 +74,8 @@ class LeRobotWriter:
         encoder_threads: int | None = None,
         content: dict[str, Any] | None = None,
     ) -> None:
-        if codebase_version not in CODEBASE_VERSIONS:
-            raise ValueError(f"codebase_version must be one of {CODEBASE_VERSIONS}, not {codebase_version!r}")
+        self.version: Version = check_codebase_version(codebase_version)
         self.root = Path(root)
-        self.version: Version = codebase_version
         self.fps = float(fps)
         self.robot_type = robot_type
         self.codec, self.crf, self.gop, self.preset = codec, int(crf), int(gop), preset
