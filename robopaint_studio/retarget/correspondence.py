@@ -157,7 +157,7 @@ class Correspondence:
             np.asarray(glove_taxel),
             np.asarray(dex_link, dtype=object),
             np.asarray(dex_taxel),
-            None if weight is None else np.asarray(weight),  # type: ignore[arg-type]
+            np.ones(len(glove_pad)) if weight is None else np.asarray(weight),  # the default of __post_init__
             tuple(glove.pad_names),
             tuple(dex.pad_names),
             dict(glove.taxel_counts()),

@@ -204,14 +204,16 @@ class FrameSolver:
             src = np.empty((2 * N_TIPS, 3))
             coef = pl.coef8.take(R.perm)
         else:
+            # active pairs exist only with pair weights, and those only for inputs with pair targets
+            assert w is not None and pair_pos is not None
             R = fr.rows(active)
-            src = np.empty((2 * N_TIPS + len(pair_pos), 3))  # type: ignore[arg-type]
+            src = np.empty((2 * N_TIPS + len(pair_pos), 3))
             src[2 * N_TIPS :] = pair_pos
             if s != 1.0:
                 src[2 * N_TIPS :] -= c
                 src[2 * N_TIPS :] *= s
                 src[2 * N_TIPS :] += c
-            coef = np.concatenate([pl.coef8, w * pl.tac_scale]).take(R.src)  # type: ignore[operator]
+            coef = np.concatenate([pl.coef8, w * pl.tac_scale]).take(R.src)
         src[:N_TIPS] = tip_pos
         src[N_TIPS : 2 * N_TIPS] = tip_dir
         tgt = src.take(R.src, axis=0)
