@@ -48,7 +48,9 @@ class Choice:
             raise ValueError(f"{self.handle.label}: {value!r} is not one of the options offered")
         self._value = value
         if self.handle.value != value or isinstance(self.handle, viser.GuiButtonGroupHandle):
-            self.handle.value = value  # a button group's value set is a press, even of the same button
+            # a button group's value set is a press, even of the same button; viser's ``value`` setter is not
+            # next to its getter, so mypy takes it as read-only
+            self.handle.value = value  # type: ignore[misc]
 
     @property
     def options(self) -> tuple[str, ...]:
@@ -62,7 +64,8 @@ class Choice:
         if self._value not in self._offered:
             self._value = self._offered[0] if self._offered else ""
         if self.handle.value != self._value:
-            self.handle.value = self._value
+            # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+            self.handle.value = self._value  # type: ignore[misc]
 
     def on_update(self, fn: Callable[[viser.GuiEvent[Any]], Any]) -> Callable[[viser.GuiEvent[Any]], Any]:
         """Call ``fn(event)`` when a client chooses one of the options offered."""
@@ -100,6 +103,7 @@ class Choice:
             if tuple(self.handle.options) != self._offered:
                 self.handle.options = self._offered
             if self.handle.value != self._value:
-                self.handle.value = self._value
+                # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+                self.handle.value = self._value  # type: ignore[misc]
         finally:
             self._restoring = False

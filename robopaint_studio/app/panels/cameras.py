@@ -129,8 +129,11 @@ def pose_fields_matrix(position: tuple[float, ...], rpy_deg: tuple[float, ...]) 
 
 def show_pose(position: viser.GuiVector3Handle, rpy_deg: viser.GuiVector3Handle, T: np.ndarray) -> None:
     """Show a 4x4 in a pair of pose fields (the inverse of :func:`pose_fields_matrix`)."""
-    position.value = tuple(float(v) for v in T[:3, 3])
-    rpy_deg.value = tuple(float(v) for v in Rotation.from_matrix(T[:3, :3]).as_euler("xyz", degrees=True))
+    x, y, z = (float(v) for v in T[:3, 3])
+    roll, pitch, yaw = (float(v) for v in Rotation.from_matrix(T[:3, :3]).as_euler("xyz", degrees=True))
+    # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+    position.value = (x, y, z)  # type: ignore[misc]
+    rpy_deg.value = (roll, pitch, yaw)  # type: ignore[misc]
 
 
 def pose_from_fields(h: CameraHandles) -> np.ndarray:

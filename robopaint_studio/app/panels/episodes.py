@@ -15,6 +15,9 @@ from ..offered import Choice
 from ..text import md_block, md_text, shorten
 
 if TYPE_CHECKING:
+    # viser 1.1.1 does not re-export the progress bar's handle type (what add_progress_bar returns)
+    from viser._gui_handles import GuiProgressBarHandle
+
     from ...episode.catalog import EpisodeEntry
     from ...review.store import EpisodeReview
 
@@ -64,7 +67,7 @@ class EpisodeHandles:
     export_dir: viser.GuiTextHandle
     export_plan: viser.GuiButtonHandle
     export: viser.GuiButtonHandle
-    export_progress: viser.GuiProgressBarHandle
+    export_progress: GuiProgressBarHandle
     export_status: viser.GuiMarkdownHandle
 
 
@@ -110,15 +113,34 @@ def build_episodes(gui: viser.GuiApi, ws: EpisodesActions) -> EpisodeHandles:
         export_status = gui.add_markdown("")
     h = EpisodeHandles(status_filter, episode, open_, next_unreviewed, refresh, rerun, table, details, export_format,
                        export_dir, export_plan, export, export_progress, export_status)  # fmt: skip
-    export_plan.on_click(lambda _: ws.show_export_plan_async())
-    export.on_click(lambda _: ws.export_async())
+
+    # viser runs a plain ``def`` callback in its thread pool and wants it to return None: the background
+    # threads the actions start are not returned to it
+    @export_plan.on_click
+    def _(_: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.show_export_plan_async()
+
+    @export.on_click
+    def _(_: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.export_async()
 
     status_filter.on_update(lambda _: ws.refresh_episode_list())
     episode.on_update(lambda _: ws.show_episode_details())
-    open_.on_click(lambda event: ws.open_episode_async(episode.value, client=event.client))
-    next_unreviewed.on_click(lambda event: ws.open_next_unreviewed(client=event.client))
+
+    @open_.on_click
+    def _(event: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.open_episode_async(episode.value, client=event.client)
+
+    @next_unreviewed.on_click
+    def _(event: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.open_next_unreviewed(client=event.client)
+
     refresh.on_click(lambda _: ws.rescan())
-    rerun.on_click(lambda event: ws.write_rerun_async(client=event.client))
+
+    @rerun.on_click
+    def _(event: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.write_rerun_async(client=event.client)
+
     return h
 
 

@@ -96,7 +96,11 @@ def build_review(gui: viser.GuiApi, ws: ReviewActions) -> ReviewHandles:
     approve.on_click(lambda _: ws.set_status("approved"))
     reject.on_click(lambda _: ws.set_status("rejected"))
     needs_work.on_click(lambda _: ws.set_status("needs_work"))
-    next_unreviewed.on_click(lambda event: ws.open_next_unreviewed(client=event.client))
+
+    @next_unreviewed.on_click  # a plain def: viser wants None back, not the thread the action starts
+    def _(event: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.open_next_unreviewed(client=event.client)
+
     add_tag.on_click(lambda _: ws.add_tag(tag.value.strip()))
     remove_tag.on_click(lambda _: ws.remove_tag(tag.value.strip()))
     save_notes.on_click(lambda _: ws.set_notes(notes.value))
@@ -128,7 +132,8 @@ def fill_review(h: ReviewHandles, review: EpisodeReview | None, *, title: str = 
     tags = ", ".join(md_text(t) for t in sorted(review.tags)) or "none"
     h.status.content = f"**{md_text(review.status)}**{decided}{edit}  \ntags: {tags}"
     if h.notes.value != review.notes:
-        h.notes.value = review.notes
+        # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+        h.notes.value = review.notes  # type: ignore[misc]
     flags = "\n".join(f"- frame {f.frame}: {md_text(f.label)}" + (f" ({md_text(f.note)})" if f.note else "")
                       for f in review.flags)  # fmt: skip
     h.flags.content = flags or "No flagged frames."

@@ -62,9 +62,17 @@ def build_robot(gui: viser.GuiApi, ws: RobotActions) -> RobotHandles:
     h = RobotHandles(show, arm, position, rpy, apply, gizmo, default, reach, next_unreachable, occlusion)
     show.on_update(lambda _: ws.show_robot(show.value))
     arm.on_update(lambda _: ws.set_arm(arm.value))
-    apply.on_click(lambda _: ws.set_robot_base(pose_fields_matrix(position.value, rpy.value)))
+
+    @apply.on_click  # a plain def: viser wants None back, not the thread the action starts
+    def _(_: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.set_robot_base(pose_fields_matrix(position.value, rpy.value))
+
     gizmo.on_update(lambda _: ws.show_base_gizmo(gizmo.value))
-    default.on_click(lambda _: ws.set_robot_base(None))
+
+    @default.on_click
+    def _(_: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
+        ws.set_robot_base(None)
+
     next_unreachable.on_click(lambda _: ws.jump_next_unreachable())
     return h
 

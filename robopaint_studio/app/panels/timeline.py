@@ -4,6 +4,7 @@ speed, step, previous / next mark, next flagged frame; keyboard shortcuts."""
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -86,13 +87,24 @@ def build_timeline(gui: viser.GuiApi, ws: TimelineActions) -> TimelineHandles:
         ("Next unreviewed episode", "U", lambda: ws.open_next_unreviewed()),
     ):
         cmd = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
-        cmd.on_trigger(lambda _, fn=fn: fn())
+        cmd.on_trigger(_triggering(fn))
     return h
+
+
+def _triggering(fn: Callable[[], object]) -> Callable[[viser.CommandEvent], None]:
+    """A command callback calling ``fn`` (bound now, not when the loop has moved on)."""
+
+    def trigger(_: viser.CommandEvent) -> None:
+        fn()
+
+    return trigger
 
 
 def fill_marks(h: TimelineHandles, marks: TimelineMarks) -> None:
     """The slider's marks (first frame of each run, lettered by kind) and the legend with counts."""
-    h.frame.marks = marks.slider_marks() or None
+    # viser 1.1.1's slider has no public ``marks`` property (only ``add_slider(marks=...)``): this is a plain
+    # attribute on the handle, read back by the page and its tests
+    h.frame.marks = marks.slider_marks() or None  # type: ignore[attr-defined]
     counts = marks.counts()
     if not counts:
         h.marks.content = "No marked frames."

@@ -16,6 +16,9 @@ from ...retarget.presets import list_presets
 from ..offered import Choice
 
 if TYPE_CHECKING:
+    # viser 1.1.1 does not re-export the progress bar's handle type (what add_progress_bar returns)
+    from viser._gui_handles import GuiProgressBarHandle
+
     from ..studio import PlotSeries
 
 __all__ = [
@@ -80,7 +83,7 @@ class TuningActions(Protocol):
 @dataclass
 class TuningHandles:
     fields: dict[str, Any]
-    progress: viser.GuiProgressBarHandle
+    progress: GuiProgressBarHandle
     status: viser.GuiMarkdownHandle
     preset: Choice
     load_preset: viser.GuiButtonHandle
@@ -99,24 +102,25 @@ def build_tuning(gui: viser.GuiApi, ws: TuningActions) -> TuningHandles:
         label = LABELS.get(info.name, info.name)
         value = getattr(defaults, info.name)
         hint = f"{info.doc} [{info.unit}]" if info.unit else info.doc
+        field: Choice | viser.GuiSliderHandle[float]
         if info.name == "coupling_mode":
-            h = Choice(gui.add_dropdown(label, COUPLING_MODES, initial_value=value, hint=hint),
+            field = Choice(gui.add_dropdown(label, COUPLING_MODES, initial_value=value, hint=hint),
                        on_refused=ws.report_refused)
         elif info.name in SLIDERS:
             lo, hi, step = SLIDERS[info.name]
-            h = gui.add_slider(label, min=lo, max=hi, step=step, initial_value=value, hint=hint)
+            field = gui.add_slider(label, min=lo, max=hi, step=step, initial_value=value, hint=hint)
         else:
             advanced.append(info)
             continue
-        fields[info.name] = h
+        fields[info.name] = field
     with gui.add_folder("Advanced", expand_by_default=False):
         for info in advanced:
             value = getattr(defaults, info.name)
             hint = f"{info.doc} [{info.unit}]" if info.unit else info.doc
-            step = 1 if info.type == "int" else None
-            fields[info.name] = gui.add_number(info.name, initial_value=value, step=step, hint=hint)
-    for name, h in fields.items():
-        h.on_update(lambda _, name=name: ws.on_param_edit(name))
+            number_step = 1 if info.type == "int" else None
+            fields[info.name] = gui.add_number(info.name, initial_value=value, step=number_step, hint=hint)
+    for name, handle in fields.items():
+        handle.on_update(lambda _, name=name: ws.on_param_edit(name))
 
     progress = gui.add_progress_bar(0.0, animated=False)
     status = gui.add_markdown("")

@@ -130,7 +130,8 @@ class CameraEditing(WorkstationCore):
             return
         if name in {c.name for c in self.studio.cameras()}:
             self._report(ValueError(f"a camera or view named {name!r} exists already; choose another name"))
-            self.cameras.view_name.value = self._free_view_name()
+            # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+            self.cameras.view_name.value = self._free_view_name()  # type: ignore[misc]
             return
         cam = client.camera
         T = pose7_wxyz_to_matrix(np.concatenate([cam.position, cam.wxyz])[None])[0]  # viser: OpenCV axes
@@ -142,7 +143,8 @@ class CameraEditing(WorkstationCore):
             return
         if name in self.cameras.camera.options:
             self.cameras.camera.value = name
-        self.cameras.view_name.value = self._free_view_name()
+        # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+        self.cameras.view_name.value = self._free_view_name()  # type: ignore[misc]
         client.camera.position = np.asarray(cam.position) - 0.35 * T[:3, 2]  # OpenCV axes: +z looks ahead
 
     def _free_view_name(self) -> str:

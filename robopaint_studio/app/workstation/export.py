@@ -109,7 +109,9 @@ class ExportRunning(WorkstationCore):
                 h.export_status.content = (
                     f"Episode {min(episodes[0] + 1, episodes[1])} of {episodes[1]}: {md_text(stage)}  \n{plan_text[0]}"
                 )
-            h.export_progress.value = round(100.0 * min(1.0, (episodes[0] + within) / episodes[1]), 1)
+            # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+            fraction = min(1.0, (episodes[0] + within) / episodes[1])
+            h.export_progress.value = round(100.0 * fraction, 1)  # type: ignore[misc]
 
         def work() -> None:
             from ...export.run import export_episodes, plan_export
@@ -128,7 +130,8 @@ class ExportRunning(WorkstationCore):
             done = sum(1 for v in report.episodes.values() if v == "exported")
             skipped = sum(1 for v in report.episodes.values() if v == "skipped")
             failed = report.failed
-            h.export_progress.value = 100.0
+            # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+            h.export_progress.value = 100.0  # type: ignore[misc]
             h.export_status.content = (
                 f"{done} exported, {skipped} already there, {len(failed)} failed into {md_code(out)}"
                 + (f"  \nfailed: {', '.join(md_text(f) + ': ' + md_text(report.episodes[f]) for f in failed)}"

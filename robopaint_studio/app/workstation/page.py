@@ -155,12 +155,13 @@ class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTunin
                 self.robot_view.remove()
                 self.robot_view = None
             self.robot.reach.content = "The arm is solved once the episode is retargeted."
-            self.timeline.frame.marks = None
+            self.timeline.frame.marks = None  # type: ignore[attr-defined]  # a plain attribute: see fill_marks
             self.scene = EpisodeScene(self.server, episode=ep.episode, models=ep.models)
             self._aim_viewports(self.scene.T_world_table)
             t = self.timeline
             t.frame.max = max(1, ep.n_frames - 1)
-            t.frame.value = 0
+            # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+            t.frame.value = 0  # type: ignore[misc]
             self._editing_fields = True
             try:
                 fill_fields(self.tuning, self.studio.params)

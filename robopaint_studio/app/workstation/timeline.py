@@ -17,9 +17,12 @@ class TimelineNavigation(WorkstationCore):
             return
         i = self.studio.set_frame(frame)
         if not from_slider and self.timeline.frame.value != i:
-            self.timeline.frame.value = i  # fires the slider callback, which lands here again (no-op)
+            # fires the slider callback, which lands here again (no-op); viser's ``value`` setter is not next to
+            # its getter, so mypy takes it as read-only
+            self.timeline.frame.value = i  # type: ignore[misc]
         if int(self.review.flag_frame.value) != i:
-            self.review.flag_frame.value = i
+            # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+            self.review.flag_frame.value = i  # type: ignore[misc]
         self.renderer.submit(i)
 
     def go_to_frame(self, frame: int) -> None:

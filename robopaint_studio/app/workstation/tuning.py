@@ -104,7 +104,8 @@ class ParameterTuning(WorkstationCore):
         if done < total and now - self._progress_at < PROGRESS_PERIOD_S:
             return
         self._progress_at = now
-        self.tuning.progress.value = 100.0 * done / max(total, 1)
+        # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+        self.tuning.progress.value = 100.0 * done / max(total, 1)  # type: ignore[misc]
 
     def _on_solved(self, handle: SolveHandle) -> None:
         if handle.error is not None:
@@ -112,6 +113,7 @@ class ParameterTuning(WorkstationCore):
         elif handle.cancelled:
             return
         else:
-            self.tuning.progress.value = 100.0
+            # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
+            self.tuning.progress.value = 100.0  # type: ignore[misc]
             self.tuning.status.content = f"Episode solved in {handle.seconds:.2f} s (params `{handle.params_hash}`)"
 
