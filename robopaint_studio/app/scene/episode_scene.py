@@ -16,124 +16,45 @@ normal (``up_direction=True``), so the orbit controls treat the table as the flo
 
 Hand links are drawn as one batched box mesh per hand model (one instance per URDF box, posed by its link's
 FK pose): one message per hand per update where a node per link would cost ~150 messages.
+
+The scene is built from :mod:`.layers` (the layer toggles, colours, pose conversion), :mod:`.link_meshes` (a
+vendor URDF's mesh visuals) and :mod:`.hand_nodes` (every hand's nodes); :class:`EpisodeScene` holds them.
 """
 
 from __future__ import annotations
 
 import contextlib
 from collections.abc import Collection, Iterator, Mapping, Sequence
-from dataclasses import dataclass, fields, replace
-from pathlib import Path
+from dataclasses import fields, replace
 from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 import viser
 
-from ..camera import Camera
-from ..geometry import make_transform, matrix_to_pose7_wxyz
-from ..models.kinematic_model import KinematicModel
-from ..overlay.draw import force_colors
-from ..overlay.frame_geometry import UNIT_BOX_FACES, UNIT_BOX_VERTICES, FrameGeometry, HandGeometry
-from ..overlay.overlay_models import ModelLayout, OverlayModels, load_object_mesh
-from ..render.placement import estimate_table_pose
+from ...camera import Camera
+from ...geometry import make_transform, matrix_to_pose7_wxyz
+from ...overlay.draw import force_colors
+from ...overlay.frame_geometry import FrameGeometry, HandGeometry
+from ...overlay.overlay_models import OverlayModels
+from ...render.placement import estimate_table_pose
 
 if TYPE_CHECKING:
-    from ..episode import CameraStream, Episode
+    from ...episode import CameraStream, Episode
+from .hand_nodes import add_hand_nodes
+from .layers import (
+    DEFAULT_LAYERS,
+    LAYER_GROUPS,
+    OBJECT_COLORS,
+    TABLE_COLOR,
+    VIRTUAL_COLOR,
+    SceneLayers,
+    frustum_fov_aspect,
+    node_name,
+    position_wxyz,
+)
 
-__all__ = ["EpisodeScene", "SceneLayers", "frustum_fov_aspect"]
-
-GLOVE_OPACITY = 0.9
-DEX_OPACITY = 0.6
-SKELETON_COLORS = {"glove": (255, 215, 0), "dexh13": (255, 70, 200)}
-OBJECT_COLORS = ((60, 200, 110), (230, 140, 60), (90, 160, 255), (220, 90, 90))
-TABLE_COLOR = (150, 112, 75)
-VIRTUAL_COLOR = (230, 120, 20)
-
-
-@dataclass(frozen=True)
-class SceneLayers:
-    """Visibility of each layer of the 3D scene (each is a group node's ``.visible``, except
-    ``camera_images``: whether the frustums show their thumbnails)."""
-
-    world_frame: bool = True
-    robot_base: bool = True
-    table: bool = True
-    cameras: bool = True
-    camera_images: bool = True
-    glove: bool = True
-    glove_skeleton: bool = False
-    glove_taxels: bool = True
-    objects: bool = True
-    dexh13: bool = True
-    dex_skeleton: bool = False
-    dex_taxels: bool = True
-    correspondence: bool = True
-    pad_forces: bool = True
-    wrist_axes: bool = True
-
-
-_GROUPS: tuple[str, ...] = tuple(f.name for f in fields(SceneLayers) if f.name != "camera_images")
-
-
-def frustum_fov_aspect(K: np.ndarray, width: int, height: int) -> tuple[float, float]:
-    """(vertical field of view in rad, width / height) of a pinhole camera (distortion ignored)."""
-    return float(2.0 * np.arctan2(0.5 * height, K[1, 1])), float(width / height)
-
-
-def _pose(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(position (3,), wxyz (4,)) of a 4x4."""
-    p = matrix_to_pose7_wxyz(T)
-    return p[:3], p[3:]
-
-
-def _node_name(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
-
-
-def resolve_urdf_mesh(urdf_path: Path, filename: str) -> Path | None:
-    """The file a URDF ``<mesh filename>`` names: ``package://PKG/rest`` is looked up in the folders above the
-    URDF (the vendor's descriptions keep ``PKG/urdf/x.urdf`` and ``PKG/meshes/``), ``file://`` and relative
-    paths are taken from the URDF's folder. None when it does not exist."""
-    if filename.startswith("package://"):
-        pkg, _, rest = filename[len("package://") :].partition("/")
-        for parent in urdf_path.resolve().parents:
-            if parent.name == pkg and (parent / rest).is_file():
-                return parent / rest
-            if (parent / pkg / rest).is_file():
-                return parent / pkg / rest
-        return None
-    path = Path(filename.removeprefix("file://"))
-    path = path if path.is_absolute() else urdf_path.parent / path
-    return path if path.is_file() else None
-
-
-@dataclass(frozen=True)
-class LinkMesh:
-    """One mesh visual of a hand model: its link's index in the layout, ``T_link_mesh`` (4, 4), the scaled
-    mesh (vertices in metres, link frame after ``T_link_mesh``) and its colour."""
-
-    link: int
-    T_link_mesh: np.ndarray
-    vertices: np.ndarray
-    faces: np.ndarray
-    rgb: tuple[int, int, int]
-
-
-def link_meshes(model: KinematicModel, layout: ModelLayout) -> list[LinkMesh]:
-    """The mesh visuals of ``model``'s URDF that can be found on disk (our models have none: boxes only)."""
-    out = []
-    index = {name: i for i, name in enumerate(layout.link_names)}
-    for g in model.geometry():
-        if g.kind != "mesh" or g.filename is None or g.link not in index:
-            continue
-        path = resolve_urdf_mesh(Path(model.urdf_path), g.filename)
-        if path is None:
-            continue
-        mesh = load_object_mesh(path)
-        rgb = tuple(int(round(255 * c)) for c in g.rgba[:3])
-        out.append(LinkMesh(index[g.link], g.T_link_geom, mesh.vertices * np.asarray(g.size), mesh.faces, rgb))
-    return out
+__all__ = ["EpisodeScene"]
 
 
 class EpisodeScene:
@@ -159,7 +80,7 @@ class EpisodeScene:
         T_world_table: np.ndarray | None = None,
         table_size: tuple[float, float] = (1.2, 0.8),
         root: str = "/episode",
-        layers: SceneLayers = SceneLayers(),
+        layers: SceneLayers = DEFAULT_LAYERS,
         frustum_scale: float = 0.08,
         frustum_image_width: int = 256,
         force_max: float = 1.0,
@@ -183,15 +104,15 @@ class EpisodeScene:
 
         self.root = api.add_frame(r, show_axes=False)
         self.groups: dict[str, viser.FrameHandle] = {
-            g: api.add_frame(f"{r}/{g}", show_axes=False, visible=getattr(layers, g)) for g in _GROUPS
+            g: api.add_frame(f"{r}/{g}", show_axes=False, visible=getattr(layers, g)) for g in LAYER_GROUPS
         }
         self.world_frame = api.add_frame(f"{r}/world_frame/world", axes_length=0.15, axes_radius=0.004)
-        pos, wxyz = _pose(self.T_world_robotbase)
+        pos, wxyz = position_wxyz(self.T_world_robotbase)
         self.robot_base_frame = api.add_frame(
             f"{r}/robot_base/base", axes_length=0.12, axes_radius=0.005, position=pos, wxyz=wxyz
         )
-        T_top = self.T_world_table @ make_transform(translation=[0.0, 0.0, -0.01])
-        pos, wxyz = _pose(T_top)
+        T_top = self.T_world_table @ make_transform(translation=np.array([0.0, 0.0, -0.01]))
+        pos, wxyz = position_wxyz(T_top)
         self.table = api.add_box(
             f"{r}/table/top", color=TABLE_COLOR, dimensions=(*table_size, 0.02), opacity=0.85, position=pos, wxyz=wxyz
         )
@@ -207,7 +128,7 @@ class EpisodeScene:
         for cam in self.cameras:
             fov, aspect = frustum_fov_aspect(cam.K, cam.width, cam.height)
             self.frustums[cam.name] = api.add_camera_frustum(
-                f"{r}/cameras/{_node_name(cam.name)}",
+                f"{r}/cameras/{node_name(cam.name)}",
                 fov=fov,
                 aspect=aspect,
                 scale=frustum_scale,
@@ -218,67 +139,13 @@ class EpisodeScene:
             self._add_label(cam.name)
         self.refresh_cameras()
 
-        self.hand_boxes: dict[tuple[str, str], viser.BatchedMeshHandle] = {}
-        self.skeletons: dict[tuple[str, str], viser.LineSegmentsHandle] = {}
-        self.taxel_clouds: dict[tuple[str, str], viser.PointCloudHandle] = {}
-        self.wrist_frames: dict[tuple[str, str], viser.FrameHandle] = {}
-        for (kind, side), lay in models.layouts.items():
-            group = "glove" if kind == "glove" else "dexh13"
-            nb = len(lay.box_size)
-            self.hand_boxes[(kind, side)] = api.add_batched_meshes_simple(
-                f"{r}/{group}/{side}",
-                UNIT_BOX_VERTICES,
-                UNIT_BOX_FACES,
-                batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (nb, 1)),
-                batched_positions=np.zeros((nb, 3)),
-                batched_scales=lay.box_size,
-                batched_colors=lay.box_rgba[:, :3],
-                opacity=GLOVE_OPACITY if kind == "glove" else DEX_OPACITY,
-                flat_shading=True,
-                lod="off",
-                visible=False,
-            )
-            skel = "glove_skeleton" if kind == "glove" else "dex_skeleton"
-            self.skeletons[(kind, side)] = api.add_line_segments(
-                f"{r}/{skel}/{side}",
-                np.zeros((max(1, len(lay.edges)), 2, 3)),
-                SKELETON_COLORS[kind],
-                thickness=3.0,
-                thickness_units="screen",
-                visible=False,
-            )
-            cloud = "glove_taxels" if kind == "glove" else "dex_taxels"
-            self.taxel_clouds[(kind, side)] = api.add_point_cloud(
-                f"{r}/{cloud}/{side}",
-                np.zeros((max(1, lay.n_taxels), 3), np.float32),
-                np.zeros((max(1, lay.n_taxels), 3), np.uint8),
-                point_size=taxel_point_size,
-                point_shape="circle",
-                precision="float32",
-                point_shading="flat",
-                visible=False,
-            )
-            self.wrist_frames[(kind, side)] = api.add_frame(
-                f"{r}/wrist_axes/{kind}_{side}", axes_length=0.05 if kind == "glove" else 0.035, axes_radius=0.003,
-                visible=False,
-            )  # fmt: skip
-            # which hand is which, at its wrist (a child node: it moves with the wrist at no cost per frame)
-            api.add_label(f"{r}/wrist_axes/{kind}_{side}/label", f"{'glove' if kind == 'glove' else 'DexH13'} {side}",
-                          font_screen_scale=0.8, anchor="top-right" if kind == "glove" else "bottom-left")  # fmt: skip
-
+        hands = add_hand_nodes(api, r, models, taxel_point_size=taxel_point_size)
+        self.hand_boxes = hands.hand_boxes
+        self.skeletons = hands.skeletons
+        self.taxel_clouds = hands.taxel_clouds
+        self.wrist_frames = hands.wrist_frames
         #: mesh visuals per hand (vendor URDFs given by path; ours are boxes): (link mesh, handle) pairs
-        self.link_meshes: dict[tuple[str, str], list[tuple[LinkMesh, viser.MeshHandle]]] = {}
-        for (kind, side), lay in models.layouts.items():
-            model = (models.gloves if kind == "glove" else models.dexh13)[side]
-            group = "glove" if kind == "glove" else "dexh13"
-            pairs = []
-            for k, lm in enumerate(link_meshes(model, lay)):
-                handle = api.add_mesh_simple(
-                    f"{r}/{group}/{side}_mesh_{k}", lm.vertices, lm.faces, color=lm.rgb,
-                    opacity=GLOVE_OPACITY if kind == "glove" else DEX_OPACITY, visible=False,
-                )  # fmt: skip
-                pairs.append((lm, handle))
-            self.link_meshes[(kind, side)] = pairs
+        self.link_meshes = hands.link_meshes
 
         self.objects: dict[str, viser.MeshHandle] = {}
         for k, obj in enumerate(episode.objects):
@@ -286,7 +153,7 @@ class EpisodeScene:
             if mesh is None:
                 continue
             self.objects[obj.name] = api.add_mesh_simple(
-                f"{r}/objects/{_node_name(obj.name)}",
+                f"{r}/objects/{node_name(obj.name)}",
                 mesh.vertices,
                 mesh.faces,
                 color=OBJECT_COLORS[k % len(OBJECT_COLORS)],
@@ -330,7 +197,7 @@ class EpisodeScene:
         with self._atomic():
             for cam in self.cameras:
                 try:
-                    pos, wxyz = _pose(cam.camera().T_world_cam)
+                    pos, wxyz = position_wxyz(cam.camera().T_world_cam)
                 except Exception:  # a camera without extrinsics: hide it rather than fail the scene
                     self.frustums[cam.name].visible = False
                     continue
@@ -340,7 +207,7 @@ class EpisodeScene:
     def set_robot_base(self, T_world_robotbase: np.ndarray) -> None:
         """Move the robot-base frame (4, 4: robot base -> DF-2 world)."""
         self.T_world_robotbase = np.asarray(T_world_robotbase, dtype=np.float64)
-        self.robot_base_frame.position, self.robot_base_frame.wxyz = _pose(self.T_world_robotbase)
+        self.robot_base_frame.position, self.robot_base_frame.wxyz = position_wxyz(self.T_world_robotbase)
 
     def set_camera_poses(self, views: Mapping[str, Camera], *, edited: Collection[str] = ()) -> None:
         """Pose the frustums from ``{camera name: Camera}`` (edited poses included; their names in
@@ -352,13 +219,13 @@ class EpisodeScene:
                 if handle is None:
                     fov, aspect = frustum_fov_aspect(view.K, view.width, view.height)
                     handle = self.api.add_camera_frustum(
-                        f"{self.root_name}/cameras/{_node_name(name)}", fov=fov, aspect=aspect,
+                        f"{self.root_name}/cameras/{node_name(name)}", fov=fov, aspect=aspect,
                         scale=self.frustum_scale, thickness=2.0, thickness_units="screen", color=VIRTUAL_COLOR,
                     )  # fmt: skip
                     self.frustums[name] = handle
                     self.virtual.add(name)
                     self._add_label(name)
-                handle.position, handle.wxyz = _pose(view.T_world_cam)
+                handle.position, handle.wxyz = position_wxyz(view.T_world_cam)
                 handle.visible = True
                 label = name + (" (edited)" if name in edited else "")
                 if self.frustum_labels[name].text != label:
@@ -370,7 +237,7 @@ class EpisodeScene:
 
     def _add_label(self, name: str) -> None:
         self.frustum_labels[name] = self.api.add_label(
-            f"{self.root_name}/cameras/{_node_name(name)}/label", name, font_screen_scale=0.8, anchor="bottom-left"
+            f"{self.root_name}/cameras/{node_name(name)}/label", name, font_screen_scale=0.8, anchor="bottom-left"
         )
 
     def update(
@@ -397,19 +264,19 @@ class EpisodeScene:
                 if obj is None or not obj.valid:
                     handle.visible = False
                     continue
-                handle.position, handle.wxyz = _pose(obj.T_world_obj)
+                handle.position, handle.wxyz = position_wxyz(obj.T_world_obj)
                 handle.visible = True
-            for side, handle in self.pad_arrows.items():
+            for side, arrows in self.pad_arrows.items():
                 glove = geometry.gloves.get(side)
                 k = np.flatnonzero(glove.pad_force > 1e-3) if glove is not None else np.zeros(0, int)
                 if glove is None or k.size == 0:
-                    handle.visible = False
+                    arrows.visible = False
                     continue
                 c = glove.pad_center[k]
                 tips = c + glove.pad_normal[k] * (self.force_arrow_scale * glove.pad_force[k])[:, None]
-                handle.points = np.stack([c, tips], axis=1).astype(np.float32)
-                handle.colors = force_colors(glove.pad_force[k], vmax=self.pad_force_max)
-                handle.visible = True
+                arrows.points = np.stack([c, tips], axis=1).astype(np.float32)
+                arrows.colors = force_colors(glove.pad_force[k], vmax=self.pad_force_max)
+                arrows.visible = True
             if camera_images and self.layers.camera_images:
                 self.set_camera_images(camera_images)
 
@@ -450,16 +317,16 @@ class EpisodeScene:
                 h.visible = False
             return
         for lm, handle in meshes:
-            handle.position, handle.wxyz = _pose(hand.T_world_links[lm.link] @ lm.T_link_mesh)
+            handle.position, handle.wxyz = position_wxyz(hand.T_world_links[lm.link] @ lm.T_link_mesh)
             handle.visible = True
         pose = matrix_to_pose7_wxyz(hand.box_poses())
-        boxes.batched_positions = pose[:, :3]
-        boxes.batched_wxyzs = pose[:, 3:]
+        boxes.batched_positions = pose[:, :3].astype(np.float32)  # viser keeps them float32
+        boxes.batched_wxyzs = pose[:, 3:].astype(np.float32)
         if len(hand.edges):
             skeleton.points = hand.skeleton_segments().astype(np.float32)
         cloud.points = hand.taxels.astype(np.float32)
         cloud.colors = force_colors(hand.taxel_forces, vmax=self.force_max)
-        wrist.position, wrist.wxyz = _pose(hand.T_world_wrist)
+        wrist.position, wrist.wxyz = position_wxyz(hand.T_world_wrist)
         for h in (boxes, skeleton, cloud, wrist):
             h.visible = True
 
