@@ -64,6 +64,17 @@ class Studio(StudioRetargeting, StudioCameras, StudioReview):
                 out.append((entry, review))
         return out
 
+    def next_unreviewed(self) -> str | None:
+        """The first unreviewed, readable DF-2 episode after the open one in folder order (wrapping)."""
+        rows = [e.path for e, r in self.episodes(status="unreviewed") if e.ok and e.kind == "DF-2"]
+        current = self.current.relative if self.current is not None else None
+        rows = [p for p in rows if p != current]
+        if not rows:
+            return None
+        later = [p for p in rows if current is None or p > current]
+        return later[0] if later else rows[0]
+
+
     # -- opening --------------------------------------------------------------------------------------
     def open(self, relative: str) -> LoadedEpisode:
         """Open ``relative`` (a path under the folder): reader, sidecar (its extrinsics convention applied),

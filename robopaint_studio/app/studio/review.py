@@ -1,5 +1,5 @@
 """The studio's review actions on the open episode (status, tags, notes, flags, saved in the review store) and
-the frames and episodes worth a look next."""
+the frames worth a look next."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ __all__ = ["StudioReview"]
 
 
 class StudioReview(StudioCore):
-    """Deciding on the open episode and finding what to look at next (each change emits ``review``)."""
+    """Deciding on the open episode and finding the frames to look at next (each change emits ``review``)."""
 
     def review(self) -> EpisodeReview:
         return self.store.get(self._require().relative)
@@ -70,16 +70,6 @@ class StudioReview(StudioCore):
             unreachable=() if robot is None else np.flatnonzero(~robot.arm.reachable).tolist(),
             occluded=() if occlusion is None else flag_frames(occlusion, self.occlusion_threshold).tolist(),
         )
-
-    def next_unreviewed(self) -> str | None:
-        """The first unreviewed, readable DF-2 episode after the open one in folder order (wrapping)."""
-        rows = [e.path for e, r in self.episodes(status="unreviewed") if e.ok and e.kind == "DF-2"]
-        current = self.current.relative if self.current is not None else None
-        rows = [p for p in rows if p != current]
-        if not rows:
-            return None
-        later = [p for p in rows if current is None or p > current]
-        return later[0] if later else rows[0]
 
     def next_flagged(self, frame: int | None = None) -> int | None:
         """The first flagged frame after ``frame`` (default: the current one), wrapping around; None: none."""
