@@ -6,7 +6,9 @@
 
 Every import counts, the ones inside functions included: a loop hidden in a function is still a loop.
 A reach-in is a name with a leading underscore taken from another module (``from x import _y``,
-``x._y``), or a private module (``_x.py``) imported from outside its own package.
+``x._y``), or a private module (``_x.py``) imported from outside its own package. A line that says
+``# private-api: <why>`` uses a third-party library's private name on purpose (it lacks a public one): such
+lines are listed apart, not counted as reach-ins.
 """
 
 from __future__ import annotations
@@ -58,7 +60,7 @@ def collect(root: Path, folder: str = PACKAGE) -> tuple[dict[str, set[str]], lis
 
     for name, path in scanned.items():
         source = path.read_text()
-        reach_ins.extend(f"{name}: {r}" for r in attribute_reach_ins(ast.parse(source)))
+        reach_ins.extend(f"{name}: {r}" for r in attribute_reach_ins(ast.parse(source), source.splitlines()))
         lines[name] = source.count("\n")
         tree = ast.parse(source)
         is_package = path.name == "__init__.py"
@@ -102,7 +104,7 @@ def collect(root: Path, folder: str = PACKAGE) -> tuple[dict[str, set[str]], lis
     return edges, sorted(set(reach_ins)), lines
 
 
-def attribute_reach_ins(tree: ast.Module) -> list[str]:
+def attribute_reach_ins(tree: ast.Module, lines: list[str]) -> list[str]:
     """``obj._name`` where ``obj`` is not ``self``/``cls`` and this module never defines ``_name`` itself."""
     own: set[str] = set()
     for node in ast.walk(tree):
@@ -123,6 +125,7 @@ def attribute_reach_ins(tree: ast.Module) -> list[str]:
             and node.attr not in own
             and node.attr not in PUBLIC_UNDERSCORED
             and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))
+            and "# private-api:" not in lines[node.lineno - 1]
         ):
             found.append(f"line {node.lineno}: .{node.attr} of {ast.unparse(node.value)}")
     return found
@@ -189,6 +192,12 @@ def main() -> int:
         return 1 if args.check and test_reach_ins else 0
 
     edges, reach_ins, lines = collect(args.root)
+    private_api = [
+        f"{path.relative_to(args.root)}:{number}"
+        for path in sorted((args.root / PACKAGE).rglob("*.py"))
+        for number, line in enumerate(path.read_text().splitlines(), 1)
+        if "# private-api:" in line
+    ]
     packages: dict[str, set[str]] = defaultdict(set)
     for source, targets in edges.items():
         for target in targets:
@@ -214,6 +223,10 @@ def main() -> int:
         print("  " + " <-> ".join(m.removeprefix(PACKAGE + ".") for m in loop))
     print(f"# reach-ins (underscored names from other modules): {len(reach_ins)}")
     for line in reach_ins:
+        print("  " + line)
+
+    print(f"# lines using a third party's private API on purpose (# private-api:): {len(private_api)}")
+    for line in private_api:
         print("  " + line)
 
     long_modules = sorted((n for n in lines if lines[n] > LONG_MODULE_LINES), key=lambda n: -lines[n])

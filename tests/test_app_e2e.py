@@ -274,6 +274,9 @@ def test_a_reviewer_goes_through_a_folder_with_the_keyboard(sample: Path, tmp_pa
             page.mouse.click(800, 600)  # out of the field, onto the 3D view: keys are shortcuts again
             page.keyboard.press("f")
             poll_until(lambda: [f.frame for f in ws.studio.review().flags] == [65], timeout_s=20, what="the flag")
+            # the flag is a mark on the page's own slider (its mark labels), not only a value on the server: the
+            # marks once never left the server (set as a plain Python attribute of viser's slider handle)
+            page.locator(".mantine-Slider-markLabel", has_text="F").first.wait_for(state="attached", timeout=20_000)
             page.keyboard.press("w")
             poll_until(lambda: ws.studio.review().status == "needs_work", timeout_s=20, what="needs work")
             page.keyboard.press("u")

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from robopaint_studio.app.panels.episodes import short_name
+from robopaint_studio.app.panels.timeline import shown_slider_marks
 from robopaint_studio.app.text import md_text
 from tests.browser import free_port
 
@@ -339,7 +340,7 @@ def test_anomalies_are_one_list_listed_marked_and_jumped_to(served) -> None:
     ws.review.goto_anomaly.value = True
     assert ws.studio.frame == invalid.frames[0] and ws.timeline.frame.value == invalid.frames[0]
     # the anomaly frames are timeline marks ("A"), stepped through with previous / next mark
-    marks = dict(ws.timeline.frame.marks or ())
+    marks = dict(shown_slider_marks(ws.timeline.frame))
     assert "A" in marks.get(invalid.frames[0], ""), marks
     assert "A anomaly" in ws.timeline.marks.content
     marked = ws.studio.timeline_marks().every()

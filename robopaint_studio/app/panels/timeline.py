@@ -9,11 +9,13 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import viser
+from viser._messages import GuiSliderMark  # private-api: viser 1.1.1 exports no type for a slider mark
 
 from ..marks import MARK_KINDS, TimelineMarks
 from ..offered import Choice
 
-__all__ = ["SPEEDS", "TimelineActions", "TimelineHandles", "build_timeline", "fill_marks"]
+__all__ = ["SPEEDS", "TimelineActions", "TimelineHandles", "build_timeline", "fill_marks", "set_slider_marks",
+           "shown_slider_marks"]
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
 
@@ -102,12 +104,26 @@ def _triggering(fn: Callable[[], object]) -> Callable[[viser.CommandEvent], None
 
 def fill_marks(h: TimelineHandles, marks: TimelineMarks) -> None:
     """The slider's marks (first frame of each run, lettered by kind) and the legend with counts."""
-    # viser 1.1.1's slider has no public ``marks`` property (only ``add_slider(marks=...)``): this is a plain
-    # attribute on the handle, read back by the page and its tests
-    h.frame.marks = marks.slider_marks() or None  # type: ignore[attr-defined]
+    set_slider_marks(h.frame, marks.slider_marks())
     counts = marks.counts()
     if not counts:
         h.marks.content = "No marked frames."
         return
     legend = (f"{MARK_KINDS[k][0]} {MARK_KINDS[k][1]} ({n})" for k, n in counts.items())
     h.marks.content = "marks: " + ", ".join(legend)
+
+
+def set_slider_marks(slider: viser.GuiSliderHandle[int], marks: tuple[tuple[int, str], ...] | None) -> None:
+    """Show ``marks`` ((frame, label) pairs; none: viser's default min / max labels) on ``slider`` in the page.
+
+    viser 1.1.1 takes marks only in ``add_slider(marks=...)`` and keeps them in the slider's private ``_marks``
+    prop; assigning that prop is what sends them to the browser (a public-looking ``slider.marks = ...`` only
+    sets a Python attribute, and the page never showed the marks)."""
+    value = tuple(GuiSliderMark(value=float(frame), label=label) for frame, label in marks) if marks else None
+    slider._marks = value  # private-api: the slider's marks prop (see above)
+
+
+def shown_slider_marks(slider: viser.GuiSliderHandle[int]) -> tuple[tuple[int, str], ...]:
+    """The (frame, label) marks ``slider`` sends to the page (empty: viser's default labels)."""
+    shown = slider._marks or ()  # private-api: the slider's marks prop
+    return tuple((int(mark.value), mark.label or "") for mark in shown)

@@ -21,7 +21,7 @@ from ..panels.cameras import build_cameras
 from ..panels.episodes import build_episodes
 from ..panels.review import build_review, fill_anomalies
 from ..panels.robot import build_robot, fill_occlusion
-from ..panels.timeline import build_timeline
+from ..panels.timeline import build_timeline, set_slider_marks
 from ..panels.tuning import build_tuning, fill_fields, fill_plots
 from ..player import Player
 from ..renderer import LatestWorker
@@ -155,7 +155,7 @@ class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTunin
                 self.robot_view.remove()
                 self.robot_view = None
             self.robot.reach.content = "The arm is solved once the episode is retargeted."
-            self.timeline.frame.marks = None  # type: ignore[attr-defined]  # a plain attribute: see fill_marks
+            set_slider_marks(self.timeline.frame, None)
             self.scene = EpisodeScene(self.server, episode=ep.episode, models=ep.models)
             self._aim_viewports(self.scene.T_world_table)
             t = self.timeline
