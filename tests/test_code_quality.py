@@ -50,3 +50,16 @@ def test_import_graph_check_fails_on_a_loop_and_a_reach_in(tmp_path):
     assert result.returncode == 1, result.stdout
     assert "a.one <-> a.two" in result.stdout
     assert "robopaint_studio.b: from robopaint_studio.a.two import _hidden" in result.stdout
+
+
+@pytest.mark.parametrize("package", ["export", "render", "review", "sample"])
+def test_every_public_name_of_a_lazy_package_resolves(package: str) -> None:
+    """These packages import a submodule on first use of one of its names (robopaint_studio.lazy_exports): each
+    name they list must come from the submodule their table names, and an unknown name is an AttributeError."""
+    import importlib
+
+    module = importlib.import_module(f"robopaint_studio.{package}")
+    unresolved = [name for name in module.__all__ if not hasattr(module, name)]
+    assert not unresolved, f"robopaint_studio.{package} lists names it cannot give: {unresolved}"
+    with pytest.raises(AttributeError, match="no attribute 'not_a_public_name'"):
+        module.not_a_public_name  # noqa: B018

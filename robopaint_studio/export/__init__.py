@@ -15,8 +15,9 @@ view painter) does not import the whole export (retargeting, rendering).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ..lazy_exports import lazy_getattr, module_of_names
 
 if TYPE_CHECKING:
     from .df2r import df2r_params_hash, review_record_json
@@ -117,7 +118,7 @@ _NAMES_BY_MODULE: dict[str, tuple[str, ...]] = {
     ".run": ("ExportReport", "Progress", "export_episodes"),
     ".workers": ("view_pool",),
 }
-_MODULES = {name: module for module, names in _NAMES_BY_MODULE.items() for name in names}
+_MODULES = module_of_names(_NAMES_BY_MODULE)
 
 __all__ = [
     "CODEBASE_VERSIONS",
@@ -187,7 +188,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _MODULES:
-        return getattr(importlib.import_module(_MODULES[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _MODULES)

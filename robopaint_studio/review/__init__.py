@@ -10,8 +10,9 @@ Names are imported on first use, so ``robopaint_studio.review.store`` stays ligh
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ..lazy_exports import lazy_getattr, module_of_names
 
 if TYPE_CHECKING:
     from .history import HISTORY_LIMIT_BYTES, HISTORY_LIMIT_ROWS
@@ -69,14 +70,20 @@ __all__ = [
     "sidecar_path_for",
     "store_path",
 ]
-_SIDECAR = {"EpisodeSidecar", "SidecarError", "SidecarView", "check_intrinsics", "check_rigid", "sidecar_path_for"}
-
-#: the names of each module (the sidecar's: :data:`_SIDECAR`)
+#: the names of each module
 _NAMES_BY_MODULE: dict[str, tuple[str, ...]] = {
     ".history": ("HISTORY_LIMIT_BYTES", "HISTORY_LIMIT_ROWS"),
     ".limits": ("MAX_TAGS", "TEXT_LIMITS"),
     ".records": ("STATUSES", "Action", "Change", "ChangeValue", "EpisodeReview", "Flag", "Status", "episode_key"),
     ".schema": ("SCHEMA_VERSION",),
+    ".sidecar": (
+        "EpisodeSidecar",
+        "SidecarError",
+        "SidecarView",
+        "check_intrinsics",
+        "check_rigid",
+        "sidecar_path_for",
+    ),
     ".state": (
         "READ_ONLY_ERRNOS",
         "SIDECAR_SUFFIX",
@@ -91,12 +98,7 @@ _NAMES_BY_MODULE: dict[str, tuple[str, ...]] = {
     ".store": ("ReviewStore", "open_store", "store_path"),
     ".store_errors": ("ReadOnlyStoreError", "ReviewStoreError", "read_only_message"),
 }
-_MODULES = {name: module for module, names in _NAMES_BY_MODULE.items() for name in names}
+_MODULES = module_of_names(_NAMES_BY_MODULE)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _SIDECAR:
-        return getattr(importlib.import_module(".sidecar", __name__), name)
-    if name in _MODULES:
-        return getattr(importlib.import_module(_MODULES[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _MODULES)

@@ -7,8 +7,9 @@ Names are imported on first use (rendering loads MuJoCo's GL).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ..lazy_exports import lazy_getattr
 
 if TYPE_CHECKING:
     from .generate import AUDIO_RATE, GROUND_TRUTH_GROUP, INSTRUCTION, OBS_FPS, RGB_FPS, SampleOptions, generate_sample
@@ -29,41 +30,41 @@ if TYPE_CHECKING:
 
 #: public name -> the module of this package that defines it
 _MODULE_OF: dict[str, str] = {
-    "AUDIO_RATE": "generate",
-    "CONTACT_THRESHOLD": "tactile",
-    "CameraSpec": "rig",
-    "DEFAULT_STUCK": "tactile",
-    "FOREARM": "render",
-    "GLOVE_DIR": "render",
-    "GRASP_SQUEEZE": "grasp",
-    "GROUND_TRUTH_GROUP": "generate",
-    "INSTRUCTION": "generate",
-    "MARKERS": "render",
-    "MARKER_RADIUS": "render",
-    "OBJECTS_DIR": "script",
-    "OBS_FPS": "generate",
-    "OPEN_CLEARANCE": "grasp",
-    "ObjectSpec": "script",
-    "RGB_FPS": "generate",
-    "RgbdSpec": "rig",
-    "Rig": "rig",
-    "SCENE_DIR": "render",
-    "STANDOFF": "script",
-    "SampleOptions": "generate",
-    "SampleScript": "script",
-    "SceneRenderer": "render",
-    "SceneState": "script",
-    "TABLE_SIZE": "rig",
-    "TABLE_TOP_Z": "rig",
-    "WORKSPACE_CENTER_ROOM": "rig",
-    "design_grasp": "grasp",
-    "ensure_scene_textures": "render",
-    "generate_sample": "generate",
-    "glove_tactile": "tactile",
-    "make_renderer": "render",
-    "make_rig": "rig",
-    "sample_objects": "script",
-    "stuck_values": "tactile",
+    "AUDIO_RATE": ".generate",
+    "CONTACT_THRESHOLD": ".tactile",
+    "CameraSpec": ".rig",
+    "DEFAULT_STUCK": ".tactile",
+    "FOREARM": ".render",
+    "GLOVE_DIR": ".render",
+    "GRASP_SQUEEZE": ".grasp",
+    "GROUND_TRUTH_GROUP": ".generate",
+    "INSTRUCTION": ".generate",
+    "MARKERS": ".render",
+    "MARKER_RADIUS": ".render",
+    "OBJECTS_DIR": ".script",
+    "OBS_FPS": ".generate",
+    "OPEN_CLEARANCE": ".grasp",
+    "ObjectSpec": ".script",
+    "RGB_FPS": ".generate",
+    "RgbdSpec": ".rig",
+    "Rig": ".rig",
+    "SCENE_DIR": ".render",
+    "STANDOFF": ".script",
+    "SampleOptions": ".generate",
+    "SampleScript": ".script",
+    "SceneRenderer": ".render",
+    "SceneState": ".script",
+    "TABLE_SIZE": ".rig",
+    "TABLE_TOP_Z": ".rig",
+    "WORKSPACE_CENTER_ROOM": ".rig",
+    "design_grasp": ".grasp",
+    "ensure_scene_textures": ".render",
+    "generate_sample": ".generate",
+    "glove_tactile": ".tactile",
+    "make_renderer": ".render",
+    "make_rig": ".rig",
+    "sample_objects": ".script",
+    "stuck_values": ".tactile",
 }
 __all__ = [
     "AUDIO_RATE",
@@ -104,8 +105,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    module = _MODULE_OF.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{module}", __name__), name)
+__getattr__ = lazy_getattr(__name__, _MODULE_OF)
