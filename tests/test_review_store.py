@@ -9,6 +9,7 @@ import sqlite3
 import subprocess
 import sys
 import threading
+import time
 from datetime import datetime
 from pathlib import Path
 
@@ -414,6 +415,7 @@ def test_the_decision_keeps_its_parameters_and_time(tmp_path: Path) -> None:
     params = {"tactile_weight": 0.5, "tip_weight": 2.0}
     with ReviewStore.open(tmp_path) as store:
         store.set_status("a.hdf5", "approved", user="ana", params_hash="abc", params=params, preset="bottle")
+        time.sleep(0.005)  # the store keeps times to the millisecond: on a quiet machine both writes share one
         store.set_notes("a.hdf5", "edited later", user="bob")
         review = store.get("a.hdf5")
     assert review.status_params == params and review.status_preset == "bottle"
