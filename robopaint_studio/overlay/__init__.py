@@ -46,6 +46,7 @@ from .overlay_models import (
     ObjectMesh,
     OverlayModels,
     Side,
+    find_object_mesh,
     load_object_mesh,
 )
 
@@ -80,6 +81,7 @@ __all__ = [
     "draw_skeleton",
     "force_colors",
     "frame_geometry",
+    "find_object_mesh",
     "load_object_mesh",
     "placeholder_image",
     "pose_hand",

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from ..retarget import RetargetSession
 
 __all__ = ["MESH_SUFFIXES", "SIDES", "HandKind", "ModelLayout", "ObjectMesh", "OverlayModels", "Side",
-           "load_object_mesh"]  # fmt: skip
+           "find_object_mesh", "load_object_mesh"]  # fmt: skip
 
 HandKind = Literal["glove", "dexh13"]
 Side = Literal["right", "left"]
@@ -145,7 +145,8 @@ def load_object_mesh(path: str | Path) -> ObjectMesh:
     return _load_mesh_cached(str(p), p.stat().st_mtime_ns)
 
 
-def _find_mesh(names: Sequence[str], dirs: Sequence[Path]) -> Path | None:
+def find_object_mesh(names: Sequence[str], dirs: Sequence[str | Path] = (ASSETS_DIR / "objects",)) -> Path | None:
+    """The first ``<name><suffix>`` file (suffixes :data:`MESH_SUFFIXES`) in ``dirs``, trying each name in order."""
     for d in dirs:
         for name in names:
             for suffix in MESH_SUFFIXES:
@@ -209,7 +210,7 @@ class OverlayModels:
         dirs = [Path(d) for d in mesh_dirs]
         for obj in episode.objects:
             given = (object_meshes or {}).get(obj.name)
-            path = Path(given) if given is not None else _find_mesh([obj.name, obj.object_id], dirs)
+            path = Path(given) if given is not None else find_object_mesh([obj.name, obj.object_id], dirs)
             meshes[obj.name] = load_object_mesh(path) if path is not None else None
         return cls(gloves, dex, corr, layouts, meshes)
 

@@ -10,3 +10,38 @@ Modules: :mod:`.params` (:class:`PhysicsParams`, from a preset's ``[physics]`` t
 along the episode), :mod:`.measures` (the measures and the success rule), :mod:`.result`
 (:class:`PhysicsCheck`), :mod:`.check` (:func:`check_physics`, the one entry point).
 """
+
+from __future__ import annotations
+
+from .check import check_physics, manipulated_hand
+from .collision import ConvexPiece, convex_pieces
+from .errors import PhysicsCancelled, PhysicsInputError
+from .measures import Verdict, contact_error, judge, object_deviation, pad_agreement, penetration_depth
+from .params import PhysicsParams, physics_params_for_preset
+from .replay import FrameContacts, Replay, replay
+from .result import SUMMARY_FIELDS, PhysicsCheck
+from .scene import PhysicsScene, coupling_polynomial
+
+__all__ = [
+    "SUMMARY_FIELDS",
+    "ConvexPiece",
+    "FrameContacts",
+    "PhysicsCancelled",
+    "PhysicsCheck",
+    "PhysicsInputError",
+    "PhysicsParams",
+    "PhysicsScene",
+    "Replay",
+    "Verdict",
+    "check_physics",
+    "contact_error",
+    "convex_pieces",
+    "coupling_polynomial",
+    "judge",
+    "manipulated_hand",
+    "object_deviation",
+    "pad_agreement",
+    "penetration_depth",
+    "physics_params_for_preset",
+    "replay",
+]

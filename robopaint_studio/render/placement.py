@@ -11,21 +11,25 @@ from ..geometry import make_transform
 __all__ = ["default_T_world_robotbase", "episode_robot_base", "estimate_table_pose"]
 
 
-def estimate_table_pose(episode: Episode, *, n_frames: int = 10) -> np.ndarray:
-    """``T_world_table`` (4, 4): a guess of the table top (z = up normal, origin on the surface), from up to
-    ``n_frames`` evenly spaced frames.
+def estimate_table_pose(episode: Episode) -> np.ndarray:
+    """``T_world_table`` (4, 4): a guess of the table top (z = up normal, origin on the surface).
 
     Objects are taken to rest upright on the table (object frame z up, origin at the base, as the sample's
-    meshes are): normal = mean object z axis, origin = mean object origin. Without a valid object pose: normal
-    = world -y (the ``RGBD_0`` camera held roughly level), origin 15 cm below the mean wrist. x = the world x
-    axis projected onto the table.
+    meshes are) where their track starts and where it ends: the manipulation in between (a bottle lifted and
+    tilted to pour) says nothing about the table. Normal = mean z axis, origin = mean origin of each object's
+    first and last valid pose. Without a valid object pose: normal = world -y (the ``RGBD_0`` camera held
+    roughly level), origin 15 cm below the mean wrist. x = the world x axis projected onto the table.
     """
-    frames = np.unique(np.linspace(0, episode.n_frames - 1, min(n_frames, episode.n_frames)).astype(int))
+    frames = np.unique(np.linspace(0, episode.n_frames - 1, min(10, episode.n_frames)).astype(int))
     z_axes, origins = [], []
     for obj in episode.objects:
-        T, ok = obj.T_world_obj(frames), obj.valid(frames)
-        z_axes.append(T[ok, :3, 2])
-        origins.append(T[ok, :3, 3])
+        valid = np.flatnonzero(obj.valid())
+        if not len(valid):
+            continue
+        ends = np.unique(valid[[0, -1]])
+        T = obj.T_world_obj(ends)
+        z_axes.append(T[:, :3, 2])
+        origins.append(T[:, :3, 3])
     zs = np.concatenate(z_axes) if z_axes else np.zeros((0, 3))
     if len(zs):
         normal = zs.mean(axis=0)

@@ -25,7 +25,7 @@ from .pipeline import (
     retarget_episode,
     write_df2r,
 )
-from .presets import list_presets, load_preset, preset_for_object, save_preset
+from .presets import list_presets, load_preset, load_preset_physics, preset_for_object, save_preset
 from .problem import EpisodeInputs, FrameInputs, RetargetProblem, pair_weights
 from .tactile import CONTACT_THRESHOLD
 
@@ -67,6 +67,7 @@ __all__ = [
     "prior_target",
     "resolve_params",
     "retarget_episode",
+    "load_preset_physics",
     "save_preset",
     "solve_episode",
     "solve_frame",

@@ -28,6 +28,7 @@ from robopaint_studio.episode.inspect import hand_input_anomalies
 from robopaint_studio.episode.tactile import PadFrames, TactileLayout, encode_pads
 from robopaint_studio.models.dexh13 import DEXH13_JOINT_NAMES
 from robopaint_studio.models.objects import RevolvedShape, bottle_shape, cup_shape
+from robopaint_studio.retarget.correspondence import Correspondence
 from robopaint_studio.retarget.episode_solver import EpisodeSolution
 from robopaint_studio.retarget.jobs import RetargetSession
 from robopaint_studio.retarget.metrics import (
@@ -121,6 +122,10 @@ class HandResult:
     metrics: EpisodeMetrics
     #: how penetration was measured, or why it was not ("not computed: ...")
     penetration: str
+    #: the glove -> DexH13 taxel pairs (NN_Dex) and which of them were in contact per frame (n, M) bool (the
+    #: glove pad's force over the contact threshold): what a physics check measures its contact error on
+    correspondence: Correspondence
+    pair_in_contact: np.ndarray
     notes: list[str] = field(default_factory=list)
 
 
@@ -293,5 +298,7 @@ def evaluate_hand(
         frame_metrics=frame_metrics,
         metrics=metrics,
         penetration=pen_how,
+        correspondence=corr,
+        pair_in_contact=in_contact,
         notes=notes,
     )

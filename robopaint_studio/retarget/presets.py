@@ -7,8 +7,12 @@ same name wins. File layout::
     description = "what this preset is for"     # optional
     [retarget]
     tactile_weight = 2.0                          # any RetargetParams field; missing fields keep defaults
+    [physics]
+    object_mass_kg = 0.35                         # any PhysicsParams field (robopaint_studio.physics.params)
 
-Only ``description`` and the ``[retarget]`` table are allowed; unknown keys are errors naming the file.
+Only ``description``, ``[retarget]`` and ``[physics]`` are allowed; unknown keys are errors naming the file.
+The ``[physics]`` table is read by :func:`load_preset_physics` and checked by the physics package; it is not part
+of the retargeting parameters (nor of their hash): it says how the object is simulated, not how hands are solved.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ __all__ = [
     "list_presets",
     "load_preset",
     "load_preset_file",
+    "load_preset_physics",
     "preset_for_object",
     "save_preset",
     "user_preset_dir",
@@ -81,9 +86,13 @@ def _read(path: Path) -> tuple[RetargetParams, str]:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: not a readable TOML file: {exc}") from exc
-    extra = sorted(set(doc) - {"description", "retarget"})
+    extra = sorted(set(doc) - {"description", "retarget", "physics"})
     if extra:
-        raise ValueError(f"{path}: unknown key(s) {', '.join(extra)}; a preset has 'description' and [retarget]")
+        raise ValueError(
+            f"{path}: unknown key(s) {', '.join(extra)}; a preset has 'description', [retarget] and [physics]"
+        )
+    if not isinstance(doc.get("physics", {}), dict):
+        raise ValueError(f"{path}: 'physics' must be a table ([physics])")
     table = doc.get("retarget", {})
     if not isinstance(table, dict):
         raise ValueError(f"{path}: 'retarget' must be a table ([retarget])")
@@ -132,6 +141,19 @@ def load_preset(name: str) -> RetargetParams:
     raise KeyError(f"no preset {name!r}; available: {', '.join(available) or '(none)'}")
 
 
+def load_preset_physics(name: str) -> tuple[dict[str, Any], Path]:
+    """``(the [physics] table of preset name as read, its file)``; ``{}`` when the preset has none.
+    ``KeyError`` / ``ValueError`` as :func:`load_preset`."""
+    _check_name(name)
+    for folder in (user_preset_dir(), BUNDLED_DIR):
+        path = folder / f"{name}.toml"
+        if path.is_file():
+            _read(path)
+            return dict(tomllib.loads(path.read_text(encoding="utf-8")).get("physics", {})), path
+    load_preset(name)  # raises the KeyError listing what there is
+    raise AssertionError("unreachable")
+
+
 def save_preset(name: str, params: RetargetParams, *, description: str = "") -> Path:
     """Write ``params`` (every field) as user preset ``name``; atomic (temporary file, then rename).
 
@@ -140,7 +162,13 @@ def save_preset(name: str, params: RetargetParams, *, description: str = "") -> 
     _check_name(name)
     folder = user_preset_dir()
     path = folder / f"{name}.toml"
-    text = dumps_preset(params, description=description)
+    physics: dict[str, Any] = {}
+    if path.is_file():  # keep the file's [physics] table: saving tuned weights must not drop the object's physics
+        try:
+            physics = dict(tomllib.loads(path.read_text(encoding="utf-8")).get("physics", {}))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            physics = {}
+    text = dumps_preset(params, description=description, physics=physics)
     atomic_write_text(path, text)
     return path
 
@@ -189,7 +217,12 @@ def dumps_toml(tables: Mapping[str, Mapping[str, Any]], top: Mapping[str, Any] |
     return "\n".join(lines) + "\n"
 
 
-def dumps_preset(params: RetargetParams, *, description: str = "") -> str:
-    """The preset file text for ``params`` (all fields)."""
+def dumps_preset(
+    params: RetargetParams, *, description: str = "", physics: Mapping[str, Any] | None = None
+) -> str:
+    """The preset file text for ``params`` (all fields), with a ``[physics]`` table when ``physics`` is given."""
     top = {"description": description} if description else {}
-    return "# robopaint_studio retargeting preset\n" + dumps_toml({"retarget": params.to_dict()}, top)
+    tables: dict[str, Mapping[str, Any]] = {"retarget": params.to_dict()}
+    if physics:
+        tables["physics"] = physics
+    return "# robopaint_studio retargeting preset\n" + dumps_toml(tables, top)

@@ -1,0 +1,167 @@
+"""Step a :class:`~.scene.PhysicsScene` along an episode: the wrist target and finger set-points follow the
+retargeted trajectory (interpolated within each observation frame), the objects only feel contacts and gravity.
+
+What is recorded at the end of every frame, from ``start`` on (earlier frames are NaN / empty):
+simulated object poses, the palm's pose, the pads' poses and the hand's contacts with the manipulated object.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..models.dexh13 import T_WRIST_PALM
+from .errors import PhysicsCancelled
+from .scene import PhysicsScene
+
+__all__ = ["FrameContacts", "Replay", "replay"]
+
+
+@dataclass(frozen=True)
+class FrameContacts:
+    """Hand-object contacts at the end of one frame: ``pos`` (k, 3) world metres (MuJoCo's contact point, midway
+    between the surfaces), ``depth`` (k,) metres (> 0: penetration), ``pad`` (k,) pad index (-1: a non-pad
+    hand geom)."""
+
+    pos: np.ndarray
+    depth: np.ndarray
+    pad: np.ndarray
+
+
+_NO_CONTACT = FrameContacts(np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64))
+
+
+@dataclass
+class Replay:
+    """The recorded simulation (n = episode frames). ``T_world_obj``: name -> (n, 4, 4) simulated object poses;
+    ``T_world_palm`` (n, 4, 4) the simulated palm; ``pad_pos`` (n, P, 3) and ``pad_rot`` (n, P, 3, 3) the pads'
+    frames; ``contacts``: per frame, the hand's contacts with ``object_name``; ``start``: the first simulated
+    frame; ``steps``: MuJoCo steps taken."""
+
+    object_name: str
+    start: int
+    T_world_obj: dict[str, np.ndarray]
+    T_world_palm: np.ndarray
+    pad_pos: np.ndarray
+    pad_rot: np.ndarray
+    contacts: list[FrameContacts]
+    steps: int
+
+
+def _pose(pos: np.ndarray, quat_wxyz: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, quat_wxyz)
+    T[:3, :3] = mat.reshape(3, 3)
+    T[:3, 3] = pos
+    return T
+
+
+def _quat_wxyz(R: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).reshape(9))
+    return q
+
+
+def _set_free(qpos: np.ndarray, adr: int, T: np.ndarray) -> None:
+    qpos[adr : adr + 3] = T[:3, 3]
+    qpos[adr + 3 : adr + 7] = _quat_wxyz(T[:3, :3])
+
+
+def _contacts(scene: PhysicsScene, object_geoms: np.ndarray) -> FrameContacts:
+    d = scene.data
+    if d.ncon == 0:
+        return _NO_CONTACT
+    geoms = np.asarray(d.contact.geom[: d.ncon])
+    g1, g2 = geoms[:, 0], geoms[:, 1]
+    is_obj1, is_obj2 = np.isin(g1, object_geoms), np.isin(g2, object_geoms)
+    hand1, hand2 = scene.hand_geom[g1], scene.hand_geom[g2]
+    pick = (is_obj1 & hand2) | (is_obj2 & hand1)
+    if not pick.any():
+        return _NO_CONTACT
+    hand_g = np.where(hand1, g1, g2)[pick]
+    return FrameContacts(
+        pos=np.array(d.contact.pos[: d.ncon])[pick],
+        depth=-np.asarray(d.contact.dist[: d.ncon])[pick],
+        pad=scene.geom_pad[hand_g],
+    )
+
+
+def replay(
+    scene: PhysicsScene,
+    *,
+    q: np.ndarray,
+    T_world_wrist: np.ndarray,
+    start: int,
+    object_name: str,
+    cancel: Callable[[], bool] | None = None,
+    progress: Callable[[int, int], object] | None = None,
+) -> Replay:
+    """Simulate frames ``start .. n-1``. ``q`` (n, 16) DexH13 joints (rad, set-points; joint_3 follows the
+    coupling), ``T_world_wrist`` (n, 4, 4) the robot wrist (metres; frames with a non-finite pose hold the
+    previous target). ``cancel()`` polled every 30 frames (:class:`PhysicsCancelled`); ``progress(done, total)``."""
+    m, d = scene.model, scene.data
+    q = np.array(q, dtype=np.float64)  # a copy: bad frames are overwritten below
+    n = len(q)
+    T_palm_target = np.asarray(T_world_wrist, np.float64) @ T_WRIST_PALM
+    ok = np.isfinite(T_palm_target).all(axis=(1, 2)) & np.isfinite(q).all(axis=1)
+    if not ok[start]:
+        ok_after = np.flatnonzero(ok[start:])
+        if not len(ok_after):
+            raise ValueError("no frame with a finite wrist pose and joints from the start frame on")
+        start += int(ok_after[0])
+    last = start
+    for i in range(start, n):  # hold the last good target over bad frames
+        if ok[i]:
+            last = i
+        else:
+            T_palm_target[i], q[i] = T_palm_target[last], q[last]
+    mujoco.mj_resetData(m, d)
+    _set_free(d.qpos, scene.hand_root_qadr, T_palm_target[start])
+    d.qpos[scene.hand_joint_qadr] = q[start]
+    d.mocap_pos[scene.mocap_id] = T_palm_target[start][:3, 3]
+    d.mocap_quat[scene.mocap_id] = _quat_wxyz(T_palm_target[start][:3, :3])
+    d.ctrl[:] = q[start, scene.actuated]
+    mujoco.mj_forward(m, d)
+
+    P = len(scene.pad_names)
+    T_obj = {name: np.full((n, 4, 4), np.nan) for name in scene.object_qadr}
+    T_palm = np.full((n, 4, 4), np.nan)
+    pad_pos, pad_rot = np.full((n, P, 3), np.nan), np.full((n, P, 3, 3), np.nan)
+    contacts = [_NO_CONTACT] * n
+    target_geoms = scene.object_geoms[object_name]
+    palm_qadr = scene.hand_root_qadr
+    k = scene.steps_per_frame
+    steps = 0
+    prev_pos, prev_quat, prev_q = T_palm_target[start][:3, 3], _quat_wxyz(T_palm_target[start][:3, :3]), q[start]
+    for i in range(start, n):
+        pos, quat = T_palm_target[i][:3, 3], _quat_wxyz(T_palm_target[i][:3, :3])
+        if np.dot(quat, prev_quat) < 0:
+            quat = -quat
+        for s in range(1, k + 1):
+            a = s / k
+            blend = (1 - a) * prev_quat + a * quat
+            d.mocap_pos[scene.mocap_id] = (1 - a) * prev_pos + a * pos
+            d.mocap_quat[scene.mocap_id] = blend / np.linalg.norm(blend)
+            d.ctrl[:] = ((1 - a) * prev_q + a * q[i])[scene.actuated]
+            mujoco.mj_step(m, d)
+        steps += k
+        prev_pos, prev_quat, prev_q = pos, quat, q[i]
+        for name, adr in scene.object_qadr.items():
+            T_obj[name][i] = _pose(d.qpos[adr : adr + 3], d.qpos[adr + 3 : adr + 7])
+        T_palm[i] = _pose(d.qpos[palm_qadr : palm_qadr + 3], d.qpos[palm_qadr + 3 : palm_qadr + 7])
+        pad_pos[i] = d.xpos[scene.pad_body]
+        pad_rot[i] = d.xmat[scene.pad_body].reshape(P, 3, 3)
+        contacts[i] = _contacts(scene, target_geoms)
+        if (i - start) % 30 == 29:
+            if cancel is not None and cancel():
+                raise PhysicsCancelled(f"physics replay cancelled at frame {i} of {n}")
+            if progress is not None:
+                progress(i - start + 1, n - start)
+    if progress is not None:
+        progress(n - start, n - start)
+    return Replay(object_name, start, T_obj, T_palm, pad_pos, pad_rot, contacts, steps)
+
