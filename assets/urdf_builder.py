@@ -45,16 +45,30 @@ def box_inertial(centre: Vec3, size: Vec3, density: float, min_mass: float = 1e-
     )
 
 
-def box_link(name: str, centre: Vec3, size: Vec3, rgba: Sequence[float], density: float) -> str:
-    """A ``<link>`` with one box as visual and collision, and the box's inertial."""
+def box_link(
+    name: str,
+    centre: Vec3,
+    size: Vec3,
+    rgba: Sequence[float],
+    density: float,
+    *,
+    collision_boxes: Sequence[tuple[Vec3, Vec3]] | None = None,
+) -> str:
+    """A ``<link>`` with one box as visual, the box's inertial, and as collision that box or, where given,
+    ``collision_boxes`` (``(centre, size)`` each: a closer fit where the bounding box would touch too early)."""
     geom = f'<box size="{fmt(size)}"/>'
+    collisions = "".join(
+        f'    <collision>\n      <origin xyz="{fmt(c)}" rpy="0 0 0"/>\n'
+        f'      <geometry><box size="{fmt(s)}"/></geometry>\n    </collision>\n'
+        for c, s in (collision_boxes if collision_boxes is not None else [(centre, size)])
+    )
     return (
         f"  <link name={quoteattr(name)}>\n"
         + box_inertial(centre, size, density)
         + f'    <visual>\n      <origin xyz="{fmt(centre)}" rpy="0 0 0"/>\n      <geometry>{geom}</geometry>\n'
         f'      <material name="{name}_mat"><color rgba="{fmt(rgba)}"/></material>\n    </visual>\n'
-        f'    <collision>\n      <origin xyz="{fmt(centre)}" rpy="0 0 0"/>\n'
-        f"      <geometry>{geom}</geometry>\n    </collision>\n  </link>\n"
+        + collisions
+        + "  </link>\n"
     )
 
 

@@ -352,6 +352,13 @@ FINGER_RGBA = {  # fmt: skip
 }
 PAD_RGBA = (0.95, 0.60, 0.20, 1.0)
 DENSITY = 300.0  # kg/m^3, nominal (an aluminium-and-plastic hand is denser, but its links are not solid boxes)
+#: The palm's collision boxes (min xyz, max xyz; palm frame, metres; both sides): its bounding box stands 15-20 mm
+#: proud of the palmar face where the fingers start (the wrist end is thick, the finger end thin), so a grasped
+#: object would hit a palm that is not there. Measured once by casting rays at the vendor mesh (1 mm).
+PALM_COLLISION_BOXES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
+    ((0.0, -0.045, -0.036), (0.058, 0.045, 0.032)),
+    ((0.058, -0.0514, -0.037), (0.1378, 0.0514, 0.017)),
+)
 PAD_DENSITY = 50.0  # kg/m^3: the pad skins' boxes enclose mostly air
 MIN_BOX = 0.001  # m: the smallest box edge
 
@@ -368,7 +375,14 @@ def build_urdf(side: str) -> str:
         centre = tuple((lo_ + h) / 2 for lo_, h in zip(lo, hi, strict=True))
         pad = "tactile" in name
         rgba = PAD_RGBA if pad else FINGER_RGBA[name.split("_")[0]]
-        return box_link(f"{side}_{name}", centre, size, rgba, PAD_DENSITY if pad else DENSITY)  # type: ignore[arg-type]
+        boxes = None
+        if name == "palm_link":
+            boxes = [
+                (tuple((a + b) / 2 for a, b in zip(lo_, hi_, strict=True)), tuple(b - a for a, b in zip(lo_, hi_, strict=True)))
+                for lo_, hi_ in PALM_COLLISION_BOXES
+            ]
+        density = PAD_DENSITY if pad else DENSITY
+        return box_link(f"{side}_{name}", centre, size, rgba, density, collision_boxes=boxes)  # type: ignore[arg-type]
 
     out.append(link("palm_link"))
     for jname, parent, child, xyz, rpy, lim in joints:

@@ -17,8 +17,12 @@
       <material name="left_palm_link_mat"><color rgba="0.55 0.57 0.6 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0689 0 -0.0032" rpy="0 0 0"/>
-      <geometry><box size="0.1378 0.1028 0.0734"/></geometry>
+      <origin xyz="0.029 0 -0.002" rpy="0 0 0"/>
+      <geometry><box size="0.058 0.09 0.068"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0979 0 -0.01" rpy="0 0 0"/>
+      <geometry><box size="0.0798 0.1028 0.054"/></geometry>
     </collision>
   </link>
 

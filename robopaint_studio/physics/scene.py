@@ -3,7 +3,7 @@
 Frames: the MuJoCo world *is* the DF-2 world (as in :mod:`robopaint_studio.render.robot`); gravity points along
 the table's -z (9.81 m/s^2), since the DF-2 world is a camera frame, not z-up.
 
-- **Hand**: our DexH13 URDF (or the user's), its collision geometry the URDF's boxes (palm, phalanges, and one
+- **Hand**: our DexH13 URDF (or the user's), its collision geometry the URDF's <collision> boxes (the palm as two boxes following its palmar face, phalanges, and one
   box per tactile pad: the pads are what touches), its weight compensated (the arm carries it). The palm is a
   free body welded (:data:`WRIST_TARGET`, a
   mocap body) at ``T_world_wrist @ T_WRIST_PALM``: the weld is stiff but finite (time constant
@@ -66,7 +66,7 @@ def coupling_polynomial() -> np.ndarray:
 
 
 def _add_hand(spec: mujoco.MjSpec, side: str, hand_urdf: Path, params: PhysicsParams) -> None:
-    hand_spec, _ = urdf_to_spec(hand_urdf)
+    hand_spec, _ = urdf_to_spec(hand_urdf, geometry="collision")
     spec.worldbody.add_frame().attach_body(hand_spec.worldbody.first_body(), HAND_PREFIX, "")
     palm = spec.body(HAND_PREFIX + palm_link(side))
     if palm is None:

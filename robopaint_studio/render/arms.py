@@ -12,6 +12,7 @@ import importlib.metadata
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -130,9 +131,13 @@ def _prune_below(root: ET.Element, link: str) -> None:
             root.remove(elem)
 
 
-def urdf_to_spec(urdf: Path, *, prune_below: str | None = None) -> tuple[mujoco.MjSpec, dict[str, float]]:
-    """Load a URDF as an MjSpec with mesh paths resolved, each link's readable visuals kept (else its collision
-    geoms), every link its own body. Also returns the URDF velocity limits (rad/s or m/s) by joint name."""
+def urdf_to_spec(
+    urdf: Path, *, prune_below: str | None = None, geometry: Literal["visual", "collision"] = "visual"
+) -> tuple[mujoco.MjSpec, dict[str, float]]:
+    """Load a URDF as an MjSpec with mesh paths resolved, every link its own body, and per link: its readable
+    visuals (else its collision geoms), or with ``geometry="collision"`` its collision geoms (else its
+    visuals), what a contact simulation needs. Also returns the URDF velocity limits (rad/s or m/s) by joint
+    name."""
     root = ET.parse(urdf).getroot()
     if prune_below is not None:
         if prune_below not in {link.get("name") for link in root.findall("link")}:
@@ -140,10 +145,11 @@ def urdf_to_spec(urdf: Path, *, prune_below: str | None = None) -> tuple[mujoco.
         _prune_below(root, prune_below)
     for mesh in root.iter("mesh"):
         mesh.set("filename", str(_resolve_mesh(mesh.get("filename", ""), urdf.parent).resolve()))
+    first, second = ("visual", "collision") if geometry == "visual" else ("collision", "visual")
     for link in root.findall("link"):
-        visuals = [v for v in link.findall("visual") if _mesh_ok(v)]
-        drop = link.findall("visual") if not visuals else [v for v in link.findall("visual") if not _mesh_ok(v)]
-        drop += link.findall("collision") if visuals else [c for c in link.findall("collision") if not _mesh_ok(c)]
+        kept = [v for v in link.findall(first) if _mesh_ok(v)]
+        drop = link.findall(first) if not kept else [v for v in link.findall(first) if not _mesh_ok(v)]
+        drop += link.findall(second) if kept else [c for c in link.findall(second) if not _mesh_ok(c)]
         for elem in drop:
             link.remove(elem)
     for elem in root.findall("mujoco"):
