@@ -378,7 +378,10 @@ def build_urdf(side: str) -> str:
         boxes = None
         if name == "palm_link":
             boxes = [
-                (tuple((a + b) / 2 for a, b in zip(lo_, hi_, strict=True)), tuple(b - a for a, b in zip(lo_, hi_, strict=True)))
+                (
+                    tuple((a + b) / 2 for a, b in zip(lo_, hi_, strict=True)),
+                    tuple(b - a for a, b in zip(lo_, hi_, strict=True)),
+                )
                 for lo_, hi_ in PALM_COLLISION_BOXES
             ]
         density = PAD_DENSITY if pad else DENSITY

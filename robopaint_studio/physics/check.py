@@ -12,11 +12,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from ..episode.reader import Episode
-from ..models.dexh13 import DexH13Model
+from ..models.dexh13 import DexH13Model, Side
 from ..overlay import find_object_mesh
 from ..render.placement import estimate_table_pose
 from ..retarget import RetargetResult
@@ -52,7 +53,7 @@ def _manipulated_object(tracks: Mapping[str, tuple[np.ndarray, np.ndarray]], han
     return best
 
 
-def _pair_geometry(hand: HandResult, side: str, pad_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _pair_geometry(hand: HandResult, side: Side, pad_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     """``(pad index (M,), DexH13 taxel position in its pad frame (M, 3))`` of every correspondence pair."""
     dex = DexH13Model.load(side=side)
     corr = hand.correspondence
@@ -125,7 +126,7 @@ def check_physics(
     moved = np.linalg.norm(T_rec[:, :3, 3] - T_rec[starts[target], :3, 3], axis=1) * 1000.0
     moved[~valid] = np.nan
     sim_contact = np.array([len(c.depth) > 0 for c in sim.contacts])
-    pair_pad, pair_local = _pair_geometry(hand, side, scene.pad_names)
+    pair_pad, pair_local = _pair_geometry(hand, cast(Side, side), scene.pad_names)
     in_contact = np.asarray(hand.pair_in_contact, bool).copy()
     in_contact[: sim.start] = False
     verdict = judge(

@@ -3,15 +3,15 @@
 Frames: the MuJoCo world *is* the DF-2 world (as in :mod:`robopaint_studio.render.robot`); gravity points along
 the table's -z (9.81 m/s^2), since the DF-2 world is a camera frame, not z-up.
 
-- **Hand**: our DexH13 URDF (or the user's), its collision geometry the URDF's <collision> boxes (the palm as two boxes following its palmar face, phalanges, and one
-  box per tactile pad: the pads are what touches), its weight compensated (the arm carries it). The palm is a
-  free body welded (:data:`WRIST_TARGET`, a
-  mocap body) at ``T_world_wrist @ T_WRIST_PALM``: the weld is stiff but finite (time constant
-  ``PhysicsParams.wrist_timeconst_s``), so the table or the object can push back. The twelve independent joints
-  are position actuators (gain ``finger_kp``, torque limit ``finger_max_torque``) within the URDF limits; each
-  finger's joint_3 follows joint_2 through a joint equality with :func:`coupling_polynomial` (the vendor's
-  linkage table, :data:`~robopaint_studio.models.dexh13.COUPLING_Q2` / ``COUPLING_Q3``). Hand geoms do not
-  collide with each other.
+- **Hand**: our DexH13 URDF (or the user's), its collision geometry the URDF's ``<collision>`` boxes (the palm
+  as two boxes following its palmar face, the phalanges, and one box per tactile pad: the pads are what
+  touches), its weight compensated (the arm carries it). The palm is a free body welded to
+  :data:`WRIST_TARGET` (a mocap body) at ``T_world_wrist @ T_WRIST_PALM``: the weld is stiff but finite (time
+  constant ``PhysicsParams.wrist_timeconst_s``), so the table or the object can push back. The twelve
+  independent joints are position actuators (gain ``finger_kp``, torque limit ``finger_max_torque``) within the
+  URDF limits; each finger's joint_3 follows joint_2 through a joint equality with :func:`coupling_polynomial`
+  (the vendor's linkage table, :data:`~robopaint_studio.models.dexh13.COUPLING_Q2` / ``COUPLING_Q3``). Hand
+  geoms do not collide with each other.
 - **Objects**: free bodies ``object/<name>`` of their convex pieces (:func:`~.collision.convex_pieces`), mass
   ``object_mass_kg`` at uniform density (MuJoCo computes the inertia), friction ``friction`` with torsional
   friction (condim 4).
@@ -118,7 +118,9 @@ def _body_name(geom: mujoco.MjsGeom) -> str:
     return str(parent.name) if parent is not None else ""
 
 
-def _add_object(spec: mujoco.MjSpec, name: str, mesh_path: Path, params: PhysicsParams, T_world_obj: np.ndarray) -> None:
+def _add_object(
+    spec: mujoco.MjSpec, name: str, mesh_path: Path, params: PhysicsParams, T_world_obj: np.ndarray
+) -> None:
     import trimesh
 
     pieces = convex_pieces(mesh_path)
