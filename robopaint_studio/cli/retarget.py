@@ -5,9 +5,14 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .common import AddCommand, UsageError
 from .progress import ProgressBar
+
+if TYPE_CHECKING:
+    from ..episode.reader import Episode
+    from ..retarget import RetargetResult
 
 __all__ = ["cmd_retarget", "register"]
 
@@ -44,16 +49,30 @@ def cmd_retarget(args: argparse.Namespace) -> int:
             check_space(out, estimate_df2r_bytes(episode, link_cameras=args.link_cameras), "DF-2R file")
             result = retarget_episode(episode, params=params, preset=preset, hand_urdf=args.hand_urdf,
                                       glove_urdf=args.glove_urdf, progress=bar)
+            physics_line = _physics(episode, result, bar) if args.physics else "physics check: not run (--no-physics)"
             # in a child process: HDF5 cannot close a file it failed to write (disk full) without crashing
             write_df2r_isolated(result, episode, out, link_cameras=args.link_cameras, progress=bar)
         except (RetargetInputError, OutputError) as exc:
             raise UsageError(str(exc)) from None
     for line in result.summary_lines():
         print(line)
+    print(physics_line)
     for note in result.notes + [f"{s} hand: {n}" for s, h in result.hands.items() for n in h.notes]:
         print(f"note: {note}")
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
     return 0
+
+
+def _physics(episode: Episode, result: RetargetResult, bar: ProgressBar) -> str:
+    """Run the physics check and put its numbers into the DF-2R metrics; its line for people."""
+    from ..physics import PhysicsInputError, attach_physics, check_physics
+
+    try:
+        check = check_physics(episode, result, progress=lambda done, total: bar("physics check", done, total))
+    except PhysicsInputError as exc:
+        return f"physics check: not run: {exc}"
+    attach_physics(result, check)
+    return check.summary_line()
 
 
 def register(add_command: AddCommand) -> None:
@@ -71,4 +90,7 @@ def register(add_command: AddCommand) -> None:
                    help="another glove URDF (repeatable, as --hand-urdf)")
     p.add_argument("--link-cameras", action="store_true",
                    help="store the cameras as HDF5 external links to the input instead of copying them")
+    p.add_argument("--no-physics", dest="physics", action="store_false",
+                   help="skip the physics check (MuJoCo replay with the object; about 1 s per 5 s of episode) whose "
+                        "numbers otherwise go into the DF-2R metrics")
     p.set_defaults(func=cmd_retarget)

@@ -61,6 +61,7 @@ def add_lerobot_episode(
     executor: Executor | None = None,
     occlusion: dict[str, dict[str, Any]] | None = None,
     dropped: Sequence[int] = (),
+    physics: dict[str, Any] | None = None,
 ) -> None:
     """Paint ``views`` of ``playback`` (the replay of :func:`replay_on_arm`; in ``executor``'s workers, once their
     ``plates`` are made) and add the episode, with its ``occlusion`` record, less the ``dropped`` frames."""
@@ -79,4 +80,5 @@ def add_lerobot_episode(
     for f in plates:
         f.result()
     writer.add_episode(data, source=str(file), params_hash=result.params_hash, review=review, executor=executor,
-                       occlusion=occlusion, dropped_frames=[int(i) for i in dropped] or None)  # fmt: skip
+                       occlusion=occlusion, dropped_frames=[int(i) for i in dropped] or None,
+                       physics=physics)  # fmt: skip

@@ -7,7 +7,9 @@ decides whether a re-run can skip it), ``n_frames``, the relative paths of its f
 in each painted view, measured before painting (``{view: {"hand_hidden_mean", "hand_hidden_max",
 "object_hidden_max", "flagged_frames", "threshold", "stride"}}``; absent in manifests written before it was
 recorded, and then None); ``dropped_frames``: the source frames left out for non-finite values
-(``--skip-bad-frames``; absent when none). Written atomically (temporary file + rename); an episode counts as
+(``--skip-bad-frames``; absent when none); ``physics``: the physics check's per-episode numbers
+(:data:`robopaint_studio.physics.SUMMARY_FIELDS` and which hand, object and parameters; absent when it could not
+run). Written atomically (temporary file + rename); an episode counts as
 exported only once its entry is in the manifest, so a killed export loses at most the episode in progress.
 No wall-clock time is recorded by the exporter itself, so a resumed export ends byte-identical to an
 uninterrupted one.
@@ -49,6 +51,8 @@ class ManifestEntry:
     occlusion: dict[str, dict[str, Any]] | None = None
     #: the source frames left out of the episode (non-finite values, ``--skip-bad-frames``); None: none
     dropped_frames: list[int] | None = None
+    #: the physics check's summary (success, contact error, deviation, ...); None: not run
+    physics: dict[str, Any] | None = None
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> ManifestEntry:
@@ -57,7 +61,7 @@ class ManifestEntry:
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         d["files"] = list(self.files)
-        for optional in ("occlusion", "dropped_frames"):
+        for optional in ("occlusion", "dropped_frames", "physics"):
             if d[optional] is None:
                 del d[optional]  # an entry without it is written as before the field existed
         return d

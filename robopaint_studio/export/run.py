@@ -39,10 +39,12 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from ..episode import open_episode
+from ..episode import Episode, open_episode
+from ..physics import PhysicsInputError, attach_physics, check_physics
 from ..render.occlusion import measure_occlusion
-from ..retarget.pipeline import df2r_path_for, retarget_episode
+from ..retarget.pipeline import RetargetResult, df2r_path_for, retarget_episode
 from ..review.sidecar import EpisodeSidecar
 from .df2r import df2r_params_hash, review_record_json
 from .episode import Fit, check_fit, nominal_fps, prepare_view
@@ -177,6 +179,9 @@ def export_episodes(
             try:
                 # one retargeting serves both formats
                 result = retarget_episode(episode, params=params, preset=preset, progress=progress)
+                physics = _physics_check(episode, result, progress)
+                if physics is None:
+                    report.warnings.setdefault(planned.path, []).append("physics check not run: no object to simulate")
                 bad = find_bad_frames(episode, result)
                 if bad and not skip_bad_frames:
                     raise BadFramesError(bad.describe(file))
@@ -214,7 +219,7 @@ def export_episodes(
                     with writing(writer.root, "the LeRobot dataset"):
                         add_lerobot_episode(writer, episode, playback, review, file, result, views=painted,
                                             size=size, fit=fit, plates=plates, executor=pool, occlusion=record,
-                                            dropped=bad.frames)  # fmt: skip
+                                            dropped=bad.frames, physics=physics)  # fmt: skip
                     if progress is not None:
                         progress("painting and encoding", 1, 1)
             except BaseException:
@@ -249,6 +254,18 @@ def export_episodes(
     if progress is not None:
         progress("episodes", len(chosen), len(chosen))
     return report
+
+
+def _physics_check(episode: Episode, result: RetargetResult, progress: Progress | None) -> dict[str, Any] | None:
+    """The physics check of ``result``, put into its DF-2R metrics; its summary for the manifest (None: the
+    episode has nothing to simulate)."""
+    try:
+        on_step = None if progress is None else (lambda done, total: progress("physics check", done, total))
+        check = check_physics(episode, result, progress=on_step)
+    except PhysicsInputError:
+        return None
+    attach_physics(result, check)
+    return check.json_summary()
 
 
 def _stop_reason(exc: Exception, out: Path) -> str | None:

@@ -13,7 +13,7 @@ along the episode), :mod:`.measures` (the measures and the success rule), :mod:`
 
 from __future__ import annotations
 
-from .check import check_physics, manipulated_hand
+from .check import attach_physics, check_physics, manipulated_hand
 from .collision import ConvexPiece, convex_pieces
 from .errors import PhysicsCancelled, PhysicsInputError
 from .measures import Verdict, contact_error, judge, object_deviation, pad_agreement, penetration_depth
@@ -33,6 +33,7 @@ __all__ = [
     "PhysicsScene",
     "Replay",
     "Verdict",
+    "attach_physics",
     "check_physics",
     "contact_error",
     "convex_pieces",

@@ -29,7 +29,7 @@ from .replay import replay
 from .result import PhysicsCheck
 from .scene import PhysicsScene
 
-__all__ = ["check_physics", "manipulated_hand"]
+__all__ = ["attach_physics", "check_physics", "manipulated_hand"]
 
 
 def manipulated_hand(result: RetargetResult) -> str:
@@ -61,6 +61,13 @@ def _pair_geometry(hand: HandResult, side: Side, pad_names: tuple[str, ...]) -> 
     local = {p: dex.taxel_poses(p)[:, :3, 3] for p in set(corr.dex_link.tolist())}
     pads = np.array([index[p] for p in corr.dex_link])
     return pads, np.stack([local[p][t] for p, t in zip(corr.dex_link, corr.dex_taxel, strict=True)])
+
+
+def attach_physics(result: RetargetResult, check: PhysicsCheck) -> None:
+    """Put ``check``'s numbers into ``result`` (its hand's DF-2R ``metrics``: the per-frame arrays and the
+    summary attributes, :data:`~.result.SUMMARY_FIELDS`, plus ``physics_params_hash``)."""
+    summary = {**check.summary(), "physics_params_hash": check.params_hash}
+    result.add_hand_metrics(check.side, frame_metrics=check.frame_arrays(), summary=summary)
 
 
 def check_physics(

@@ -82,6 +82,22 @@ class PhysicsCheck:
             "physics_reason": self.reason,
         }
 
+    def json_summary(self) -> dict[str, float | int | bool | str | None]:
+        """:meth:`summary` with ``physics_params_hash``, NaN written as None (valid JSON: manifests, reports)."""
+        out: dict[str, float | int | bool | str | None] = {**self.summary(), "physics_params_hash": self.params_hash}
+        return {k: None if isinstance(v, float) and not np.isfinite(v) else v for k, v in out.items()}
+
+    def summary_line(self) -> str:
+        """One line for people: the verdict, then the numbers."""
+        s = self.summary()
+        verdict = "holds (success)" if self.success else f"FAILED: {self.reason}"
+        return (
+            f"physics check ({self.side} hand, {self.object_name}): {verdict}; contact error "
+            f"{s['sim_contact_error_mean_mm']:.1f} mm, object deviation max {s['object_pos_dev_max_mm']:.1f} mm / "
+            f"final {s['object_final_pos_dev_mm']:.1f} mm, penetration max {s['sim_penetration_max_mm']:.1f} mm, "
+            f"pad agreement {s['pad_contact_agreement']:.0%}"
+        )
+
     def frame_arrays(self) -> dict[str, np.ndarray]:
         """Per-frame arrays by name (prefixed ``physics_``, as DF-2R ``metrics`` stores them)."""
         return {

@@ -84,10 +84,26 @@ class RetargetResult:
     glove_urdf: str | None = None
     seconds: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    #: measures made after the retargeting, by side: per-frame arrays (n,) and per-episode values, written into
+    #: that hand's DF-2R ``metrics`` beside the retargeting's own (a physics check's, for one)
+    extra_frame_metrics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    extra_summary: dict[str, dict[str, object]] = field(default_factory=dict)
 
     @property
     def params_hash(self) -> str:
         return self.params.hash()
+
+    def add_hand_metrics(
+        self, side: str, *, frame_metrics: Mapping[str, np.ndarray], summary: Mapping[str, object]
+    ) -> None:
+        """Record measures of hand ``side`` made after the retargeting (see :attr:`extra_frame_metrics`)."""
+        if side not in self.hands:
+            raise KeyError(f"no retargeted {side} hand")
+        for name, a in frame_metrics.items():
+            if np.shape(a) != (self.n_frames,):
+                raise ValueError(f"{name}: expected ({self.n_frames},) per-frame values, got {np.shape(a)}")
+        self.extra_frame_metrics.setdefault(side, {}).update(frame_metrics)
+        self.extra_summary.setdefault(side, {}).update(summary)
 
     def summary_lines(self) -> list[str]:
         """The per-episode metrics, one line per hand and measure, for people."""
@@ -302,8 +318,10 @@ def write_df2r(
         arrays.update({f"loss_{k}": v for k, v in h.losses.items()})
         arrays["iterations"] = h.iterations
         arrays["converged"] = h.converged
+        arrays.update(result.extra_frame_metrics.get(side, {}))
         summary: dict[str, object] = dict(h.metrics.to_dict())
         summary.update({"penetration": h.penetration, "side": side, "notes": "; ".join(h.notes)})
+        summary.update(result.extra_summary.get(side, {}))
         records.append(
             RobotHandRecord(
                 side=side,

@@ -161,6 +161,7 @@ class LeRobotWriter:
         executor: Executor | None = None,
         occlusion: dict[str, dict[str, Any]] | None = None,
         dropped_frames: list[int] | None = None,
+        physics: dict[str, Any] | None = None,
     ) -> ExportResult:
         """Export ``data`` (from ``source``, retargeted under ``params_hash``) unless already exported.
 
@@ -170,13 +171,14 @@ class LeRobotWriter:
         processes (:func:`~robopaint_studio.export.workers.view_pool`) to paint spawnable views in, kept open
         across episodes by the caller (default: a pool per episode when there are several views). ``occlusion``:
         the per-view occlusion record kept in the episode's manifest entry (see :mod:`.manifest`).
-        ``dropped_frames``: the source frames left out of ``data`` (non-finite values), kept in the manifest.
+        ``dropped_frames``: the source frames left out of ``data`` (non-finite values), kept in the manifest, as
+        is ``physics``, the episode's physics-check summary.
         Non-finite state, action or tactile values are refused (ValueError naming the frames).
         """
         try:
             return self._add_episode(data, source=str(source), params_hash=params_hash, review=review,
                                      executor=executor, occlusion=occlusion,
-                                     dropped_frames=dropped_frames)  # fmt: skip
+                                     dropped_frames=dropped_frames, physics=physics)  # fmt: skip
         except BaseException:
             # a failed episode leaves nothing behind (a killed one: cleaned up when the next writer opens)
             shutil.rmtree(self.root / ".export" / "staging", ignore_errors=True)
@@ -192,6 +194,7 @@ class LeRobotWriter:
         executor: Executor | None,
         occlusion: dict[str, dict[str, Any]] | None = None,
         dropped_frames: list[int] | None = None,
+        physics: dict[str, Any] | None = None,
     ) -> ExportResult:
         t0 = time.perf_counter()
         if abs(float(data.fps) - self.fps) > 1e-9:
@@ -276,6 +279,7 @@ class LeRobotWriter:
                 review_time=None if review is None else review.status_at or review.updated_at,
                 occlusion=occlusion,
                 dropped_frames=dropped_frames or None,
+                physics=physics,
             )
         )
         self._write_meta()
