@@ -69,6 +69,13 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     assert rows[:10].max() < 12 and rows[-10:].max() < 12 and rows[30:66].min() > 30, rows
     manifest = json.loads((out / "lerobot" / "manifest.json").read_text())
     assert json.dumps(manifest).count(sample.name) >= 1
+    # the physics check's summary with the episode, as valid JSON (no NaN), and in the DF-2R metrics
+    physics = manifest["episodes"][0]["physics"]
+    assert physics["physics_object"] == "bottle" and isinstance(physics["physics_success"], bool)
+    assert physics["object_pos_dev_max_mm"] > 0 and physics["physics_params_hash"]
+    json.loads(json.dumps(manifest), parse_constant=lambda c: pytest.fail(f"{c} in the manifest"))
+    with h5py.File(df2r) as f:
+        assert f["retarget_metrics/right"].attrs["physics_success"] == physics["physics_success"]
 
     def contents() -> dict[Path, bytes]:
         return {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}

@@ -341,10 +341,26 @@ def test_cli_retarget_writes_and_summarises(short_sample, tmp_path, capsys):
     captured = capsys.readouterr()
     assert "fingertip position error" in captured.out and "tactile contact error" in captured.out
     assert "\r" not in captured.err and "100%" in captured.err  # stderr is not a terminal: no redraws
+    assert "physics check (right hand, bottle):" in captured.out and "contact error" in captured.out
     with h5py.File(out, "r") as f:
         params = RetargetParams.from_dict(json.loads(f["dataset"].attrs["retarget_params"]))
         assert f["dataset"].attrs["retarget_preset"] == "cup" and params.smoothness == 0.02
         assert f["dataset"].attrs["retarget_cameras"] == "external links"
+        # the physics check's numbers beside the retargeting's, in the right hand's metrics
+        m = f["retarget_metrics/right"]
+        n = f["dataset"].attrs.get("n_frames", m["tip_pos_mm"].shape[0])
+        assert m["physics_object_pos_dev_mm"].shape == (n,) and m["physics_contact_error_mm"].shape == (n,)
+        assert m.attrs["physics_object"] == "bottle" and "physics_success" in m.attrs
+        assert np.isfinite(m.attrs["object_pos_dev_max_mm"]) and m.attrs["physics_params_hash"]
+        assert "physics_success" not in f["retarget_metrics/left"].attrs  # the left hand holds nothing
+
+
+def test_cli_retarget_no_physics(short_sample, tmp_path, capsys):
+    out = tmp_path / "o_dh13.hdf5"
+    assert cli_main(["retarget", str(short_sample), "-o", str(out), "--no-physics"]) == 0
+    assert "physics check: not run (--no-physics)" in capsys.readouterr().out
+    with h5py.File(out, "r") as f:
+        assert "physics_object_pos_dev_mm" not in f["retarget_metrics/right"]
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -71,22 +71,20 @@ def _set_free(qpos: np.ndarray, adr: int, T: np.ndarray) -> None:
     qpos[adr + 3 : adr + 7] = _quat_wxyz(T[:3, :3])
 
 
-def _contacts(scene: PhysicsScene, object_geoms: np.ndarray) -> FrameContacts:
+def _contacts(scene: PhysicsScene, is_target: np.ndarray) -> FrameContacts:
     d = scene.data
     if d.ncon == 0:
         return _NO_CONTACT
-    geoms = np.asarray(d.contact.geom[: d.ncon])
+    geoms = d.contact.geom[: d.ncon]
     g1, g2 = geoms[:, 0], geoms[:, 1]
-    is_obj1, is_obj2 = np.isin(g1, object_geoms), np.isin(g2, object_geoms)
+    is_obj1, is_obj2 = is_target[g1], is_target[g2]
     hand1, hand2 = scene.hand_geom[g1], scene.hand_geom[g2]
     pick = (is_obj1 & hand2) | (is_obj2 & hand1)
     if not pick.any():
         return _NO_CONTACT
     hand_g = np.where(hand1, g1, g2)[pick]
     return FrameContacts(
-        pos=np.array(d.contact.pos[: d.ncon])[pick],
-        depth=-np.asarray(d.contact.dist[: d.ncon])[pick],
-        pad=scene.geom_pad[hand_g],
+        pos=d.contact.pos[: d.ncon][pick], depth=-d.contact.dist[: d.ncon][pick], pad=scene.geom_pad[hand_g]
     )
 
 
@@ -132,30 +130,35 @@ def replay(
     T_palm = np.full((n, 4, 4), np.nan)
     pad_pos, pad_rot = np.full((n, P, 3), np.nan), np.full((n, P, 3, 3), np.nan)
     contacts = [_NO_CONTACT] * n
-    target_geoms = scene.object_geoms[object_name]
+    is_target = np.zeros(m.ngeom, dtype=bool)
+    is_target[scene.object_geoms[object_name]] = True
     palm_qadr = scene.hand_root_qadr
     k = scene.steps_per_frame
     steps = 0
-    prev_pos, prev_quat, prev_q = T_palm_target[start][:3, 3], _quat_wxyz(T_palm_target[start][:3, :3]), q[start]
+    # the targets of every step, from frame i-1's to frame i's (linear; quaternions normalised, sign-aligned)
+    quats = np.array([_quat_wxyz(T[:3, :3]) for T in T_palm_target])
+    flip = np.einsum("ij,ij->i", quats[1:], quats[:-1]) < 0
+    quats[1:][np.cumsum(flip) % 2 == 1] *= -1
+    alpha = (np.arange(1, k + 1) / k)[:, None]
+    mocap_pos, mocap_quat, ctrl = d.mocap_pos[scene.mocap_id], d.mocap_quat[scene.mocap_id], d.ctrl
     for i in range(start, n):
-        pos, quat = T_palm_target[i][:3, 3], _quat_wxyz(T_palm_target[i][:3, :3])
-        if np.dot(quat, prev_quat) < 0:
-            quat = -quat
-        for s in range(1, k + 1):
-            a = s / k
-            blend = (1 - a) * prev_quat + a * quat
-            d.mocap_pos[scene.mocap_id] = (1 - a) * prev_pos + a * pos
-            d.mocap_quat[scene.mocap_id] = blend / np.linalg.norm(blend)
-            d.ctrl[:] = ((1 - a) * prev_q + a * q[i])[scene.actuated]
+        a = i - 1 if i > start else i
+        step_pos = (1 - alpha) * T_palm_target[a, :3, 3] + alpha * T_palm_target[i, :3, 3]
+        step_quat = (1 - alpha) * quats[a] + alpha * quats[i]
+        step_quat /= np.linalg.norm(step_quat, axis=1, keepdims=True)
+        step_ctrl = ((1 - alpha) * q[a] + alpha * q[i])[:, scene.actuated]
+        for s in range(k):
+            mocap_pos[:] = step_pos[s]
+            mocap_quat[:] = step_quat[s]
+            ctrl[:] = step_ctrl[s]
             mujoco.mj_step(m, d)
         steps += k
-        prev_pos, prev_quat, prev_q = pos, quat, q[i]
         for name, adr in scene.object_qadr.items():
             T_obj[name][i] = _pose(d.qpos[adr : adr + 3], d.qpos[adr + 3 : adr + 7])
         T_palm[i] = _pose(d.qpos[palm_qadr : palm_qadr + 3], d.qpos[palm_qadr + 3 : palm_qadr + 7])
         pad_pos[i] = d.xpos[scene.pad_body]
         pad_rot[i] = d.xmat[scene.pad_body].reshape(P, 3, 3)
-        contacts[i] = _contacts(scene, target_geoms)
+        contacts[i] = _contacts(scene, is_target)
         if (i - start) % 30 == 29:
             if cancel is not None and cancel():
                 raise PhysicsCancelled(f"physics replay cancelled at frame {i} of {n}")
@@ -164,4 +167,3 @@ def replay(
     if progress is not None:
         progress(n - start, n - start)
     return Replay(object_name, start, T_obj, T_palm, pad_pos, pad_rot, contacts, steps)
-

@@ -47,6 +47,9 @@ __all__ = ["HAND_PREFIX", "OBJECT_PREFIX", "TABLE_SIZE_M", "WRIST_TARGET", "Phys
 HAND_PREFIX = "hand/"
 OBJECT_PREFIX = "object/"
 WRIST_TARGET = "wrist_target"
+#: vertices of each object piece's collision hull at most (MuJoCo's ``maxhullvert``): contact cost grows with them;
+#: a smooth object keeps its shape with 64 (the bundled bottle's hull has 192)
+MAX_HULL_VERTICES = 64
 #: the table box (x, y, thickness), metres
 TABLE_SIZE_M = (2.0, 2.0, 0.05)
 GRAVITY = 9.81
@@ -118,14 +121,17 @@ def _body_name(geom: mujoco.MjsGeom) -> str:
     return str(parent.name) if parent is not None else ""
 
 
+def _hull_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Volume (m^3) of a closed triangle mesh (a convex piece), from its signed tetrahedra about the centroid."""
+    tri = vertices[faces] - vertices.mean(axis=0)
+    return abs(float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()) / 6.0)
+
+
 def _add_object(
     spec: mujoco.MjSpec, name: str, mesh_path: Path, params: PhysicsParams, T_world_obj: np.ndarray
 ) -> None:
-    import trimesh
-
     pieces = convex_pieces(mesh_path)
-    volumes = [abs(float(trimesh.Trimesh(p.vertices, p.faces, process=False).convex_hull.volume)) for p in pieces]
-    total = sum(volumes)
+    total = sum(_hull_volume(p.vertices, p.faces) for p in pieces)
     if not total > 0:
         raise PhysicsInputError(f"{mesh_path}: its convex pieces have no volume (expected a solid object mesh)")
     pos, quat = pos_quat_wxyz(T_world_obj)
@@ -134,7 +140,12 @@ def _add_object(
     density = params.object_mass_kg / total
     for k, piece in enumerate(pieces):
         mesh_name = f"{OBJECT_PREFIX}{name}/piece{k}"
-        spec.add_mesh(name=mesh_name, uservert=piece.vertices.ravel().tolist(), userface=piece.faces.ravel().tolist())
+        spec.add_mesh(
+            name=mesh_name,
+            uservert=piece.vertices.ravel().tolist(),
+            userface=piece.faces.ravel().tolist(),
+            maxhullvert=MAX_HULL_VERTICES,
+        )
         body.add_geom(
             name=mesh_name,
             type=mujoco.mjtGeom.mjGEOM_MESH,
