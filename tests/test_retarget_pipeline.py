@@ -347,12 +347,12 @@ def test_cli_retarget_writes_and_summarises(short_sample, tmp_path, capsys):
         assert f["dataset"].attrs["retarget_preset"] == "cup" and params.smoothness == 0.02
         assert f["dataset"].attrs["retarget_cameras"] == "external links"
         # the physics check's numbers beside the retargeting's, in the right hand's metrics
-        m = f["retarget_metrics/right"]
-        n = f["dataset"].attrs.get("n_frames", m["tip_pos_mm"].shape[0])
+        m = f[f"dataset/{METRICS_GROUP}/righthand"]
+        n = m["tip_pos_mm"].shape[0]
         assert m["physics_object_pos_dev_mm"].shape == (n,) and m["physics_contact_error_mm"].shape == (n,)
         assert m.attrs["physics_object"] == "bottle" and "physics_success" in m.attrs
         assert np.isfinite(m.attrs["object_pos_dev_max_mm"]) and m.attrs["physics_params_hash"]
-        assert "physics_success" not in f["retarget_metrics/left"].attrs  # the left hand holds nothing
+        assert "physics_success" not in f[f"dataset/{METRICS_GROUP}/lefthand"].attrs  # the left hand holds nothing
 
 
 def test_cli_retarget_no_physics(short_sample, tmp_path, capsys):
@@ -360,7 +360,7 @@ def test_cli_retarget_no_physics(short_sample, tmp_path, capsys):
     assert cli_main(["retarget", str(short_sample), "-o", str(out), "--no-physics"]) == 0
     assert "physics check: not run (--no-physics)" in capsys.readouterr().out
     with h5py.File(out, "r") as f:
-        assert "physics_object_pos_dev_mm" not in f["retarget_metrics/right"]
+        assert "physics_object_pos_dev_mm" not in f[f"dataset/{METRICS_GROUP}/righthand"]
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -53,9 +53,11 @@ def _manipulated_object(tracks: Mapping[str, tuple[np.ndarray, np.ndarray]], han
     return best
 
 
-def _pair_geometry(hand: HandResult, side: Side, pad_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _pair_geometry(
+    hand: HandResult, side: Side, pad_names: tuple[str, ...], hand_urdf: str | Path | None
+) -> tuple[np.ndarray, np.ndarray]:
     """``(pad index (M,), DexH13 taxel position in its pad frame (M, 3))`` of every correspondence pair."""
-    dex = DexH13Model.load(side=side)
+    dex = DexH13Model.load(side=side, urdf_path=hand_urdf)
     corr = hand.correspondence
     index = {p: k for k, p in enumerate(pad_names)}
     local = {p: dex.taxel_poses(p)[:, :3, 3] for p in set(corr.dex_link.tolist())}
@@ -133,7 +135,7 @@ def check_physics(
     moved = np.linalg.norm(T_rec[:, :3, 3] - T_rec[starts[target], :3, 3], axis=1) * 1000.0
     moved[~valid] = np.nan
     sim_contact = np.array([len(c.depth) > 0 for c in sim.contacts])
-    pair_pad, pair_local = _pair_geometry(hand, cast(Side, side), scene.pad_names)
+    pair_pad, pair_local = _pair_geometry(hand, cast(Side, side), scene.pad_names, hand_urdf)
     in_contact = np.asarray(hand.pair_in_contact, bool).copy()
     in_contact[: sim.start] = False
     verdict = judge(
