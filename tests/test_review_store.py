@@ -455,7 +455,7 @@ def test_a_schema_1_store_is_migrated(tmp_path: Path) -> None:
         assert review.status == "approved" and review.status_by == "ana" and review.status_epoch == 1.0
         assert review.updated_by == "bob" and review.status_params is None
     db = sqlite3.connect(path)
-    assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+    assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
     db.close()
 
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 from ..lazy_exports import lazy_getattr, module_of_names
 
 if TYPE_CHECKING:
+    from .check_records import CHECK_COLUMNS, SORTABLE_CHECK_COLUMNS, CheckFlag, CheckRecord
     from .history import HISTORY_LIMIT_BYTES, HISTORY_LIMIT_ROWS
     from .limits import MAX_TAGS, TEXT_LIMITS
     from .records import STATUSES, Action, Change, ChangeValue, EpisodeReview, Flag, Status, episode_key
@@ -35,6 +36,10 @@ if TYPE_CHECKING:
     from .store_errors import ReadOnlyStoreError, ReviewStoreError, read_only_message
 
 __all__ = [
+    "CHECK_COLUMNS",
+    "SORTABLE_CHECK_COLUMNS",
+    "CheckFlag",
+    "CheckRecord",
     "HISTORY_LIMIT_BYTES",
     "HISTORY_LIMIT_ROWS",
     "MAX_TAGS",
@@ -72,6 +77,7 @@ __all__ = [
 ]
 #: the names of each module
 _NAMES_BY_MODULE: dict[str, tuple[str, ...]] = {
+    ".check_records": ("CHECK_COLUMNS", "SORTABLE_CHECK_COLUMNS", "CheckFlag", "CheckRecord"),
     ".history": ("HISTORY_LIMIT_BYTES", "HISTORY_LIMIT_ROWS"),
     ".limits": ("MAX_TAGS", "TEXT_LIMITS"),
     ".records": ("STATUSES", "Action", "Change", "ChangeValue", "EpisodeReview", "Flag", "Status", "episode_key"),

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from .schema import SCHEMA_VERSION, check_schema, schema_statements, upgrade_statements
+from .schema import SCHEMA_VERSION, check_schema, read_only_statements, schema_statements, upgrade_statements
 from .store_errors import ReadOnlyStoreError, ReviewStoreError
 
 __all__ = ["BUSY_TIMEOUT_MS", "check_not_folder", "connect", "connect_read_only"]
@@ -113,7 +113,10 @@ def _open_checked(path: Path, uri: str) -> sqlite3.Connection:
             version = check_schema(db, path)
         finally:
             db.execute("COMMIT")
-        if version != SCHEMA_VERSION:
+        shims = read_only_statements(version)  # an older store that reads as the current one (no checks yet)
+        for statement in shims:
+            db.execute(statement)
+        if version != SCHEMA_VERSION and not shims:
             raise ReviewStoreError(
                 f"{path}: review store schema {version} is upgraded when opened where it can be written; it cannot "
                 "be read here (read-only)"

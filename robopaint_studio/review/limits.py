@@ -12,7 +12,8 @@ __all__ = ["MAX_TAGS", "TEXT_LIMITS", "check_frame", "check_text", "check_user"]
 
 #: the longest text kept per field, in characters: a page (or a crafted client) can send any length, and
 #: every change is kept for ever in the history
-TEXT_LIMITS: dict[str, int] = {"tag": 64, "label": 128, "note": 2_000, "notes": 20_000, "user": 64, "preset": 128}
+TEXT_LIMITS: dict[str, int] = {"tag": 64, "label": 128, "note": 2_000, "notes": 20_000, "user": 64, "preset": 128,
+                               "kind": 64, "detail": 1_000, "error": 20_000}  # fmt: skip
 #: most tags one episode may carry
 MAX_TAGS = 100
 

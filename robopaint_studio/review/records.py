@@ -24,7 +24,8 @@ __all__ = [
 
 Status = Literal["unreviewed", "approved", "rejected", "needs_work"]
 STATUSES: tuple[str, ...] = get_args(Status)
-Action = Literal["status", "tag_add", "tag_remove", "notes", "flag_set", "flag_clear"]
+#: ``check``: an automatic check (``robopaint-studio check``) replaced the episode's check record
+Action = Literal["status", "tag_add", "tag_remove", "notes", "flag_set", "flag_clear", "check"]
 #: the value a change replaced or set: a status, a tag or the notes (str), a flag (``{"label", "note"}``),
 #: ``None`` where there was none
 ChangeValue = str | dict[str, str] | None

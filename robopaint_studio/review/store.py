@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import json
 import sqlite3
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path, PurePath
 from typing import Any
 
+from .check_records import CheckFlag, CheckRecord
+from .checks import read_check, read_check_flags, read_checks, write_check
 from .connection import StoreHandle
 from .history import record_change
 from .limits import MAX_TAGS, check_frame, check_text, check_user
@@ -279,6 +281,49 @@ class ReviewStore:
             return record_change(
                 db, self.path, key, "flag_clear", frame, {"label": row[0], "note": row[1]}, None, user, params_hash
             )
+
+    # -- automatic checks (robopaint-studio check) -----------------------------------------------------------
+    def put_check(
+        self,
+        episode: str | PurePath,
+        summary: Mapping[str, object],
+        flags: Sequence[CheckFlag],
+        *,
+        user: str,
+        params_hash: str | None,
+        preset: str | None,
+        physics_hash: str | None = None,
+        error: str | None = None,
+        file_size: int | None = None,
+        file_mtime_ns: int | None = None,
+    ) -> Change:
+        """Replace the check of ``episode`` and its quality flags (one transaction: the old ones are gone only
+        when the new ones are in) and record it in the history (action ``check``). ``summary``: the check's
+        numbers by name (:data:`~.check_records.CHECK_COLUMNS` says which become sortable columns; all are kept
+        as JSON, NaN as null); ``error``: why the episode could not be checked (outcome ``failed``). The
+        reviewers' own flags are not touched. ValueError for bad flags or text (nothing written)."""
+        with self._write(episode, user) as (db, key):
+            return write_check(db, self.path, key, summary, flags, user=user, error=error, params_hash=params_hash,
+                               physics_hash=physics_hash, preset=preset, file_size=file_size,
+                               file_mtime_ns=file_mtime_ns)  # fmt: skip
+
+    def check(self, episode: str | PurePath) -> CheckRecord | None:
+        """The last check of ``episode``; None when it was never checked."""
+        key = episode_key(episode)
+        with self._handle.read() as db:
+            return read_check(db, key)
+
+    def checks(self, *, order_by: str = "episode", descending: bool = False) -> list[CheckRecord]:
+        """Every checked episode's last check, sorted by the column ``order_by`` (one of
+        :data:`~.check_records.SORTABLE_CHECK_COLUMNS`, e.g. ``contact_error_mm``), unmeasured values last."""
+        with self._handle.read() as db:
+            return read_checks(db, order_by=order_by, descending=descending)
+
+    def check_flags(self, episode: str | PurePath) -> list[CheckFlag]:
+        """The quality flags of the last check of ``episode``, by frame (the reviewers' flags: :meth:`get`)."""
+        key = episode_key(episode)
+        with self._handle.read() as db:
+            return read_check_flags(db, key)
 
     # -- internals -------------------------------------------------------------------------------------------
     @contextmanager
