@@ -219,10 +219,10 @@ def test_check_lists_what_an_export_would_refuse(short: Path, damaged: dict[str,
     shutil.copy(short, folder / "good_glove.hdf5")
     shutil.copy(damaged["tactile_width"], folder / "bad_width_glove.hdf5")
     shutil.copy(damaged["nan_joints"], folder / "bad_frames_glove.hdf5")
-    rc, out, err = _run(["check", str(folder), "--no-video"], capsys)
+    rc, out, err = _run(["check", str(folder), "--anomalies-only", "--no-video"], capsys)
     assert rc == 1 and "Traceback" not in err, (rc, out, err)
     lines = {line.split()[1].rstrip(":"): line.split()[0] for line in out.splitlines() if "_glove.hdf5:" in line}
     assert lines == {"bad_frames_glove.hdf5": "REFUSED", "bad_width_glove.hdf5": "REFUSED", "good_glove.hdf5": "ok"}
     assert "BLOCKS [tactile]" in out and "BAD FRAMES [nan_joints]" in out
     assert "3 file(s): 1 can be exported, 2 cannot" in out
-    assert _run(["check", str(folder / "good_glove.hdf5"), "--no-video"], capsys)[0] == 0
+    assert _run(["check", str(folder / "good_glove.hdf5"), "--anomalies-only", "--no-video"], capsys)[0] == 0

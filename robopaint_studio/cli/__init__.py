@@ -5,7 +5,9 @@
                                           the review workstation (viser) on a folder of episodes
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
-    robopaint-studio check PATH           every episode's anomalies; exit 1 when an export would refuse one
+    robopaint-studio check PATH [--status STATUS ...] [-o REPORT_DIR] [--workers N] [--anomalies-only]
+                                          triage: anomalies, retargeting, arm reach, physics, quality flags, a
+                                          report (HTML, CSV, JSON) and the numbers in the review store
     robopaint-studio render EPISODE --view NAME [--view NAME ...] -o OUT.mp4
                                           the robot painted into cameras or virtual views, to MP4
     robopaint-studio export PATH -o OUT --format lerobot|df2r|both [--status approved|any] [--view NAME ...]
@@ -18,14 +20,14 @@
                      [--hand-urdf PATH] [--glove-urdf PATH] [--link-cameras]
                                           retarget both hands to the DexH13 and write DF-2R
 
-serve, export, render and log take ``--state-dir DIR``: the review store, the sidecars and the GUI's outputs
+serve, check, export, render and log take ``--state-dir DIR``: the review store, the sidecars and the GUI's outputs
 are kept in DIR instead of the data folder (which is then only read; a read-only folder served without it is
 shown read-only).
 
 Errors about the user's data are one line naming the file, the HDF5 path and what was expected; the exit
 code is non-zero. Progress goes to stderr: a bar per stage on a terminal, one plain line per stage elsewhere.
 
-One module per command group (:mod:`.episodes`: sample, inspect, check; :mod:`.serve`; :mod:`.render`;
+One module per command group (:mod:`.episodes`: sample, inspect; :mod:`.check`; :mod:`.serve`; :mod:`.render`;
 :mod:`.export`; :mod:`.log`; :mod:`.retarget`), each with its ``cmd_*`` functions and a ``register`` that adds
 its subcommands; :mod:`.common` holds what they share, :mod:`.progress` the progress bar.
 """
@@ -37,7 +39,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import RobopaintError
-from . import episodes, export, log, render, retarget, serve
+from . import check, episodes, export, log, render, retarget, serve
 from .common import BUNDLED_SAMPLE_SEED, UsageError, bundled_sample_path, full_sample_path
 from .progress import ProgressBar
 from .serve import limit_malloc_arenas
@@ -59,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="robopaint-studio", description=__doc__.split("\n\n")[0])
     parser.set_defaults(func=serve.cmd_default)
     sub = parser.add_subparsers(dest="command")
-    episodes.register(sub.add_parser)  # sample, inspect, check
+    episodes.register(sub.add_parser)  # sample, inspect
+    check.register(sub.add_parser)
     serve.register(sub.add_parser)
     render.register(sub.add_parser)
     export.register(sub.add_parser)

@@ -1,4 +1,4 @@
-"""``sample``, ``inspect`` and ``check``: write a synthetic episode, summarise one, list a folder's anomalies."""
+"""``sample`` and ``inspect``: write a synthetic episode, summarise one."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import argparse
 import os
 from pathlib import Path
 
-from .common import AddCommand, UsageError
+from .common import AddCommand
 
-__all__ = ["cmd_check", "cmd_inspect", "cmd_sample", "register"]
+__all__ = ["cmd_inspect", "cmd_sample", "register"]
 
 
 def cmd_sample(args: argparse.Namespace) -> int:
@@ -30,41 +30,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_check(args: argparse.Namespace) -> int:
-    """Every episode of a folder (or one file) with its anomalies; exit 1 when any would be refused by an export."""
-    from ..episode.catalog import scan_folder
-    from ..episode.inspect import BAD_FRAME_KINDS, blocks_export, episode_anomalies
-    from ..episode.reader import open_episode
-
-    src = Path(args.path).resolve()
-    if not src.exists():
-        raise UsageError(f"{args.path}: no such episode or folder")
-    folder = src if src.is_dir() else src.parent
-    entries = [e for e in scan_folder(folder) if src.is_dir() or e.path == src.name]
-    refused = 0
-    for entry in entries:
-        if not entry.ok:
-            print(f"UNREADABLE  {entry.path}: {entry.error}")
-            refused += 1
-            continue
-        with open_episode(folder / entry.path) as episode:
-            anomalies = episode_anomalies(episode, check_video=not args.no_video)
-        blocking = [a for a in anomalies if blocks_export(a)]
-        frames = [a for a in anomalies if a.kind in BAD_FRAME_KINDS]
-        refused += bool(blocking or frames)
-        verdict = "REFUSED" if blocking or frames else "ok"
-        print(f"{verdict:>10}  {entry.path}: {len(anomalies)} anomalies"
-              + (f", {len(blocking)} keep it out of an export (--accept-anomalies)" if blocking else "")
-              + (f", {len(frames)} with bad frames (--skip-bad-frames drops them)" if frames else ""))  # fmt: skip
-        for a in anomalies:
-            tag = "BLOCKS " if blocks_export(a) else "BAD FRAMES " if a.kind in BAD_FRAME_KINDS else ""
-            print(f"            {tag}{a}")
-    print(f"{len(entries)} file(s): {len(entries) - refused} can be exported, {refused} cannot")
-    return 1 if refused else 0
-
-
 def register(add_command: AddCommand) -> None:
-    """The ``sample``, ``inspect`` and ``check`` subcommands."""
+    """The ``sample`` and ``inspect`` subcommands."""
     p = add_command("sample", help="write a synthetic DF-2 sample episode")
     p.add_argument("out", type=Path)
     p.add_argument("--seed", type=int, default=0)
@@ -82,8 +49,3 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("--depth-unit", choices=["mm", "m", "0.1mm"], default="mm")
     p.add_argument("--no-video", action="store_true", help="skip indexing the video payloads")
     p.set_defaults(func=cmd_inspect)
-
-    p = add_command("check", help="list every episode's anomalies; exit 1 when an export would refuse one")
-    p.add_argument("path", type=Path, help="a folder of episodes (searched recursively) or one episode")
-    p.add_argument("--no-video", action="store_true", help="skip indexing the video payloads")
-    p.set_defaults(func=cmd_check)

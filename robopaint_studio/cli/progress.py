@@ -1,7 +1,8 @@
 """The command line's progress: one bar per stage on a terminal (tqdm), plain lines anywhere else.
 
 tqdm knows whether its output is a terminal; a log file, a pipe or CI gets no ``\\r`` redraws from us: with
-stderr not a terminal, each stage is one line when it ends (``solve right hand: 150/150 (100%) in 3.2 s``).
+stderr not a terminal, each stage is one line when it ends (``solve right hand: 150/150 (100%) in 3.2 s``); a
+command that finishes items one by one (``check``) also writes one line per item (:meth:`ProgressBar.item`).
 """
 
 from __future__ import annotations
@@ -63,6 +64,14 @@ class ProgressBar:
             if bar.total != max(total, 0):
                 bar.total = max(total, 0)
             bar.update(min(max(done, 0), bar.total) - bar.n)
+
+    def item(self, line: str) -> None:
+        """One finished item's line (an episode checked): above the bar on a terminal, plain elsewhere."""
+        if self._bar is not None:
+            self._bar.write(line, file=self.stream)
+        else:
+            self.stream.write(line + "\n")
+            self.stream.flush()
 
     def finish(self) -> None:
         """End the current stage (its bar stays on screen; off a terminal its one line is written)."""

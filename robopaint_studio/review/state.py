@@ -8,7 +8,8 @@ in ``DIR`` instead (the data folder is then only read):
 - ``DIR/review.sqlite``: the review store (its keys stay the episodes' paths relative to the data folder);
 - ``DIR/sidecars/<episode path relative to the data folder, .hdf5 -> .robopaint.json>``: the sidecars; one
   beside the episode is still read while ``DIR`` has none for it (data delivered with its sidecars);
-- ``DIR/outputs/``: the GUI's exports; ``DIR/rerun/``: its Rerun recordings;
+- ``DIR/outputs/``: the GUI's exports; ``DIR/rerun/``: its Rerun recordings; ``DIR/check/``: the reports of
+  ``robopaint-studio check`` (in the data folder: ``<data>/.robopaint/check/``);
 - ``DIR/state.json``: the data folder the state belongs to (a state folder serves one data folder: the store's
   keys are relative to it), so ``render`` / ``log`` / ``export`` of an episode or a subfolder of it find the
   same state.
@@ -121,6 +122,11 @@ class StateDir:
     def outputs(self) -> Path:
         """The folder of the GUI's exports (one subfolder each)."""
         return self.root / "outputs" if self.root is not None else self.data
+
+    @property
+    def check_reports(self) -> Path:
+        """The folder of ``robopaint-studio check``'s reports (``check/`` in the state)."""
+        return self.root / "check" if self.root is not None else self.data / STORE_DIR / "check"
 
     @property
     def rerun_dir(self) -> Path:

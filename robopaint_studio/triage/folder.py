@@ -1,0 +1,153 @@
+"""Check every episode of a folder (or one file) in parallel worker processes: :func:`check_folder`.
+
+The episodes are those the episode browser lists (:func:`~robopaint_studio.episode.catalog.scan_folder`: every
+``*.hdf5`` / ``*.h5`` under the folder, hidden folders skipped; a file that cannot be opened is a row with its
+error, not sent to a worker), optionally only those of some review statuses. Each worker is a spawned process
+(never forked: the caller may hold threads, GL contexts and the review store's connection) that opens its
+episode itself; :data:`EPISODES_PER_WORKER` episodes at most per worker process, so a slow leak cannot grow one
+past its memory budget. Results are put in the review store by this process as they come (one transaction
+each: the store's one connection per process), so a stopped run keeps every check it finished.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..episode.catalog import scan_folder
+from ..errors import RobopaintError
+from ..review import STATUSES, ReviewStore, StateDir
+from .episode_check import CheckOptions, check_episode
+from .records import EpisodeCheck
+
+__all__ = ["EPISODES_PER_WORKER", "FolderCheck", "TriageInputError", "check_folder", "store_check"]
+
+#: a worker process is replaced after this many episodes (bounds any slow growth of its memory)
+EPISODES_PER_WORKER = 25
+
+#: ``progress(stage, done, total)``
+Progress = Callable[[str, int, int], object]
+
+
+class TriageInputError(RobopaintError, ValueError):
+    """What to check cannot be checked (no such path, an unknown status); the message says what was expected."""
+
+
+@dataclass
+class FolderCheck:
+    """A folder checked: ``folder`` (absolute), ``checks`` (one per episode, sorted by path), ``workers`` used,
+    ``store_note``: why the results are not in the review store (None: they are)."""
+
+    folder: Path
+    checks: list[EpisodeCheck] = field(default_factory=list)
+    workers: int = 0
+    statuses: tuple[str, ...] = ()
+    store_note: str | None = None
+
+
+def store_check(store: ReviewStore, check: EpisodeCheck, *, user: str) -> None:
+    """Put ``check`` in ``store`` (replacing the episode's previous check); raises the store's errors."""
+    store.put_check(check.episode, check.summary, check.flags, user=user, params_hash=check.params_hash,
+                    preset=check.preset, physics_hash=check.physics_hash, error=check.error,
+                    file_size=check.file_size, file_mtime_ns=check.file_mtime_ns)  # fmt: skip
+
+
+def _worker_count(requested: int | None, n: int) -> int:
+    if requested is not None and requested < 1:
+        raise TriageInputError(f"--workers {requested}: expected at least 1")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(requested or cores, n))
+
+
+def check_folder(
+    path: str | Path,
+    *,
+    state: StateDir,
+    store: ReviewStore | None,
+    user: str,
+    statuses: Sequence[str] = (),
+    workers: int | None = None,
+    options: CheckOptions | None = None,
+    progress: Progress | None = None,
+    on_result: Callable[[EpisodeCheck], object] | None = None,
+) -> FolderCheck:
+    """Check the episodes of ``path`` (a folder, searched recursively, or one episode file) whose review status
+    is one of ``statuses`` (empty: all), in ``workers`` processes (default: one per core, at most one per
+    episode). ``state``: the folder's review state (sidecars); ``store``: where the results go (None or
+    read-only: nowhere, :attr:`FolderCheck.store_note` says so). ``on_result(check)`` for each finished episode.
+    :class:`TriageInputError` when ``path`` does not exist or a status is unknown."""
+    options = options or CheckOptions()
+    src = Path(path).expanduser().resolve()
+    if not src.exists():
+        raise TriageInputError(f"{path}: no such episode or folder")
+    for s in statuses:
+        if s not in STATUSES:
+            raise TriageInputError(f"--status {s!r}: expected one of {', '.join(STATUSES)}")
+    folder = state.data
+
+    def listed(done: int, total: int) -> None:
+        if progress is not None:
+            progress("list episodes", done, total)
+
+    listing = scan_folder(folder, progress=listed)
+    wanted = src.relative_to(folder).as_posix() if src.is_file() else None
+    prefix = "" if src == folder or src.is_file() else src.relative_to(folder).as_posix() + "/"
+    entries = [e for e in listing if (e.path == wanted if wanted else e.path.startswith(prefix))]
+    reviews = store.all() if store is not None else {}
+    status_of = {e.path: reviews[e.path].status if e.path in reviews else "unreviewed" for e in entries}
+    if statuses:
+        entries = [e for e in entries if status_of[e.path] in statuses]
+    run = FolderCheck(folder=folder, statuses=tuple(statuses))
+    if store is None or store.read_only:
+        run.store_note = "no review store" if store is None else str(store.read_only_reason)
+    done = 0
+
+    def finish(check: EpisodeCheck) -> None:
+        nonlocal done
+        if store is not None and not store.read_only:
+            try:
+                store_check(store, check, user=user)
+            except (RobopaintError, ValueError) as exc:  # the report still has it
+                check.notes.append(f"not saved in the review store: {exc}")
+        run.checks.append(check)
+        done += 1
+        if on_result is not None:
+            on_result(check)
+        if progress is not None:
+            progress("check episodes", done, len(entries))
+
+    readable = [e for e in entries if e.ok]
+    for e in entries:
+        if not e.ok:
+            finish(EpisodeCheck(episode=e.path, path=str(folder / e.path), status=status_of[e.path],
+                                error=e.error, file_size=e.size, file_mtime_ns=e.mtime_ns))  # fmt: skip
+    if progress is not None:
+        progress("check episodes", done, len(entries))
+    if readable:
+        run.workers = _worker_count(workers, len(readable))
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(run.workers, mp_context=context, max_tasks_per_child=EPISODES_PER_WORKER) as pool:
+            futures: dict[Future[EpisodeCheck], str] = {
+                pool.submit(check_episode, folder / e.path, key=e.path, state=state, options=options,
+                            status=status_of[e.path]): e.path
+                for e in readable
+            }  # fmt: skip
+            try:
+                for future in as_completed(futures):
+                    try:
+                        finish(future.result())
+                    except Exception as exc:  # the worker itself died (killed, out of memory): still a row
+                        key = futures[future]
+                        finish(EpisodeCheck(episode=key, path=str(folder / key), status=status_of[key],
+                                            error=f"{folder / key}: the check's worker process failed: "
+                                                  f"{type(exc).__name__}: {exc}"))  # fmt: skip
+            except BaseException:
+                for future in futures:
+                    future.cancel()
+                raise
+    run.checks.sort(key=lambda c: c.episode)
+    return run
