@@ -62,7 +62,7 @@ def test_a_wrist_pose_jump_is_flagged_at_its_frame(sample: Path, tmp_path: Path)
     assert [(f.frame, f.end_frame) for f in flags] == [(40, 41)], flags
     assert flags[0].detail.startswith("right wrist: up to ")
     assert 240 < float(flags[0].detail.split()[4]) < 290  # mm: the 250 mm step plus the hand's own motion
-    assert 0.25 * 30 > WRIST_JUMP_SPEED_M_S  # the injected jump is over the threshold, the sample's motion is not
+    assert WRIST_JUMP_SPEED_M_S < 0.25 * 30  # the injected jump is over the threshold, the sample's motion is not
 
 
 def test_a_pad_stuck_over_a_run_is_flagged_there(sample: Path, tmp_path: Path) -> None:
@@ -95,7 +95,7 @@ def test_an_object_jump_and_a_clock_gap_are_flagged(sample: Path, tmp_path: Path
     flags = _flags(_damaged(sample, tmp_path, damage))
     assert [(f.frame, f.end_frame) for f in _of(flags, "object_jump")] == [(20, 21)]
     (gap,) = _of(flags, "clock_gap")
-    assert gap.frame == 100 and "133" in gap.detail and 133 / 33.3 > CLOCK_GAP_FACTOR
+    assert gap.frame == 100 and "133" in gap.detail and CLOCK_GAP_FACTOR < 133 / 33.3
 
 
 def test_arm_reach_penetration_and_drop_become_flags(sample: Path) -> None:
