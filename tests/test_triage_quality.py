@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from robopaint_studio.episode import open_episode
-from robopaint_studio.episode.inspect import STUCK_RUN_S, episode_anomalies
+from robopaint_studio.episode.inspect import episode_anomalies
+from robopaint_studio.episode.pad_faults import SATURATED_RUN_S, STUCK_RUN_S
 from robopaint_studio.review import CheckFlag
 from robopaint_studio.triage import quality_flags
 from robopaint_studio.triage.quality import (
@@ -79,6 +80,22 @@ def test_a_pad_stuck_over_a_run_is_flagged_there(sample: Path, tmp_path: Path) -
 
     flags = [f for f in _of(_flags(_damaged(sample, tmp_path, stick)), "stuck_pad") if "M6L" in f.detail]
     assert [(f.frame, f.end_frame) for f in flags] == [(first, last)], flags
+
+
+def test_a_saturated_taxel_is_flagged_where_it_clips(sample: Path, tmp_path: Path) -> None:
+    with open_episode(sample) as episode:
+        pad = episode.hands["left"].tactile_layout.pads[2]
+    column = pad.offset + 30 + 3 * 4 + 2  # taxel 4's normal force, past the 30-value header
+    assert 10 >= SATURATED_RUN_S * 30
+
+    def clip(f: h5py.File) -> None:
+        data = f[f"{OBS}/lefthand/tactile/data"]
+        rows = data[...]
+        rows[30:40, column] = rows[:, column].max() + 2.0  # pinned at a new full scale for 10 frames
+        data[...] = rows
+
+    flags = _of(_flags(_damaged(sample, tmp_path, clip)), "saturated_pad")
+    assert [(f.frame, f.end_frame) for f in flags] == [(30, 39)] and f"left pad {pad.name}" in flags[0].detail
 
 
 def test_an_object_jump_and_a_clock_gap_are_flagged(sample: Path, tmp_path: Path) -> None:

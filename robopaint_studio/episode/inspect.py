@@ -12,14 +12,11 @@ import numpy as np
 
 from ..video.errors import VideoError
 from .errors import Anomaly, EpisodeError
+from .pad_faults import STUCK_RUN_S, mark_repeats, saturated_frames, stuck_frames
 from .reader import Episode
-from .tactile import TactileLayout
 from .tracks import Hand
 
 BLOCK = 256
-#: a pad whose every value repeats exactly, not all zero, for this long is stuck over those frames (a live
-#: sensor's noise never repeats for a second; a pad without contact that reads exact zeros is not stuck)
-STUCK_RUN_S = 1.0
 
 
 @dataclass
@@ -123,7 +120,7 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
         previous: np.ndarray | None = None
         for start in range(0, n, BLOCK):
             rows = hand.tactile_rows(slice(start, min(n, start + BLOCK)))
-            _mark_repeats(rows, previous, layout, repeats, start)
+            mark_repeats(rows, previous, layout, repeats, start)
             previous = rows[-1]
             broken.append(start + np.flatnonzero(~np.isfinite(rows).all(axis=1)))
             lo = np.minimum(lo, np.nanmin(rows, axis=0))
@@ -146,44 +143,24 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
                                              f"{side} pad {pad_layout.name} never changes over {n} frames "
                                              f"(mean value {value:.3g}): sensor stuck or disconnected"))
                     continue
-                stuck = _stuck_frames(repeats[p], round(STUCK_RUN_S * episode.fps))
+                stuck = stuck_frames(repeats[p], round(STUCK_RUN_S * episode.fps))
                 if stuck.size:
                     anomalies.append(Anomaly("stuck_pad", f"{hand.paths.tactile}:{pad_layout.name}",
                                              f"{side} pad {pad_layout.name} repeats the same values in {stuck.size} "
                                              f"frames: {_frame_ranges(stuck)} (sensor stuck there)",
                                              tuple(int(x) for x in stuck)))  # fmt: skip
+            saturated = saturated_frames(hand.tactile_rows, n, layout, hi, lo, episode.fps, repeats)
+            for pad_layout, frames in saturated.items():
+                anomalies.append(Anomaly("saturated_pad", f"{hand.paths.tactile}:{pad_layout.name}",
+                                         f"{side} pad {pad_layout.name} holds its highest reading in {frames.size} "
+                                         f"frames: {_frame_ranges(frames)} (sensor saturated there)",
+                                         tuple(int(x) for x in frames)))  # fmt: skip
     return info
 
 
-def _mark_repeats(rows: np.ndarray, previous: np.ndarray | None, layout: TactileLayout, repeats: np.ndarray,
-                  start: int) -> None:  # fmt: skip
-    """Set ``repeats[p, start + i]`` where pad ``p``'s values in ``rows[i]`` are exactly those of the frame before
-    (``previous``: the row before ``rows``, None at the start) and not all zero."""
-    before = rows[:-1] if previous is None else np.vstack([previous[None], rows[:-1]])
-    first = 1 if previous is None else 0
-    for p, pad in enumerate(layout.pads):
-        cols = slice(pad.offset, pad.offset + pad.width)
-        same = (rows[first:, cols] == before[:, cols]).all(axis=1) & (rows[first:, cols] != 0).any(axis=1)
-        repeats[p, start + first : start + len(rows)] = same
-
-
-def _stuck_frames(repeats: np.ndarray, min_frames: int) -> np.ndarray:
-    """Frames of runs of at least ``min_frames`` (>= 2) frames with identical values: a run of k repeats is k + 1
-    frames (the first, and the k that repeat it)."""
-    min_frames = max(2, min_frames)
-    frames: list[np.ndarray] = []
-    padded = np.r_[False, repeats, False].astype(np.int8)
-    starts = np.flatnonzero(np.diff(padded) == 1)  # first repeating frame of each run
-    ends = np.flatnonzero(np.diff(padded) == -1)  # one past its last
-    for a, b in zip(starts, ends, strict=True):
-        if b - a + 1 >= min_frames:
-            frames.append(np.arange(a - 1, b))
-    return np.concatenate(frames) if frames else np.zeros(0, np.int64)
-
-
 def inspect_episode(episode: Episode, *, check_video: bool = True) -> Report:
-    """Summarise ``episode`` and scan it for anomalies (NaN poses, invalid object frames, stuck pads,
-    unreadable video payloads, clocks)."""
+    """Summarise ``episode`` and scan it for anomalies (NaN poses, invalid object frames, stuck, dead or saturated
+    pads (:mod:`.pad_faults`), unreadable video payloads, clocks)."""
     anomalies = list(episode.anomalies)
     report = Report(path=str(episode.path), frames=episode.n_frames, duration_s=episode.duration_s, fps=episode.fps,
                     instruction=episode.instruction, meta=dict(episode.meta), anomalies=anomalies)

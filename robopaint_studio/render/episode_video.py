@@ -65,12 +65,15 @@ def replay_hand(
     models: OverlayModels,
     arm: str = "ur5",
     views: ViewsArg = (),
+    colour_objects: bool = True,
 ) -> RobotPlayback:
     """The right hand of ``hands`` (else its only one; anything with ``q`` (n, 16) and ``T_world_wrist``
     (n, 4, 4), e.g. an ``EpisodeSolution`` or a DF-2R ``HandResult``) replayed on ``arm``: the base where the
     sidecar says, else the one that hides the least of the hand and objects in ``views`` (the views to be
     painted; :func:`~robopaint_studio.render.base_choice.rank_robot_bases`), else without views the default
-    placement behind the measured wrists on the estimated table."""
+    placement behind the measured wrists on the estimated table. ``colour_objects``: give the objects the colour
+    the cameras see (:meth:`~.playback.RobotPlayback.solve`; it decodes camera frames, which a replay that paints
+    nothing, e.g. the arm's reach alone, does without)."""
     side = "right" if "right" in hands else next(iter(hands))
     T_table = estimate_table_pose(episode)
     T_base = sidecar.T_world_robotbase
@@ -82,7 +85,7 @@ def replay_hand(
     if T_base is None:
         T_base = episode_robot_base(episode, side, T_table)
     scene = build_robot_scene(models, T_world_robotbase=T_base, T_world_table=T_table, arm=arm, side=side)
-    return RobotPlayback.solve(scene, episode, hands[side])
+    return RobotPlayback.solve(scene, episode, hands[side], colour_objects=colour_objects)
 
 
 def render_episode_video(

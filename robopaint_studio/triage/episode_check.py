@@ -100,7 +100,7 @@ def _check_open(path: Path, state: StateDir, options: CheckOptions, check: Episo
         check.preset, check.params_hash = result.preset, result.params_hash
         check.notes += result.notes
         playback = replay_hand(episode, sidecar, result.hands, models=OverlayModels.for_episode(episode),
-                               arm=options.arm)  # fmt: skip
+                               arm=options.arm, colour_objects=False)  # reach only: nothing is painted  # fmt: skip
         arm = playback.arm
         summary.update({"arm_side": playback.scene.hand_side, "arm_unreachable_frames": int((~arm.reachable).sum()),
                         "arm_pos_err_max_mm": float(np.nanmax(arm.pos_err_m)) * 1000.0 if len(arm.pos_err_m)

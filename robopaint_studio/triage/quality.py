@@ -9,7 +9,8 @@ Sources, each with its documented threshold:
 - the reference clock: **clock gaps** (``clock_gap``: an interval over :data:`CLOCK_GAP_FACTOR` times the median,
   frames were dropped there);
 - the anomalies ``inspect`` lists (:func:`~robopaint_studio.episode.inspect.episode_anomalies`, the one source of
-  truth): every anomaly with frames (NaN poses / joints / tactile, invalid object frames, pads stuck over a run)
+  truth): every anomaly with frames (NaN poses / joints / tactile, invalid object frames, pads stuck or saturated
+  over a run: :mod:`robopaint_studio.episode.pad_faults`)
   becomes flags of its own kind, and a pad stuck over the whole episode (``stuck_pad``, dead or disconnected)
   a flag over every frame;
 - the arm replay: **unreachable** frames (``unreachable``: the arm's IK misses the wrist by more than its
