@@ -46,4 +46,5 @@ def test_a_clipped_taxel_is_saturated_a_peak_is_not() -> None:
     lo, hi = rows.min(axis=0), rows.max(axis=0)
     found = saturated_frames(lambda s: rows[s], N, LAYOUT, hi, lo, 30.0, _repeats(rows))
     assert {pad.name: frames.tolist() for pad, frames in found.items()} == {"A": list(range(BLOCK - 3, BLOCK + 5))}
-    assert saturated_frames(lambda s: rows[s], N, LAYOUT, hi, lo, 60.0, _repeats(rows)) == {}  # 8 frames < 0.2 s at 60 Hz
+    # 8 frames are less than 0.2 s at 60 Hz
+    assert saturated_frames(lambda s: rows[s], N, LAYOUT, hi, lo, 60.0, _repeats(rows)) == {}

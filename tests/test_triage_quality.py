@@ -86,7 +86,7 @@ def test_a_saturated_taxel_is_flagged_where_it_clips(sample: Path, tmp_path: Pat
     with open_episode(sample) as episode:
         pad = episode.hands["left"].tactile_layout.pads[2]
     column = pad.offset + 30 + 3 * 4 + 2  # taxel 4's normal force, past the 30-value header
-    assert 10 >= SATURATED_RUN_S * 30
+    assert SATURATED_RUN_S * 30 <= 10
 
     def clip(f: h5py.File) -> None:
         data = f[f"{OBS}/lefthand/tactile/data"]

@@ -150,11 +150,11 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
                                              f"frames: {_frame_ranges(stuck)} (sensor stuck there)",
                                              tuple(int(x) for x in stuck)))  # fmt: skip
             saturated = saturated_frames(hand.tactile_rows, n, layout, hi, lo, episode.fps, repeats)
-            for pad_layout, frames in saturated.items():
+            for pad_layout, clipped in saturated.items():
                 anomalies.append(Anomaly("saturated_pad", f"{hand.paths.tactile}:{pad_layout.name}",
-                                         f"{side} pad {pad_layout.name} holds its highest reading in {frames.size} "
-                                         f"frames: {_frame_ranges(frames)} (sensor saturated there)",
-                                         tuple(int(x) for x in frames)))  # fmt: skip
+                                         f"{side} pad {pad_layout.name} holds its highest reading in {clipped.size} "
+                                         f"frames: {_frame_ranges(clipped)} (sensor saturated there)",
+                                         tuple(int(x) for x in clipped)))  # fmt: skip
     return info
 
 
