@@ -140,6 +140,22 @@ def test_status_filters_the_episodes(checked: subprocess.CompletedProcess[str], 
     assert json.loads((tmp_path / "none" / "report.json").read_text())["episodes"] == []
 
 
+def test_skip_unchanged_reports_the_stored_checks(checked: subprocess.CompletedProcess[str], folder: Path,
+                                                  tmp_path: Path) -> None:  # fmt: skip
+    run = _check(str(folder), "--skip-unchanged", "--no-video", "-o", str(tmp_path / "again"))
+    assert run.returncode == 0, run.stderr
+    assert run.stderr.count("unchanged since the check of") == 2  # the broken file is listed again, as failed
+    rows = {r["episode"]: r for r in json.loads((tmp_path / "again" / "report.json").read_text())["episodes"]}
+    assert len(rows) == 3
+    with ReviewStore.open(folder) as store:  # the last checks, as stored (another test may have made one)
+        for stored in store.checks():
+            again = rows[stored.episode]
+            assert (again["reused_from"] == stored.checked_at) == (stored.outcome == "checked"), again
+            if stored.outcome == "checked":
+                assert again["summary"] == stored.summary
+                assert [f["frame"] for f in again["flags"]] == [f.frame for f in store.check_flags(stored.episode)]
+
+
 def test_bad_usage_is_one_line_and_writes_nothing(folder: Path, tmp_path: Path) -> None:
     missing = _check(str(tmp_path / "nowhere"))
     assert missing.returncode == 2 and missing.stderr.startswith("error:") and "nowhere" in missing.stderr

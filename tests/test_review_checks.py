@@ -101,7 +101,8 @@ def test_a_check_is_stored_with_its_flags_apart_from_the_reviewers(tmp_path: Pat
         flags = [CheckFlag(30, "stuck_pad", "right X22L", 59), CheckFlag(7, "wrist_jump", "0.3 m in one frame", 7)]
         change = store.put_check("e.hdf5", _summary(4.25, False, object_rot_dev_max_deg=float("nan")), flags,
                                  user="triage", params_hash="p1", preset="bottle", physics_hash="ph",
-                                 file_size=123, file_mtime_ns=456)  # fmt: skip
+                                 file_size=123, file_mtime_ns=456,
+                                 details={"anomalies": ["[stuck_pad] X22L"], "arm": "ur5"})  # fmt: skip
         assert change.action == "check" and change.before is None
         assert isinstance(change.after, dict) and change.after["success"] == "False"
         record = store.check("e.hdf5")
@@ -110,6 +111,7 @@ def test_a_check_is_stored_with_its_flags_apart_from_the_reviewers(tmp_path: Pat
         assert record.rot_dev_max_deg is None and record.drop_frame is None and record.quality_flags == 2
         assert record.summary["physics_reason"] == "held" and record.summary["object_rot_dev_max_deg"] is None
         assert (record.file_size, record.file_mtime_ns, record.physics_hash) == (123, 456, "ph")
+        assert record.details == {"anomalies": ["[stuck_pad] X22L"], "arm": "ur5"}
         assert store.check_flags("e.hdf5") == sorted(flags)
         review = store.get("e.hdf5")
         assert [(f.frame, f.label) for f in review.flags] == [(7, "look here")]  # the human flag, alone

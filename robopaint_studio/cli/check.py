@@ -31,6 +31,8 @@ def describe_check(check: EpisodeCheck) -> str:
         if value is not None:
             parts.append(f"{label} {value:.1f} mm")
     parts.append(f"{len(check.flags)} flags")
+    if check.reused_from is not None:
+        parts.append(f"unchanged since the check of {check.reused_from}")
     return f"{verdict:>10}  {check.episode}: " + ", ".join(parts)
 
 
@@ -72,7 +74,8 @@ def cmd_check(args: argparse.Namespace) -> int:
         with ProgressBar() as bar:
             run = check_folder(src, state=state, store=store, user=args.user or getpass.getuser(),
                                statuses=args.status or (), workers=args.workers,
-                               options=CheckOptions(check_video=not args.no_video, arm=args.arm), progress=bar,
+                               options=CheckOptions(check_video=not args.no_video, arm=args.arm),
+                               skip_unchanged=args.skip_unchanged, progress=bar,
                                on_result=lambda c: bar.item(describe_check(c)))  # fmt: skip
     except TriageInputError as exc:
         raise UsageError(str(exc)) from None
@@ -138,6 +141,9 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("--user", default=None, help="name recorded with the checks (default: login name)")
     p.add_argument("--arm", default="ur5", help="the arm whose reach is checked (ur5, panda or an arm URDF)")
     p.add_argument("--no-video", action="store_true", help="skip indexing the video payloads")
+    p.add_argument("--skip-unchanged", action="store_true",
+                   help="do not check again an episode whose last check is of the same file with the same "
+                        "parameters, options and program version: report its stored results")  # fmt: skip
     p.add_argument("--anomalies-only", action="store_true",
                    help="only list each episode's anomalies, marking those an export refuses; exit 1 when any "
                         "episode would be refused (no retargeting, physics, report or store)")  # fmt: skip

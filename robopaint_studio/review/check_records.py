@@ -17,6 +17,7 @@ from typing import Any, Literal, NamedTuple
 __all__ = [
     "CHECK_COLUMNS",
     "MAX_CHECK_FLAGS",
+    "MAX_DETAILS_CHARS",
     "SORTABLE_CHECK_COLUMNS",
     "CheckFlag",
     "CheckOutcome",
@@ -51,6 +52,8 @@ SORTABLE_CHECK_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 #: most quality flags kept per episode (a detector gone wild must not fill the store)
 MAX_CHECK_FLAGS = 10_000
+#: the longest ``details`` JSON kept per episode (characters)
+MAX_DETAILS_CHARS = 1_000_000
 
 
 class CheckFlag(NamedTuple):
@@ -74,7 +77,8 @@ class CheckRecord:
     frames the arm cannot reach; ``anomalies``: how many ``inspect`` lists; ``quality_flags``: how many flags;
     ``seconds``: the check's time; ``params_hash`` / ``preset``: the retargeting parameters checked;
     ``physics_hash``: the physics parameters'; ``file_size`` / ``file_mtime_ns``: the episode file when checked;
-    ``checked_*``: who and when (UTC ISO 8601, epoch s); ``summary``: every number of the check (JSON-able).
+    ``checked_*``: who and when (UTC ISO 8601, epoch s); ``summary``: every number of the check (JSON-able);
+    ``details``: what else it found, as text (JSON-able: lists of strings, the options it ran with).
     """
 
     episode: str
@@ -104,6 +108,7 @@ class CheckRecord:
     file_size: int | None = None
     file_mtime_ns: int | None = None
     summary: dict[str, Any] = field(default_factory=dict)
+    details: dict[str, Any] = field(default_factory=dict)
 
 
 def _finite(value: object) -> object:
@@ -140,6 +145,7 @@ def check_from_row(row: sqlite3.Row) -> CheckRecord:
     """The :class:`CheckRecord` of a ``checks`` row."""
     values = {k: row[k] for k in row.keys()}  # noqa: SIM118 (a Row is not a mapping)
     values["summary"] = json.loads(values["summary"]) if values["summary"] else {}
+    values["details"] = json.loads(values["details"]) if values["details"] else {}
     if values["success"] is not None:
         values["success"] = bool(values["success"])
     return CheckRecord(**values)

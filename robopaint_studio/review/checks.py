@@ -7,6 +7,7 @@ its flags are replaced together or not at all.
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -14,6 +15,7 @@ from pathlib import Path
 from .check_records import (
     CHECK_COLUMNS,
     MAX_CHECK_FLAGS,
+    MAX_DETAILS_CHARS,
     SORTABLE_CHECK_COLUMNS,
     CheckFlag,
     CheckRecord,
@@ -68,10 +70,15 @@ def write_check(
     preset: str | None,
     file_size: int | None,
     file_mtime_ns: int | None,
+    details: Mapping[str, object] | None = None,
 ) -> Change:
     """Inside a write transaction with episode ``key``'s row present: replace its check and quality flags and
-    record the change (action ``check``) in the history. ValueError (nothing written) for bad flags or text."""
+    record the change (action ``check``) in the history; ``details``: JSON-able text of the check (anomalies,
+notes, options). ValueError (nothing written) for bad flags or text."""
     rows = _checked_flags(flags)
+    details_json = json.dumps(dict(details or {}), sort_keys=True, ensure_ascii=False, allow_nan=False)
+    if len(details_json) > MAX_DETAILS_CHARS:
+        raise ValueError(f"check details: {len(details_json)} characters, at most {MAX_DETAILS_CHARS} are kept")
     outcome = "failed" if error is not None else "checked"
     if error is not None:
         error = check_text("error", error, empty=False, strip=False)
@@ -93,7 +100,7 @@ def write_check(
         "episode": key, "outcome": outcome, "error": error, **values, "quality_flags": len(rows),
         "params_hash": params_hash, "physics_hash": physics_hash, "preset": preset, "file_size": file_size,
         "file_mtime_ns": file_mtime_ns, "checked_by": user, "checked_at": at, "checked_epoch": epoch,
-        "summary": summary_json(summary),
+        "summary": summary_json(summary), "details": details_json,
     }  # fmt: skip
     names = ", ".join(columns)
     marks = ", ".join("?" for _ in columns)

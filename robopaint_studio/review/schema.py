@@ -39,7 +39,8 @@ __all__ = [
 SCHEMA_VERSION = 3
 
 #: the automatic checks (schema 3): one row per episode, replaced by each new check of it. Every number a
-#: table sorts on is a real column (NULL where not measured); ``summary`` holds all of them and more (JSON).
+#: table sorts on is a real column (NULL where not measured); ``summary`` holds all of them and more (JSON);
+#: ``details`` what else the check found, as text (JSON: anomalies, notes, how it was run).
 #: ``outcome``: 'checked', or 'failed' (the episode could not be checked: ``error`` says why).
 CHECKS_SCHEMA = """
 CREATE TABLE {prefix}checks (
@@ -69,7 +70,8 @@ CREATE TABLE {prefix}checks (
     checked_by TEXT NOT NULL,
     checked_at TEXT NOT NULL,
     checked_epoch REAL NOT NULL,
-    summary TEXT NOT NULL
+    summary TEXT NOT NULL,
+    details TEXT NOT NULL DEFAULT '{{}}'
 );
 CREATE TABLE {prefix}check_flags (
     id INTEGER PRIMARY KEY AUTOINCREMENT,

@@ -296,16 +296,18 @@ class ReviewStore:
         error: str | None = None,
         file_size: int | None = None,
         file_mtime_ns: int | None = None,
+        details: Mapping[str, object] | None = None,
     ) -> Change:
         """Replace the check of ``episode`` and its quality flags (one transaction: the old ones are gone only
         when the new ones are in) and record it in the history (action ``check``). ``summary``: the check's
         numbers by name (:data:`~.check_records.CHECK_COLUMNS` says which become sortable columns; all are kept
-        as JSON, NaN as null); ``error``: why the episode could not be checked (outcome ``failed``). The
+        as JSON, NaN as null); ``details``: the check's other findings as JSON-able text (anomalies, notes, the
+        options it ran with); ``error``: why the episode could not be checked (outcome ``failed``). The
         reviewers' own flags are not touched. ValueError for bad flags or text (nothing written)."""
         with self._write(episode, user) as (db, key):
             return write_check(db, self.path, key, summary, flags, user=user, error=error, params_hash=params_hash,
                                physics_hash=physics_hash, preset=preset, file_size=file_size,
-                               file_mtime_ns=file_mtime_ns)  # fmt: skip
+                               file_mtime_ns=file_mtime_ns, details=details)  # fmt: skip
 
     def check(self, episode: str | PurePath) -> CheckRecord | None:
         """The last check of ``episode``; None when it was never checked."""

@@ -6,7 +6,8 @@ quality flags, the results in the review store and a report people can read (``r
 
 Modules: :mod:`.records` (:class:`EpisodeCheck`), :mod:`.quality` (the flags and their thresholds),
 :mod:`.episode_check` (one episode), :mod:`.folder` (a folder, in worker processes), :mod:`.report` (JSON and
-CSV, the report folder), :mod:`.report_html` (the HTML page) with :mod:`.plots` (its SVG plots).
+CSV, the report folder), :mod:`.report_html` (the HTML page) with :mod:`.plots` (its SVG plots), :mod:`.reuse`
+(a stored check reused when nothing it depends on changed).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from .quality import quality_flags
 from .records import REPORT_NUMBERS, EpisodeCheck
 from .report import REPORT_FILES, open_command, prepare_report_dir, write_csv, write_json
 from .report_html import render_html, write_html
+from .reuse import check_details, reusable_check
 
 __all__ = [
     "EPISODES_PER_WORKER",
@@ -26,6 +28,7 @@ __all__ = [
     "EpisodeCheck",
     "FolderCheck",
     "TriageInputError",
+    "check_details",
     "check_episode",
     "check_folder",
     "open_command",
@@ -33,6 +36,7 @@ __all__ = [
     "prepare_report_dir",
     "quality_flags",
     "render_html",
+    "reusable_check",
     "store_check",
     "write_csv",
     "write_html",

@@ -23,6 +23,7 @@ from ..errors import RobopaintError
 from ..review import STATUSES, ReviewStore, StateDir
 from .episode_check import CheckOptions, check_episode
 from .records import EpisodeCheck
+from .reuse import check_details, reusable_check
 
 __all__ = ["EPISODES_PER_WORKER", "FolderCheck", "TriageInputError", "check_folder", "store_check"]
 
@@ -49,11 +50,13 @@ class FolderCheck:
     store_note: str | None = None
 
 
-def store_check(store: ReviewStore, check: EpisodeCheck, *, user: str) -> None:
-    """Put ``check`` in ``store`` (replacing the episode's previous check); raises the store's errors."""
+def store_check(store: ReviewStore, check: EpisodeCheck, *, user: str, options: CheckOptions) -> None:
+    """Put ``check`` (made with ``options``) in ``store``, replacing the episode's previous check; raises the
+    store's errors."""
     store.put_check(check.episode, check.summary, check.flags, user=user, params_hash=check.params_hash,
                     preset=check.preset, physics_hash=check.physics_hash, error=check.error,
-                    file_size=check.file_size, file_mtime_ns=check.file_mtime_ns)  # fmt: skip
+                    file_size=check.file_size, file_mtime_ns=check.file_mtime_ns,
+                    details=check_details(check, options))  # fmt: skip
 
 
 def _worker_count(requested: int | None, n: int) -> int:
@@ -72,15 +75,18 @@ def check_folder(
     statuses: Sequence[str] = (),
     workers: int | None = None,
     options: CheckOptions | None = None,
+    skip_unchanged: bool = False,
     progress: Progress | None = None,
     on_result: Callable[[EpisodeCheck], object] | None = None,
 ) -> FolderCheck:
     """Check the episodes of ``path`` (a folder, searched recursively, or one episode file) whose review status
     is one of ``statuses`` (empty: all), in ``workers`` processes (default: one per core, at most one per
     episode). ``state``: the folder's review state (sidecars); ``store``: where the results go (None or
-    read-only: nowhere, :attr:`FolderCheck.store_note` says so). ``on_result(check)`` for each finished episode.
+    read-only: nowhere, :attr:`FolderCheck.store_note` says so). ``skip_unchanged``: an episode whose stored check
+    is still valid (:func:`~.reuse.reusable_check`) is not checked again; its stored results are reported.
+    ``on_result(check)`` for each finished episode.
     :class:`TriageInputError` when ``path`` does not exist or a status is unknown."""
-    options = options or CheckOptions()
+    how = options or CheckOptions()
     src = Path(path).expanduser().resolve()
     if not src.exists():
         raise TriageInputError(f"{path}: no such episode or folder")
@@ -108,9 +114,9 @@ def check_folder(
 
     def finish(check: EpisodeCheck) -> None:
         nonlocal done
-        if store is not None and not store.read_only:
+        if store is not None and not store.read_only and check.reused_from is None:
             try:
-                store_check(store, check, user=user)
+                store_check(store, check, user=user, options=how)
             except (RobopaintError, ValueError) as exc:  # the report still has it
                 check.notes.append(f"not saved in the review store: {exc}")
         run.checks.append(check)
@@ -121,6 +127,16 @@ def check_folder(
             progress("check episodes", done, len(entries))
 
     readable = [e for e in entries if e.ok]
+    if skip_unchanged and store is not None:
+        fresh = []
+        for e in readable:
+            reused = reusable_check(store, key=e.path, path=folder / e.path, size=e.size, mtime_ns=e.mtime_ns,
+                                    objects=e.objects, status=status_of[e.path], options=how)  # fmt: skip
+            if reused is None:
+                fresh.append(e)
+            else:
+                finish(reused)
+        readable = fresh
     for e in entries:
         if not e.ok:
             finish(EpisodeCheck(episode=e.path, path=str(folder / e.path), status=status_of[e.path],
@@ -132,7 +148,7 @@ def check_folder(
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(run.workers, mp_context=context, max_tasks_per_child=EPISODES_PER_WORKER) as pool:
             futures: dict[Future[EpisodeCheck], str] = {
-                pool.submit(check_episode, folder / e.path, key=e.path, state=state, options=options,
+                pool.submit(check_episode, folder / e.path, key=e.path, state=state, options=how,
                             status=status_of[e.path]): e.path
                 for e in readable
             }  # fmt: skip

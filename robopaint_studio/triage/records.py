@@ -41,7 +41,8 @@ class EpisodeCheck:
     (:mod:`.quality`). ``anomalies``: what ``inspect`` lists, as text. ``notes``: what could not be measured and
     why. ``error``: why the episode could not be checked at all (the whole message); ``traceback``: for an
     unexpected failure, where it happened. ``task`` / ``objects``: from the file (untrusted text).
-    ``worker_peak_rss_mb``: the peak resident memory of the process that checked it, so far.
+    ``worker_peak_rss_mb``: the peak resident memory of the process that checked it, so far. ``reused_from``:
+    when the stored check reused instead of a new one was made (``--skip-unchanged``; None: checked now).
     """
 
     episode: str
@@ -63,6 +64,7 @@ class EpisodeCheck:
     objects: tuple[str, ...] = ()
     frames: int = 0
     worker_peak_rss_mb: float | None = None
+    reused_from: str | None = None
 
     @property
     def outcome(self) -> str:

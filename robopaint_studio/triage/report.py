@@ -87,7 +87,7 @@ def report_rows(run: FolderCheck) -> list[dict[str, Any]]:
             "anomalies": c.anomalies, "notes": c.notes,
             "flags": [{"frame": f.frame, "end_frame": f.end_frame, "kind": f.kind, "detail": f.detail}
                       for f in c.flags],
-            "open": open_command(c), "worker_peak_rss_mb": c.worker_peak_rss_mb,
+            "open": open_command(c), "worker_peak_rss_mb": c.worker_peak_rss_mb, "reused_from": c.reused_from,
         })  # fmt: skip
     return rows
 

@@ -123,6 +123,8 @@ def _details(check: EpisodeCheck) -> str:
         if lines:
             items = "".join(f"<li>{escape(line)}</li>" for line in lines)
             parts.append(f'<details><summary>{len(lines)} {title}</summary><ul class="flags">{items}</ul></details>')
+    if check.reused_from is not None:
+        parts.append(f"<div>unchanged: the check of {escape(check.reused_from)}</div>")
     parts.append(f"<div>open: <code>{escape(open_command(check))}</code></div>")
     return "".join(parts)
 
