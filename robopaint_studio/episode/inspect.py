@@ -12,6 +12,7 @@ import numpy as np
 
 from ..video.errors import VideoError
 from .errors import Anomaly, EpisodeError
+from .pad_faults import STUCK_RUN_S, mark_repeats, saturated_frames, stuck_frames
 from .reader import Episode
 from .tracks import Hand
 
@@ -115,8 +116,12 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
         hi = np.full(layout.width, -np.inf, np.float32)
         peak = dict.fromkeys(layout.names, 0.0)
         broken: list[np.ndarray] = []
+        repeats = np.zeros((len(layout.pads), n), bool)  # pad p's values at frame t are exactly those at t - 1
+        previous: np.ndarray | None = None
         for start in range(0, n, BLOCK):
             rows = hand.tactile_rows(slice(start, min(n, start + BLOCK)))
+            mark_repeats(rows, previous, layout, repeats, start)
+            previous = rows[-1]
             broken.append(start + np.flatnonzero(~np.isfinite(rows).all(axis=1)))
             lo = np.minimum(lo, np.nanmin(rows, axis=0))
             hi = np.maximum(hi, np.nanmax(rows, axis=0))
@@ -129,7 +134,7 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
                                      f"{bad.size} frames with non-finite tactile values: {_frame_ranges(bad)}",
                                      tuple(int(x) for x in bad)))  # fmt: skip
         if n > 1:
-            for pad_layout in layout.pads:
+            for p, pad_layout in enumerate(layout.pads):
                 cols = slice(pad_layout.offset, pad_layout.offset + pad_layout.width)
                 span = hi[cols] - lo[cols]
                 if np.all(span == 0):
@@ -137,12 +142,25 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
                     anomalies.append(Anomaly("stuck_pad", f"{hand.paths.tactile}:{pad_layout.name}",
                                              f"{side} pad {pad_layout.name} never changes over {n} frames "
                                              f"(mean value {value:.3g}): sensor stuck or disconnected"))
+                    continue
+                stuck = stuck_frames(repeats[p], round(STUCK_RUN_S * episode.fps))
+                if stuck.size:
+                    anomalies.append(Anomaly("stuck_pad", f"{hand.paths.tactile}:{pad_layout.name}",
+                                             f"{side} pad {pad_layout.name} repeats the same values in {stuck.size} "
+                                             f"frames: {_frame_ranges(stuck)} (sensor stuck there)",
+                                             tuple(int(x) for x in stuck)))  # fmt: skip
+            saturated = saturated_frames(hand.tactile_rows, n, layout, hi, lo, episode.fps, repeats)
+            for pad_layout, clipped in saturated.items():
+                anomalies.append(Anomaly("saturated_pad", f"{hand.paths.tactile}:{pad_layout.name}",
+                                         f"{side} pad {pad_layout.name} holds its highest reading in {clipped.size} "
+                                         f"frames: {_frame_ranges(clipped)} (sensor saturated there)",
+                                         tuple(int(x) for x in clipped)))  # fmt: skip
     return info
 
 
 def inspect_episode(episode: Episode, *, check_video: bool = True) -> Report:
-    """Summarise ``episode`` and scan it for anomalies (NaN poses, invalid object frames, stuck pads,
-    unreadable video payloads, clocks)."""
+    """Summarise ``episode`` and scan it for anomalies (NaN poses, invalid object frames, stuck, dead or saturated
+    pads (:mod:`.pad_faults`), unreadable video payloads, clocks)."""
     anomalies = list(episode.anomalies)
     report = Report(path=str(episode.path), frames=episode.n_frames, duration_s=episode.duration_s, fps=episode.fps,
                     instruction=episode.instruction, meta=dict(episode.meta), anomalies=anomalies)
