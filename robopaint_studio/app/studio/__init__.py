@@ -10,14 +10,37 @@ Data flows one way: episode -> models -> retarget -> overlays; this package call
 nothing calls back into it except through events.
 
 The :class:`Studio` is put together from one part per concept: :mod:`.core` (the shared state and events),
-:mod:`.cameras`, :mod:`.frames`, :mod:`.retargeting`, :mod:`.robot`, :mod:`.review` and :mod:`.folder` (the
-folder's listing, opening, Rerun, shutdown); :mod:`.records` holds what it hands out.
+:mod:`.cameras`, :mod:`.frames`, :mod:`.retargeting`, :mod:`.physics` (the physics check), :mod:`.robot`,
+:mod:`.review` and :mod:`.folder` (the folder's listing, opening, Rerun, shutdown); :mod:`.records` and
+:mod:`.physics_run` hold what it hands out.
 """
 
 from __future__ import annotations
 
 from .core import StudioCore
 from .folder import Studio
+from .physics_run import (
+    PENETRATION_SPIKE_MM,
+    PhysicsJob,
+    PhysicsRow,
+    PhysicsRun,
+    physics_failure_frames,
+    stored_physics_rows,
+)
 from .records import ExtrinsicsState, FrameView, LoadedEpisode, PlotSeries, StudioEvent
 
-__all__ = ["ExtrinsicsState", "FrameView", "LoadedEpisode", "PlotSeries", "Studio", "StudioCore", "StudioEvent"]
+__all__ = [
+    "PENETRATION_SPIKE_MM",
+    "ExtrinsicsState",
+    "FrameView",
+    "LoadedEpisode",
+    "PhysicsJob",
+    "PhysicsRow",
+    "PhysicsRun",
+    "PlotSeries",
+    "Studio",
+    "StudioCore",
+    "StudioEvent",
+    "physics_failure_frames",
+    "stored_physics_rows",
+]

@@ -23,11 +23,13 @@ from ...render.robot import RobotScene
 from ...render.views import episode_views, find_view
 from ...retarget import (
     RetargetParams,
+    RetargetSession,
     SolveHandle,
     UrdfPaths,
 )
 from ...review.state import StateDir
 from ...review.store import ReadOnlyStoreError, open_store
+from .physics_run import PhysicsJob, PhysicsRun
 from .records import LoadedEpisode, PlotSeries, StudioEvent
 
 __all__ = ["StudioCore"]
@@ -83,6 +85,17 @@ class StudioCore:
         #: frames where the arm hides more than this fraction of the hand or an object are marked
         self.occlusion_threshold = 0.3
         self._robot_scenes: dict[tuple, RobotScene] = {}
+        #: the physics check shown for the open episode (the last one finished; None: not checked yet)
+        self.physics_run: PhysicsRun | None = None
+        #: re-check the physics after every complete episode solve (a parameter edit, a preset loaded)
+        self.physics_auto = False
+        self._physics_job: PhysicsJob | None = None
+        #: this session's last check per episode (relative path), for the episode list
+        self._physics_results: dict[str, PhysicsRun] = {}
+        #: finished runs by (episode, parameters hash, physics parameters hash), oldest first
+        self._physics_runs: dict[tuple[str, str, str], PhysicsRun] = {}
+        #: the check's own retargeting session of the open episode (made on the first check)
+        self._physics_session_of: tuple[LoadedEpisode, RetargetSession] | None = None
 
     @property
     def read_only_reason(self) -> str | None:

@@ -1,6 +1,6 @@
 """The :class:`Studio`: the workstation's state and actions for one served folder, put together from its parts
-(:mod:`.cameras`, :mod:`.frames`, :mod:`.retargeting`, :mod:`.robot`, :mod:`.review`), with what concerns the
-folder itself: its listing, opening an episode, its Rerun recording, shutting down."""
+(:mod:`.cameras`, :mod:`.frames`, :mod:`.retargeting`, :mod:`.physics`, :mod:`.robot`, :mod:`.review`), with
+what concerns the folder itself: its listing, opening an episode, its Rerun recording, shutting down."""
 
 from __future__ import annotations
 
@@ -23,14 +23,14 @@ from ...retarget import (
 from ...review.sidecar import EpisodeSidecar
 from ...review.store import STATUSES, EpisodeReview
 from .cameras import StudioCameras
+from .physics import StudioPhysics
 from .records import LoadedEpisode
-from .retargeting import StudioRetargeting
 from .review import StudioReview
 
 __all__ = ["Studio"]
 
 
-class Studio(StudioRetargeting, StudioCameras, StudioReview):
+class Studio(StudioPhysics, StudioCameras, StudioReview):
     """State and actions of the workstation serving ``folder`` (only files under it can be opened).
 
     ``user``: recorded with every review change. ``hand_urdf`` / ``glove_urdf``: DexH13 / glove URDFs to
@@ -108,6 +108,7 @@ class Studio(StudioRetargeting, StudioCameras, StudioReview):
             self.series = None
             self.robot = None
             self.occlusion = None
+            self._forget_physics()
             shown = [c.name for c in self.cameras() if has_video(loaded.episode, c)]
             self.cameras_shown = shown[:4]
         if previous is not None:
@@ -156,6 +157,9 @@ class Studio(StudioRetargeting, StudioCameras, StudioReview):
             self._cancel_job()
             if self._job is not None:
                 self._job.wait(5.0)
+            self.cancel_physics_check()
+            if self._physics_job is not None:
+                self._physics_job.wait(5.0)
             if self.current is not None:
                 self.current.close()
                 self.current = None

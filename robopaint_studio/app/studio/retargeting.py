@@ -63,6 +63,7 @@ class StudioRetargeting(StudioFrames, StudioRobot):
                     if self.current is ep and self.params == params:
                         self.series = series
                 self._emit("series", series)
+                self._episode_solved(ep, params)
                 self.solve_robot(handle.result, should_stop=lambda: handle.cancel_requested)
 
         with self._lock:
@@ -70,6 +71,10 @@ class StudioRetargeting(StudioFrames, StudioRobot):
             self._job = ep.session.start_episode_solve(params, progress, done)
             return self._job
 
+
+    def _episode_solved(self, ep: LoadedEpisode, params: RetargetParams) -> None:
+        """Every frame of ``ep`` is solved with ``params`` (the current ones): what follows a complete solve
+        besides the plots and the arm (the physics part re-checks here); nothing by default."""
 
     def _series(self, ep: LoadedEpisode, handle: SolveHandle) -> PlotSeries:
         t = (ep.episode.timestamps_us - ep.episode.timestamps_us[0]) * 1e-6

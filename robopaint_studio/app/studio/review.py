@@ -12,6 +12,7 @@ from ...review.records import Status
 from ...review.store import EpisodeReview
 from ..marks import TimelineMarks
 from .core import StudioCore
+from .physics_run import physics_failure_frames
 
 __all__ = ["StudioReview"]
 
@@ -60,15 +61,19 @@ class StudioReview(StudioCore):
         return self._reviewed()
 
     def timeline_marks(self) -> TimelineMarks:
-        """The frames worth a look: flags, anomaly frames, out-of-reach and arm-occluded frames."""
+        """The frames worth a look: flags, anomaly frames, out-of-reach and arm-occluded frames, and where the
+        physics check shown fails (:func:`~.physics_run.physics_failure_frames`)."""
         ep = self._require()
-        robot, occlusion = self.robot, self.occlusion
+        robot, occlusion, run = self.robot, self.occlusion, self.physics_run
         n = ep.n_frames
+        physics = () if run is None or run.relative != ep.relative else np.unique(np.concatenate(
+            list(physics_failure_frames(run.check, run.physics).values()))).tolist()  # fmt: skip
         return TimelineMarks.of(
             flag=(f.frame for f in self.review().flags),
             anomaly=(f for a in ep.anomalies for f in a.frames if 0 <= f < n),
             unreachable=() if robot is None else np.flatnonzero(~robot.arm.reachable).tolist(),
             occluded=() if occlusion is None else flag_frames(occlusion, self.occlusion_threshold).tolist(),
+            physics=(f for f in physics if 0 <= f < n),
         )
 
     def next_flagged(self, frame: int | None = None) -> int | None:
