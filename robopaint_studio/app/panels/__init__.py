@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from .cameras import CameraHandles, CamerasActions, build_cameras
 from .episodes import EpisodeHandles, EpisodesActions, build_episodes
+from .physics import PhysicsActions, PhysicsHandles, build_physics, build_physics_plot
 from .review import ReviewActions, ReviewHandles, build_review
 from .robot import RobotActions, RobotHandles, build_robot
 from .timeline import TimelineActions, TimelineHandles, build_timeline
@@ -17,6 +18,8 @@ __all__ = [
     "CamerasActions",
     "EpisodeHandles",
     "EpisodesActions",
+    "PhysicsActions",
+    "PhysicsHandles",
     "ReviewActions",
     "ReviewHandles",
     "RobotActions",
@@ -27,6 +30,8 @@ __all__ = [
     "TuningHandles",
     "build_cameras",
     "build_episodes",
+    "build_physics",
+    "build_physics_plot",
     "build_review",
     "build_robot",
     "build_timeline",

@@ -104,11 +104,13 @@ class StudioPhysics(StudioRetargeting):
     def set_params(
         self, params: RetargetParams, *, solve_episode: bool = True, preset: str | None = None
     ) -> dict[str, FrameSolution]:
-        """As :meth:`StudioRetargeting.set_params`; with re-checking on, a check still running for the old
-        parameters is stopped (the solve of the new ones starts the next)."""
+        """As :meth:`StudioRetargeting.set_params`, then emits ``params`` (the check shown may now be stale);
+        with re-checking on, a check still running for the old parameters is stopped (the solve of the new ones
+        starts the next)."""
         solution = super().set_params(params, solve_episode=solve_episode, preset=preset)
         if self.physics_auto:
             self.cancel_physics_check()
+        self._emit("params", params)
         return solution
 
     def _episode_solved(self, ep: LoadedEpisode, params: RetargetParams) -> None:

@@ -33,6 +33,7 @@ StudioEvent = Literal[
     "cameras",  # camera poses or the view set changed: payload None
     "robot",  # the robot replay (arm IK over the episode) is ready: payload RobotPlayback
     "occlusion",  # how much the arm hides the hand and objects in the shown views: payload OcclusionReport
+    "params",  # the retargeting parameters changed (an edit, a preset): payload RetargetParams
     "physics_progress",  # a physics check is under way: payload PhysicsJob (its stage and progress)
     "physics",  # a physics check finished, failed or was cancelled: payload PhysicsJob
 ]

@@ -4,8 +4,8 @@
 What the panels' controls do is split by concept, one module each, all parts of :class:`Workstation`:
 :mod:`.core` (shared state, error reporting), :mod:`.timeline` (the frame shown, play / pause),
 :mod:`.frames` (the frame worker: 3D scene, camera views, painted preview), :mod:`.cameras`, :mod:`.robot`,
-:mod:`.tuning` (parameters, presets, the episode solve), :mod:`.episodes` (opening, the folder listing,
-Rerun), :mod:`.review` (decisions, tags, notes, flags) and :mod:`.export`.
+:mod:`.tuning` (parameters, presets, the episode solve), :mod:`.physics` (the physics check), :mod:`.episodes`
+(opening, the folder listing, Rerun), :mod:`.review` (decisions, tags, notes, flags) and :mod:`.export`.
 """
 
 from __future__ import annotations

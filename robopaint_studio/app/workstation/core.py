@@ -19,6 +19,7 @@ from ...review.state import ReadOnlyError
 from ..offered import Choice
 from ..panels.cameras import CameraHandles
 from ..panels.episodes import EpisodeHandles
+from ..panels.physics import PhysicsHandles
 from ..panels.review import ReviewHandles
 from ..panels.robot import RobotHandles
 from ..panels.timeline import TimelineHandles
@@ -26,7 +27,7 @@ from ..panels.tuning import TuningHandles
 from ..player import Player
 from ..renderer import LatestWorker
 from ..robot_view import RobotView
-from ..scene import EpisodeScene
+from ..scene import EpisodeScene, ObjectGhost
 from ..studio import FrameView, Studio
 
 __all__ = ["WorkstationCore"]
@@ -45,6 +46,8 @@ class WorkstationCore:
     scene: EpisodeScene | None
     #: the robot's meshes in the 3D scene (None: no arm solved yet)
     robot_view: RobotView | None
+    #: the physics check's simulated object in the 3D scene (None: no episode open)
+    ghost: ObjectGhost | None
     #: the frame worker (latest wins): renders the 3D scene and the camera images of the newest frame asked for
     renderer: LatestWorker
     player: Player
@@ -59,6 +62,9 @@ class WorkstationCore:
     cameras: CameraHandles
     robot: RobotHandles
     timeline: TimelineHandles
+    physics: PhysicsHandles
+    #: the physics check's per-frame plot, on the timeline
+    physics_plot: viser.GuiUplotHandle
     #: warnings about the open episode a reviewer must not miss (an unclear camera convention), on top
     banner: viser.GuiMarkdownHandle
     banner_choice: Choice

@@ -82,7 +82,8 @@ class EpisodeBrowsing(WorkstationCore):
         """The episode browser's list and table from the store and the catalog (its status filter applied)."""
         rows = self.studio.episodes(status=selected_status(self.episodes))
         current = self.studio.current.relative if self.studio.current is not None else None
-        fill_episodes(self.episodes, rows, current=current, entries=self.studio.entries)
+        fill_episodes(self.episodes, rows, current=current, entries=self.studio.entries,
+                      physics=self.studio.physics_rows())  # fmt: skip
 
     def show_episode_details(self) -> None:
         """Under the table: why the selected file cannot be read (nothing when it can)."""

@@ -1,5 +1,5 @@
-"""The workstation's frame worker: one frame of the open episode shown everywhere (3D scene, robot, time
-label, the camera views grid, the frustum textures, the painted preview, the plots' marker).
+"""The workstation's frame worker: one frame of the open episode shown everywhere (3D scene, robot, the physics
+check's ghost, time label, the camera views grid, the frustum textures, the painted preview, the plots' marker).
 
 It runs on the renderer's thread (:class:`~.renderer.LatestWorker`, latest wins): while scrubbing, work that
 a newer waiting frame would replace at once is skipped.
@@ -16,6 +16,7 @@ import numpy as np
 import viser
 
 from ...render.preview import Painter
+from ..panels.physics import fill_physics_plot
 from ..panels.tuning import fill_plots
 from ..text import md_text
 from .core import WorkstationCore
@@ -65,6 +66,8 @@ class FrameRendering(WorkstationCore):
         playback, robot_view = self.studio.robot, self.robot_view
         with self.server.atomic():
             self.scene.update(view.geometry)
+            if self.ghost is not None:
+                self.ghost.show(self.studio.ghost_pose(frame))
             if playback is not None and robot_view is not None and robot_view.scene is playback.scene:
                 playback.set_frame(frame)
                 robot_view.update()
@@ -90,6 +93,7 @@ class FrameRendering(WorkstationCore):
         if now - self._plot_at > PLOT_PERIOD_S:
             self._plot_at = now
             fill_plots(self.tuning, self.studio.series, frame)
+            fill_physics_plot(self.physics_plot, self.studio.physics_run, frame)
 
     def _paint(self, frame: int) -> None:
         """The painted preview of ``frame`` (render thread: the painter's GL contexts live here)."""

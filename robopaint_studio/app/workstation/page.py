@@ -19,19 +19,20 @@ import viser
 from ..offered import Choice
 from ..panels.cameras import build_cameras
 from ..panels.episodes import build_episodes
+from ..panels.physics import build_physics, build_physics_plot, clear_physics_plot, fill_physics_job
 from ..panels.review import build_review, fill_anomalies
 from ..panels.robot import build_robot, fill_occlusion
 from ..panels.timeline import build_timeline, set_slider_marks
 from ..panels.tuning import build_tuning, fill_fields, fill_plots
 from ..player import Player
 from ..renderer import LatestWorker
-from ..scene import EpisodeScene
+from ..scene import EpisodeScene, ObjectGhost
 from ..studio import LoadedEpisode, Studio
 from ..text import md_text
 from .cameras import CameraEditing
 from .export import ExportRunning
 from .frames import NONE, FrameRendering
-from .review import ReviewDecisions
+from .physics import PhysicsChecking
 from .robot import RobotPlacement
 from .tuning import ParameterTuning
 
@@ -43,6 +44,7 @@ KEY_HTML = """<div style="font-size: 0.85em; line-height: 1.6">
 <b>glove</b>: the human hand as measured: opaque boxes, gold skeleton<br>
 <b>DexH13</b>: the retargeted robot hand: see-through boxes, pink skeleton<br>
 <span style="color:#3cc86e">&#9632;</span> objects at their tracked pose;
+<span style="color:#9a5ae6">&#9632;</span> the object where the physics check simulates it (Physics tab);
 <span style="color:#96704b">&#9632;</span> table<br>
 <span style="color:#282828">&#9632;</span> colour camera; <span style="color:#285aa0">&#9632;</span> RGB-D camera;
 <span style="color:#e67814">&#9632;</span> virtual view (labelled; "(edited)": its pose was changed here)<br>
@@ -60,14 +62,14 @@ def read_only_banner(reason: str) -> str:
     )
 
 
-class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTuning, FrameRendering, ExportRunning):
+class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTuning, FrameRendering, ExportRunning):
     """The GUI of one :class:`Studio` on ``server``. ``initial``: an episode (path under the folder) to open
     at start (in the background). Public attributes hold the panels' handles (viser style).
 
     Each panel is given the actions it calls (its ``*Actions`` protocol, which this class satisfies); what
     they do lives in one module per concept: :mod:`.timeline`, :mod:`.frames`, :mod:`.cameras`,
-    :mod:`.robot`, :mod:`.tuning`, :mod:`.episodes`, :mod:`.review`, :mod:`.export`. This module lays out
-    the page and routes the studio's events."""
+    :mod:`.robot`, :mod:`.tuning`, :mod:`.physics`, :mod:`.episodes`, :mod:`.review`, :mod:`.export`. This module
+    lays out the page and routes the studio's events."""
 
     def __init__(self, server: viser.ViserServer, studio: Studio, *, initial: str | None = None) -> None:
         self.server = server
@@ -83,6 +85,7 @@ class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTunin
         self._init_cameras()
         self._init_robot()
         self._init_rendering()
+        self._init_physics()
         self.renderer = LatestWorker(self._render, name="frame-render", on_error=self._report)
 
         gui = server.gui
@@ -105,6 +108,8 @@ class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTunin
             self.review = build_review(gui, self)
         with tabs.add_tab("Tuning"):
             self.tuning = build_tuning(gui, self)
+        with tabs.add_tab("Physics"):
+            self.physics = build_physics(gui, self)
         with tabs.add_tab("Cameras"):
             self.cameras = build_cameras(gui, self)
         with tabs.add_tab("Robot"):
@@ -112,6 +117,8 @@ class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTunin
         self.views_panel = gui.add_panel()
         with self.views_panel.add_tab("Timeline"):
             self.timeline = build_timeline(gui, self)
+            with gui.add_folder("Physics check"):
+                self.physics_plot = build_physics_plot(gui)
             with gui.add_folder("Painted preview"):
                 self.preview_on = gui.add_checkbox("Show painted preview", initial_value=True)
                 self.preview_camera = Choice(gui.add_dropdown("Preview camera", ("(none)",), initial_value="(none)"),
@@ -142,6 +149,9 @@ class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTunin
         studio.on("robot", guard(self._on_robot))
         studio.on("occlusion", guard(self._on_occlusion))
         studio.on("catalog", guard(lambda _: self.refresh_episode_list()))
+        studio.on("params", guard(lambda _: self._refresh_physics()))
+        studio.on("physics_progress", guard(self._on_physics_progress))
+        studio.on("physics", guard(self._on_physics))
         threading.Thread(target=self._scan_catalog, name="catalog", daemon=True).start()
         if initial is not None:
             self.open_episode_async(initial)
@@ -157,6 +167,11 @@ class Workstation(ReviewDecisions, RobotPlacement, CameraEditing, ParameterTunin
             self.robot.reach.content = "The arm is solved once the episode is retargeted."
             set_slider_marks(self.timeline.frame, None)
             self.scene = EpisodeScene(self.server, episode=ep.episode, models=ep.models)
+            self.ghost = ObjectGhost(self.server.scene, root=self.scene.root_name, models=ep.models,
+                                     visible=bool(self.physics.ghost.value))  # fmt: skip
+            fill_physics_job(self.physics, None)
+            self._refresh_physics()
+            clear_physics_plot(self.physics_plot)
             self._aim_viewports(self.scene.T_world_table)
             t = self.timeline
             t.frame.max = max(1, ep.n_frames - 1)

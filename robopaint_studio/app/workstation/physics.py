@@ -1,0 +1,94 @@
+"""The workstation's physics check: the Physics tab's actions (run, cancel, re-check after each edit, the ghost)
+and what shows a check (its progress, its result and whether it is stale, the timeline's marks and plot, the
+ghost in 3D, the episode list's columns)."""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ...physics import PhysicsInputError
+from ..panels.physics import fill_physics_job, fill_physics_plot, fill_physics_result, physics_result_markdown
+from ..studio import physics_failure_frames
+from .review import ReviewDecisions
+
+if TYPE_CHECKING:
+    from ..studio import PhysicsJob
+
+__all__ = ["PhysicsChecking"]
+
+#: the check's progress bar moves at most this often (seconds), as the solve's does
+PHYSICS_PROGRESS_PERIOD_S = 0.5
+
+
+class PhysicsChecking(ReviewDecisions):
+    """The Physics tab's actions and the studio's physics events (progress, a check ended, new parameters)."""
+
+    def _init_physics(self) -> None:
+        self.ghost = None
+        self._physics_progress_at = 0.0
+
+    def run_physics_check(self) -> None:
+        """Check the open episode with the current parameters (a check under way is replaced)."""
+        job = self.act(lambda s: s.start_physics_check())
+        if job is not None:
+            fill_physics_job(self.physics, job)
+
+    def cancel_physics_check(self) -> None:
+        self.studio.cancel_physics_check()
+
+    def set_physics_auto(self, on: bool) -> None:
+        """Re-check after each complete solve of new parameters (on, with a stale or no result: now too)."""
+        try:
+            self.studio.set_physics_auto(on)
+        except Exception as exc:  # noqa: BLE001 - reported, the server keeps running
+            self._report(exc)
+        fill_physics_job(self.physics, self.studio.physics_job)
+
+    def show_physics_ghost(self, on: bool) -> None:
+        if self.ghost is not None:
+            self.ghost.visible = on
+
+    def _on_physics_progress(self, job: PhysicsJob) -> None:
+        now = time.perf_counter()
+        # every change of the page costs a repaint: a few a second is enough to see it move
+        if now - self._physics_progress_at < PHYSICS_PROGRESS_PERIOD_S or job is not self.studio.physics_job:
+            return
+        self._physics_progress_at = now
+        fill_physics_job(self.physics, job)
+
+    def _on_physics(self, job: PhysicsJob) -> None:
+        """A check ended: its result (or why it stopped), the marks, the plot, the ghost and the episode list."""
+        if job is self.studio.physics_job:
+            fill_physics_job(self.physics, job)
+        if job.error is not None:
+            self._report(job.error)
+        if job.run is None:
+            return
+        with self.server.atomic():
+            self._refresh_physics()
+            fill_physics_plot(self.physics_plot, self.studio.physics_run, self.studio.frame)
+            if self.ghost is not None:
+                self.ghost.show(self.studio.ghost_pose(self.studio.frame))
+            self._refresh_marks()
+        self.refresh_episode_list()
+
+    def _refresh_physics(self) -> None:
+        """The result shown, for which parameters, stale or not (pushed only when its text changes: this runs
+        on every parameter edit)."""
+        run = self.studio.physics_run
+        try:
+            physics_hash = self.studio.physics_params()[0].hash()
+        except PhysicsInputError as exc:
+            physics_hash = ""
+            self.physics.status.content = f"**Bad physics parameters:** {exc}"
+        if run is None:
+            fill_physics_result(self.physics, None, params_hash="", physics_hash="", failures={})
+            return
+        failures: dict[str, np.ndarray] = physics_failure_frames(run.check, run.physics)
+        text = physics_result_markdown(run, params_hash=self.studio.params.hash(), physics_hash=physics_hash,
+                                       failures=failures)  # fmt: skip
+        if self.physics.result.content != text:
+            self.physics.result.content = text
