@@ -19,12 +19,14 @@ from robopaint_studio.app import Workstation
 from robopaint_studio.app.panels import (
     CamerasActions,
     EpisodesActions,
+    PhysicsActions,
     ReviewActions,
     RobotActions,
     TimelineActions,
     TuningActions,
     build_cameras,
     build_episodes,
+    build_physics,
     build_review,
     build_robot,
     build_timeline,
@@ -33,7 +35,8 @@ from robopaint_studio.app.panels import (
 from robopaint_studio.app.panels.cameras import fill_shown
 from robopaint_studio.retarget.params import RetargetParams
 
-PROTOCOLS = (CamerasActions, EpisodesActions, ReviewActions, RobotActions, TimelineActions, TuningActions)
+PROTOCOLS = (CamerasActions, EpisodesActions, PhysicsActions, ReviewActions, RobotActions, TimelineActions,
+             TuningActions)  # fmt: skip
 
 
 class Recorder:
@@ -213,7 +216,11 @@ def test_the_episode_browser_and_tuning_call_only_their_actions(server: viser.Vi
     e.export.value = True
     e.refresh.value = True
     e.status_filter.value = "approved"
-    assert actions.names() == ["show_export_plan_async", "export_async", "rescan", "refresh_episode_list"]
+    e.sort.value = "contact error, worst first"
+    assert actions.names() == ["show_export_plan_async", "export_async", "rescan", "refresh_episode_list",
+                               "refresh_episode_list"]  # fmt: skip
+    with pytest.raises(ValueError, match="not one of the options offered"):
+        e.sort.value = "by mood"
     actions.take()
     t.fields["lambda_pos"].value = 1.5
     t.reset.value = True
@@ -225,3 +232,16 @@ def test_the_episode_browser_and_tuning_call_only_their_actions(server: viser.Vi
     assert calls[1][0] == "apply_params" and calls[1][1] == (RetargetParams(),)
     assert calls[2] == ("save_preset", ("mine",), {})
     assert calls[3] == ("load_preset", (t.preset.value,), {})
+
+
+def test_the_physics_panel_calls_only_its_actions(server: viser.ViserServer) -> None:
+    actions = Recorder()
+    h = build_physics(server.gui, actions)
+    assert actions.take() == []
+    assert h.cancel.disabled and not h.auto.value and h.ghost.value  # nothing to cancel; re-check off; ghost on
+    h.run.value = True
+    h.cancel.value = True
+    h.auto.value = True
+    h.ghost.value = False
+    assert actions.take() == [("run_physics_check", (), {}), ("cancel_physics_check", (), {}),
+                              ("set_physics_auto", (True,), {}), ("show_physics_ghost", (False,), {})]  # fmt: skip
