@@ -1,7 +1,7 @@
 """End to end: the Physics tab of the workstation (robopaint_studio.app.workstation.physics) in a real headless
 Chromium on the sample: "Run physics check" clicked in the page runs the check on the server, the page shows its
-verdict and contact error, the ghost stands where the simulation has the object, and the failure frames are on
-the timeline. Screenshots go to ``screenshots/`` under the test's tmp path."""
+verdict and contact error, the ghost stands where the simulation has the object, the failure frames are on the
+timeline, and a parameter edit marks the result stale. Screenshots go to ``screenshots/`` under the test's tmp path."""
 
 from __future__ import annotations
 
@@ -74,6 +74,12 @@ def test_the_physics_check_from_the_page(sample: Path, tmp_path: Path) -> None:
             page.get_by_role("tab", name="Timeline").click()
             page.wait_for_timeout(300)
             screenshot_not_blank(page, shots / "timeline.png")
+
+            # a parameter edit: the result shown is for the old parameters, and the page says so at once
+            page.get_by_role("tab", name="Physics").click()
+            ws.tuning.fields["lambda_dir"].value = float(studio.params.lambda_dir) + 0.01
+            page.get_by_text(re.compile(r"^Stale:")).first.wait_for(timeout=20_000)
+            assert studio.physics_stale() and studio.physics_run is run
     finally:
         running.stop()
     assert ws.errors == []

@@ -12,6 +12,7 @@ import numpy as np
 from ...physics import PhysicsInputError
 from ..panels.physics import fill_physics_job, fill_physics_plot, fill_physics_result, physics_result_markdown
 from ..studio import physics_failure_frames
+from ..text import md_text
 from .review import ReviewDecisions
 
 if TYPE_CHECKING:
@@ -54,15 +55,18 @@ class PhysicsChecking(ReviewDecisions):
     def _on_physics_progress(self, job: PhysicsJob) -> None:
         now = time.perf_counter()
         # every change of the page costs a repaint: a few a second is enough to see it move
-        if now - self._physics_progress_at < PHYSICS_PROGRESS_PERIOD_S or job is not self.studio.physics_job:
+        ep = self.studio.current
+        if now - self._physics_progress_at < PHYSICS_PROGRESS_PERIOD_S or job is not self.studio.physics_job or (
+                ep is None or job.relative != ep.relative):  # fmt: skip
             return
         self._physics_progress_at = now
         fill_physics_job(self.physics, job)
 
     def _on_physics(self, job: PhysicsJob) -> None:
         """A check ended: its result (or why it stopped), the marks, the plot, the ghost and the episode list."""
-        if job is self.studio.physics_job:
-            fill_physics_job(self.physics, job)
+        ep = self.studio.current
+        if job is self.studio.physics_job and ep is not None and job.relative == ep.relative:
+            fill_physics_job(self.physics, job)  # (a check of the episode open before is not this one's)
         if job.error is not None:
             self._report(job.error)
         if job.run is None:
@@ -83,7 +87,7 @@ class PhysicsChecking(ReviewDecisions):
             physics_hash = self.studio.physics_params()[0].hash()
         except PhysicsInputError as exc:
             physics_hash = ""
-            self.physics.status.content = f"**Bad physics parameters:** {exc}"
+            self.physics.status.content = f"**Bad physics parameters:** {md_text(exc)}"
         if run is None:
             fill_physics_result(self.physics, None, params_hash="", physics_hash="", failures={})
             return
