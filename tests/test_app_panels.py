@@ -243,5 +243,8 @@ def test_the_physics_panel_calls_only_its_actions(server: viser.ViserServer) -> 
     h.cancel.value = True
     h.auto.value = True
     h.ghost.value = False
+    h.previous_failure.value = True
+    h.next_failure.value = True
     assert actions.take() == [("run_physics_check", (), {}), ("cancel_physics_check", (), {}),
-                              ("set_physics_auto", (True,), {}), ("show_physics_ghost", (False,), {})]  # fmt: skip
+                              ("set_physics_auto", (True,), {}), ("show_physics_ghost", (False,), {}),
+                              ("jump_physics_mark", (-1,), {}), ("jump_physics_mark", (1,), {})]  # fmt: skip

@@ -1,7 +1,8 @@
 """End to end: the Physics tab of the workstation (robopaint_studio.app.workstation.physics) in a real headless
 Chromium on the sample: "Run physics check" clicked in the page runs the check on the server, the page shows its
 verdict and contact error, the ghost stands where the simulation has the object, the failure frames are on the
-timeline, and a parameter edit marks the result stale. Screenshots go to ``screenshots/`` under the test's tmp path."""
+timeline (and reached with "Next failure frame"), a parameter edit marks the result stale, the ghost can be hidden,
+and the Episodes list shows the check's numbers. Screenshots go to ``screenshots/`` under the test's tmp path."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from tests.browser import (
     poll_until,
     require_browser,
     screenshot_not_blank,
+    set_checkbox,
     wait_for_viser_scene,
 )
 
@@ -80,6 +82,21 @@ def test_the_physics_check_from_the_page(sample: Path, tmp_path: Path) -> None:
             ws.tuning.fields["lambda_dir"].value = float(studio.params.lambda_dir) + 0.01
             page.get_by_text(re.compile(r"^Stale:")).first.wait_for(timeout=20_000)
             assert studio.physics_stale() and studio.physics_run is run
+
+            # the ghost's toggle and the failure frames' next button, in the page
+            set_checkbox(page, "Show simulated object", False)
+            poll_until(lambda: ws.ghost is not None and not ws.ghost.visible, timeout_s=10, what="the ghost hidden")
+            if physics_marks:
+                at = studio.frame
+                click_button(page, "Next failure frame")
+                expected = studio.timeline_marks().step(at, +1, kinds=["physics"])
+                poll_until(lambda: studio.frame == expected, timeout_s=10, what="the next failure frame")
+            # the Episodes list has the check's line, with its key
+            page.get_by_role("tab", name="Episodes").click()
+            sign = "✓" if run.check.success else "✗"
+            page.get_by_text(re.compile(rf"sim {sign} · ce {mean:.1f} · dev \d+")).first.wait_for(timeout=20_000)
+            page.get_by_text(re.compile(r"contact error in the simulation")).first.wait_for(timeout=5_000)
+            screenshot_not_blank(page, shots / "episodes.png")
     finally:
         running.stop()
     assert ws.errors == []

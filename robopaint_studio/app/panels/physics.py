@@ -1,7 +1,7 @@
 """Physics: run the physics check of the open episode (progress, cancel), re-check after each edit, the
-simulated object as a ghost in 3D, and what the check found (success or why not, and its numbers) for which
-parameters, marked stale once they changed; the per-frame plot of deviation and contact error for the
-timeline (:func:`build_physics_plot`)."""
+simulated object as a ghost in 3D, previous / next failure frame, and what the check found (success or why
+not, and its numbers) for which parameters, marked stale once they changed; the per-frame plot of deviation
+and contact error for the timeline (:func:`build_physics_plot`)."""
 
 from __future__ import annotations
 
@@ -45,6 +45,7 @@ class PhysicsActions(Protocol):
     def cancel_physics_check(self) -> None: ...
     def set_physics_auto(self, on: bool) -> None: ...
     def show_physics_ghost(self, on: bool) -> None: ...
+    def jump_physics_mark(self, direction: int) -> None: ...
 
 
 @dataclass
@@ -53,6 +54,8 @@ class PhysicsHandles:
     cancel: viser.GuiButtonHandle
     auto: viser.GuiCheckboxHandle
     ghost: viser.GuiCheckboxHandle
+    previous_failure: viser.GuiButtonHandle
+    next_failure: viser.GuiButtonHandle
     progress: GuiProgressBarHandle
     #: what the check is doing, or why it stopped
     status: viser.GuiMarkdownHandle
@@ -67,14 +70,18 @@ def build_physics(gui: viser.GuiApi, ws: PhysicsActions) -> PhysicsHandles:
                             hint="Run the check again whenever new parameters have solved the episode")  # fmt: skip
     ghost = gui.add_checkbox("Show simulated object", initial_value=True,
                              hint="The object where the simulation has it, beside the recorded one")  # fmt: skip
+    previous_failure = gui.add_button("Previous failure frame", hint="The previous frame marked P on the timeline")
+    next_failure = gui.add_button("Next failure frame", hint="The next frame marked P on the timeline")
     progress = gui.add_progress_bar(0.0, animated=False)
     status = gui.add_markdown("")
     result = gui.add_markdown(NOT_CHECKED)
-    h = PhysicsHandles(run, cancel, auto, ghost, progress, status, result)
+    h = PhysicsHandles(run, cancel, auto, ghost, previous_failure, next_failure, progress, status, result)
     run.on_click(lambda _: ws.run_physics_check())
     cancel.on_click(lambda _: ws.cancel_physics_check())
     auto.on_update(lambda _: ws.set_physics_auto(bool(auto.value)))
     ghost.on_update(lambda _: ws.show_physics_ghost(bool(ghost.value)))
+    previous_failure.on_click(lambda _: ws.jump_physics_mark(-1))
+    next_failure.on_click(lambda _: ws.jump_physics_mark(+1))
     return h
 
 

@@ -17,6 +17,7 @@ from ...episode.catalog import EpisodeEntry
 from ...overlay.compose import (
     OverlayLayers,
 )
+from ...physics import PhysicsParams
 from ...render.occlusion import OcclusionReport
 from ...render.playback import RobotPlayback
 from ...render.robot import RobotScene
@@ -96,6 +97,8 @@ class StudioCore:
         self._physics_runs: dict[tuple[str, str, str], PhysicsRun] = {}
         #: the check's own retargeting session of the open episode (made on the first check)
         self._physics_session_of: tuple[LoadedEpisode, RetargetSession] | None = None
+        #: each preset's physics parameters and where they came from, as read (once per open episode)
+        self._physics_params_of: dict[str, tuple[PhysicsParams, str]] = {}
 
     @property
     def read_only_reason(self) -> str | None:

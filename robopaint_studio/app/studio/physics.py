@@ -46,12 +46,18 @@ class StudioPhysics(StudioRetargeting):
     :class:`PhysicsJob`)."""
 
     def physics_params(self) -> tuple[PhysicsParams, str]:
-        """The simulation parameters for the current preset and where they come from (for people).
+        """The simulation parameters for the current preset and where they come from (for people), read once
+        per preset while an episode is open (reading presets takes ~20 ms: too slow for every slider tick).
         :class:`PhysicsInputError` naming the file when the preset's ``[physics]`` table is bad."""
         name = self.preset.removesuffix(EDITED_SUFFIX)
-        if name not in {p.name for p in list_presets()}:
-            return PhysicsParams(), "the defaults (not a preset file)"
-        return preset_physics(name), f"preset {name}'s [physics] table over the defaults"
+        known = self._physics_params_of.get(name)
+        if known is None:
+            if name not in {p.name for p in list_presets()}:
+                known = PhysicsParams(), "the defaults (not a preset file)"
+            else:
+                known = preset_physics(name), f"preset {name}'s [physics] table over the defaults"
+            self._physics_params_of[name] = known
+        return known
 
     @property
     def physics_job(self) -> PhysicsJob | None:
@@ -214,3 +220,4 @@ class StudioPhysics(StudioRetargeting):
         self.cancel_physics_check()
         self.physics_run = None
         self._physics_session_of = None
+        self._physics_params_of = {}  # a preset file edited since is read again

@@ -52,6 +52,14 @@ class PhysicsChecking(ReviewDecisions):
         if self.ghost is not None:
             self.ghost.visible = on
 
+    def jump_physics_mark(self, direction: int) -> None:
+        """To the previous (``direction`` < 0) or next frame where the physics check shown fails (marked P)."""
+        if self.studio.current is None:
+            return
+        target = self.studio.timeline_marks().step(self.studio.frame, direction, kinds=["physics"])
+        if target is not None:
+            self.set_frame(target)
+
     def _on_physics_progress(self, job: PhysicsJob) -> None:
         now = time.perf_counter()
         # every change of the page costs a repaint: a few a second is enough to see it move
@@ -91,6 +99,9 @@ class PhysicsChecking(ReviewDecisions):
         if run is None:
             fill_physics_result(self.physics, None, params_hash="", physics_hash="", failures={})
             return
+        job = self.studio.physics_job
+        if self.studio.physics_auto and self.studio.physics_stale() and (job is None or job.done):
+            self.physics.status.content = "New parameters: the check runs again once the episode is solved."
         failures: dict[str, np.ndarray] = physics_failure_frames(run.check, run.physics)
         text = physics_result_markdown(run, params_hash=self.studio.params.hash(), physics_hash=physics_hash,
                                        failures=failures)  # fmt: skip
