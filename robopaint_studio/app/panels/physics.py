@@ -115,7 +115,11 @@ def physics_result_markdown(run: PhysicsRun, *, params_hash: str, physics_hash: 
         ("pads touching as the glove says", _number(s["pad_contact_agreement"], "{:.0%}", "no glove contact")),
         ("drop frame", "none" if drop == -1 else str(drop)),
     )  # fmt: skip
-    lines = [verdict, "", "| measure | value |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows), ""]
+    p = run.physics
+    rule = (f"Success means: within {p.follow_pos_mm:.0f} mm and {p.follow_rot_deg:.0f} deg of the recording while"
+            f" it is manipulated (95th percentile), within {p.final_pos_mm:.0f} mm at the end, never dropped (over"
+            f" {p.drop_pos_mm:.0f} mm off with no hand contact).")  # fmt: skip
+    lines = [verdict, "", "| measure | value |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows), "", rule, ""]
     marked = [f"drop at frame {int(failures['drop'][0])}"] if len(failures.get("drop", ())) else []
     for kind, what in (("deviation", f"over {run.physics.follow_pos_mm:.0f} mm off"),
                        ("rotation", f"over {run.physics.follow_rot_deg:.0f} deg off"),
@@ -137,8 +141,11 @@ def physics_result_markdown(run: PhysicsRun, *, params_hash: str, physics_hash: 
 
 def fill_physics_result(h: PhysicsHandles, run: PhysicsRun | None, *, params_hash: str, physics_hash: str,
                         failures: dict[str, np.ndarray]) -> None:  # fmt: skip
-    h.result.content = NOT_CHECKED if run is None else physics_result_markdown(
+    """The result shown (sent to the page only when its text changed: this runs on every parameter edit)."""
+    text = NOT_CHECKED if run is None else physics_result_markdown(
         run, params_hash=params_hash, physics_hash=physics_hash, failures=failures)  # fmt: skip
+    if h.result.content != text:
+        h.result.content = text
 
 
 def fill_physics_job(h: PhysicsHandles, job: PhysicsJob | None) -> None:

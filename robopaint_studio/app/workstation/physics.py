@@ -7,10 +7,8 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from ...physics import PhysicsInputError
-from ..panels.physics import fill_physics_job, fill_physics_plot, fill_physics_result, physics_result_markdown
+from ..panels.physics import fill_physics_job, fill_physics_plot, fill_physics_result
 from ..studio import physics_failure_frames
 from ..text import md_text
 from .review import ReviewDecisions
@@ -96,14 +94,11 @@ class PhysicsChecking(ReviewDecisions):
         except PhysicsInputError as exc:
             physics_hash = ""
             self.physics.status.content = f"**Bad physics parameters:** {md_text(exc)}"
-        if run is None:
-            fill_physics_result(self.physics, None, params_hash="", physics_hash="", failures={})
-            return
         job = self.studio.physics_job
-        if self.studio.physics_auto and self.studio.physics_stale() and (job is None or job.done):
-            self.physics.status.content = "New parameters: the check runs again once the episode is solved."
-        failures: dict[str, np.ndarray] = physics_failure_frames(run.check, run.physics)
-        text = physics_result_markdown(run, params_hash=self.studio.params.hash(), physics_hash=physics_hash,
-                                       failures=failures)  # fmt: skip
-        if self.physics.result.content != text:
-            self.physics.result.content = text
+        if run is not None and self.studio.physics_auto and self.studio.physics_stale() and (job is None or job.done):
+            waiting = "New parameters: the check runs again once the episode is solved."
+            if self.physics.status.content != waiting:
+                self.physics.status.content = waiting
+        failures = {} if run is None else physics_failure_frames(run.check, run.physics)
+        fill_physics_result(self.physics, run, params_hash=self.studio.params.hash(), physics_hash=physics_hash,
+                            failures=failures)  # fmt: skip
