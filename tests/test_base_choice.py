@@ -44,7 +44,7 @@ def test_default_base_hides_the_hand_and_the_bottle(setup, episode) -> None:
     hand, obj = report.view(VIEW)
     assert np.nanmean(hand) > 0.15  # measured 0.32
     assert np.nanmean(hand > 0.1) > 0.5
-    assert np.nanmax(obj) > 0.4  # the bottle, half hidden at times (measured 0.49 with the table on the objects' rest poses)
+    assert np.nanmax(obj) > 0.4  # the bottle, half hidden at times (measured 0.49)
     assert len(flag_frames(report, 0.3)) > 0.3 * len(report.frames)
 
 

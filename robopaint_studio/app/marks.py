@@ -16,6 +16,7 @@ MARK_KINDS: dict[str, tuple[str, str]] = {
     "unreachable": ("R", "arm out of reach"),
     "occluded": ("O", "arm hides hand/object"),
     "physics": ("P", "physics check failed"),
+    "quality": ("Q", "quality flag of the folder check"),
 }
 
 

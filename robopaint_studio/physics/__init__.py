@@ -16,13 +16,23 @@ from __future__ import annotations
 from .check import attach_physics, check_physics, manipulated_hand
 from .collision import ConvexPiece, convex_pieces
 from .errors import PhysicsCancelled, PhysicsInputError
-from .measures import Verdict, contact_error, judge, object_deviation, pad_agreement, penetration_depth
+from .measures import (
+    PENETRATION_SPIKE_MM,
+    Verdict,
+    contact_error,
+    failure_frames,
+    judge,
+    object_deviation,
+    pad_agreement,
+    penetration_depth,
+)
 from .params import PhysicsParams, physics_params_for_preset
 from .replay import FrameContacts, Replay, replay
 from .result import SUMMARY_FIELDS, PhysicsCheck
 from .scene import PhysicsScene, coupling_polynomial
 
 __all__ = [
+    "PENETRATION_SPIKE_MM",
     "SUMMARY_FIELDS",
     "ConvexPiece",
     "FrameContacts",
@@ -37,6 +47,7 @@ __all__ = [
     "check_physics",
     "contact_error",
     "convex_pieces",
+    "failure_frames",
     "coupling_polynomial",
     "judge",
     "manipulated_hand",

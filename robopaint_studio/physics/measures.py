@@ -20,7 +20,20 @@ import numpy as np
 from .params import PhysicsParams
 from .replay import FrameContacts
 
-__all__ = ["Verdict", "contact_error", "judge", "object_deviation", "pad_agreement", "penetration_depth"]
+__all__ = [
+    "PENETRATION_SPIKE_MM",
+    "Verdict",
+    "contact_error",
+    "failure_frames",
+    "judge",
+    "object_deviation",
+    "pad_agreement",
+    "penetration_depth",
+]
+
+#: a hand-object penetration at least this deep (mm) is a spike worth a look: MuJoCo's soft contacts sink a
+#: millimetre or two under a firm grip; deeper means the retargeted fingers are driven into the object
+PENETRATION_SPIKE_MM = 5.0
 
 
 def object_deviation(
@@ -79,6 +92,29 @@ def pad_agreement(contacts: list[FrameContacts], *, pair_in_contact: np.ndarray,
         if glove:
             out[i] = len(glove & set(contacts[i].pad.tolist())) / len(glove)
     return out
+
+
+def failure_frames(
+    *,
+    pos_dev_mm: np.ndarray,
+    rot_dev_deg: np.ndarray,
+    penetration_mm: np.ndarray,
+    drop_frame: int | None,
+    params: PhysicsParams,
+) -> dict[str, np.ndarray]:
+    """The frames a reviewer should look at, by why (each sorted, possibly empty): ``drop`` the frame the object
+    fell away; ``deviation`` / ``rotation`` frames where the simulated object is further from the recording than
+    the success rule's follow tolerances; ``penetration`` frames with a penetration of
+    :data:`PENETRATION_SPIKE_MM` or more."""
+    pos = np.nan_to_num(np.asarray(pos_dev_mm, np.float64), nan=0.0)
+    rot = np.nan_to_num(np.asarray(rot_dev_deg, np.float64), nan=0.0)
+    pen = np.nan_to_num(np.asarray(penetration_mm, np.float64), nan=0.0)
+    return {
+        "drop": np.array([] if drop_frame is None else [int(drop_frame)], dtype=np.int64),
+        "deviation": np.flatnonzero(pos > params.follow_pos_mm),
+        "rotation": np.flatnonzero(rot > params.follow_rot_deg),
+        "penetration": np.flatnonzero(pen >= PENETRATION_SPIKE_MM),
+    }
 
 
 class Verdict(NamedTuple):

@@ -29,6 +29,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..episode import Anomaly, Episode
+from ..physics import PENETRATION_SPIKE_MM
 from ..review import CheckFlag
 
 __all__ = [
@@ -58,8 +59,6 @@ OBJECT_JUMP_SPEED_M_S = 3.0
 OBJECT_JUMP_DEG_S = 1500.0
 #: a reference-clock interval over this many times the median is a gap (at least one frame missing)
 CLOCK_GAP_FACTOR = 1.5
-#: hand-object penetration deeper than this (mm) in the simulation is a spike (contact is soft: ~1 mm is normal)
-PENETRATION_SPIKE_MM = 5.0
 #: most flags kept per episode
 MAX_FLAGS = 2_000
 #: anomaly kinds whose whole-episode form (no frames) still marks frames: a pad that never changes
@@ -178,7 +177,7 @@ def quality_flags(
         flags += [f._replace(detail=f"arm out of reach: {f.detail}") for f in found]
     if penetration_mm is not None:
         depth = np.nan_to_num(np.asarray(penetration_mm, dtype=np.float64))
-        flags += mask_flags(depth > PENETRATION_SPIKE_MM, "penetration", values=depth, unit="mm deep")
+        flags += mask_flags(depth >= PENETRATION_SPIKE_MM, "penetration", values=depth, unit="mm deep")
     if drop_frame is not None and 0 <= drop_frame < max(n, 1):
         flags.append(CheckFlag(int(drop_frame), "drop", drop_reason or "the simulated object fell away",
                                int(drop_frame)))  # fmt: skip

@@ -20,7 +20,6 @@ from __future__ import annotations
 from .core import StudioCore
 from .folder import Studio
 from .physics_run import (
-    PENETRATION_SPIKE_MM,
     PhysicsJob,
     PhysicsRow,
     PhysicsRun,
@@ -30,7 +29,6 @@ from .physics_run import (
 from .records import ExtrinsicsState, FrameView, LoadedEpisode, PlotSeries, StudioEvent
 
 __all__ = [
-    "PENETRATION_SPIKE_MM",
     "ExtrinsicsState",
     "FrameView",
     "LoadedEpisode",

@@ -14,10 +14,10 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
-from ...physics import PhysicsCheck, PhysicsParams
+from ...physics import PhysicsCheck, PhysicsParams, failure_frames
+from ...review import ReviewStore
 
 __all__ = [
-    "PENETRATION_SPIKE_MM",
     "PHYSICS_STAGES",
     "PhysicsJob",
     "PhysicsRow",
@@ -27,9 +27,6 @@ __all__ = [
     "stored_physics_rows",
 ]
 
-#: a hand-object penetration at least this deep (mm) is marked on the timeline: MuJoCo's soft contacts sink a
-#: few millimetres under a firm grip, deeper means the retargeted fingers are driven into the object
-PENETRATION_SPIKE_MM = 5.0
 #: the stages of a check, in order (the progress bar gives each an equal share)
 PHYSICS_STAGES: tuple[str, ...] = ("retarget", "simulate")
 
@@ -126,20 +123,9 @@ class PhysicsJob:
 
 
 def physics_failure_frames(check: PhysicsCheck, params: PhysicsParams) -> dict[str, np.ndarray]:
-    """The frames a reviewer should look at, by why (each sorted, possibly empty): ``drop`` the frame the object
-    fell away; ``deviation`` / ``rotation`` frames where the simulated object is further from the recording than
-    the success rule's follow tolerances (``follow_pos_mm`` / ``follow_rot_deg``); ``penetration`` frames with a
-    hand-object penetration of :data:`PENETRATION_SPIKE_MM` or more."""
-    pos = np.nan_to_num(np.asarray(check.object_pos_dev_mm, np.float64), nan=0.0)
-    rot = np.nan_to_num(np.asarray(check.object_rot_dev_deg, np.float64), nan=0.0)
-    pen = np.nan_to_num(np.asarray(check.penetration_mm, np.float64), nan=0.0)
-    drop = np.array([] if check.drop_frame is None else [int(check.drop_frame)], dtype=np.int64)
-    return {
-        "drop": drop,
-        "deviation": np.flatnonzero(pos > params.follow_pos_mm),
-        "rotation": np.flatnonzero(rot > params.follow_rot_deg),
-        "penetration": np.flatnonzero(pen >= PENETRATION_SPIKE_MM),
-    }
+    """:func:`robopaint_studio.physics.failure_frames` of a finished check (its marks on the timeline)."""
+    return failure_frames(pos_dev_mm=check.object_pos_dev_mm, rot_dev_deg=check.object_rot_dev_deg,
+                          penetration_mm=check.penetration_mm, drop_frame=check.drop_frame, params=params)  # fmt: skip
 
 
 class PhysicsRow(NamedTuple):
@@ -169,26 +155,18 @@ def row_of_run(run: PhysicsRun) -> PhysicsRow:
                       _number(summary["object_pos_dev_max_mm"]), run.params_hash, "session")  # fmt: skip
 
 
-def stored_physics_rows(store: object) -> dict[str, PhysicsRow]:
-    """``{episode: PhysicsRow}`` of the checks ``store`` keeps: read through its ``checks()`` (a list of records
-    with ``episode``, ``outcome``, ``success``, ``contact_error_mm``, ``pos_dev_max_mm``, ``params_hash``,
-    ``error``); empty for a store without checks (one from before they were kept)."""
-    checks = getattr(store, "checks", None)
-    if not callable(checks):
-        return {}
+def stored_physics_rows(store: ReviewStore) -> dict[str, PhysicsRow]:
+    """``{episode: PhysicsRow}`` of the checks ``store`` keeps (``robopaint-studio check``); empty before any."""
     rows: dict[str, PhysicsRow] = {}
-    for record in checks():
-        episode = getattr(record, "episode", None)
-        if not isinstance(episode, str):
-            continue
-        failed = getattr(record, "outcome", "checked") == "failed"
-        success = getattr(record, "success", None)
-        rows[episode] = PhysicsRow(
-            None if failed or success is None else bool(success),
-            _number(getattr(record, "contact_error_mm", None)),
-            _number(getattr(record, "pos_dev_max_mm", None)),
-            getattr(record, "params_hash", None),
+    for record in store.checks():
+        failed = record.outcome == "failed"
+        unmeasured = failed or record.success is None
+        rows[record.episode] = PhysicsRow(
+            None if unmeasured else bool(record.success),
+            _number(record.contact_error_mm),
+            _number(record.pos_dev_max_mm),
+            record.params_hash,
             "store",
-            str(getattr(record, "error", None) or "not simulated") if failed or success is None else None,
-        )  # fmt: skip
+            (record.error or "not simulated") if unmeasured else None,
+        )
     return rows

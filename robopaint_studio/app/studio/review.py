@@ -61,11 +61,13 @@ class StudioReview(StudioCore):
         return self._reviewed()
 
     def timeline_marks(self) -> TimelineMarks:
-        """The frames worth a look: flags, anomaly frames, out-of-reach and arm-occluded frames, and where the
-        physics check shown fails (:func:`~.physics_run.physics_failure_frames`)."""
+        """The frames worth a look: flags, anomaly frames, out-of-reach and arm-occluded frames, where the
+        physics check shown fails (:func:`~.physics_run.physics_failure_frames`), and the quality flags the
+        folder check (``robopaint-studio check``) stored for the episode."""
         ep = self._require()
         robot, occlusion, run = self.robot, self.occlusion, self.physics_run
         n = ep.n_frames
+        quality = self.store.check_flags(ep.relative)
         physics = () if run is None or run.relative != ep.relative else np.unique(np.concatenate(
             list(physics_failure_frames(run.check, run.physics).values()))).tolist()  # fmt: skip
         return TimelineMarks.of(
@@ -74,6 +76,7 @@ class StudioReview(StudioCore):
             unreachable=() if robot is None else np.flatnonzero(~robot.arm.reachable).tolist(),
             occluded=() if occlusion is None else flag_frames(occlusion, self.occlusion_threshold).tolist(),
             physics=(f for f in physics if 0 <= f < n),
+            quality=(f for q in quality for f in range(q.frame, q.end_frame + 1) if 0 <= f < n),
         )
 
     def next_flagged(self, frame: int | None = None) -> int | None:
