@@ -214,3 +214,18 @@ def test_the_result_text_from_a_file_is_escaped(studio: Studio) -> None:
                                                                  notes=["<script>x</script>"]))  # fmt: skip
     text = physics_result_markdown(hostile, params_hash=run.params_hash, physics_hash=run.physics_hash, failures={})
     assert "<img" not in text and "<script" not in text and "&lt;script&gt;" in text
+
+
+def test_the_folder_checks_quality_flags_are_timeline_marks(studio: Studio) -> None:
+    """What ``robopaint-studio check`` stored for the episode (its quality flags) is marked Q on the timeline
+    with next/previous, apart from the reviewers' own flags."""
+    from robopaint_studio.review import CheckFlag
+
+    ep = studio.current
+    assert ep is not None
+    flags = [CheckFlag(12, "wrist_jump", "0.3 m in one frame", 12), CheckFlag(40, "stuck_pad", "right S6L", 44)]
+    studio.store.put_check(ep.relative, {"physics_success": False}, flags, user="triage", params_hash=None, preset=None)
+    marks = studio.timeline_marks()
+    assert marks.frames["quality"] == (12, 40, 41, 42, 43, 44)
+    assert marks.step(12, +1, kinds=["quality"]) == 40 and marks.step(40, -1, kinds=["quality"]) == 12
+    assert 12 not in marks.frames.get("flag", ())  # not a reviewer's flag
