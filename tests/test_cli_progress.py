@@ -42,6 +42,30 @@ def test_off_a_terminal_each_stage_is_one_plain_line():
     assert out.getvalue() == text
 
 
+def test_each_finished_item_is_one_line_off_a_terminal_and_above_the_bar_on_one():
+    out = io.StringIO()
+    with ProgressBar(out) as bar:
+        bar("check episodes", 0, 2)
+        bar.item("holds  a.hdf5")
+        bar("check episodes", 1, 2)
+        bar.item("FAILED  b.hdf5: broken")
+        bar("check episodes", 2, 2)
+    lines = out.getvalue().splitlines()
+    assert lines[:2] == ["holds  a.hdf5", "FAILED  b.hdf5: broken"] and STAGE_LINE.match(lines[2]) and len(lines) == 3
+    master, slave = os.openpty()
+    got = bytearray()
+    reader = threading.Thread(target=_read_all, args=(master, got))
+    reader.start()
+    with open(slave, "w") as stream, ProgressBar(stream) as bar:
+        bar("check episodes", 0, 2)
+        bar.item("holds  a.hdf5")
+        bar("check episodes", 2, 2)
+    reader.join(10)
+    os.close(master)
+    text = got.decode()
+    assert "holds  a.hdf5" in text and REDRAW.search(text) and "2/2" in text
+
+
 def _read_all(fd: int, into: bytearray) -> None:
     while True:
         try:

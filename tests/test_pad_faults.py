@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robopaint_studio.episode.pad_faults import BLOCK, mark_repeats, saturated_frames, stuck_frames
+from robopaint_studio.episode.pad_faults import BLOCK, SaturationScan, mark_repeats, stuck_frames
 from robopaint_studio.episode.tactile import TactileLayout
 
 N = BLOCK + 100  # runs cross a block boundary
@@ -43,8 +43,15 @@ def test_a_clipped_taxel_is_saturated_a_peak_is_not() -> None:
     rows = _rows(1)
     rows[BLOCK - 3 : BLOCK + 5, 30 + 5] = 9.0  # pad A, a taxel value pinned at its maximum for 8 frames
     rows[50, 42 + 30 + 2] = 9.0  # pad B: one high reading, a peak
-    lo, hi = rows.min(axis=0), rows.max(axis=0)
-    found = saturated_frames(lambda s: rows[s], N, LAYOUT, hi, lo, 30.0, _repeats(rows))
-    assert {pad.name: frames.tolist() for pad, frames in found.items()} == {"A": list(range(BLOCK - 3, BLOCK + 5))}
-    # 8 frames are less than 0.2 s at 60 Hz
-    assert saturated_frames(lambda s: rows[s], N, LAYOUT, hi, lo, 60.0, _repeats(rows)) == {}
+    rows[20:30, 30 + 7] = 5.0  # pad A, another taxel: a plateau that a later reading exceeds is no saturation
+    rows[200, 30 + 7] = 6.0
+
+    def scan(fps: float) -> dict[str, list[int]]:
+        saturation = SaturationScan(LAYOUT.width, fps)
+        for start in range(0, N, BLOCK):
+            saturation.add(rows[start : start + BLOCK])
+        found = saturation.frames(LAYOUT, rows.min(axis=0), _repeats(rows))
+        return {pad.name: frames.tolist() for pad, frames in found.items()}
+
+    assert scan(30.0) == {"A": list(range(BLOCK - 3, BLOCK + 5))}
+    assert scan(60.0) == {}  # 8 frames are less than 0.2 s at 60 Hz

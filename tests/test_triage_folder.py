@@ -4,12 +4,15 @@ results in the review store as they come, progress and one callback per episode,
 from __future__ import annotations
 
 import shutil
+import threading
+import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 from robopaint_studio.review import ReviewStore, StateDir
-from robopaint_studio.triage import EpisodeCheck, TriageInputError, check_folder
+from robopaint_studio.triage import CheckOptions, EpisodeCheck, FolderCheck, TriageInputError, check_folder
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +52,32 @@ def test_the_status_filter_and_a_single_file(folder: Path) -> None:
         assert none.checks == [] and none.workers == 0 and none.statuses == ("rejected",)
     one = check_folder(folder / "sub" / "broken_glove.hdf5", state=StateDir(folder), store=None, user="triage")
     assert [c.episode for c in one.checks] == ["sub/broken_glove.hdf5"] and one.store_note == "no review store"
+
+
+def test_a_worker_killed_mid_check_costs_a_retry_not_the_folder(folder: Path) -> None:
+    """The kernel's OOM killer, or a user, ends a worker: the pool breaks; each episode it took with it is checked
+    again alone, and every episode still gets its numbers."""
+    result: list[FolderCheck] = []
+    thread = threading.Thread(target=lambda: result.append(
+        check_folder(folder, state=StateDir(folder), store=None, user="t", workers=2, statuses=(),
+                     options=CheckOptions(check_video=False))))  # fmt: skip
+    thread.start()
+    me = psutil.Process()
+    killed = None
+    deadline = time.monotonic() + 120
+    while killed is None and time.monotonic() < deadline:
+        workers = [p for p in me.children(recursive=True) if "resource_tracker" not in " ".join(p.cmdline())]
+        if len(workers) >= 2:
+            time.sleep(4.0)  # importing, then checking
+            workers[0].kill()
+            killed = workers[0].pid
+        time.sleep(0.1)
+    thread.join(600)
+    assert killed is not None and result, "no worker to kill"
+    (run,) = result
+    readable = [c for c in run.checks if "broken" not in c.episode]
+    assert len(readable) == 2 and all(c.error is None for c in readable), [c.error for c in readable]
+    assert all(c.success is not None for c in readable)
 
 
 def test_what_cannot_be_checked_is_refused(folder: Path) -> None:

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..video.errors import VideoError
 from .errors import Anomaly, EpisodeError
-from .pad_faults import STUCK_RUN_S, mark_repeats, saturated_frames, stuck_frames
+from .pad_faults import STUCK_RUN_S, SaturationScan, mark_repeats, stuck_frames
 from .reader import Episode
 from .tracks import Hand
 
@@ -118,9 +118,11 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
         broken: list[np.ndarray] = []
         repeats = np.zeros((len(layout.pads), n), bool)  # pad p's values at frame t are exactly those at t - 1
         previous: np.ndarray | None = None
+        saturation = SaturationScan(layout.width, episode.fps)
         for start in range(0, n, BLOCK):
             rows = hand.tactile_rows(slice(start, min(n, start + BLOCK)))
             mark_repeats(rows, previous, layout, repeats, start)
+            saturation.add(rows)
             previous = rows[-1]
             broken.append(start + np.flatnonzero(~np.isfinite(rows).all(axis=1)))
             lo = np.minimum(lo, np.nanmin(rows, axis=0))
@@ -149,8 +151,7 @@ def _scan_hand(episode: Episode, side: str, anomalies: list[Anomaly]) -> HandSum
                                              f"{side} pad {pad_layout.name} repeats the same values in {stuck.size} "
                                              f"frames: {_frame_ranges(stuck)} (sensor stuck there)",
                                              tuple(int(x) for x in stuck)))  # fmt: skip
-            saturated = saturated_frames(hand.tactile_rows, n, layout, hi, lo, episode.fps, repeats)
-            for pad_layout, clipped in saturated.items():
+            for pad_layout, clipped in saturation.frames(layout, lo, repeats).items():
                 anomalies.append(Anomaly("saturated_pad", f"{hand.paths.tactile}:{pad_layout.name}",
                                          f"{side} pad {pad_layout.name} holds its highest reading in {clipped.size} "
                                          f"frames: {_frame_ranges(clipped)} (sensor saturated there)",

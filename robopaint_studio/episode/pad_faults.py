@@ -7,13 +7,11 @@ moving). A pad that never changes at all is found by ``inspect`` itself (dead or
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from .tactile import HEADER_WIDTH, PadLayout, TactileLayout
 
-__all__ = ["BLOCK", "SATURATED_RUN_S", "STUCK_RUN_S", "mark_repeats", "saturated_frames", "stuck_frames"]
+__all__ = ["BLOCK", "SATURATED_RUN_S", "STUCK_RUN_S", "SaturationScan", "mark_repeats", "stuck_frames"]
 
 BLOCK = 256
 #: a pad repeating all its values (not all zero) this long (s) is stuck over those frames
@@ -50,44 +48,56 @@ def stuck_frames(repeats: np.ndarray, min_frames: int) -> np.ndarray:
 
 
 
-def _runs_at_least(mask: np.ndarray, min_frames: int) -> np.ndarray:
-    """(n,) bool: the frames of ``mask``'s runs of True (along axis 0 of an (n, k) mask, any column) that last at
-    least ``min_frames``."""
-    out = np.zeros(mask.shape[0], bool)
-    padded = np.vstack([np.zeros((1, mask.shape[1]), bool), mask, np.zeros((1, mask.shape[1]), bool)])
-    step = np.diff(padded.astype(np.int8), axis=0)
-    for col in np.flatnonzero(mask.any(axis=0)):
-        starts, ends = np.flatnonzero(step[:, col] == 1), np.flatnonzero(step[:, col] == -1)
-        for a, b in zip(starts, ends, strict=True):
-            if b - a >= min_frames:
-                out[a:b] = True
-    return out
+class SaturationScan:
+    """Finds saturated taxel values in one pass over the rows, block by block (:meth:`add`), without knowing the
+    episode's highest readings in advance: per column it follows the highest value so far and the run of frames
+    holding it; a run at a value later exceeded is forgotten (:meth:`frames` keeps the runs at the final one)."""
 
+    def __init__(self, width: int, fps: float) -> None:
+        self.min_frames = max(2, round(SATURATED_RUN_S * fps))
+        self.top = np.full(width, -np.inf, np.float32)
+        self.start = np.full(width, -1, np.int64)  # first frame of the run at ``top`` going on, -1: none
+        self.runs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []  # columns, first, last, value
+        self.n = 0
 
-def saturated_frames(read_rows: Callable[[slice], np.ndarray], n: int, layout: TactileLayout, hi: np.ndarray,
-                     lo: np.ndarray, fps: float, stuck: np.ndarray) -> dict[PadLayout, np.ndarray]:  # fmt: skip
-    """Per pad, the frames where one of its taxel values holds its highest reading ``hi`` (per column, from a
-    first pass; ``lo`` the lowest) for :data:`SATURATED_RUN_S` or more; ``read_rows(slice)`` gives the rows
-    again, block by block. Columns that never change, the pads' headers and the frames where a whole pad is
-    stuck (``stuck`` (pads, n), see :func:`mark_repeats`) are left out."""
-    min_frames = max(2, round(SATURATED_RUN_S * fps))
-    live = np.isfinite(hi) & (hi > 0) & (hi > lo)
-    for pad in layout.pads:
-        if pad.taxels is not None:
-            live[pad.offset : pad.offset + HEADER_WIDTH] = False  # header counts and totals: not readings
-    if not live.any() or n < min_frames:
-        return {}
-    cols = np.flatnonzero(live)
-    at_max = np.zeros((n, len(cols)), bool)  # only the live columns: n x (taxel values), bools
-    for start in range(0, n, BLOCK):
-        rows = read_rows(slice(start, min(n, start + BLOCK)))
-        at_max[start : start + len(rows)] = rows[:, cols] == hi[cols]
-    out = {}
-    for p, pad in enumerate(layout.pads):
-        mine = (cols >= pad.offset) & (cols < pad.offset + pad.width)
-        if not mine.any():
-            continue
-        frames = _runs_at_least(at_max[:, mine], min_frames) & ~stuck[p]
-        if frames.any():
-            out[pad] = np.flatnonzero(frames)
-    return out
+    def _close(self, columns: np.ndarray, end: int) -> None:
+        long = columns[end - self.start[columns] >= self.min_frames]
+        if long.size:
+            self.runs.append((long, self.start[long].copy(), np.full(long.size, end - 1), self.top[long].copy()))
+
+    def add(self, rows: np.ndarray) -> None:
+        """The next rows (k, width) of the stream."""
+        for row in np.asarray(rows, dtype=np.float32):
+            t = self.n
+            higher = row > self.top
+            self.top[higher] = row[higher]
+            at = row == self.top
+            self.start[higher] = t
+            self._close(np.flatnonzero(~at & (self.start >= 0)), t)
+            self.start[~at] = -1
+            self.start[at & (self.start < 0)] = t
+            self.n += 1
+
+    def frames(self, layout: TactileLayout, lo: np.ndarray, stuck: np.ndarray) -> dict[PadLayout, np.ndarray]:
+        """Per pad, the frames where one of its taxel values holds its highest reading (above zero) for
+        :data:`SATURATED_RUN_S` or more. Columns that never change (``lo``: the lowest readings), the pads'
+        headers and the frames where a whole pad is stuck (``stuck`` (pads, n), see :func:`mark_repeats`) are
+        left out."""
+        self._close(np.flatnonzero(self.start >= 0), self.n)
+        self.start[:] = -1
+        live = np.isfinite(self.top) & (self.top > 0) & (self.top > lo)
+        for pad in layout.pads:
+            if pad.taxels is not None:
+                live[pad.offset : pad.offset + HEADER_WIDTH] = False  # header counts and totals: not readings
+        out = {}
+        for p, pad in enumerate(layout.pads):
+            mask = np.zeros(self.n, bool)
+            for columns, first, last, value in self.runs:
+                keep = (columns >= pad.offset) & (columns < pad.offset + pad.width) & live[columns]
+                keep &= value == self.top[columns]  # at the final highest reading
+                for a, b in zip(first[keep], last[keep], strict=True):
+                    mask[a : b + 1] = True
+            mask &= ~stuck[p]
+            if mask.any():
+                out[pad] = np.flatnonzero(mask)
+        return out

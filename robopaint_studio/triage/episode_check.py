@@ -25,6 +25,7 @@ from ..overlay.overlay_models import OverlayModels
 from ..physics import PhysicsInputError, check_physics
 from ..render.episode_video import replay_hand
 from ..retarget import RetargetResult, resolve_params, retarget_episode
+from ..retarget.pipeline import make_session
 from ..review import EpisodeSidecar, StateDir
 from .quality import quality_flags
 from .records import EpisodeCheck, Number
@@ -96,10 +97,11 @@ def _check_open(path: Path, state: StateDir, options: CheckOptions, check: Episo
         summary: dict[str, Number] = {"frames": episode.n_frames, "duration_s": episode.duration_s,
                                       "anomalies": len(anomalies)}  # fmt: skip
         params, preset = resolve_params(list(check.objects))
-        result = retarget_episode(episode, params=params, preset=preset)
+        session = make_session(episode, None, None)  # its models serve the arm's scene too (loaded once)
+        result = retarget_episode(episode, params=params, preset=preset, session=session)
         check.preset, check.params_hash = result.preset, result.params_hash
         check.notes += result.notes
-        playback = replay_hand(episode, sidecar, result.hands, models=OverlayModels.for_episode(episode),
+        playback = replay_hand(episode, sidecar, result.hands, models=OverlayModels.for_session(episode, session),
                                arm=options.arm, colour_objects=False)  # reach only: nothing is painted  # fmt: skip
         arm = playback.arm
         summary.update({"arm_side": playback.scene.hand_side, "arm_unreachable_frames": int((~arm.reachable).sum()),

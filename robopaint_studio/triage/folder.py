@@ -5,7 +5,8 @@ The episodes are those the episode browser lists (:func:`~robopaint_studio.episo
 error, not sent to a worker), optionally only those of some review statuses. Each worker is a spawned process
 (never forked: the caller may hold threads, GL contexts and the review store's connection) that opens its
 episode itself; :data:`EPISODES_PER_WORKER` episodes at most per worker process, so a slow leak cannot grow one
-past its memory budget. Results are put in the review store by this process as they come (one transaction
+past its memory budget; a worker that dies (killed, out of memory) costs the episodes it took down with the pool
+one more try each, alone. Results are put in the review store by this process as they come (one transaction
 each: the store's one connection per process), so a stopped run keeps every check it finished.
 """
 
@@ -13,15 +14,16 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..episode.catalog import scan_folder
 from ..errors import RobopaintError
 from ..review import STATUSES, ReviewStore, StateDir
-from .episode_check import CheckOptions, check_episode
+from .episode_check import CheckOptions, check_episode, peak_rss_mb
 from .records import EpisodeCheck
 from .reuse import check_details, reusable_check
 
@@ -99,7 +101,13 @@ def check_folder(
         if progress is not None:
             progress("list episodes", done, total)
 
-    listing = scan_folder(folder, progress=listed)
+    # the workers start (seconds of imports) while the folder is listed
+    pool = _start_pool(_worker_count(workers, 1 if src.is_file() else 1 << 16), EPISODES_PER_WORKER)
+    try:
+        listing = scan_folder(folder, progress=listed)
+    except BaseException:
+        pool.shutdown(cancel_futures=True)
+        raise
     wanted = src.relative_to(folder).as_posix() if src.is_file() else None
     prefix = "" if src == folder or src.is_file() else src.relative_to(folder).as_posix() + "/"
     entries = [e for e in listing if (e.path == wanted if wanted else e.path.startswith(prefix))]
@@ -143,27 +151,54 @@ def check_folder(
                                 error=e.error, file_size=e.size, file_mtime_ns=e.mtime_ns))  # fmt: skip
     if progress is not None:
         progress("check episodes", done, len(entries))
-    if readable:
+    if not readable:
+        pool.shutdown(cancel_futures=True)
+    else:
         run.workers = _worker_count(workers, len(readable))
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(run.workers, mp_context=context, max_tasks_per_child=EPISODES_PER_WORKER) as pool:
-            futures: dict[Future[EpisodeCheck], str] = {
-                pool.submit(check_episode, folder / e.path, key=e.path, state=state, options=how,
-                            status=status_of[e.path]): e.path
-                for e in readable
-            }  # fmt: skip
-            try:
-                for future in as_completed(futures):
-                    try:
-                        finish(future.result())
-                    except Exception as exc:  # the worker itself died (killed, out of memory): still a row
-                        key = futures[future]
-                        finish(EpisodeCheck(episode=key, path=str(folder / key), status=status_of[key],
-                                            error=f"{folder / key}: the check's worker process failed: "
-                                                  f"{type(exc).__name__}: {exc}"))  # fmt: skip
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
+        jobs = {e.path: (folder / e.path, status_of[e.path]) for e in readable}
+        lost = _in_pool(pool, jobs, state, how, finish)
+        # a worker that died (killed, out of memory) broke the pool and every episode in flight with it: each of
+        # those is checked again alone, in a process of its own, so only the one that kills its worker fails
+        for key in lost:
+            again = _in_pool(_start_pool(1, 1), {key: jobs[key]}, state, how, finish)
+            for name, exc in again.items():
+                finish(EpisodeCheck(episode=name, path=str(folder / name), status=status_of[name],
+                                    error=f"{folder / name}: the check's worker process died: "
+                                          f"{type(exc).__name__}: {exc}"))  # fmt: skip
     run.checks.sort(key=lambda c: c.episode)
     return run
+
+
+def _start_pool(workers: int, per_worker: int) -> ProcessPoolExecutor:
+    """A pool of up to ``workers`` spawned processes, each replaced after ``per_worker`` tasks; as many as there
+    are cores are started now, each with a task whose unpickling imports the check's modules."""
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                               max_tasks_per_child=per_worker)  # fmt: skip
+    for _ in range(min(workers, _worker_count(None, workers))):
+        pool.submit(peak_rss_mb)
+    return pool
+
+
+def _in_pool(pool: ProcessPoolExecutor, jobs: Mapping[str, tuple[Path, str]], state: StateDir,
+             options: CheckOptions, finish: Callable[[EpisodeCheck], None]) -> dict[str, BaseException]:  # fmt: skip
+    """Check ``jobs`` ({key: (path, status)}) in ``pool`` (shut down after), ``finish`` each result; the episodes
+    whose worker died (the pool broke), with why."""
+    lost: dict[str, BaseException] = {}
+    with pool:
+        futures: dict[Future[EpisodeCheck], str] = {
+            pool.submit(check_episode, path, key=key, state=state, options=options, status=status): key
+            for key, (path, status) in jobs.items()
+        }
+        try:
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except BrokenProcessPool as exc:
+                    lost[futures[future]] = exc
+                else:
+                    finish(result)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+    return lost
