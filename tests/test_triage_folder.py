@@ -78,6 +78,7 @@ def test_a_worker_killed_mid_check_costs_a_retry_not_the_folder(folder: Path) ->
     readable = [c for c in run.checks if "broken" not in c.episode]
     assert len(readable) == 2 and all(c.error is None for c in readable), [c.error for c in readable]
     assert all(c.success is not None for c in readable)
+    assert any(n.startswith("checked again alone: its first worker died") for c in readable for n in c.notes)
 
 
 def test_what_cannot_be_checked_is_refused(folder: Path) -> None:

@@ -159,8 +159,12 @@ def check_folder(
         lost = _in_pool(pool, jobs, state, how, finish)
         # a worker that died (killed, out of memory) broke the pool and every episode in flight with it: each of
         # those is checked again alone, in a process of its own, so only the one that kills its worker fails
+        def retried(check: EpisodeCheck) -> None:
+            check.notes.append(f"checked again alone: its first worker died ({lost[check.episode]!r})")
+            finish(check)
+
         for key in lost:
-            again = _in_pool(_start_pool(1, 1), {key: jobs[key]}, state, how, finish)
+            again = _in_pool(_start_pool(1, 1), {key: jobs[key]}, state, how, retried)
             for name, exc in again.items():
                 finish(EpisodeCheck(episode=name, path=str(folder / name), status=status_of[name],
                                     error=f"{folder / name}: the check's worker process died: "
