@@ -5,7 +5,8 @@
                                           the review workstation (viser) on a folder of episodes
     robopaint-studio sample OUT.hdf5      write a synthetic DF-2 episode
     robopaint-studio inspect EPISODE      summarise an episode and list its anomalies
-    robopaint-studio check PATH [--status STATUS ...] [-o REPORT_DIR] [--workers N] [--anomalies-only]
+    robopaint-studio check PATH [--status STATUS ...] [-o REPORT_DIR] [--workers N] [--skip-unchanged]
+                     [--anomalies-only]
                                           triage: anomalies, retargeting, arm reach, physics, quality flags, a
                                           report (HTML, CSV, JSON) and the numbers in the review store
     robopaint-studio render EPISODE --view NAME [--view NAME ...] -o OUT.mp4
