@@ -58,14 +58,14 @@ def finished(job: PhysicsJob | None) -> PhysicsJob:
 
 def test_cancel_and_a_newer_check_stop_the_check_under_way(studio: Studio) -> None:
     assert studio.physics_run is None, "this test must run before any check of the module has finished"
-    seen: list[tuple[PhysicsJob, str, tuple[int, int]]] = []
+    seen: list[tuple[PhysicsJob, str, tuple[int, int], float]] = []
     newer: list[PhysicsJob] = []
     ended: list[PhysicsJob] = []
     lock = threading.Lock()
 
     def on_progress(job: PhysicsJob) -> None:
         with lock:
-            seen.append((job, job.stage, job.progress))
+            seen.append((job, job.stage, job.progress, job.fraction()))
             if job.stage != "simulate":
                 return
             if job is first and not job.cancel_requested:
@@ -95,6 +95,8 @@ def test_cancel_and_a_newer_check_stop_the_check_under_way(studio: Studio) -> No
     assert stages[0] == "retarget" and stages[-1] == "simulate" and "retarget" not in stages[stages.index("simulate"):]
     done, total = [s[2] for s in seen if s[0] is third][-1]
     assert done == total > 0 and third.fraction() == 1.0
+    fractions = [s[3] for s in seen if s[0] is third]
+    assert fractions == sorted(fractions) and 0.0 <= fractions[0] < 0.5 < fractions[-1] <= 1.0
 
 
 def test_the_check_is_the_physics_packages_check_of_the_same_retargeting(studio: Studio) -> None:
@@ -163,7 +165,7 @@ def test_the_result_names_its_parameters_and_goes_stale_when_they_change(studio:
     assert not studio.physics_stale()
     fresh = physics_result_markdown(run, params_hash=original.hash(), physics_hash=run.physics_hash,
                                     failures=physics_failure_frames(run.check, run.physics))  # fmt: skip
-    assert "Stale" not in fresh and ("Success" in fresh) == run.check.success
+    assert "Stale" not in fresh and ("Success: the grasp holds" in fresh) == run.check.success
     assert f"{run.check.summary()['sim_contact_error_mean_mm']:.1f} mm" in fresh
 
 

@@ -178,7 +178,7 @@ class StudioPhysics(StudioRetargeting):
         session = self._physics_session(ep)
         result = retarget_episode(
             ep.episode, params=params, preset=job.preset, session=session, cancel=stop,
-            progress=lambda stage, done, total: self._progress(job, "retarget", done, total),
+            progress=lambda stage, done, _: self._retarget_progress(job, session.sides, ep.n_frames, stage, done),
         )  # fmt: skip
         side = manipulated_hand(result)
         hand_urdf = session.hand_urdfs.get(side)
@@ -192,6 +192,16 @@ class StudioPhysics(StudioRetargeting):
     def _stopper(self, job: PhysicsJob, ep: LoadedEpisode) -> Callable[[], bool]:
         """The cancel flag the solver and the replay poll: cancelled, or the episode is no longer open."""
         return lambda: job.cancel_requested or self.current is not ep
+
+    def _retarget_progress(self, job: PhysicsJob, sides: list[str], n: int, stage: str, done: int) -> None:
+        """The retargeting's stages (every hand's "solve <side> hand", ``n`` frames each, then each hand's
+        "tactile + metrics <side> hand", counted as a quarter of its frames) as one count, so that the bar never
+        moves back."""
+        k = next((i for i, s in enumerate(sides) if f" {s} hand" in stage), 0)
+        metrics = max(n // 4, 1)
+        solving = stage.startswith("solve")
+        units = k * n + min(int(done), n) if solving else len(sides) * n + (k + min(int(done), 1)) * metrics
+        self._progress(job, "retarget", units, len(sides) * (n + metrics))
 
     def _progress(self, job: PhysicsJob, stage: str, done: int, total: int) -> None:
         job.stage, job.progress = stage, (int(done), int(total))

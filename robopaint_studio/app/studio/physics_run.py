@@ -113,7 +113,7 @@ class PhysicsJob:
         count = f" {done} / {total}" if total else ""
         return {
             "queued": "waiting for the previous check to stop",
-            "retarget": f"retargeting the episode{count}",
+            "retarget": f"retargeting the episode ({100 * done // max(total, 1)} %)",
             "simulate": f"simulating{count} frames",
         }.get(self.stage, self.stage)
 
