@@ -1,7 +1,8 @@
 """The studio's physics check (robopaint_studio.app.studio.physics), driven through the studio API on a copy of
 the sample episode: the check runs in a worker with progress and gives what the physics package gives for the
 same retargeting, Cancel and a newer check stop it, the ghost is the simulated pose, the failure frames are
-timeline marks, a parameter change makes the result stale and, with re-checking on, checks again.
+timeline marks, a parameter change makes the result stale and, with re-checking on, checks again; an episode
+that cannot be simulated says why.
 
 One studio serves the module (opening and solving the sample is the expensive part); the first test needs it
 before any check has finished (a finished check is kept and shown again at once, with nothing to cancel)."""
@@ -15,13 +16,14 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
 from robopaint_studio.app.panels.episodes import SORTS, sort_rows
 from robopaint_studio.app.panels.physics import physics_result_markdown
 from robopaint_studio.app.studio import PhysicsJob, Studio, physics_failure_frames
-from robopaint_studio.physics import check_physics, physics_params_for_preset
+from robopaint_studio.physics import PhysicsInputError, check_physics, physics_params_for_preset
 from robopaint_studio.retarget import retarget_episode
 
 TIMEOUT_S = 600.0
@@ -216,3 +218,23 @@ def test_the_result_text_from_a_file_is_escaped(studio: Studio) -> None:
                                                                  notes=["<script>x</script>"]))  # fmt: skip
     text = physics_result_markdown(hostile, params_hash=run.params_hash, physics_hash=run.physics_hash, failures={})
     assert "<img" not in text and "<script" not in text and "&lt;script&gt;" in text
+
+
+def test_an_episode_that_cannot_be_simulated_says_why(studio: Studio, sample: Path) -> None:
+    # last in the module: it opens another episode. Its objects are named like no mesh the project has.
+    copy = studio.folder / "unknown_objects_glove.hdf5"
+    shutil.copy(sample, copy)
+    with h5py.File(copy, "r+") as f:
+        for k, group in enumerate(g for name, g in f["dataset/observation"].items() if name.startswith("obj")):
+            group["data"].attrs["obj_name"] = f"mystery_{k}"
+            group["data"].attrs["obj_id"] = f"mystery_{k}"
+    studio.refresh_catalog()
+    studio.open(copy.name)
+    assert studio.physics_run is None and studio.ghost_pose(0) is None  # the other episode's check is not shown
+    ended: list[PhysicsJob] = []
+    studio.on("physics", ended.append)
+    job = finished(studio.start_physics_check())
+    assert isinstance(job.error, PhysicsInputError) and job.run is None and not job.cancelled
+    assert str(copy) in str(job.error) and "mesh" in str(job.error)  # which file, and what was expected
+    assert studio.physics_run is None and ended[-1] is job
+    assert copy.name not in studio.physics_rows()
