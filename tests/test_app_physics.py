@@ -1,7 +1,8 @@
 """The studio's physics check (robopaint_studio.app.studio.physics), driven through the studio API on a copy of
 the sample episode: the check runs in a worker with progress and gives what the physics package gives for the
 same retargeting, Cancel and a newer check stop it, the ghost is the simulated pose, the failure frames are
-timeline marks, a parameter change makes the result stale and, with re-checking on, checks again.
+timeline marks, a parameter change makes the result stale and, with re-checking on, checks again; an episode
+that cannot be simulated says why.
 
 One studio serves the module (opening and solving the sample is the expensive part); the first test needs it
 before any check has finished (a finished check is kept and shown again at once, with nothing to cancel)."""
@@ -15,13 +16,14 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
 from robopaint_studio.app.panels.episodes import SORTS, sort_rows
 from robopaint_studio.app.panels.physics import physics_result_markdown
 from robopaint_studio.app.studio import PhysicsJob, Studio, physics_failure_frames
-from robopaint_studio.physics import check_physics, physics_params_for_preset
+from robopaint_studio.physics import PhysicsInputError, check_physics, physics_params_for_preset
 from robopaint_studio.retarget import retarget_episode
 
 TIMEOUT_S = 600.0
@@ -58,14 +60,14 @@ def finished(job: PhysicsJob | None) -> PhysicsJob:
 
 def test_cancel_and_a_newer_check_stop_the_check_under_way(studio: Studio) -> None:
     assert studio.physics_run is None, "this test must run before any check of the module has finished"
-    seen: list[tuple[PhysicsJob, str, tuple[int, int]]] = []
+    seen: list[tuple[PhysicsJob, str, tuple[int, int], float]] = []
     newer: list[PhysicsJob] = []
     ended: list[PhysicsJob] = []
     lock = threading.Lock()
 
     def on_progress(job: PhysicsJob) -> None:
         with lock:
-            seen.append((job, job.stage, job.progress))
+            seen.append((job, job.stage, job.progress, job.fraction()))
             if job.stage != "simulate":
                 return
             if job is first and not job.cancel_requested:
@@ -95,6 +97,8 @@ def test_cancel_and_a_newer_check_stop_the_check_under_way(studio: Studio) -> No
     assert stages[0] == "retarget" and stages[-1] == "simulate" and "retarget" not in stages[stages.index("simulate"):]
     done, total = [s[2] for s in seen if s[0] is third][-1]
     assert done == total > 0 and third.fraction() == 1.0
+    fractions = [s[3] for s in seen if s[0] is third]
+    assert fractions == sorted(fractions) and 0.0 <= fractions[0] < 0.5 < fractions[-1] <= 1.0
 
 
 def test_the_check_is_the_physics_packages_check_of_the_same_retargeting(studio: Studio) -> None:
@@ -163,7 +167,7 @@ def test_the_result_names_its_parameters_and_goes_stale_when_they_change(studio:
     assert not studio.physics_stale()
     fresh = physics_result_markdown(run, params_hash=original.hash(), physics_hash=run.physics_hash,
                                     failures=physics_failure_frames(run.check, run.physics))  # fmt: skip
-    assert "Stale" not in fresh and ("Success" in fresh) == run.check.success
+    assert "Stale" not in fresh and ("Success: the grasp holds" in fresh) == run.check.success
     assert f"{run.check.summary()['sim_contact_error_mean_mm']:.1f} mm" in fresh
 
 
@@ -229,3 +233,23 @@ def test_the_folder_checks_quality_flags_are_timeline_marks(studio: Studio) -> N
     assert marks.frames["quality"] == (12, 40, 41, 42, 43, 44)
     assert marks.step(12, +1, kinds=["quality"]) == 40 and marks.step(40, -1, kinds=["quality"]) == 12
     assert 12 not in marks.frames.get("flag", ())  # not a reviewer's flag
+
+
+def test_an_episode_that_cannot_be_simulated_says_why(studio: Studio, sample: Path) -> None:
+    # last in the module: it opens another episode. Its objects are named like no mesh the project has.
+    copy = studio.folder / "unknown_objects_glove.hdf5"
+    shutil.copy(sample, copy)
+    with h5py.File(copy, "r+") as f:
+        for k, group in enumerate(g for name, g in f["dataset/observation"].items() if name.startswith("obj")):
+            group["data"].attrs["obj_name"] = f"mystery_{k}"
+            group["data"].attrs["obj_id"] = f"mystery_{k}"
+    studio.refresh_catalog()
+    studio.open(copy.name)
+    assert studio.physics_run is None and studio.ghost_pose(0) is None  # the other episode's check is not shown
+    ended: list[PhysicsJob] = []
+    studio.on("physics", ended.append)
+    job = finished(studio.start_physics_check())
+    assert isinstance(job.error, PhysicsInputError) and job.run is None and not job.cancelled
+    assert str(copy) in str(job.error) and "mesh" in str(job.error)  # which file, and what was expected
+    assert studio.physics_run is None and ended[-1] is job
+    assert copy.name not in studio.physics_rows()
