@@ -69,9 +69,9 @@ def main() -> int:
                 print(f"  contact error (the paper's way) {s['sim_contact_error_mean_mm']:.2f} mm over "
                       f"{s['glove_contact_frames']} glove-contact frames; pad agreement "
                       f"{s['pad_contact_agreement']:.0%}")
-                print(f"  object deviation mean {s['object_pos_dev_mean_mm']:.1f} mm, max {s['object_pos_dev_max_mm']:.1f}"
-                      f" mm, final {s['object_final_pos_dev_mm']:.1f} mm, rotation max {s['object_rot_dev_max_deg']:.1f}"
-                      f" deg")
+                print(f"  object deviation mean {s['object_pos_dev_mean_mm']:.1f} mm, "
+                      f"max {s['object_pos_dev_max_mm']:.1f} mm, final {s['object_final_pos_dev_mm']:.1f} mm, "
+                      f"rotation max {s['object_rot_dev_max_deg']:.1f} deg")
                 print(f"  penetration max {s['sim_penetration_max_mm']:.2f} mm, mean {s['sim_penetration_mean_mm']:.2f}"
                       " mm (frames with contact)")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
