@@ -32,12 +32,13 @@ class RobotPlacement(TimelineNavigation):
     def _on_robot(self, playback: RobotPlayback) -> None:
         """A new arm solution: (re)build the robot's meshes when its model changed, show the reach."""
         with self.server.atomic():
+            # the reach first: whoever sees the new robot view (a test waiting for it) finds its reach filled
+            fill_reach(self.robot, playback)
             if self.robot_view is None or self.robot_view.scene is not playback.scene:
                 if self.robot_view is not None:
                     self.robot_view.remove()
                 self.robot_view = RobotView(self.server, playback.scene)
                 self.robot_view.visible = bool(self.robot.show.value)
-            fill_reach(self.robot, playback)
             self._refresh_marks()
             show_pose(self.robot.position, self.robot.rpy_deg, playback.scene.T_world_robotbase)
             if self.scene is not None:
