@@ -132,7 +132,8 @@ def register(add_command: AddCommand) -> None:
     p = add_command("check", help="triage episodes: anomalies, retargeting, arm reach and physics, with a report")
     p.add_argument("path", type=Path, help="a folder of episodes (searched recursively) or one episode")
     p.add_argument("--status", nargs="+", action="extend", choices=STATUS_CHOICES, metavar="STATUS",
-                   help=f"only episodes of these review statuses ({', '.join(STATUS_CHOICES)}; default: all)")
+                   help=f"only episodes of these review statuses ({', '.join(STATUS_CHOICES)}; default: all); "
+                        "give PATH before it")  # fmt: skip
     p.add_argument("-o", "--out", type=Path, default=None, metavar="REPORT_DIR",
                    help="folder of report.html, report.csv and report.json (default: check/ in the review state: "
                         "<folder>/.robopaint/check/, or DIR/check/ with --state-dir)")  # fmt: skip
