@@ -7,7 +7,9 @@ EPISODE defaults to the bundled sample (5 s, generated into the user cache on fi
 temporary folder, which is checked as ``robopaint-studio check`` does it (:func:`check_folder` with a review
 store, then the three report files), in worker processes. Printed: the whole run's time and episodes per
 minute (worker start-up included: what a user waits for), the time per episode as each worker measured it,
-and each worker's peak resident memory (``getrusage`` in the worker, after its last episode).
+its CPU time (which other programs on a shared machine do not inflate, so the capacity of idle cores can be
+told on a busy machine) and each worker's peak resident memory (``getrusage`` in the worker, after its last
+episode).
 """
 
 from __future__ import annotations
@@ -61,6 +63,11 @@ def main() -> None:
     print(f"per episode in its worker: median {each[len(each) // 2]:.2f} s, min {each[0]:.2f} s, max {each[-1]:.2f} s")
     print(f"peak RSS per worker: {peak:.0f} MB (budget <= {BUDGET_WORKER_MB:.0f}) "
           f"{'OK' if peak <= BUDGET_WORKER_MB else 'OVER BUDGET'}")  # fmt: skip
+    cpu = sorted(float(s) for c in run.checks if isinstance(s := c.summary.get("check_cpu_seconds"), int | float))
+    if cpu:
+        median = cpu[len(cpu) // 2]
+        print(f"CPU per episode in its worker: median {median:.2f} s (all threads of the worker), so {cores} idle "
+              f"cores check at most {(cores or 1) * 60.0 / median:.1f} episodes/min (the load of others aside)")
     stages = [c.summary.get("physics_seconds") for c in run.checks]
     physics = sorted(float(s) for s in stages if isinstance(s, int | float))
     if physics:

@@ -64,7 +64,7 @@ def check_episode(path: str | Path, *, key: str, state: StateDir, options: Check
                   status: str = "unreviewed") -> EpisodeCheck:  # fmt: skip
     """Check the episode at ``path`` (its store key ``key``, its review state in ``state``: the sidecar's robot
     base and camera convention are used) and return what was found; never raises for a bad episode."""
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     path = Path(path)
     check = EpisodeCheck(episode=key, path=str(path), status=status)
     try:
@@ -79,6 +79,7 @@ def check_episode(path: str | Path, *, key: str, state: StateDir, options: Check
         check.error = message if str(path.name) in message else f"{path}: {message}"
     check.seconds = time.perf_counter() - t0
     check.summary["check_seconds"] = check.seconds
+    check.summary["check_cpu_seconds"] = time.process_time() - cpu0  # this process's CPU: the cost without waits
     check.summary["quality_flags"] = len(check.flags)
     check.worker_peak_rss_mb = peak_rss_mb()
     return check
