@@ -12,11 +12,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from ..episode.reader import Episode
-from ..models.dexh13 import DexH13Model
+from ..models.dexh13 import DexH13Model, Side
 from ..overlay import find_object_mesh
 from ..render.placement import estimate_table_pose
 from ..retarget import RetargetResult
@@ -28,7 +29,7 @@ from .replay import replay
 from .result import PhysicsCheck
 from .scene import PhysicsScene
 
-__all__ = ["check_physics", "manipulated_hand"]
+__all__ = ["attach_physics", "check_physics", "manipulated_hand"]
 
 
 def manipulated_hand(result: RetargetResult) -> str:
@@ -52,14 +53,23 @@ def _manipulated_object(tracks: Mapping[str, tuple[np.ndarray, np.ndarray]], han
     return best
 
 
-def _pair_geometry(hand: HandResult, side: str, pad_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _pair_geometry(
+    hand: HandResult, side: Side, pad_names: tuple[str, ...], hand_urdf: str | Path | None
+) -> tuple[np.ndarray, np.ndarray]:
     """``(pad index (M,), DexH13 taxel position in its pad frame (M, 3))`` of every correspondence pair."""
-    dex = DexH13Model.load(side=side)
+    dex = DexH13Model.load(side=side, urdf_path=hand_urdf)
     corr = hand.correspondence
     index = {p: k for k, p in enumerate(pad_names)}
     local = {p: dex.taxel_poses(p)[:, :3, 3] for p in set(corr.dex_link.tolist())}
     pads = np.array([index[p] for p in corr.dex_link])
     return pads, np.stack([local[p][t] for p, t in zip(corr.dex_link, corr.dex_taxel, strict=True)])
+
+
+def attach_physics(result: RetargetResult, check: PhysicsCheck) -> None:
+    """Put ``check``'s numbers into ``result`` (its hand's DF-2R ``metrics``: the per-frame arrays and the
+    summary attributes, :data:`~.result.SUMMARY_FIELDS`, plus ``physics_params_hash``)."""
+    summary = {**check.summary(), "physics_params_hash": check.params_hash}
+    result.add_hand_metrics(check.side, frame_metrics=check.frame_arrays(), summary=summary)
 
 
 def check_physics(
@@ -125,7 +135,7 @@ def check_physics(
     moved = np.linalg.norm(T_rec[:, :3, 3] - T_rec[starts[target], :3, 3], axis=1) * 1000.0
     moved[~valid] = np.nan
     sim_contact = np.array([len(c.depth) > 0 for c in sim.contacts])
-    pair_pad, pair_local = _pair_geometry(hand, side, scene.pad_names)
+    pair_pad, pair_local = _pair_geometry(hand, cast(Side, side), scene.pad_names, hand_urdf)
     in_contact = np.asarray(hand.pair_in_contact, bool).copy()
     in_contact[: sim.start] = False
     verdict = judge(

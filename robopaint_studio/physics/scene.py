@@ -3,15 +3,15 @@
 Frames: the MuJoCo world *is* the DF-2 world (as in :mod:`robopaint_studio.render.robot`); gravity points along
 the table's -z (9.81 m/s^2), since the DF-2 world is a camera frame, not z-up.
 
-- **Hand**: our DexH13 URDF (or the user's), its collision geometry the URDF's boxes (palm, phalanges, and one
-  box per tactile pad: the pads are what touches), its weight compensated (the arm carries it). The palm is a
-  free body welded (:data:`WRIST_TARGET`, a
-  mocap body) at ``T_world_wrist @ T_WRIST_PALM``: the weld is stiff but finite (time constant
-  ``PhysicsParams.wrist_timeconst_s``), so the table or the object can push back. The twelve independent joints
-  are position actuators (gain ``finger_kp``, torque limit ``finger_max_torque``) within the URDF limits; each
-  finger's joint_3 follows joint_2 through a joint equality with :func:`coupling_polynomial` (the vendor's
-  linkage table, :data:`~robopaint_studio.models.dexh13.COUPLING_Q2` / ``COUPLING_Q3``). Hand geoms do not
-  collide with each other.
+- **Hand**: our DexH13 URDF (or the user's), its collision geometry the URDF's ``<collision>`` boxes (the palm
+  as two boxes following its palmar face, the phalanges, and one box per tactile pad: the pads are what
+  touches), its weight compensated (the arm carries it). The palm is a free body welded to
+  :data:`WRIST_TARGET` (a mocap body) at ``T_world_wrist @ T_WRIST_PALM``: the weld is stiff but finite (time
+  constant ``PhysicsParams.wrist_timeconst_s``), so the table or the object can push back. The twelve
+  independent joints are position actuators (gain ``finger_kp``, torque limit ``finger_max_torque``) within the
+  URDF limits; each finger's joint_3 follows joint_2 through a joint equality with :func:`coupling_polynomial`
+  (the vendor's linkage table, :data:`~robopaint_studio.models.dexh13.COUPLING_Q2` / ``COUPLING_Q3``). Hand
+  geoms do not collide with each other.
 - **Objects**: free bodies ``object/<name>`` of their convex pieces (:func:`~.collision.convex_pieces`), mass
   ``object_mass_kg`` at uniform density (MuJoCo computes the inertia), friction ``friction`` with torsional
   friction (condim 4).
@@ -47,6 +47,9 @@ __all__ = ["HAND_PREFIX", "OBJECT_PREFIX", "TABLE_SIZE_M", "WRIST_TARGET", "Phys
 HAND_PREFIX = "hand/"
 OBJECT_PREFIX = "object/"
 WRIST_TARGET = "wrist_target"
+#: vertices of each object piece's collision hull at most (MuJoCo's ``maxhullvert``): contact cost grows with them;
+#: a smooth object keeps its shape with 64 (the bundled bottle's hull has 192)
+MAX_HULL_VERTICES = 64
 #: the table box (x, y, thickness), metres
 TABLE_SIZE_M = (2.0, 2.0, 0.05)
 GRAVITY = 9.81
@@ -66,7 +69,7 @@ def coupling_polynomial() -> np.ndarray:
 
 
 def _add_hand(spec: mujoco.MjSpec, side: str, hand_urdf: Path, params: PhysicsParams) -> None:
-    hand_spec, _ = urdf_to_spec(hand_urdf)
+    hand_spec, _ = urdf_to_spec(hand_urdf, geometry="collision")
     spec.worldbody.add_frame().attach_body(hand_spec.worldbody.first_body(), HAND_PREFIX, "")
     palm = spec.body(HAND_PREFIX + palm_link(side))
     if palm is None:
@@ -118,12 +121,17 @@ def _body_name(geom: mujoco.MjsGeom) -> str:
     return str(parent.name) if parent is not None else ""
 
 
-def _add_object(spec: mujoco.MjSpec, name: str, mesh_path: Path, params: PhysicsParams, T_world_obj: np.ndarray) -> None:
-    import trimesh
+def _hull_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Volume (m^3) of a closed triangle mesh (a convex piece), from its signed tetrahedra about the centroid."""
+    tri = vertices[faces] - vertices.mean(axis=0)
+    return abs(float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()) / 6.0)
 
+
+def _add_object(
+    spec: mujoco.MjSpec, name: str, mesh_path: Path, params: PhysicsParams, T_world_obj: np.ndarray
+) -> None:
     pieces = convex_pieces(mesh_path)
-    volumes = [abs(float(trimesh.Trimesh(p.vertices, p.faces, process=False).convex_hull.volume)) for p in pieces]
-    total = sum(volumes)
+    total = sum(_hull_volume(p.vertices, p.faces) for p in pieces)
     if not total > 0:
         raise PhysicsInputError(f"{mesh_path}: its convex pieces have no volume (expected a solid object mesh)")
     pos, quat = pos_quat_wxyz(T_world_obj)
@@ -132,7 +140,12 @@ def _add_object(spec: mujoco.MjSpec, name: str, mesh_path: Path, params: Physics
     density = params.object_mass_kg / total
     for k, piece in enumerate(pieces):
         mesh_name = f"{OBJECT_PREFIX}{name}/piece{k}"
-        spec.add_mesh(name=mesh_name, uservert=piece.vertices.ravel().tolist(), userface=piece.faces.ravel().tolist())
+        spec.add_mesh(
+            name=mesh_name,
+            uservert=piece.vertices.ravel().tolist(),
+            userface=piece.faces.ravel().tolist(),
+            maxhullvert=MAX_HULL_VERTICES,
+        )
         body.add_geom(
             name=mesh_name,
             type=mujoco.mjtGeom.mjGEOM_MESH,
