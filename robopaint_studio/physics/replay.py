@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from ..models.dexh13 import T_WRIST_PALM
-from .errors import PhysicsCancelled
+from .errors import PhysicsCancelled, PhysicsInputError
 from .scene import PhysicsScene
 
 __all__ = ["FrameContacts", "Replay", "replay"]
@@ -109,7 +109,7 @@ def replay(
     if not ok[start]:
         ok_after = np.flatnonzero(ok[start:])
         if not len(ok_after):
-            raise ValueError("no frame with a finite wrist pose and joints from the start frame on")
+            raise PhysicsInputError("no frame with a finite wrist pose and joints from the start frame on")
         start += int(ok_after[0])
     last = start
     for i in range(start, n):  # hold the last good target over bad frames
