@@ -22,8 +22,8 @@ import pytest
 
 from robopaint_studio.app.panels.episodes import SORTS, sort_rows
 from robopaint_studio.app.panels.physics import physics_result_markdown
-from robopaint_studio.app.studio import PhysicsJob, Studio, physics_failure_frames
-from robopaint_studio.physics import PhysicsInputError, check_physics, physics_params_for_preset
+from robopaint_studio.app.studio import PhysicsJob, Studio
+from robopaint_studio.physics import PhysicsInputError, check_physics, failure_frames, physics_params_for_preset
 from robopaint_studio.retarget import retarget_episode
 
 TIMEOUT_S = 600.0
@@ -147,7 +147,7 @@ def test_failure_frames_are_timeline_marks(studio: Studio) -> None:
     assert set(over.tolist()) | set(turned.tolist()) <= marks
     if check.drop_frame is not None:
         assert check.drop_frame in marks
-    failures = physics_failure_frames(check, params)
+    failures = failure_frames(check, params)
     assert marks == set(np.concatenate(list(failures.values())).tolist())
     if marks:  # next / previous mark reach them like any other mark
         first = min(marks)
@@ -161,12 +161,12 @@ def test_the_result_names_its_parameters_and_goes_stale_when_they_change(studio:
     studio.set_params(original.replace(lambda_dir=original.lambda_dir + 0.01), solve_episode=False)
     assert studio.physics_stale() and studio.physics_run is run
     text = physics_result_markdown(run, params_hash=studio.params.hash(), physics_hash=run.physics_hash,
-                                   failures=physics_failure_frames(run.check, run.physics))  # fmt: skip
+                                   failures=failure_frames(run.check, run.physics))  # fmt: skip
     assert run.params_hash in text and "Stale" in text
     studio.set_params(original, solve_episode=False)
     assert not studio.physics_stale()
     fresh = physics_result_markdown(run, params_hash=original.hash(), physics_hash=run.physics_hash,
-                                    failures=physics_failure_frames(run.check, run.physics))  # fmt: skip
+                                    failures=failure_frames(run.check, run.physics))  # fmt: skip
     assert "Stale" not in fresh and ("Success: the grasp holds" in fresh) == run.check.success
     assert f"{run.check.summary()['sim_contact_error_mean_mm']:.1f} mm" in fresh
 

@@ -179,9 +179,9 @@ def export_episodes(
             try:
                 # one retargeting serves both formats
                 result = retarget_episode(episode, params=params, preset=preset, progress=progress)
-                physics = _physics_check(episode, result, progress)
-                if physics is None:
-                    report.warnings.setdefault(planned.path, []).append("physics check not run: no object to simulate")
+                physics, not_run = _physics_check(episode, result, progress)
+                if not_run:
+                    report.warnings.setdefault(planned.path, []).append(f"physics check not run: {not_run}")
                 bad = find_bad_frames(episode, result)
                 if bad and not skip_bad_frames:
                     raise BadFramesError(bad.describe(file))
@@ -256,16 +256,18 @@ def export_episodes(
     return report
 
 
-def _physics_check(episode: Episode, result: RetargetResult, progress: Progress | None) -> dict[str, Any] | None:
-    """The physics check of ``result``, put into its DF-2R metrics; its summary for the manifest (None: the
-    episode has nothing to simulate)."""
+def _physics_check(
+    episode: Episode, result: RetargetResult, progress: Progress | None
+) -> tuple[dict[str, Any] | None, str]:
+    """The physics check of ``result``, put into its DF-2R metrics: ``(its summary for the manifest, "")``, or
+    ``(None, why it could not run)``."""
     try:
         on_step = None if progress is None else (lambda done, total: progress("physics check", done, total))
         check = check_physics(episode, result, progress=on_step)
-    except PhysicsInputError:
-        return None
+    except PhysicsInputError as exc:
+        return None, str(exc)
     attach_physics(result, check)
-    return check.json_summary()
+    return check.json_summary(), ""
 
 
 def _stop_reason(exc: Exception, out: Path) -> str | None:

@@ -9,6 +9,7 @@ its own first valid pose) and never drives an object again.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -53,14 +54,21 @@ def _manipulated_object(tracks: Mapping[str, tuple[np.ndarray, np.ndarray]], han
     return best
 
 
+@functools.lru_cache(maxsize=4)
+def _taxel_positions(side: Side, hand_urdf: str | None) -> dict[str, np.ndarray]:
+    """Per DexH13 pad, its taxels' positions (K, 3) in the pad frame: loaded once per model (a URDF parse),
+    not once per checked episode."""
+    dex = DexH13Model.load(side=side, urdf_path=hand_urdf)
+    return {p: dex.taxel_poses(p)[:, :3, 3] for p in dex.pad_names}
+
+
 def _pair_geometry(
     hand: HandResult, side: Side, pad_names: tuple[str, ...], hand_urdf: str | Path | None
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(pad index (M,), DexH13 taxel position in its pad frame (M, 3))`` of every correspondence pair."""
-    dex = DexH13Model.load(side=side, urdf_path=hand_urdf)
+    local = _taxel_positions(side, None if hand_urdf is None else str(Path(hand_urdf).resolve()))
     corr = hand.correspondence
     index = {p: k for k, p in enumerate(pad_names)}
-    local = {p: dex.taxel_poses(p)[:, :3, 3] for p in set(corr.dex_link.tolist())}
     pads = np.array([index[p] for p in corr.dex_link])
     return pads, np.stack([local[p][t] for p, t in zip(corr.dex_link, corr.dex_taxel, strict=True)])
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from .params import PhysicsParams
 from .replay import FrameContacts
+from .result import PhysicsCheck
 
 __all__ = [
     "PENETRATION_SPIKE_MM",
@@ -94,23 +95,16 @@ def pad_agreement(contacts: list[FrameContacts], *, pair_in_contact: np.ndarray,
     return out
 
 
-def failure_frames(
-    *,
-    pos_dev_mm: np.ndarray,
-    rot_dev_deg: np.ndarray,
-    penetration_mm: np.ndarray,
-    drop_frame: int | None,
-    params: PhysicsParams,
-) -> dict[str, np.ndarray]:
-    """The frames a reviewer should look at, by why (each sorted, possibly empty): ``drop`` the frame the object
-    fell away; ``deviation`` / ``rotation`` frames where the simulated object is further from the recording than
-    the success rule's follow tolerances; ``penetration`` frames with a penetration of
-    :data:`PENETRATION_SPIKE_MM` or more."""
-    pos = np.nan_to_num(np.asarray(pos_dev_mm, np.float64), nan=0.0)
-    rot = np.nan_to_num(np.asarray(rot_dev_deg, np.float64), nan=0.0)
-    pen = np.nan_to_num(np.asarray(penetration_mm, np.float64), nan=0.0)
+def failure_frames(check: PhysicsCheck, params: PhysicsParams) -> dict[str, np.ndarray]:
+    """The frames of ``check`` (run with ``params``) a reviewer should look at, by why (each sorted, possibly
+    empty): ``drop`` the frame the object fell away; ``deviation`` / ``rotation`` frames where the simulated
+    object is further from the recording than the success rule's follow tolerances; ``penetration`` frames with
+    a penetration of :data:`PENETRATION_SPIKE_MM` or more."""
+    pos = np.nan_to_num(np.asarray(check.object_pos_dev_mm, np.float64), nan=0.0)
+    rot = np.nan_to_num(np.asarray(check.object_rot_dev_deg, np.float64), nan=0.0)
+    pen = np.nan_to_num(np.asarray(check.penetration_mm, np.float64), nan=0.0)
     return {
-        "drop": np.array([] if drop_frame is None else [int(drop_frame)], dtype=np.int64),
+        "drop": np.array([] if check.drop_frame is None else [int(check.drop_frame)], dtype=np.int64),
         "deviation": np.flatnonzero(pos > params.follow_pos_mm),
         "rotation": np.flatnonzero(rot > params.follow_rot_deg),
         "penetration": np.flatnonzero(pen >= PENETRATION_SPIKE_MM),

@@ -20,7 +20,6 @@ def estimate_table_pose(episode: Episode) -> np.ndarray:
     first and last valid pose. Without a valid object pose: normal = world -y (the ``RGBD_0`` camera held
     roughly level), origin 15 cm below the mean wrist. x = the world x axis projected onto the table.
     """
-    frames = np.unique(np.linspace(0, episode.n_frames - 1, min(10, episode.n_frames)).astype(int))
     z_axes, origins = [], []
     for obj in episode.objects:
         valid = np.flatnonzero(obj.valid())
@@ -36,6 +35,7 @@ def estimate_table_pose(episode: Episode) -> np.ndarray:
         origin = np.concatenate(origins).mean(axis=0)
     else:
         normal = np.array([0.0, -1.0, 0.0])
+        frames = np.unique(np.linspace(0, episode.n_frames - 1, min(10, episode.n_frames)).astype(int))
         wrists = [h.handpose(frames)[:, :3] for h in episode.hands.values() if h.paths.handpose is not None]
         w = np.concatenate(wrists) if wrists else np.zeros((0, 3))
         w = w[np.isfinite(w).all(axis=1)]

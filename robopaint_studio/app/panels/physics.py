@@ -15,6 +15,7 @@ import viser.uplot
 
 from ..marks import MARK_KINDS
 from ..text import md_code, md_text
+from .plots import set_plot_data
 
 if TYPE_CHECKING:
     # viser 1.1.1 does not re-export the progress bar's handle type (what add_progress_bar returns)
@@ -97,7 +98,8 @@ def _mm(value: object, digits: int = 1) -> str:
 def physics_result_markdown(run: PhysicsRun, *, params_hash: str, physics_hash: str,
                             failures: dict[str, np.ndarray]) -> str:  # fmt: skip
     """What ``run`` found, for which parameters; "stale" when ``params_hash`` / ``physics_hash`` (the current
-    ones) differ from the run's; ``failures``: its marked frames by why (``physics_failure_frames``)."""
+    ones) differ from the run's; ``failures``: its marked frames by why
+    (``robopaint_studio.physics.failure_frames``)."""
     check, s = run.check, run.check.summary()
     obj = md_text(check.object_name)
     if check.success:
@@ -201,11 +203,4 @@ def fill_physics_plot(plot: viser.GuiUplotHandle, run: PhysicsRun | None, frame:
     marker = np.full(n, np.nan)
     i = min(max(int(frame), 0), n - 1)
     marker[i] = float(np.nan_to_num(deviation[i]))
-    data = (x, deviation, contact, tolerance, marker)
-    finite = np.concatenate([d[np.isfinite(d)] for d in data[1:]])
-    # a range of our own: uPlot's auto range turns NaN (no contact, frames before the start) into an empty chart
-    top = float(finite.max()) * 1.1 if finite.size and finite.max() > 0 else 1.0
-    scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(auto=False, range=(0.0, top))}
-    if plot.scales != scales:
-        plot.scales = scales
-    plot.data = data
+    set_plot_data(plot, (x, deviation, contact, tolerance, marker))

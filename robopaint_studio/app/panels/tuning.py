@@ -14,6 +14,7 @@ from ...models.glove import GLOVE_PAD_NAMES
 from ...retarget.params import COUPLING_MODES, RetargetParams, describe
 from ...retarget.presets import list_presets
 from ..offered import Choice
+from .plots import set_plot_data
 
 if TYPE_CHECKING:
     # viser 1.1.1 does not re-export the progress bar's handle type (what add_progress_bar returns)
@@ -203,22 +204,11 @@ def fill_plots(h: TuningHandles, series: PlotSeries | None, frame: int) -> None:
         tip = series.tip_error_mm[side].astype(np.float64)
         contact = series.contact_error_mm[side].astype(np.float64)
         marker[i] = np.nan_to_num(tip[i])
-        _set_plot(h.plot_error, (t, tip, contact, marker))
+        set_plot_data(h.plot_error, (t, tip, contact, marker))
     forces = series.pad_force.get(side or "", {})
     if forces:
         nan = np.full(len(t), np.nan)
         per_pad = [np.asarray(forces[p], np.float64) if p in forces else nan for p in GLOVE_PAD_NAMES]
         fm = np.full(len(t), np.nan)
         fm[i] = np.nanmax([f[i] for f in per_pad])
-        _set_plot(h.plot_force, (t, *per_pad, fm))
-
-
-def _set_plot(plot: viser.GuiUplotHandle, data: tuple[np.ndarray, ...]) -> None:
-    """New data with a y range of our own: uPlot's auto range turns NaN (no contact, the marker's empty
-    frames) into an empty chart, a fixed range draws them as gaps."""
-    finite = np.concatenate([d[np.isfinite(d)] for d in data[1:]])
-    top = float(finite.max()) * 1.1 if finite.size and finite.max() > 0 else 1.0
-    scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(auto=False, range=(0.0, top))}
-    if plot.scales != scales:
-        plot.scales = scales
-    plot.data = data
+        set_plot_data(h.plot_force, (t, *per_pad, fm))

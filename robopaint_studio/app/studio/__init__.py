@@ -23,7 +23,6 @@ from .physics_run import (
     PhysicsJob,
     PhysicsRow,
     PhysicsRun,
-    physics_failure_frames,
     stored_physics_rows,
 )
 from .records import ExtrinsicsState, FrameView, LoadedEpisode, PlotSeries, StudioEvent
@@ -39,6 +38,5 @@ __all__ = [
     "Studio",
     "StudioCore",
     "StudioEvent",
-    "physics_failure_frames",
     "stored_physics_rows",
 ]

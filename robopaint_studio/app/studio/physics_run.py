@@ -1,7 +1,7 @@
 """What the studio's physics check hands out: a finished check with what it was run on (:class:`PhysicsRun`), a
-check under way in its worker thread (:class:`PhysicsJob`), the frames a reviewer should look at
-(:func:`physics_failure_frames`) and the per-episode numbers the episode list shows (:class:`PhysicsRow`, from
-this session's runs or from the review store's checks: :func:`stored_physics_rows`)."""
+check under way in its worker thread (:class:`PhysicsJob`) and the per-episode numbers the episode list shows
+(:class:`PhysicsRow`, from this session's runs or from the review store's checks: :func:`stored_physics_rows`).
+The frames a reviewer should look at are :func:`robopaint_studio.physics.failure_frames`."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
-from ...physics import PhysicsCheck, PhysicsParams, failure_frames
+from ...physics import PhysicsCheck, PhysicsParams
 from ...review import ReviewStore
 
 __all__ = [
@@ -22,7 +22,6 @@ __all__ = [
     "PhysicsJob",
     "PhysicsRow",
     "PhysicsRun",
-    "physics_failure_frames",
     "row_of_run",
     "stored_physics_rows",
 ]
@@ -120,12 +119,6 @@ class PhysicsJob:
         self.run, self.error, self.cancelled = run, error, cancelled
         self.stage = "done"
         self._finished.set()
-
-
-def physics_failure_frames(check: PhysicsCheck, params: PhysicsParams) -> dict[str, np.ndarray]:
-    """:func:`robopaint_studio.physics.failure_frames` of a finished check (its marks on the timeline)."""
-    return failure_frames(pos_dev_mm=check.object_pos_dev_mm, rot_dev_deg=check.object_rot_dev_deg,
-                          penetration_mm=check.penetration_mm, drop_frame=check.drop_frame, params=params)  # fmt: skip
 
 
 class PhysicsRow(NamedTuple):

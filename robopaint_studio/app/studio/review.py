@@ -7,12 +7,12 @@ from typing import cast
 
 import numpy as np
 
+from ...physics import failure_frames
 from ...render.occlusion import flag_frames
 from ...review.records import Status
 from ...review.store import EpisodeReview
 from ..marks import TimelineMarks
 from .core import StudioCore
-from .physics_run import physics_failure_frames
 
 __all__ = ["StudioReview"]
 
@@ -62,14 +62,14 @@ class StudioReview(StudioCore):
 
     def timeline_marks(self) -> TimelineMarks:
         """The frames worth a look: flags, anomaly frames, out-of-reach and arm-occluded frames, where the
-        physics check shown fails (:func:`~.physics_run.physics_failure_frames`), and the quality flags the
+        physics check shown fails (:func:`~robopaint_studio.physics.failure_frames`), and the quality flags the
         folder check (``robopaint-studio check``) stored for the episode."""
         ep = self._require()
         robot, occlusion, run = self.robot, self.occlusion, self.physics_run
         n = ep.n_frames
         quality = self.store.check_flags(ep.relative)
         physics = () if run is None or run.relative != ep.relative else np.unique(np.concatenate(
-            list(physics_failure_frames(run.check, run.physics).values()))).tolist()  # fmt: skip
+            list(failure_frames(run.check, run.physics).values()))).tolist()  # fmt: skip
         return TimelineMarks.of(
             flag=(f.frame for f in self.review().flags),
             anomaly=(f for a in ep.anomalies for f in a.frames if 0 <= f < n),

@@ -7,9 +7,8 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING
 
-from ...physics import PhysicsInputError
+from ...physics import PhysicsInputError, failure_frames
 from ..panels.physics import fill_physics_job, fill_physics_plot, fill_physics_result
-from ..studio import physics_failure_frames
 from ..text import md_text
 from .review import ReviewDecisions
 
@@ -99,6 +98,6 @@ class PhysicsChecking(ReviewDecisions):
             waiting = "New parameters: the check runs again once the episode is solved."
             if self.physics.status.content != waiting:
                 self.physics.status.content = waiting
-        failures = {} if run is None else physics_failure_frames(run.check, run.physics)
+        failures = {} if run is None else failure_frames(run.check, run.physics)
         fill_physics_result(self.physics, run, params_hash=self.studio.params.hash(), physics_hash=physics_hash,
                             failures=failures)  # fmt: skip
