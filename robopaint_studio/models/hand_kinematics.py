@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from robopaint_studio.models.collision_points import collision_surface_points
 from robopaint_studio.models.dexh13 import DEXH13_FINGERS, NQ, NX, T_WRIST_PALM, DexH13Model
 
 __all__ = ["PALM_AT_WRIST", "R_WRIST_PALM", "HandKinematics", "PointSet"]
@@ -54,8 +55,10 @@ class PointSet:
 class HandKinematics:
     """Pinocchio FK + Jacobians of one DexH13 hand for the solver, with the point sets the objective uses:
     the 4 fingertip sites (index, middle, ring, thumb), their pointing directions (the distal pad's +y axis:
-    along the finger, base -> tip, as on the glove's distal pads) and every taxel (``pad_names`` order,
-    concatenated: the ``dex_flat`` index space of a correspondence).
+    along the finger, base -> tip, as on the glove's distal pads), every taxel (``pad_names`` order,
+    concatenated: the ``dex_flat`` index space of a correspondence) and the collision surface samples
+    (:attr:`collision_points`, :mod:`~robopaint_studio.models.collision_points`; notes on geometry left out in
+    :attr:`collision_notes`).
 
     Owns one pinocchio ``Data``: one instance serves one thread at a time."""
 
@@ -88,7 +91,10 @@ class HandKinematics:
         tips = [frame(n) for n in dex.tip_names]
         dpads = [frame(f"{self.side}_{p}") for p in self.DISTAL_PADS]
         pads = [frame(p) for p in dex.pad_names]
-        used = sorted({f.parentJoint for f in tips + dpads + pads})
+        surfaces, self.collision_notes = collision_surface_points(dex.urdf_path)
+        surfaces = [s for s in surfaces if model.existFrame(s.link)]
+        links = [frame(s.link) for s in surfaces]
+        used = sorted({f.parentJoint for f in tips + dpads + pads + links})
         #: pinocchio joint ids whose placement the solver reads each iteration (the "bodies" of point sets)
         self.bodies = np.array(used)
         #: :attr:`bodies` as Python ints (pinocchio's ``data.oMi`` index)
@@ -120,6 +126,13 @@ class HandKinematics:
             tax_p.append(T[:, :3, 3] @ f.placement.rotation.T + f.placement.translation)
             tax_b.extend([f.parentJoint] * len(T))
         self.taxels = point_set(tax_b, np.concatenate(tax_p))
+        col_b: list[int] = []
+        col_p: list[np.ndarray] = []
+        for surface, f in zip(surfaces, links, strict=True):
+            col_p.append(surface.points @ f.placement.rotation.T + f.placement.translation)
+            col_b.extend([f.parentJoint] * len(surface.points))
+        #: points on the collision geometry's surface (palm and every link), in their bodies' joint frames
+        self.collision_points = point_set(col_b, np.concatenate(col_p) if col_p else np.zeros((0, 3)))
         self.n_taxels = len(self.taxels)
         self.finger_names = DEXH13_FINGERS
         # forward(): tips, taxels (points, w = 1), then the tip directions (w = 0), on the bodies they use

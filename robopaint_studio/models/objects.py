@@ -7,12 +7,18 @@ object frame has its origin at the centre of the base, z up along the axis; metr
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RevolvedShape", "bottle_shape", "cup_shape"]
+from ..paths import ASSETS_DIR
+
+__all__ = ["MESH_SUFFIXES", "RevolvedShape", "bottle_shape", "cup_shape", "find_object_mesh"]
+
+#: the mesh file types an object mesh is looked for with (trimesh reads them)
+MESH_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".glb", ".off")
 
 
 @dataclass(frozen=True)
@@ -98,9 +104,16 @@ def bottle_shape(radius: float = 0.035, body: float = 0.16, height: float = 0.22
     """A bottle: cylindrical body, conical shoulder, neck and cap (~7 cm diameter, 22 cm tall)."""
     neck_r = 0.0135
     prof = [
-        (0.0, 0.0), (radius - 0.004, 0.0), (radius, 0.004), (radius, body),
-        (neck_r + 0.002, body + 0.035), (neck_r, body + 0.04), (neck_r, height - 0.018),
-        (neck_r + 0.0015, height - 0.016), (neck_r + 0.0015, height), (0.0, height),
+        (0.0, 0.0),
+        (radius - 0.004, 0.0),
+        (radius, 0.004),
+        (radius, body),
+        (neck_r + 0.002, body + 0.035),
+        (neck_r, body + 0.04),
+        (neck_r, height - 0.018),
+        (neck_r + 0.0015, height - 0.016),
+        (neck_r + 0.0015, height),
+        (0.0, height),
     ]
     return RevolvedShape(np.array(prof))
 
@@ -108,7 +121,22 @@ def bottle_shape(radius: float = 0.035, body: float = 0.16, height: float = 0.22
 def cup_shape(radius: float = 0.04, height: float = 0.09, wall: float = 0.004) -> RevolvedShape:
     """An open cup, 8 cm diameter."""
     prof = [
-        (0.0, 0.0), (radius - 0.006, 0.0), (radius, height), (radius - wall, height),
-        (radius - 0.006 - wall, wall), (0.0, wall),
+        (0.0, 0.0),
+        (radius - 0.006, 0.0),
+        (radius, height),
+        (radius - wall, height),
+        (radius - 0.006 - wall, wall),
+        (0.0, wall),
     ]
     return RevolvedShape(np.array(prof))
+
+
+def find_object_mesh(names: Sequence[str], dirs: Sequence[str | Path] = (ASSETS_DIR / "objects",)) -> Path | None:
+    """The first ``<name><suffix>`` file (suffixes :data:`MESH_SUFFIXES`) in ``dirs``, trying each name in order."""
+    for d in dirs:
+        for name in names:
+            for suffix in MESH_SUFFIXES:
+                p = Path(d) / f"{name}{suffix}"
+                if name and p.is_file():
+                    return p
+    return None

@@ -39,20 +39,17 @@ from .frame_geometry import (
     with_solution,
 )
 from .overlay_models import (
-    MESH_SUFFIXES,
     SIDES,
     HandKind,
     ModelLayout,
     ObjectMesh,
     OverlayModels,
     Side,
-    find_object_mesh,
     load_object_mesh,
 )
 
 __all__ = [
     "AXIS_COLORS",
-    "MESH_SUFFIXES",
     "SIDES",
     "UNIT_BOX_FACES",
     "UNIT_BOX_VERTICES",
@@ -81,7 +78,6 @@ __all__ = [
     "draw_skeleton",
     "force_colors",
     "frame_geometry",
-    "find_object_mesh",
     "load_object_mesh",
     "placeholder_image",
     "pose_hand",

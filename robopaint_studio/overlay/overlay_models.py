@@ -24,6 +24,7 @@ from ..models.dexh13 import T_WRIST_PALM, DexH13Model
 from ..models.frames import T_WRIST_BASE
 from ..models.glove import GloveModel
 from ..models.kinematic_model import KinematicModel
+from ..models.objects import find_object_mesh
 from ..paths import ASSETS_DIR
 from ..retarget.correspondence import Correspondence, build_default_correspondence
 
@@ -31,15 +32,14 @@ if TYPE_CHECKING:
     from ..episode import Episode
     from ..retarget import RetargetSession
 
-__all__ = ["MESH_SUFFIXES", "SIDES", "HandKind", "ModelLayout", "ObjectMesh", "OverlayModels", "Side",
-           "find_object_mesh", "load_object_mesh"]  # fmt: skip
+__all__ = ["SIDES", "HandKind", "ModelLayout", "ObjectMesh", "OverlayModels", "Side",
+           "load_object_mesh"]  # fmt: skip
 
 HandKind = Literal["glove", "dexh13"]
 Side = Literal["right", "left"]
 SIDES: tuple[Side, Side] = ("right", "left")
 
 #: Object mesh file suffixes looked for, in order, beside a track's name (``assets/objects/bottle.obj``).
-MESH_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".glb", ".off")
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,17 +143,6 @@ def load_object_mesh(path: str | Path) -> ObjectMesh:
     """Load a mesh file (metres, object frame) once; later calls return the cached arrays."""
     p = Path(path).resolve()
     return _load_mesh_cached(str(p), p.stat().st_mtime_ns)
-
-
-def find_object_mesh(names: Sequence[str], dirs: Sequence[str | Path] = (ASSETS_DIR / "objects",)) -> Path | None:
-    """The first ``<name><suffix>`` file (suffixes :data:`MESH_SUFFIXES`) in ``dirs``, trying each name in order."""
-    for d in dirs:
-        for name in names:
-            for suffix in MESH_SUFFIXES:
-                p = Path(d) / f"{name}{suffix}"
-                if name and p.is_file():
-                    return p
-    return None
 
 
 @dataclass

@@ -5,16 +5,15 @@ holds (object deviation, success, the paper's contact error, penetration, pad ag
     check = check_physics(episode, result)             # a PhysicsCheck
     check.success, check.summary()["sim_contact_error_mean_mm"]
 
-Modules: :mod:`.params` (:class:`PhysicsParams`, from a preset's ``[physics]`` table), :mod:`.collision`
-(convex pieces of object meshes, cached), :mod:`.scene` (the MuJoCo scene), :mod:`.replay` (stepping it
-along the episode), :mod:`.measures` (the measures and the success rule), :mod:`.result`
-(:class:`PhysicsCheck`), :mod:`.check` (:func:`check_physics`, the one entry point).
+Modules: :mod:`.params` (:class:`PhysicsParams`, from a preset's ``[physics]`` table), :mod:`.scene` (the
+MuJoCo scene), :mod:`.replay` (stepping it along the episode), :mod:`.measures` (the measures and the success
+rule), :mod:`.result` (:class:`PhysicsCheck`), :mod:`.check` (:func:`check_physics`, the one entry point).
+Object meshes' convex pieces: :mod:`robopaint_studio.models.convex_pieces`.
 """
 
 from __future__ import annotations
 
 from .check import attach_physics, check_physics, manipulated_hand
-from .collision import ConvexPiece, convex_pieces
 from .errors import PhysicsCancelled, PhysicsInputError
 from .measures import (
     PENETRATION_SPIKE_MM,
@@ -34,7 +33,6 @@ from .scene import PhysicsScene, coupling_polynomial
 __all__ = [
     "PENETRATION_SPIKE_MM",
     "SUMMARY_FIELDS",
-    "ConvexPiece",
     "FrameContacts",
     "PhysicsCancelled",
     "PhysicsCheck",
@@ -46,7 +44,6 @@ __all__ = [
     "attach_physics",
     "check_physics",
     "contact_error",
-    "convex_pieces",
     "failure_frames",
     "coupling_polynomial",
     "judge",

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..episode.reader import Episode
 from ..models.dexh13 import DexH13Model, Side
-from ..overlay import find_object_mesh
+from ..models.objects import find_object_mesh
 from ..render.placement import estimate_table_pose
 from ..retarget import RetargetResult
 from ..retarget.evaluate import HandResult

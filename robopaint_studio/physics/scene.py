@@ -12,7 +12,7 @@ the table's -z (9.81 m/s^2), since the DF-2 world is a camera frame, not z-up.
   URDF limits; each finger's joint_3 follows joint_2 through a joint equality with :func:`coupling_polynomial`
   (the vendor's linkage table, :data:`~robopaint_studio.models.dexh13.COUPLING_Q2` / ``COUPLING_Q3``). Hand
   geoms do not collide with each other.
-- **Objects**: free bodies ``object/<name>`` of their convex pieces (:func:`~.collision.convex_pieces`), mass
+- **Objects**: free bodies ``object/<name>`` of their convex pieces (:mod:`robopaint_studio.models.convex_pieces`), mass
   ``object_mass_kg`` at uniform density (MuJoCo computes the inertia), friction ``friction`` with torsional
   friction (condim 4).
 - **Table**: a 2 m x 2 m x 5 cm box whose top face is ``T_world_table`` (z up).
@@ -27,6 +27,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ..models.convex_pieces import ObjectMeshError, convex_pieces
 from ..models.dexh13 import (
     COUPLING_Q2,
     COUPLING_Q3,
@@ -38,7 +39,6 @@ from ..models.dexh13 import (
     palm_link,
 )
 from ..render.arms import pos_quat_wxyz, urdf_to_spec
-from .collision import convex_pieces
 from .errors import PhysicsInputError
 from .params import PhysicsParams
 
@@ -130,7 +130,10 @@ def _hull_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
 def _add_object(
     spec: mujoco.MjSpec, name: str, mesh_path: Path, params: PhysicsParams, T_world_obj: np.ndarray
 ) -> None:
-    pieces = convex_pieces(mesh_path)
+    try:
+        pieces = convex_pieces(mesh_path)
+    except ObjectMeshError as exc:
+        raise PhysicsInputError(str(exc)) from None
     total = sum(_hull_volume(p.vertices, p.faces) for p in pieces)
     if not total > 0:
         raise PhysicsInputError(f"{mesh_path}: its convex pieces have no volume (expected a solid object mesh)")

@@ -7,8 +7,7 @@ import pytest
 import trimesh
 
 from robopaint_studio.paths import ASSETS_DIR, cache_dir
-from robopaint_studio.physics import PhysicsInputError, convex_pieces
-from robopaint_studio.physics.collision import decomposition_key
+from robopaint_studio.models import ObjectMeshError, convex_pieces, decomposition_key
 
 
 def test_the_bundled_meshes_ship_an_up_to_date_decomposition():
@@ -40,9 +39,9 @@ def test_a_user_mesh_is_decomposed_once_and_cached(tmp_path):
 
 
 def test_a_bad_mesh_names_the_file(tmp_path):
-    with pytest.raises(PhysicsInputError, match="nothing.obj"):
+    with pytest.raises(ObjectMeshError, match="nothing.obj"):
         convex_pieces(tmp_path / "nothing.obj")
     bad = tmp_path / "garbage.obj"
     bad.write_text("this is not a mesh\n")
-    with pytest.raises(PhysicsInputError, match="garbage.obj"):
+    with pytest.raises(ObjectMeshError, match="garbage.obj"):
         convex_pieces(bad)

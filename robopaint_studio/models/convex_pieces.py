@@ -6,7 +6,7 @@ otherwise it is split by CoACD (approximate convex decomposition, ``coacd`` from
 and a fixed seed. A decomposition is cached by the mesh file's content (sha256) and those options:
 
 1. ``<mesh stem>.convex.npz`` beside the mesh (read only; the bundled meshes ship theirs, made by
-   ``python -m robopaint_studio.physics.collision assets/objects/*.obj``), if its recorded hash matches;
+   ``python -m robopaint_studio.models.convex_pieces assets/objects/*.obj``), if its recorded hash matches;
 2. else ``cache_dir("convex")/<hash>.npz`` (written on first use, atomically).
 
 Pieces are in the mesh's own frame (metres), each ``(vertices (V, 3), faces (F, 3))``.
@@ -23,10 +23,17 @@ from typing import NamedTuple
 import numpy as np
 
 from ..atomic import atomic_path
+from ..errors import RobopaintError
 from ..paths import cache_dir
-from .errors import PhysicsInputError
 
-__all__ = ["COACD_OPTIONS", "CONVEX_VOLUME_SLACK", "ConvexPiece", "convex_pieces", "decomposition_key"]
+__all__ = [
+    "COACD_OPTIONS",
+    "CONVEX_VOLUME_SLACK",
+    "ConvexPiece",
+    "ObjectMeshError",
+    "convex_pieces",
+    "decomposition_key",
+]
 
 #: CoACD's settings (their documented meanings): concavity threshold 0.08 (coarser than its 0.05 default: a
 #: finger needs the cup's wall, not its fillets), no manifold remeshing (our meshes are open at the axis, and the
@@ -41,6 +48,10 @@ COACD_OPTIONS: dict[str, object] = {
 }
 #: hull volume / mesh volume below which a mesh counts as convex
 CONVEX_VOLUME_SLACK = 1.05
+
+
+class ObjectMeshError(RobopaintError, ValueError):
+    """An object mesh file that is missing or holds no usable triangles."""
 
 
 class ConvexPiece(NamedTuple):
@@ -91,9 +102,9 @@ def _decompose(mesh_path: Path) -> list[ConvexPiece]:
     try:
         mesh = trimesh.load(mesh_path, force="mesh")
     except Exception as exc:  # trimesh raises many types for unreadable files
-        raise PhysicsInputError(f"{mesh_path}: not a readable mesh: {exc}") from None
+        raise ObjectMeshError(f"{mesh_path}: not a readable mesh: {exc}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise PhysicsInputError(f"{mesh_path}: no triangles (expected an object mesh in metres)")
+        raise ObjectMeshError(f"{mesh_path}: no triangles (expected an object mesh in metres)")
     mesh.merge_vertices()
     hull = mesh.convex_hull
     volume = abs(float(mesh.volume))
@@ -110,7 +121,7 @@ def convex_pieces(mesh_path: str | Path) -> list[ConvexPiece]:
     """The convex pieces of the mesh file ``mesh_path`` (cached; see the module text)."""
     path = Path(mesh_path)
     if not path.is_file():
-        raise PhysicsInputError(f"{path}: no such mesh file")
+        raise ObjectMeshError(f"{path}: no such mesh file")
     key = decomposition_key(path)
     for candidate in (path.with_name(f"{path.stem}.convex.npz"), cache_dir("convex") / f"{key}.npz"):
         if candidate.is_file():
