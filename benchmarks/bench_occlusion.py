@@ -20,11 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from robopaint_studio.episode import open_episode
+from robopaint_studio.episode import estimate_table_pose, open_episode
 from robopaint_studio.render.base_choice import rank_robot_bases
 from robopaint_studio.render.episode_video import replay_on_robot
 from robopaint_studio.render.occlusion import OcclusionReport, flag_frames, measure_occlusion
-from robopaint_studio.render.placement import estimate_table_pose
 from robopaint_studio.render.views import episode_views, find_view
 from robopaint_studio.review.sidecar import EpisodeSidecar
 

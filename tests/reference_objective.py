@@ -14,7 +14,9 @@ from scipy.spatial.transform import Rotation
 
 from robopaint_studio.models.dexh13 import J2_IDX, J3_IDX, NQ, NX, T_WRIST_PALM, coupling_value_and_slope
 from robopaint_studio.models.hand_kinematics import HandKinematics, PointSet
+from robopaint_studio.retarget.frame_solver import HAND_REACH
 from robopaint_studio.retarget.kernels import EPS_DIR, EPS_POS, MIN_PAIR_WEIGHT, N_TIPS, TERM_NAMES
+from robopaint_studio.retarget.object_hulls import objects_within
 from robopaint_studio.retarget.params import RetargetParams
 from robopaint_studio.retarget.problem import FrameInputs, RetargetProblem
 
@@ -44,16 +46,17 @@ def keypoints(
     Tp = T_world_wrist @ T_WRIST_PALM
     Rp = Tp[:3, :3]
     n = len(rows)
-    P = np.zeros((n, 3))
+    Hr = Hb[rows.body]
+    p = np.einsum("nij,nj->ni", Hr[:, :3, :3], rows.local) + is_point[:, None] * Hr[:, :3, 3]  # palm frame
+    P = p @ Rp.T + is_point[:, None] * Tp[:3, 3]
     J = np.zeros((n, 3, NX))
-    for i in range(n):
-        b, w = rows.body[i], is_point[i]
-        p = Hb[b, :3, :3] @ rows.local[i] + w * Hb[b, :3, 3]  # palm frame
-        P[i] = Rp @ p + w * Tp[:3, 3]
-        for k in np.flatnonzero(kin.body_mask[b, :NQ]):
-            J[i, :, k] = Rp @ (w * J6[:3, k] + np.cross(J6[3:, k], p))
-        J[i, :, NQ : NQ + 3] = w * Rp
-        J[i, :, NQ + 3 :] = Rp @ np.stack([np.cross(e, p) for e in np.eye(3)], axis=1)
+    moved = kin.body_mask[rows.body]
+    for k in range(NQ):
+        dp = is_point[:, None] * J6[:3, k] + np.cross(J6[3:, k], p)
+        J[:, :, k] = (dp @ Rp.T) * moved[:, k, None]
+    J[:, :, NQ : NQ + 3] = is_point[:, None, None] * Rp
+    for j, e in enumerate(np.eye(3)):
+        J[:, :, NQ + 3 + j] = np.cross(e, p) @ Rp.T
     if hard:
         J[..., J2_IDX] += J[..., J3_IDX] * slope
         J[..., J3_IDX] = 0.0
@@ -147,6 +150,8 @@ def terms(
         Jq[0, :, :NQ] = np.eye(NQ)
         out["smoothness"].append(Term("q", (q - q_prev)[None], Jq, np.array([params.smoothness]), None))
         out["smoothness"].extend(_pose_terms(Tp, T_prev, params.smoothness, params.smoothness))
+    if params.penetration_weight > 0 and frame.hulls is not None and frame.T_object_world is not None:
+        out["penetration"].extend(_penetration_terms(kin, params, frame, q, T_world_wrist, hard))
     if params.coupling_mode == "soft" and params.coupling > 0:
         c3, d = coupling_value_and_slope(q[J2_IDX])
         Jc = np.zeros((4, 1, NX))
@@ -154,6 +159,46 @@ def terms(
         Jc[np.arange(4), 0, J2_IDX] = -d
         out["coupling"].append(Term("c", (q[J3_IDX] - c3)[:, None], Jc, full(4, params.coupling), None))
     return out
+
+
+def _penetration_terms(
+    kin: HandKinematics,
+    params: RetargetParams,
+    frame: FrameInputs,
+    q: np.ndarray,
+    T_world_wrist: np.ndarray,
+    hard: bool,
+) -> list[Term]:
+    """max(0, margin - sd_o(P_k))^2 per collision sample k and object o near the measured wrist: sd the minimum
+    over the object's pieces (within their bounding spheres grown by the margin) of the maximum over their planes;
+    its Jacobian -n^T dP/dx with n the world normal of the plane that sets it."""
+    hulls, T_ow = frame.hulls, frame.T_object_world
+    assert hulls is not None and T_ow is not None
+    margin = params.penetration_margin
+    near = objects_within(hulls, T_ow, frame.T_world_wrist[:3, 3], HAND_REACH + margin)
+    pts = kin.collision_points
+    P, J = keypoints(kin, q, T_world_wrist, pts, np.ones(len(pts)), hard)
+    r, rows = [], []
+    for k in np.flatnonzero(near):
+        po = P @ T_ow[k, :3, :3].T + T_ow[k, :3, 3]
+        sphere = hulls.object_spheres[k]
+        in_object = np.linalg.norm(po - sphere[:3], axis=1) <= sphere[3] + margin
+        best, normal = np.full(len(po), np.inf), np.zeros((len(po), 3))
+        for piece in range(hulls.object_pieces[k], hulls.object_pieces[k + 1]):
+            ps = hulls.piece_spheres[piece]
+            near_piece = in_object & (np.linalg.norm(po - ps[:3], axis=1) <= ps[3] + margin)
+            planes = hulls.planes[hulls.piece_planes[piece] : hulls.piece_planes[piece + 1]]
+            d = po @ planes[:, :3].T + planes[:, 3]
+            d_max = np.where(near_piece, d.max(axis=1), np.inf)
+            closer = d_max < best
+            best[closer], normal[closer] = d_max[closer], planes[np.argmax(d, axis=1)[closer], :3]
+        for i in np.flatnonzero(margin - best > 0):
+            r.append(margin - best[i])
+            rows.append(-(T_ow[k, :3, :3].T @ normal[i]) @ J[i])
+    if not r:
+        return []
+    coef = np.full(len(r), params.penetration_weight)
+    return [Term("pen", np.array(r)[:, None], np.array(rows)[:, None, :], coef, None)]
 
 
 def objective(

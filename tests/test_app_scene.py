@@ -11,14 +11,13 @@ import pytest
 import viser
 
 from robopaint_studio.app.scene import EpisodeScene, SceneLayers, frustum_fov_aspect
-from robopaint_studio.episode import Episode
+from robopaint_studio.episode import Episode, estimate_table_pose
 from robopaint_studio.geometry import matrix_to_pose7_wxyz
 from robopaint_studio.models.frames import T_WRIST_BASE
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES
 from robopaint_studio.overlay.draw import force_colors
 from robopaint_studio.overlay.frame_geometry import DexPose, frame_geometry
 from robopaint_studio.overlay.overlay_models import OverlayModels
-from robopaint_studio.render.placement import estimate_table_pose
 
 
 @pytest.fixture(scope="module")

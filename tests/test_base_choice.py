@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robopaint_studio.episode import estimate_table_pose
 from robopaint_studio.render.base_choice import candidate_bases, choose_robot_base, rank_robot_bases
 from robopaint_studio.render.occlusion import flag_frames, measure_occlusion
-from robopaint_studio.render.placement import episode_robot_base, estimate_table_pose
+from robopaint_studio.render.placement import episode_robot_base
 
 VIEW = "RGB_Camera0"
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from robopaint_studio.paths import ASSETS_DIR, cache_dir
 from robopaint_studio.models import ObjectMeshError, convex_pieces, decomposition_key
+from robopaint_studio.paths import ASSETS_DIR, cache_dir
 
 
 def test_the_bundled_meshes_ship_an_up_to_date_decomposition():

@@ -230,8 +230,8 @@ def test_a_base_that_hides_the_hand_is_flagged_or_refused(sample: Path, tmp_path
     a re-run skips it), and ``--refuse-occluded`` fails the episode, naming the view and frames, writing none
     of it."""
     from robopaint_studio.cli import main
-    from robopaint_studio.episode import open_episode
-    from robopaint_studio.render.placement import episode_robot_base, estimate_table_pose
+    from robopaint_studio.episode import estimate_table_pose, open_episode
+    from robopaint_studio.render.placement import episode_robot_base
     from robopaint_studio.review.sidecar import EpisodeSidecar
 
     folder = tmp_path / "episodes"

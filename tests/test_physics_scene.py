@@ -74,3 +74,24 @@ def test_a_resting_object_stays_and_the_wrist_follows_its_target():
     assert lag[5:].max() > 1e-6  # but finite: a weld, not a kinematic attachment
     assert all(len(c.depth) == 0 for c in sim.contacts)
     assert sim.steps == n * scene.steps_per_frame
+
+
+def test_a_fast_hand_is_where_the_retargeting_puts_it_not_behind_it():
+    """At 1 m/s (a pour's wrist speed) with the fingers closing at 1.5 rad/s, the simulated palm and pads stay
+    within a few millimetres of the targets: the weld and the finger servos are fed their steady lag ahead
+    (without that, the weld alone trailed 2 timeconst v = 20 mm)."""
+    scene = _scene()
+    n = 24
+    T_wrist = np.stack([make_transform(np.eye(3), [-0.4 + 0.0333 * i, 0.0, 0.4]) for i in range(n)])
+    dex = DexH13Model.load(side="right")
+    q = np.zeros((n, 16))
+    j2 = [i for i, name in enumerate(dex.joint_names) if name.endswith("joint_2")]
+    q[:, j2] = np.minimum(np.arange(n)[:, None] * 0.05, 1.0)  # 1.5 rad/s, then held
+    q[:, [j + 1 for j in j2]] = coupled_joint3(q[:, j2])
+    sim = replay(scene, q=q, T_world_wrist=T_wrist, start=0, object_name="bottle")
+    lag = np.linalg.norm(sim.T_world_palm[:, :3, 3] - (T_wrist @ T_WRIST_PALM)[:, :3, 3], axis=1)
+    assert lag[4:-1].max() < 3e-3, lag
+    pads = np.stack([T_wrist[i] @ T_WRIST_PALM @ dex.pad_poses(q[i]) for i in range(n)])[:, :, :3, 3]
+    pad_err = np.linalg.norm(sim.pad_pos - pads, axis=2)
+    # ~4 mm of it is there at rest too (the pads' bodies sag under the soft coupling equality): 20 mm before
+    assert pad_err[4:-1].max() < 8e-3, pad_err.max()

@@ -221,10 +221,10 @@ def test_log_command_writes_the_recording(sample, tmp_path):
 def test_robot_and_painted_renders_are_logged(sample, tmp_path):
     """With the episode replayed on the robot, the .rrd holds every robot geom posed per frame, the arm IK
     series and a painted render per frame of one camera."""
-    from robopaint_studio.episode import open_episode
+    from robopaint_studio.episode import estimate_table_pose, open_episode
     from robopaint_studio.logging import log_episode
     from robopaint_studio.overlay.overlay_models import OverlayModels
-    from robopaint_studio.render.placement import default_T_world_robotbase, estimate_table_pose
+    from robopaint_studio.render.placement import default_T_world_robotbase
     from robopaint_studio.render.playback import RobotPlayback, build_robot_scene
     from robopaint_studio.render.preview import Painter
     from robopaint_studio.retarget.jobs import RetargetSession

@@ -5,6 +5,7 @@ precompute."""
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from types import SimpleNamespace
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from robopaint_studio.geometry import invert_transform
 from robopaint_studio.models import (
     GLOVE_JOINT_NAMES,
     NX,
@@ -23,6 +25,7 @@ from robopaint_studio.models import (
     coupled_joint3,
 )
 from robopaint_studio.models.hand_kinematics import HandKinematics, PointSet
+from robopaint_studio.paths import ASSETS_DIR
 from robopaint_studio.retarget import (
     EpisodeInputs,
     FrameInputs,
@@ -36,6 +39,7 @@ from robopaint_studio.retarget import (
 )
 from robopaint_studio.retarget.kernels import MIN_PAIR_WEIGHT, TERM_NAMES
 from robopaint_studio.retarget.keypoints import GLOVE_TIP_PADS, GloveKeypointModel
+from robopaint_studio.retarget.object_hulls import TABLE, object_hulls
 
 from . import reference_objective as ref
 
@@ -163,10 +167,27 @@ def _frame(problem: RetargetProblem, rng: np.random.Generator) -> tuple[FrameInp
     return fi, np.where(rng.random(P) < 0.3, rng.uniform(0.1, 1.0, P), 0.0)
 
 
+def _with_objects(problem: RetargetProblem, fi: FrameInputs, q: np.ndarray, T: np.ndarray) -> FrameInputs:
+    """``fi`` measured at the wrist T, with the bundled bottle centred on the hand's collision surface at (q, T)
+    (many samples inside it, at many depths) and the table's top through the palm, tilted: both terms act."""
+    hulls, _ = object_hulls({"bottle": ASSETS_DIR / "objects" / "bottle.obj"}, table=True)
+    assert hulls is not None and hulls.names == (TABLE, "bottle")
+    pts = ref.keypoints(problem.kin, q, T, problem.kin.collision_points, np.ones(len(problem.kin.collision_points)),
+                        False)[0]  # fmt: skip
+    T_world_bottle = np.eye(4)
+    T_world_bottle[:3, :3] = Rotation.from_rotvec([0.3, -0.2, 0.1]).as_matrix()
+    T_world_bottle[:3, 3] = pts.mean(axis=0) - T_world_bottle[:3, :3] @ hulls.object_spheres[1, :3]
+    T_world_table = np.eye(4)
+    T_world_table[:3, :3] = Rotation.from_rotvec([0.2, 0.1, 0.0]).as_matrix()
+    T_world_table[:3, 3] = T[:3, 3]
+    T_ow = invert_transform(np.stack([T_world_table, T_world_bottle]))
+    return dataclasses.replace(fi, T_world_wrist=T, hulls=hulls, T_object_world=T_ow)
+
+
 #: every term on, a wrist offset, a hand scale: the kernel and the reference must agree on all of it
 ALL_ON = dict(
     coupling=0.9, wrist_prior_pos=0.5, wrist_prior_rot=0.7, smoothness=0.2, lambda_dir=0.3, tactile_weight=2.0,
-    wrist_offset_roll=0.1, wrist_offset_yaw=-0.2, hand_scale=1.05,
+    wrist_offset_roll=0.1, wrist_offset_yaw=-0.2, hand_scale=1.05, penetration_weight=50.0, penetration_margin=0.002,
 )  # fmt: skip
 
 
@@ -177,6 +198,7 @@ def test_term_jacobians_match_finite_differences(problem: RetargetProblem, name:
     fi, w = _frame(problem, rng)
     q_prev, T_prev = rng.uniform(problem.kin.lower, problem.kin.upper), random_pose(rng)
     q, T = rng.uniform(problem.kin.lower + 0.05, problem.kin.upper - 0.05), random_pose(rng)
+    fi = _with_objects(problem, fi, q, T)
 
     def residuals(qq: np.ndarray, TT: np.ndarray) -> list[np.ndarray]:
         return [t.r for t in ref.terms(problem, params, fi, w, qq, TT, q_prev, T_prev)[name]]
@@ -198,6 +220,7 @@ def test_kernel_objective_matches_reference(problem: RetargetProblem, mode: str)
     fi, w = _frame(problem, rng)
     q_prev, T_prev = rng.uniform(problem.kin.lower, problem.kin.upper), random_pose(rng)
     q, T = rng.uniform(problem.kin.lower + 0.05, problem.kin.upper - 0.05), random_pose(rng)
+    fi = _with_objects(problem, fi, q, T)
     ev = FrameSolver(problem).evaluate(params, fi, q, T, pair_w=w, q_prev=q_prev, T_prev=T_prev)
     f, H, g, values = ref.objective(problem, params, fi, w, q, T, q_prev, T_prev)
     assert ev.f == pytest.approx(f, rel=1e-12)
@@ -206,6 +229,7 @@ def test_kernel_objective_matches_reference(problem: RetargetProblem, mode: str)
     for name in TERM_NAMES:
         assert ev.values[name] == pytest.approx(values[name], rel=1e-12, abs=1e-15), name
     assert values["tactile"] > 0 and values["smoothness"] > 0 and (values["coupling"] > 0) == (mode == "soft")
+    assert values["penetration"] > 0
 
 
 @pytest.mark.parametrize("mode", ["off", "soft", "hard"])
@@ -217,6 +241,7 @@ def test_kernel_gradient_is_the_objective_gradient(problem: RetargetProblem, mod
     fi, w = _frame(problem, rng)
     q_prev, T_prev = rng.uniform(problem.kin.lower, problem.kin.upper), random_pose(rng)
     q, T = rng.uniform(problem.kin.lower + 0.05, problem.kin.upper - 0.05), random_pose(rng)
+    fi = _with_objects(problem, fi, q, T)
     solver = FrameSolver(problem)
 
     def f(qq: np.ndarray, TT: np.ndarray) -> float:

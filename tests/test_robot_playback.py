@@ -9,8 +9,9 @@ import pytest
 
 @pytest.fixture(scope="module")
 def playback(episode, models):
+    from robopaint_studio.episode import estimate_table_pose
     from robopaint_studio.geometry import invert_transform
-    from robopaint_studio.render.placement import default_T_world_robotbase, estimate_table_pose
+    from robopaint_studio.render.placement import default_T_world_robotbase
     from robopaint_studio.render.playback import RobotPlayback, object_meshes
     from robopaint_studio.render.robot import RobotScene
     from robopaint_studio.retarget.jobs import RetargetSession

@@ -12,10 +12,12 @@ from .errors import Anomaly, EpisodeError
 from .reader import Episode, open_episode
 from .source import Frames, Read
 from .streams import CameraStream
+from .table import estimate_table_pose
 from .tactile import PadFrames, PadLayout, TactileLayout
 from .tracks import Hand, ObjectTrack
 
 __all__ = [
+    "estimate_table_pose",
     "METRICS_GROUP",
     "Alignment",
     "Anomaly",

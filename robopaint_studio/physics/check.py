@@ -17,10 +17,10 @@ from typing import cast
 
 import numpy as np
 
+from ..episode import estimate_table_pose
 from ..episode.reader import Episode
 from ..models.dexh13 import DexH13Model, Side
 from ..models.objects import find_object_mesh
-from ..render.placement import estimate_table_pose
 from ..retarget import RetargetResult
 from ..retarget.evaluate import HandResult
 from .errors import PhysicsInputError
@@ -97,7 +97,7 @@ def check_physics(
     ``params``: default the ``[physics]`` table of the preset the result was made with (else the defaults).
     ``side``: default :func:`manipulated_hand`. ``object_meshes``: ``{track name: mesh file}`` (default
     ``assets/objects/<name>.*``). ``T_world_table``: default
-    :func:`~robopaint_studio.render.placement.estimate_table_pose`. ``cancel()`` / ``progress(done, total)``
+    :func:`~robopaint_studio.episode.estimate_table_pose`. ``cancel()`` / ``progress(done, total)``
     as :func:`~.replay.replay`. :class:`PhysicsInputError` when the episode cannot be simulated.
     """
     t0 = time.perf_counter()

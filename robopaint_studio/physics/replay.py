@@ -15,9 +15,10 @@ import numpy as np
 
 from ..models.dexh13 import T_WRIST_PALM
 from .errors import PhysicsCancelled, PhysicsInputError
+from .params import PhysicsParams
 from .scene import PhysicsScene
 
-__all__ = ["FrameContacts", "Replay", "replay"]
+__all__ = ["FrameContacts", "Replay", "replay", "servo_leads"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,26 @@ def _contacts(scene: PhysicsScene, is_target: np.ndarray) -> FrameContacts:
     )
 
 
+def servo_leads(params: PhysicsParams, *, frame_period_s: float) -> tuple[float, float]:
+    """How far ahead (frames) the wrist and finger targets run: each servo's steady lag behind a target moving
+    at constant velocity. The weld (MuJoCo's reference acceleration ``-b v - k x``, b = 2 / timeconst, k = 1 /
+    (timeconst dampratio)^2, against a mocap body that has no velocity) lags by ``2 timeconst dampratio^2``;
+    a position actuator on a damped joint by ``damping / kp``; each one step less (a step is already given the target
+    of its end). Measured: 16 mm behind a 1 m/s target without, under 1 mm with (tests)."""
+    step = frame_period_s / max(1, int(np.ceil(frame_period_s / params.timestep_s - 1e-9)))
+    wrist = 2.0 * params.wrist_timeconst_s * params.wrist_dampratio**2 - step
+    fingers = params.finger_damping / params.finger_kp - step
+    return wrist / frame_period_s, fingers / frame_period_s
+
+
+def _along(values: np.ndarray, t: np.ndarray, start: int) -> np.ndarray:
+    """``values`` (n, ...) interpolated linearly at the fractional frames ``t`` (k,), held within [start, n-1]."""
+    t = np.clip(t, start, len(values) - 1)
+    j = np.minimum(np.floor(t).astype(np.intp), len(values) - 2) if len(values) > 1 else np.zeros(len(t), np.intp)
+    f = (t - j).reshape(-1, *([1] * (values.ndim - 1)))
+    return (1 - f) * values[j] + f * values[np.minimum(j + 1, len(values) - 1)]
+
+
 def replay(
     scene: PhysicsScene,
     *,
@@ -135,18 +156,21 @@ def replay(
     palm_qadr = scene.hand_root_qadr
     k = scene.steps_per_frame
     steps = 0
-    # the targets of every step, from frame i-1's to frame i's (linear; quaternions normalised, sign-aligned)
+    # every step's targets, interpolated along the trajectory (linear; quaternions normalised, sign-aligned) and
+    # led by each servo's steady lag (:func:`servo_leads`): at constant velocity the simulated hand is then where
+    # the retargeting puts it, not behind it
     quats = np.array([_quat_wxyz(T[:3, :3]) for T in T_palm_target])
     flip = np.einsum("ij,ij->i", quats[1:], quats[:-1]) < 0
     quats[1:][np.cumsum(flip) % 2 == 1] *= -1
-    alpha = (np.arange(1, k + 1) / k)[:, None]
+    lead_wrist, lead_fingers = servo_leads(scene.params, frame_period_s=scene.frame_period_s)
+    alpha = np.arange(1, k + 1) / k
     mocap_pos, mocap_quat, ctrl = d.mocap_pos[scene.mocap_id], d.mocap_quat[scene.mocap_id], d.ctrl
     for i in range(start, n):
-        a = i - 1 if i > start else i
-        step_pos = (1 - alpha) * T_palm_target[a, :3, 3] + alpha * T_palm_target[i, :3, 3]
-        step_quat = (1 - alpha) * quats[a] + alpha * quats[i]
+        t = (i - 1 + alpha) if i > start else np.full(k, float(i))
+        step_pos = _along(T_palm_target[:, :3, 3], t + lead_wrist, start)
+        step_quat = _along(quats, t + lead_wrist, start)
         step_quat /= np.linalg.norm(step_quat, axis=1, keepdims=True)
-        step_ctrl = ((1 - alpha) * q[a] + alpha * q[i])[:, scene.actuated]
+        step_ctrl = _along(q, t + lead_fingers, start)[:, scene.actuated]
         for s in range(k):
             mocap_pos[:] = step_pos[s]
             mocap_quat[:] = step_quat[s]

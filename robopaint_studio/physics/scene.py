@@ -185,6 +185,9 @@ class PhysicsScene:
     mocap_id: int
     #: MuJoCo steps per observation frame
     steps_per_frame: int
+    #: the observation period (s) and the parameters the scene was built with
+    frame_period_s: float
+    params: PhysicsParams
 
     @classmethod
     def build(
@@ -251,4 +254,6 @@ class PhysicsScene:
             object_qadr={n: int(model.joint(OBJECT_PREFIX + n).qposadr[0]) for n in objects},
             mocap_id=int(model.body(WRIST_TARGET).mocapid[0]),
             steps_per_frame=steps,
+            frame_period_s=float(frame_period_s),
+            params=params,
         )

@@ -60,7 +60,7 @@ if TYPE_CHECKING:
         set_geom_appearance,
     )
     from .painted_mesh import MAX_TEXTURE_PX, MeshAppearance, PaintedMesh, load_painted_mesh
-    from .placement import default_T_world_robotbase, episode_robot_base, estimate_table_pose
+    from .placement import default_T_world_robotbase, episode_robot_base
     from .playback import TABLE_SIZE, HandReplay, RobotPlayback, build_robot_scene, object_meshes
     from .preview import PAINTED_OVER_REAL, Painter
     from .robot import (
@@ -124,7 +124,6 @@ _MODULE_OF: dict[str, str] = {
     "default_T_world_robotbase": ".placement",
     "episode_robot_base": ".placement",
     "episode_views": ".views",
-    "estimate_table_pose": ".placement",
     "example_robot_data_dir": ".arms",
     "find_view": ".views",
     "flag_frames": ".occlusion",
@@ -208,7 +207,6 @@ __all__ = [
     "default_T_world_robotbase",
     "episode_robot_base",
     "episode_views",
-    "estimate_table_pose",
     "example_robot_data_dir",
     "find_view",
     "flag_frames",

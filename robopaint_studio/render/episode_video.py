@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from ..atomic import atomic_path
-from ..episode import Episode, open_episode
+from ..episode import Episode, estimate_table_pose, open_episode
 from ..overlay.overlay_models import OverlayModels
 from ..retarget import EpisodeSolution
 from ..retarget.jobs import RetargetSession
@@ -22,7 +22,7 @@ from ..video.encode import VideoEncoder
 from .base_choice import rank_robot_bases
 from .occlusion import ViewsArg
 from .paint import set_geom_appearance
-from .placement import episode_robot_base, estimate_table_pose
+from .placement import episode_robot_base
 from .playback import HandReplay, RobotPlayback, build_robot_scene
 from .preview import Painter
 from .views import episode_views, find_view, has_video

@@ -40,7 +40,9 @@ from robopaint_studio.models.hand_kinematics import PALM_AT_WRIST, R_WRIST_PALM
 from robopaint_studio.retarget import kernels
 from robopaint_studio.retarget.kernels import MIN_PAIR_WEIGHT, N_TIPS, TERM_NAMES
 from robopaint_studio.retarget.lm_step import lm_step
+from robopaint_studio.retarget.object_hulls import objects_within
 from robopaint_studio.retarget.params import RetargetParams
+from robopaint_studio.retarget.penetration_term import penetration_term
 from robopaint_studio.retarget.problem import FrameInputs, RetargetProblem, pair_weights
 from robopaint_studio.retarget.solve_plan import FrameRows, SolvePlan, prior_target
 
@@ -60,6 +62,11 @@ REL_TOL = 1e-2
 #: absolute decrease of the objective below which a frame counts as converged (0.04 mm of one fingertip at
 #: lambda_pos = 1)
 ABS_TOL = 1e-8
+#: the objective's term count (its ``values`` length)
+N_TERMS = len(TERM_NAMES)
+#: how far (m) from the measured wrist the hand's collision surface can reach: objects farther away get no
+#: penetration term in the frame (the DexH13 spans ~0.24 m from its wrist; the solve moves the wrist a few cm)
+HAND_REACH = 0.35
 #: warm start at q_{t-1} + (q_{t-1} - q_{t-2}) (constant joint velocity) rather than q_{t-1}
 EXTRAPOLATE = True
 
@@ -139,9 +146,7 @@ class FrameSolver:
         if warm_start is None and pl.T_off is not None:
             T0 = prior_target(pl, T_meas)  # a cold start at the offset wrist
         rel_tol = REL_TOL if warm_start is not None else REL_TOL * 1e-2  # a cold start has far to go
-        q, T, values, it, conv = self._solve_core(
-            pl, inputs.tip_pos, inputs.tip_dir, inputs.pair_pos, w, T_meas, q0, T0, q_prev, T_prev, rel_tol
-        )
+        q, T, values, it, conv = self._solve_core(pl, inputs, w, q0, T0, q_prev, T_prev, rel_tol)
         q_step = None if q_prev is None else q - q_prev
         losses = dict(zip(TERM_NAMES, values, strict=True))
         losses["total"] = float(sum(values))
@@ -165,11 +170,8 @@ class FrameSolver:
         w = None
         if pl.tactile:
             w = pair_w if pair_w is not None else pair_weights(inputs.pair_force, self.problem, params)
-        objective = self._objective(
-            pl, inputs.tip_pos, inputs.tip_dir, inputs.pair_pos, w,
-            np.asarray(inputs.T_world_wrist, dtype=np.float64), np.asarray(q, dtype=np.float64), q_prev, T_prev,
-        )  # fmt: skip
-        H, g, vals = np.empty((NX, NX)), np.empty(NX), np.empty(6)
+        objective = self._objective(pl, inputs, w, np.asarray(q, dtype=np.float64), q_prev, T_prev)
+        H, g, vals = np.empty((NX, NX)), np.empty(NX), np.empty(N_TERMS)
         f = objective(np.asarray(q, dtype=np.float64), np.asarray(T_world_wrist) @ T_WRIST_PALM, H, g, vals)
         return ObjectiveEvaluation(float(f), H, g, dict(zip(TERM_NAMES, vals.tolist(), strict=True)))
 
@@ -177,17 +179,17 @@ class FrameSolver:
     def _objective(
         self,
         pl: SolvePlan,
-        tip_pos: np.ndarray,
-        tip_dir: np.ndarray,
-        pair_pos: np.ndarray | None,
+        inputs: FrameInputs,
         w: np.ndarray | None,
-        T_meas: np.ndarray,
         q0: np.ndarray,
         q_prev: np.ndarray | None,
         T_prev: np.ndarray | None,
     ) -> ObjectiveFn:
-        """The frame's objective as a closure ``(q, palm pose Tp, H, g, vals) -> f`` over its rows, targets
-        and regulariser references: FK at (q, Tp) and :func:`kernels.evaluate`."""
+        """The frame's objective as a closure ``(q, palm pose Tp, H, g, vals) -> f`` over its rows, targets,
+        regulariser references and nearby objects: FK at (q, Tp), :func:`kernels.evaluate` and
+        :func:`penetration_term`."""
+        tip_pos, tip_dir, pair_pos = inputs.tip_pos, inputs.tip_dir, inputs.pair_pos
+        T_meas = np.asarray(inputs.T_world_wrist, dtype=np.float64)
         s = pl.scale
         c = T_meas[:3, 3]
         if s != 1.0:
@@ -240,6 +242,19 @@ class FrameSolver:
         cJJ = pin.computeJointJacobians
         evaluate = kernels.evaluate
         rows = (R.row_body, R.local_h, coef, R.eps2, tgt, R.group, R.anc)
+        hulls, T_ow = inputs.hulls, inputs.T_object_world
+        near = None
+        if pl.pen_w > 0 and hulls is not None and T_ow is not None:
+            near = objects_within(hulls, T_ow, T_meas[:3, 3], HAND_REACH + pl.pen_margin)
+            if not near.any():
+                near = None
+        all_refs = fr.refs
+        pen = near is not None and hulls is not None
+        if pen:  # the term's constant arguments of this frame
+            assert hulls is not None and T_ow is not None and near is not None
+            pen_points = (fr.collision_body, fr.collision_local, fr.anc)
+            pen_objects = (T_ow, near, hulls.planes, hulls.piece_planes, hulls.object_pieces, hulls.piece_spheres,
+                           hulls.object_spheres)  # fmt: skip
 
         def objective(q: np.ndarray, Tp: np.ndarray, H: np.ndarray, g: np.ndarray, vals: np.ndarray) -> float:
             """FK at (q, palm pose Tp) and the kernel's objective, normal equations and term values."""
@@ -257,18 +272,21 @@ class FrameSolver:
                 cJJ(model, data, qp)
                 J6 = data.J[:, v_idx]
             Hb = np.array([r.homogeneous for r in refs])  # palm-frame body placements
-            return evaluate(Hb, J6, *rows, Tp, q, slope, hard, reg_t, reg_R, reg_w, q_ref, sm, wc, H, g, vals)
+            f = evaluate(Hb, J6, *rows, Tp, q, slope, hard, reg_t, reg_R, reg_w, q_ref, sm, wc, H, g, vals)
+            if pen:
+                Hb_all = np.array([r.homogeneous for r in all_refs])
+                f += penetration_term(
+                    Hb_all, J6, *pen_points, slope, hard, Tp, *pen_objects, pl.pen_w, pl.pen_margin, H, g, vals
+                )
+            return f
 
         return objective
 
     def _solve_core(
         self,
         pl: SolvePlan,
-        tip_pos: np.ndarray,
-        tip_dir: np.ndarray,
-        pair_pos: np.ndarray | None,
+        inputs: FrameInputs,
         w: np.ndarray | None,
-        T_meas: np.ndarray,
         q: np.ndarray,
         T: np.ndarray,
         q_prev: np.ndarray | None,
@@ -277,13 +295,13 @@ class FrameSolver:
     ) -> tuple[np.ndarray, np.ndarray, list[float], int, bool]:
         """Levenberg-Marquardt on one frame from (q, T_world_wrist); returns (q, T_world_wrist, exact term values
         in ``TERM_NAMES`` order, iterations, converged)."""
-        objective = self._objective(pl, tip_pos, tip_dir, pair_pos, w, T_meas, q, q_prev, T_prev)
+        objective = self._objective(pl, inputs, w, q, q_prev, T_prev)
         hard = pl.hard
         q = q.copy()
         Tp = T @ T_WRIST_PALM
-        H, g, vals = np.empty((NX, NX)), np.empty(NX), np.empty(6)
+        H, g, vals = np.empty((NX, NX)), np.empty(NX), np.empty(N_TERMS)
         f = objective(q, Tp, H, g, vals)
-        H2, g2, vals2 = np.empty((NX, NX)), np.empty(NX), np.empty(6)
+        H2, g2, vals2 = np.empty((NX, NX)), np.empty(NX), np.empty(N_TERMS)
         q_new, Tp_new = np.empty(NQ), np.empty((4, 4))
         lo, hi = self.rows.lo, self.rows.hi
         mu = pl.mu0

@@ -12,7 +12,7 @@ so this is also a wrist twist). Metres and radians throughout.
 Objective (per frame t), with weights named as the fields of
 :class:`~robopaint_studio.retarget.params.RetargetParams`::
 
-    L(x) = L_tip + L_dir + L_tac + L_prior + L_smooth + L_coupling
+    L(x) = L_tip + L_dir + L_tac + L_prior + L_smooth + L_coupling + L_pen
 
     L_tip   = lambda_pos / N  sum_i |p_i(x) - p*_i|                    N = 4 fingertips, metres
     L_dir   = lambda_dir / N  sum_i |d_i(x) - d*_i|                    unit pointing vectors (dimensionless)
@@ -22,6 +22,7 @@ Objective (per frame t), with weights named as the fields of
               T_prior = T_meas @ T_wrist_offset(side)                  (glove wrist -> robot wrist)
     L_smooth   = smoothness (|q - q_prev|^2 + |t - t_prev|^2 + |rot(R R_prev^T)|^2)    (t - 1's solution)
     L_coupling = coupling sum_fingers (q_3 - c(q_2))^2                  (coupling_mode "soft")
+    L_pen      = penetration_weight sum_k sum_o max(0, penetration_margin - sd_o(P_k))^2    (metres)
 
 - Targets: ``p*_i``, ``g_j`` the glove fingertips and taxels scaled by ``hand_scale`` about the measured wrist
   (world frame); ``d*_i`` the glove's tip directions. ``p_i``, ``d_i``, ``p_NN(j)``: the DexH13 fingertip
@@ -42,13 +43,16 @@ Objective (per frame t), with weights named as the fields of
   ``rot(R R_ref^T)``) and their gradient / Gauss-Newton block mapped to the palm twist by ``R_p^T``.
 - Hard coupling (``coupling_mode "hard"``): not a term. Every joint_3 is replaced by c(joint_2) before FK
   and its Jacobian column folded into joint_2's (chain rule, slope c'); the LM step holds joint_3.
+- Penetration (:mod:`~robopaint_studio.retarget.penetration_term`): ``P_k`` the hand's collision surface
+  samples, ``sd_o`` the signed distance to object o (its mesh's convex pieces at its recorded pose, negative
+  inside). Gauss-Newton on the hinge; objects without a mesh or a valid pose in the frame are left out.
 - Joint limits: hard bounds of the LM step (projected Newton active set + clipping), not a term.
   ``1e-12`` on the joint diagonal keeps a joint no term moves solvable.
 - ``c``: the DexH13 linkage joint_3 = c(joint_2), the PCHIP pieces of
   :data:`~robopaint_studio.models.dexh13.COUPLING_PCHIP_X` / ``COUPLING_PCHIP_C`` (slope 0 outside [0, 1.57]).
 
-``values`` (6,) are the terms in :data:`TERM_NAMES` order (tips, directions, tactile, wrist prior, smoothness,
-coupling; the wrist part of the smoothness counts in "smoothness").
+``values`` (7,) are the terms in :data:`TERM_NAMES` order (tips, directions, tactile, wrist prior, smoothness,
+coupling, penetration; the wrist part of the smoothness counts in "smoothness").
 
 Why compiled: a frame takes ~5 evaluations of ~130 rows; as numpy that is ~40 small array operations per
 evaluation, whose per-call overhead (not the arithmetic) set the frame time at ~0.7 ms. Pinocchio still does
@@ -85,7 +89,9 @@ MIN_PAIR_WEIGHT = 1e-3
 #: matched fingertips (index, middle, ring, thumb)
 N_TIPS = 4
 #: the order of :func:`evaluate`'s ``values``
-TERM_NAMES: tuple[str, ...] = ("tip_position", "tip_direction", "tactile", "wrist_prior", "smoothness", "coupling")
+TERM_NAMES: tuple[str, ...] = (
+    "tip_position", "tip_direction", "tactile", "wrist_prior", "smoothness", "coupling", "penetration",
+)  # fmt: skip
 
 # compile-time constants of the kernels (numba freezes globals): joint_2 columns as a tuple, the PCHIP pieces
 # as C-contiguous (nseg, 4) rows
@@ -108,6 +114,64 @@ def coupling(q2: float, px: np.ndarray, pc: np.ndarray) -> tuple[float, float]:
     val = ((c0 * dx + c1) * dx + c2) * dx + c3
     slope = ((3.0 * c0 * dx + 2.0 * c1) * dx + c2) if inside else 0.0
     return val, slope
+
+
+@njit(cache=True, nogil=True, inline="always")
+def point_columns(
+    b: int,
+    px: float,
+    py: float,
+    pz: float,
+    w: float,
+    anc: np.ndarray,
+    J6: np.ndarray,
+    hard: bool,
+    slope: np.ndarray,
+    cols: np.ndarray,
+    C: np.ndarray,
+) -> int:
+    """The palm-axes Jacobian of a point (w = 1) or direction (w = 0) ``(px, py, pz)`` (palm frame) on body
+    ``b``: fills ``cols`` with the unknowns that move it (ancestor joints, then v (3), w (3)) and ``C[k]`` with
+    its displacement per unit of ``cols[k]``; returns their count. With ``hard``, joint_3's column is folded
+    into joint_2's (a chain: joint_2 precedes it)."""
+    m = 0
+    for k in range(4):
+        j = anc[b, k]
+        if j < 0:
+            break
+        jwx, jwy, jwz = J6[3, j], J6[4, j], J6[5, j]
+        C[m, 0] = w * J6[0, j] + jwy * pz - jwz * py
+        C[m, 1] = w * J6[1, j] + jwz * px - jwx * pz
+        C[m, 2] = w * J6[2, j] + jwx * py - jwy * px
+        cols[m] = j
+        m += 1
+    if hard:
+        mm = 0
+        for k in range(m):
+            j = cols[k]
+            if j % 4 == 3:
+                sl = slope[j // 4]
+                for kk in range(m):
+                    if cols[kk] == j - 1:
+                        C[kk, 0] += sl * C[k, 0]
+                        C[kk, 1] += sl * C[k, 1]
+                        C[kk, 2] += sl * C[k, 2]
+            else:
+                cols[mm] = j
+                C[mm, 0], C[mm, 1], C[mm, 2] = C[k, 0], C[k, 1], C[k, 2]
+                mm += 1
+        m = mm
+    for k in range(3):
+        cols[m + k] = NQ + k
+        C[m + k, 0] = 0.0
+        C[m + k, 1] = 0.0
+        C[m + k, 2] = 0.0
+        C[m + k, k] = w
+    # e_j x p
+    cols[m + 3], C[m + 3, 0], C[m + 3, 1], C[m + 3, 2] = NQ + 3, 0.0, -pz, py
+    cols[m + 4], C[m + 4, 0], C[m + 4, 1], C[m + 4, 2] = NQ + 4, pz, 0.0, -px
+    cols[m + 5], C[m + 5, 0], C[m + 5, 1], C[m + 5, 2] = NQ + 5, -py, px, 0.0
+    return m + 6
 
 
 @njit(cache=True, nogil=True)
@@ -135,13 +199,14 @@ def evaluate(
     g: np.ndarray,
     values: np.ndarray,
 ) -> float:
-    """The smoothed objective at (q, palm pose ``Tp``); fills the IRLS normal equations ``H`` (22, 22), the
-    gradient ``g`` (22,) and ``values`` (6,): the exact term values (tips, directions, tactile: norms without
-    eps; wrist prior, smoothness, coupling). ``anc`` (B, 4): ancestor joint columns of each body (-1 padded);
-    ``slope`` (4,): d joint_3 / d joint_2 per finger when ``hard`` (joint_3 follows joint_2: its column is
-    folded into joint_2's). Palm-pose references ``reg_t`` (2, 3), ``reg_R`` (2, 3, 3) with weights ``reg_w``
-    (2, 2) (position, rotation; 0: off): the wrist prior (values[3]) and the wrist's smoothness to t-1
-    (values[4]). ``sm``: joint smoothness weight to ``q_prev`` (0: off), ``wc``: soft coupling weight."""
+    """The smoothed objective at (q, palm pose ``Tp``) without the penetration term; fills the IRLS normal equations
+    ``H`` (22, 22), the gradient ``g`` (22,) and ``values`` (7,): the exact term values (tips, directions, tactile:
+    norms without eps; wrist prior, smoothness, coupling; the penetration slot 0). ``anc`` (B, 4): ancestor joint
+    columns of each body (-1 padded); ``slope`` (4,): d joint_3 / d joint_2 per finger when ``hard`` (joint_3
+    follows joint_2: its column is folded into joint_2's). Palm-pose references ``reg_t`` (2, 3), ``reg_R`` (2, 3,
+    3) with weights ``reg_w`` (2, 2) (position, rotation; 0: off): the wrist prior (values[3]) and the wrist's
+    smoothness to t-1 (values[4]). ``sm``: joint smoothness weight to ``q_prev`` (0: off), ``wc``: soft coupling
+    weight."""
     H[:, :] = 0.0
     g[:] = 0.0
     values[:] = 0.0
@@ -168,45 +233,7 @@ def evaluate(
         f += c * (s - math.sqrt(eps2[i]))
         values[group[i]] += c * math.sqrt(rr)
         om = c / s
-        # the row's Jacobian columns: ancestor joints, then v (3), w (3)
-        m = 0
-        for k in range(4):
-            j = anc[b, k]
-            if j < 0:
-                break
-            jwx, jwy, jwz = J6[3, j], J6[4, j], J6[5, j]
-            C[m, 0] = w * J6[0, j] + jwy * pz - jwz * py
-            C[m, 1] = w * J6[1, j] + jwz * px - jwx * pz
-            C[m, 2] = w * J6[2, j] + jwx * py - jwy * px
-            cols[m] = j
-            m += 1
-        if hard:  # joint_3 = c(joint_2): fold joint_3's column into joint_2's (a chain: joint_2 precedes it)
-            mm = 0
-            for k in range(m):
-                j = cols[k]
-                if j % 4 == 3:
-                    sl = slope[j // 4]
-                    for kk in range(m):
-                        if cols[kk] == j - 1:
-                            C[kk, 0] += sl * C[k, 0]
-                            C[kk, 1] += sl * C[k, 1]
-                            C[kk, 2] += sl * C[k, 2]
-                else:
-                    cols[mm] = j
-                    C[mm, 0], C[mm, 1], C[mm, 2] = C[k, 0], C[k, 1], C[k, 2]
-                    mm += 1
-            m = mm
-        for k in range(3):
-            cols[m + k] = NQ + k
-            C[m + k, 0] = 0.0
-            C[m + k, 1] = 0.0
-            C[m + k, 2] = 0.0
-            C[m + k, k] = w
-        # e_j x p
-        cols[m + 3], C[m + 3, 0], C[m + 3, 1], C[m + 3, 2] = NQ + 3, 0.0, -pz, py
-        cols[m + 4], C[m + 4, 0], C[m + 4, 1], C[m + 4, 2] = NQ + 4, pz, 0.0, -px
-        cols[m + 5], C[m + 5, 0], C[m + 5, 1], C[m + 5, 2] = NQ + 5, -py, px, 0.0
-        m += 6
+        m = point_columns(b, px, py, pz, w, anc, J6, hard, slope, cols, C)
         for a in range(m):
             ca0, ca1, ca2 = om * C[a, 0], om * C[a, 1], om * C[a, 2]
             ia = cols[a]

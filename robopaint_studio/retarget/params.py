@@ -145,6 +145,21 @@ class RetargetParams:
         "0.01 (the default); 0.3 holds it within ~2 deg of the target on the sample.",
         0.0,
     )
+    # -- penetration ----------------------------------------------------------------------------------------
+    penetration_weight: float = _f(
+        1000.0,
+        "1/m^2",
+        "Weight of L_pen: the squared depth (m) of the DexH13's collision surface inside the episode's objects "
+        "(their meshes' convex pieces at the recorded pose); 0 = off. Without it the sample's thumb went 28 mm "
+        "into the bottle and the physics check's bottle was pushed out of the grasp.",
+        0.0,
+    )
+    penetration_margin: float = _f(
+        0.0,
+        "m",
+        "Clearance kept between the hand's collision surface and the objects (0: touching is free). A small "
+        "margin keeps the replayed hand from starting inside an object.",
+    )
     # glove wrist -> robot wrist offset T_gloveWrist_robotWrist: the wrist prior's target is
     # T_world_wrist_measured @ T_offset. Right-hand wrist frame; the left hand uses its mirror image (see
     # :meth:`RetargetParams.T_wrist_offset`). Defaults: ``estimate_grasp_wrist_offset(glove, dex)`` of our right

@@ -3,7 +3,7 @@ correspondence) and its inputs, the glove targets of every frame of an episode (
 computed once; the solver only reads them).
 
     problem = RetargetProblem.load(side)                       # DexH13 FK/Jacobians + correspondence
-    inputs  = EpisodeInputs.from_episode(episode, problem)     # glove keypoints/taxels/forces, all frames
+    inputs  = EpisodeInputs.from_episode(episode, problem)     # glove keypoints/taxels/forces, objects, all frames
     frame   = inputs.frame(i)                                   # one frame's FrameInputs
 
 World frame, metres, newtons. A frame whose joints or wrist pose are not finite takes the last good frame's
@@ -12,18 +12,23 @@ World frame, metres, newtons. A frame whose joints or wrist pose are not finite 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robopaint_studio.episode.table import estimate_table_pose
+from robopaint_studio.geometry import invert_transform
 from robopaint_studio.models.dexh13 import DexH13Model
 from robopaint_studio.models.glove import GLOVE_JOINT_NAMES, GloveModel
 from robopaint_studio.models.hand_kinematics import HandKinematics
+from robopaint_studio.models.objects import find_object_mesh
 from robopaint_studio.retarget.correspondence import Correspondence, build_default_correspondence
 from robopaint_studio.retarget.errors import RetargetInputError
 from robopaint_studio.retarget.keypoints import GloveFrames, GloveKeypointModel
+from robopaint_studio.retarget.object_hulls import TABLE, ObjectHulls, object_hulls
 from robopaint_studio.retarget.params import RetargetParams
 from robopaint_studio.retarget.tactile import force_weight, gather_glove_forces, normalised_force
 
@@ -89,7 +94,9 @@ class RetargetProblem:
 class FrameInputs:
     """One frame's targets (world frame, metres): glove ``tip_pos`` / ``tip_dir`` (4, 3) in DexH13 tip order,
     ``pair_pos`` (P, 3) the glove taxel of every correspondence pair, ``pair_force`` (P,) its normal force (N,
-    absolute), the measured wrist ``T_world_wrist`` (4, 4)."""
+    absolute), the measured wrist ``T_world_wrist`` (4, 4); the objects of the penetration term: their
+    ``hulls`` and poses ``T_object_world`` (K, 4, 4; world -> object; NaN where the object's pose is not valid
+    in this frame), None without objects."""
 
     problem: RetargetProblem
     tip_pos: np.ndarray
@@ -100,12 +107,15 @@ class FrameInputs:
     index: int = 0
     #: precomputed pair weights (force weight x correspondence weight) for this frame, or None
     pair_w: np.ndarray | None = None
+    hulls: ObjectHulls | None = None
+    T_object_world: np.ndarray | None = None
 
 
 @dataclass
 class EpisodeInputs:
     """The parameter-independent precompute of one hand over an episode: (n, ...) arrays as in
-    :class:`FrameInputs`. ``key`` names the episode and hand for a result cache."""
+    :class:`FrameInputs` (``T_object_world`` (n, K, 4, 4)). ``key`` names the episode and hand for a result
+    cache; ``notes`` say what the penetration term leaves out (objects without a usable mesh)."""
 
     problem: RetargetProblem
     key: str
@@ -114,6 +124,9 @@ class EpisodeInputs:
     pair_pos: np.ndarray
     pair_force: np.ndarray
     T_world_wrist: np.ndarray
+    hulls: ObjectHulls | None = None
+    T_object_world: np.ndarray | None = None
+    notes: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.tip_pos)
@@ -132,6 +145,8 @@ class EpisodeInputs:
             self.T_world_wrist[i],
             int(i),
             pair_w,
+            self.hulls,
+            None if self.T_object_world is None else self.T_object_world[i],
         )
 
     @classmethod
@@ -188,7 +203,23 @@ class EpisodeInputs:
             force = np.nan_to_num(np.abs(gather_glove_forces(per_pad, problem.correspondence)[..., 2]),
                                   nan=0.0, posinf=0.0, neginf=0.0)  # fmt: skip
         k = key if key is not None else f"{getattr(episode, 'path', 'episode')}:{problem.side}:{sel}"
-        return cls.from_arrays(problem, Q, T, force, key=k)
+        inputs = cls.from_arrays(problem, Q, T, force, key=k)
+        meshes, poses = {}, {}
+        for o in episode.objects:
+            mesh = find_object_mesh([o.name, o.object_id])
+            if mesh is not None:
+                meshes[o.name] = mesh
+                poses[o.name] = np.where(o.valid(sel)[:, None, None], o.T_world_obj(sel), np.nan)
+        placed = any(o.valid().any() for o in episode.objects)  # the table is where they rest: else unknown
+        hulls, notes = object_hulls(meshes, table=placed)
+        if hulls is None:
+            return dataclasses.replace(inputs, notes=tuple(notes))
+        if placed:
+            poses[TABLE] = np.broadcast_to(estimate_table_pose(episode), (len(Q), 4, 4))
+        T_world_object = np.stack([poses[name] for name in hulls.names], axis=1)  # (n, K, 4, 4)
+        return dataclasses.replace(
+            inputs, hulls=hulls, T_object_world=invert_transform(T_world_object), notes=tuple(notes)
+        )
 
 
 def carry_forward(rows: np.ndarray, where: str, what: str) -> np.ndarray:

@@ -49,7 +49,7 @@ class SolvePlan:
 
     __slots__ = (
         "params", "coef8", "tac_scale", "tactile", "smooth", "wp", "wr", "wc", "hard", "scale",
-        "mu0", "tol", "max_it", "T_off",
+        "mu0", "tol", "max_it", "T_off", "pen_w", "pen_margin",
     )  # fmt: skip
 
     def __init__(self, params: RetargetParams, problem: RetargetProblem) -> None:
@@ -69,6 +69,7 @@ class SolvePlan:
         self.mu0 = float(params.damping)
         self.tol = float(params.tolerance)
         self.max_it = int(params.iterations)
+        self.pen_w, self.pen_margin = float(params.penetration_weight), float(params.penetration_margin)
         #: T_gloveWrist_robotWrist of the problem's side (None: identity): the wrist prior's target is
         #: T_meas @ T_off (see :func:`prior_target`)
         self.T_off = (
@@ -113,6 +114,9 @@ class FrameRows:
             if len(cols) > 4:
                 raise ValueError("the solver's kernels take at most 4 joints between the palm and a tactile link")
             self.anc[b, : len(cols)] = cols
+        #: the penetration term's points: every collision surface sample, its body (an index of ``refs``)
+        self.collision_body = np.ascontiguousarray(kin.collision_points.body, dtype=np.int64)
+        self.collision_local = np.ascontiguousarray(kin.collision_points.local, dtype=np.float64)
         self.q_idx, self.v_idx = kin.pin_q_index, kin.pin_v_index
         self.qp = np.zeros(kin.model.nq)
         self.lo, self.hi = kin.lower, kin.upper
@@ -130,4 +134,3 @@ class FrameRows:
             if len(self._rows) > 512:
                 self._rows.popitem(last=False)
         return r
-

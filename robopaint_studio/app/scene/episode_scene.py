@@ -33,11 +33,11 @@ import numpy as np
 import viser
 
 from ...camera import Camera
+from ...episode import estimate_table_pose
 from ...geometry import make_transform, matrix_to_pose7_wxyz
 from ...overlay.draw import force_colors
 from ...overlay.frame_geometry import FrameGeometry, HandGeometry
 from ...overlay.overlay_models import OverlayModels
-from ...render.placement import estimate_table_pose
 
 if TYPE_CHECKING:
     from ...episode import CameraStream, Episode

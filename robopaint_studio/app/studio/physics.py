@@ -19,9 +19,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ...episode import estimate_table_pose
 from ...physics import PhysicsCancelled, PhysicsInputError, PhysicsParams, check_physics, manipulated_hand
 from ...physics import physics_params_for_preset as preset_physics
-from ...render.placement import estimate_table_pose
 from ...retarget import (
     FrameSolution,
     RetargetCancelled,

@@ -8,11 +8,11 @@ from typing import Any
 
 import numpy as np
 
+from ...episode import estimate_table_pose
 from ...render.arm_ik import ArmIKCancelled
 from ...render.arms import ARMS
 from ...render.base_choice import choose_robot_base
 from ...render.occlusion import OcclusionReport, measure_occlusion
-from ...render.placement import estimate_table_pose
 from ...render.playback import RobotPlayback, build_robot_scene
 from ...render.robot import RobotScene
 from .core import StudioCore
