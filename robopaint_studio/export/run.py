@@ -33,34 +33,23 @@ read-only) stops the export at once with one line naming the output (:mod:`.outp
 from __future__ import annotations
 
 import contextlib
-import json
 import os
-from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, Future
+from collections.abc import Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from ..episode import Episode, open_episode
-from ..physics import PhysicsInputError, attach_physics, check_physics
-from ..render.occlusion import measure_occlusion
-from ..retarget.pipeline import RetargetResult, df2r_path_for, retarget_episode
-from ..review.sidecar import EpisodeSidecar
-from .df2r import df2r_params_hash, review_record_json
-from .episode import Fit, check_fit, nominal_fps, prepare_view
-from .finite import BadFrames, BadFramesError, find_bad_frames, frame_runs
+from .episode import Fit, check_fit
+from .episode_task import EpisodeExportOptions, Progress, export_episode
+from .finite import BadFramesError
 from .lerobot import LeRobotWriter, check_codebase_version
-from .lerobot_episode import add_lerobot_episode, replay_on_arm, with_replay_bad_frames
-from .occlusion import OCCLUSION_STRIDE, OccludedEpisode, occlusion_record, occlusion_warnings
-from .outputs import OutputError, check_space, estimate_df2r_bytes, write_df2r_isolated, write_failure, writing
-from .plan import ExportPlan, ParamsSource, PlannedEpisode, plan_export, select_views
+from .occlusion import OccludedEpisode
+from .outputs import OutputError, write_failure, writing
+from .plan import ExportPlan, ParamsSource, PlannedEpisode, plan_export
 from .preflight import Format, check_outputs
 from .workers import view_pool
 
 __all__ = ["ExportReport", "Progress", "export_episodes"]
-
-#: a progress callback: (stage, done, total); what it returns is ignored
-Progress = Callable[[str, int, int], object]
 
 
 @dataclass
@@ -136,97 +125,38 @@ def export_episodes(
     if format in ("df2r", "both"):
         report.df2r = out / "df2r"
 
+    options = EpisodeExportOptions(fps=fps, size=size, fit=fit, arm=str(arm), link_cameras=link_cameras,
+                                   occlusion_threshold=occlusion_threshold, refuse_occluded=refuse_occluded,
+                                   skip_bad_frames=skip_bad_frames)  # fmt: skip
+
+    def dataset(rate: float) -> LeRobotWriter:
+        """The one dataset every episode is appended to, made when the first episode says its rate."""
+        nonlocal writer
+        if writer is None:
+            assert report.lerobot is not None
+            content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
+            with writing(report.lerobot, "the LeRobot dataset"):
+                version = check_codebase_version(lerobot_version)
+                writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=version, content=content)
+        return writer
+
     def export_one(file: Path, planned: PlannedEpisode, workers: contextlib.ExitStack) -> str:
         """One episode in the formats asked for: ``exported`` or ``skipped`` (all there already)."""
-        nonlocal writer, pool
-        review, params, preset = planned.review, planned.params, planned.preset
-        assert params is not None
-        with open_episode(file) as episode:
-            rate = nominal_fps(float(episode.fps))
-            if fps is not None and abs(float(fps) - rate) > 1e-6:
-                raise ValueError(f"--fps {fps} differs from the episode's {rate:g} Hz (no resampling)")
-            sidecar = EpisodeSidecar.load(file, state=plan.state)
-            if sidecar.extrinsics_convention is not None:
-                episode.set_extrinsics_convention(sidecar.extrinsics_convention)
-            target = None if report.df2r is None else report.df2r / df2r_path_for(file).name
-            df2r_done = target is None or (target.exists() and df2r_params_hash(target) == params.hash())
-            if not df2r_done:
-                assert target is not None
-                # known before retargeting: a disk without room for it stops the export here, not half-way
-                check_space(target, estimate_df2r_bytes(episode, link_cameras=link_cameras), "DF-2R file")
-            if report.lerobot is not None and writer is None:
-                content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
-                with writing(report.lerobot, "the LeRobot dataset"):
-                    version = check_codebase_version(lerobot_version)
-                    writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=version, content=content)
-            lerobot_done = writer is None or not writer.needs_export(str(file), params.hash())
-            if writer is not None and lerobot_done:
-                # already in the dataset: its warnings as measured when it was written
-                kept = writer.manifest.find(str(file))
-                kept_warnings = [] if kept is None or not kept.occlusion else occlusion_warnings(kept.occlusion)
-                if kept_warnings:
-                    report.warnings[planned.path] = kept_warnings
-            if df2r_done and lerobot_done:
-                return "skipped"
-            painted = [] if lerobot_done else select_views(episode, sidecar, planned.views, label=str(file))
-            plates: list[Future] = []
-            if painted:
-                if pool is None:
-                    pool = workers.enter_context(view_pool(min(len(painted), os.cpu_count() or 1)))
-                # the clean plates are made in the workers while this process retargets and solves the arm
-                convention = episode.extrinsics_convention
-                plates = [pool.submit(prepare_view, file, v, (size, size), fit, convention) for v in painted]
-            try:
-                # one retargeting serves both formats
-                result = retarget_episode(episode, params=params, preset=preset, progress=progress)
-                physics, not_run = _physics_check(episode, result, progress)
-                if not_run:
-                    report.warnings.setdefault(planned.path, []).append(f"physics check not run: {not_run}")
-                bad = find_bad_frames(episode, result)
-                if bad and not skip_bad_frames:
-                    raise BadFramesError(bad.describe(file))
-                playback, record = None, None
-                if writer is not None and not lerobot_done:
-                    # the replay and its occlusion first: a refused episode leaves nothing written
-                    if progress is not None:
-                        progress("robot base and arm IK", 0, 1)
-                    playback = replay_on_arm(episode, sidecar, result, views=painted, arm=arm)
-                    bad = with_replay_bad_frames(bad, playback, file, skip_bad_frames)
-                    if progress is not None:
-                        progress("robot base and arm IK", 1, 1)
-                        progress("occlusion", 0, 1)
-                    measured = measure_occlusion(playback, painted, stride=OCCLUSION_STRIDE)
-                    record = occlusion_record(measured, occlusion_threshold, stride=OCCLUSION_STRIDE)
-                    warnings = occlusion_warnings(record)
-                    if warnings:
-                        report.warnings[planned.path] = warnings
-                    if refuse_occluded and warnings:
-                        raise OccludedEpisode("; ".join(warnings))
-                    if progress is not None:
-                        progress("occlusion", 1, 1)
-                if bad:
-                    report.warnings.setdefault(planned.path, []).append(_dropped_warning(bad, report))
-                if not df2r_done:
-                    assert target is not None
-                    attrs = {"review_record": review_record_json(review)}
-                    if bad:
-                        attrs["bad_frames"] = json.dumps(bad.to_json())
-                    # in a child process: HDF5 cannot close a file it failed to write (disk full) without crashing
-                    write_df2r_isolated(result, episode, target, link_cameras=link_cameras, extra_attrs=attrs)
-                if writer is not None and playback is not None:
-                    if progress is not None:
-                        progress("painting and encoding", 0, 1)
-                    with writing(writer.root, "the LeRobot dataset"):
-                        add_lerobot_episode(writer, episode, playback, review, file, result, views=painted,
-                                            size=size, fit=fit, plates=plates, executor=pool, occlusion=record,
-                                            dropped=bad.frames, physics=physics)  # fmt: skip
-                    if progress is not None:
-                        progress("painting and encoding", 1, 1)
-            except BaseException:
-                for f in plates:
-                    f.cancel()
-                raise
-        return "exported"
+
+        def plate_pool(n: int) -> Executor:
+            nonlocal pool
+            if pool is None:
+                pool = workers.enter_context(view_pool(min(n, os.cpu_count() or 1)))
+            return pool
+
+        found: list[str] = []
+        try:
+            return export_episode(file=file, planned=planned, state=plan.state, options=options,
+                                  lerobot=None if report.lerobot is None else dataset, df2r=report.df2r,
+                                  plate_pool=plate_pool, warnings=found, progress=progress).state  # fmt: skip
+        finally:
+            if found:
+                report.warnings[planned.path] = found
 
     # the view workers: spawned for the first LeRobot episode, kept to the end, shut down whatever happens
     chosen = plan.episodes
@@ -256,32 +186,9 @@ def export_episodes(
     return report
 
 
-def _physics_check(
-    episode: Episode, result: RetargetResult, progress: Progress | None
-) -> tuple[dict[str, Any] | None, str]:
-    """The physics check of ``result``, put into its DF-2R metrics: ``(its summary for the manifest, "")``, or
-    ``(None, why it could not run)``."""
-    try:
-        on_step = None if progress is None else (lambda done, total: progress("physics check", done, total))
-        check = check_physics(episode, result, progress=on_step)
-    except PhysicsInputError as exc:
-        return None, str(exc)
-    attach_physics(result, check)
-    return check.json_summary(), ""
-
-
 def _stop_reason(exc: Exception, out: Path) -> str | None:
     """The one-line reason to stop the export when ``exc`` is a failed write to the outputs, else None."""
     if isinstance(exc, OutputError):
         return str(exc)
     failure = write_failure(exc)
     return None if failure is None else f"{out}: {os.strerror(failure.errno or 0).lower()} while writing the export"
-
-
-def _dropped_warning(bad: BadFrames, report: ExportReport) -> str:
-    what = "left out of the LeRobot episode" if report.lerobot is not None else "listed in the DF-2R file"
-    if report.lerobot is not None and report.df2r is not None:
-        what += " (kept, and listed, in the DF-2R file)"
-    n = len(bad.frames)
-    return (f"{n} frame{'s' if n != 1 else ''} with non-finite values {what} (--skip-bad-frames): "
-            f"{frame_runs(bad.frames)}: {bad.where()}")  # fmt: skip
