@@ -2,7 +2,9 @@
 
 The parts: :mod:`.writer` (:class:`LeRobotWriter`: staging, resume, the manifest), :mod:`.layout` (where the
 files go), :mod:`.schema` (the ``features``), :mod:`.data` (the frame table), :mod:`.video` (the MP4s),
-:mod:`.meta` (the ``meta/`` files), :mod:`.episode_data` (:class:`EpisodeData`, what the writer takes).
+:mod:`.meta` (the ``meta/`` files), :mod:`.episode_data` (:class:`EpisodeData`, what the writer takes);
+:mod:`.pack` (:func:`pack_datasets`: shards merged into one dataset, v3.0 packed by size: :mod:`.shards`,
+:mod:`.pack_data`, :mod:`.file_packing`, :mod:`.mp4_concat`, :mod:`.folder_swap`).
 
 On-disk layouts (``K`` = ``observation.images.<view>``; one data file and one video file per episode in both)::
 
@@ -47,11 +49,17 @@ from .layout import (
     PATHS,
     VIDEO_FILES_SIZE_IN_MB,
     DatasetLayout,
+    EpisodePlacement,
     Version,
+    VideoSpan,
     check_codebase_version,
+    next_chunk_file,
 )
 from .meta import dataset_json, write_episodes_parquet, write_meta, write_tasks_parquet
+from .mp4_concat import VideoConcatError, concat_mp4
+from .pack import PACK_RECORD, PackReport, pack_datasets
 from .schema import ACTION_INFO, DEFAULT_FEATURES, STATE_INFO, dataset_features, fps_value
+from .shards import ShardError
 from .video import encode_view, views_executor
 from .writer import ExportResult, LeRobotWriter
 
@@ -66,10 +74,19 @@ __all__ = [
     "VIDEO_FILES_SIZE_IN_MB",
     "DatasetLayout",
     "EpisodeData",
+    "EpisodePlacement",
     "ExportResult",
     "LeRobotWriter",
+    "PACK_RECORD",
+    "PackReport",
+    "ShardError",
     "Version",
+    "VideoConcatError",
+    "VideoSpan",
     "check_codebase_version",
+    "concat_mp4",
+    "next_chunk_file",
+    "pack_datasets",
     "refuse_non_finite",
     "dataset_features",
     "dataset_json",

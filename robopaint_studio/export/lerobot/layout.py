@@ -19,8 +19,11 @@ __all__ = [
     "PATHS",
     "VIDEO_FILES_SIZE_IN_MB",
     "DatasetLayout",
+    "EpisodePlacement",
     "Version",
+    "VideoSpan",
     "check_codebase_version",
+    "next_chunk_file",
 ]
 
 Version = Literal["v3.0", "v2.1"]
@@ -45,6 +48,38 @@ def check_codebase_version(version: str) -> Version:
     if version not in CODEBASE_VERSIONS:
         raise ValueError(f"codebase_version must be one of {CODEBASE_VERSIONS}, not {version!r}")
     return version
+
+
+def next_chunk_file(chunk_index: int, file_index: int, chunks_size: int) -> tuple[int, int]:
+    """The v3.0 file after ``(chunk_index, file_index)``: the next file in the chunk, or the first file of the
+    next chunk once a chunk holds ``chunks_size`` files (LeRobot's ``update_chunk_file_indices``)."""
+    if file_index == chunks_size - 1:
+        return chunk_index + 1, 0
+    return chunk_index, file_index + 1
+
+
+@dataclass(frozen=True)
+class VideoSpan:
+    """Where one episode's frames of one video key are: a v3.0 video file and the time span in it."""
+
+    #: the file's chunk-XXX
+    chunk_index: int
+    #: the file's file-YYY
+    file_index: int
+    #: s, the presentation time of the episode's first frame in the file
+    from_timestamp: float
+    #: s, ``from_timestamp`` + length / fps (the end of its last frame)
+    to_timestamp: float
+
+
+@dataclass(frozen=True)
+class EpisodePlacement:
+    """Where one episode lives in a v3.0 dataset: its data file and, per video key, its video span."""
+
+    #: (chunk_index, file_index) of its data file
+    data: tuple[int, int]
+    #: {video key: its span}
+    videos: dict[str, VideoSpan]
 
 
 @dataclass(frozen=True)
@@ -78,6 +113,12 @@ class DatasetLayout:
         """The episode index of a :meth:`record_path`, None for any other path."""
         m = re.search(r"episode_(\d+)\.json$", rel)
         return None if m is None else int(m.group(1))
+
+    def own_files_placement(self, episode_index: int, length: int, *, fps: float,
+                            video_keys: list[str]) -> EpisodePlacement:  # fmt: skip
+        """Where an episode that has files of its own is (what :class:`~.writer.LeRobotWriter` writes)."""
+        c, f = divmod(episode_index, self.chunks_size)
+        return EpisodePlacement((c, f), {k: VideoSpan(c, f, 0.0, length / fps) for k in video_keys})
 
     def episode_of(self, rel: str) -> int | None:
         """The episode index of a data or video file's relative path, None for any other path."""

@@ -17,7 +17,7 @@ from robopaint_studio.atomic import atomic_path, atomic_write_text
 
 from .. import stats as st
 from ..manifest import Manifest
-from .layout import DATA_FILES_SIZE_IN_MB, PATHS, VIDEO_FILES_SIZE_IN_MB, DatasetLayout
+from .layout import DATA_FILES_SIZE_IN_MB, PATHS, VIDEO_FILES_SIZE_IN_MB, DatasetLayout, EpisodePlacement
 from .schema import fps_value
 
 __all__ = ["dataset_json", "write_episodes_parquet", "write_meta", "write_tasks_parquet"]
@@ -38,9 +38,14 @@ def write_meta(
     layout: DatasetLayout,
     robot_type: str,
     fps: float,
+    placements: list[EpisodePlacement] | None = None,
+    data_files_size_in_mb: float = DATA_FILES_SIZE_IN_MB,
+    video_files_size_in_mb: float = VIDEO_FILES_SIZE_IN_MB,
 ) -> None:
     """Rebuild ``root/meta/`` from the ``manifest`` and the per-episode ``records`` (in its order), with the
-    dataset's ``tasks`` (in task-index order), each file atomically."""
+    dataset's ``tasks`` (in task-index order), each file atomically. v3.0: ``placements`` (one per record) say
+    where each episode's data and video frames are (default: files of its own, as the writer writes them); the
+    file size limits are written to ``info.json``."""
     entries = manifest.entries
     features: dict[str, Any] = manifest.settings["features"]
     video_keys = [k for k, f in features.items() if f["dtype"] == "video"]
@@ -57,8 +62,8 @@ def write_meta(
         info["total_chunks"] = (n_ep - 1) // layout.chunks_size + 1 if n_ep else 0
     info["chunks_size"] = layout.chunks_size
     if layout.version == "v3.0":
-        info["data_files_size_in_mb"] = DATA_FILES_SIZE_IN_MB
-        info["video_files_size_in_mb"] = VIDEO_FILES_SIZE_IN_MB
+        info["data_files_size_in_mb"] = fps_value(data_files_size_in_mb)  # whole MiB as an int, as LeRobot
+        info["video_files_size_in_mb"] = fps_value(video_files_size_in_mb)
     info.update(
         fps=fps_value(fps),
         splits={"train": f"0:{n_ep}"},
@@ -93,7 +98,7 @@ def write_meta(
     else:
         write_tasks_parquet(meta / "tasks.parquet", tasks)
         episodes = meta / "episodes/chunk-000/file-000.parquet"
-        write_episodes_parquet(episodes, records, video_keys, layout=layout, fps=fps)
+        write_episodes_parquet(episodes, records, video_keys, layout=layout, fps=fps, placements=placements)
     atomic_write_text(meta / "info.json", dataset_json(info))
 
 
@@ -139,29 +144,40 @@ def write_tasks_parquet(path: Path, tasks: list[str]) -> None:
 
 
 def write_episodes_parquet(
-    path: Path, records: list[dict[str, Any]], video_keys: list[str], *, layout: DatasetLayout, fps: float
+    path: Path,
+    records: list[dict[str, Any]],
+    video_keys: list[str],
+    *,
+    layout: DatasetLayout,
+    fps: float,
+    placements: list[EpisodePlacement] | None = None,
 ) -> None:
     """v3.0's ``meta/episodes`` table: per episode its tasks, length, data and video files (chunk and file
-    index, time span), its frames' global index span and its statistics (``stats/<feature>/<stat>``)."""
+    index, time span: ``placements``, default files of its own), its frames' global index span and its
+    statistics (``stats/<feature>/<stat>``)."""
+    if placements is not None and len(placements) != len(records):
+        raise ValueError(f"{path}: {len(placements)} placements for {len(records)} episodes")
     rows: list[dict[str, Any]] = []
     start = 0
-    for r in records:
+    for i, r in enumerate(records):
         ep, n = int(r["episode_index"]), int(r["length"])
-        c, f = divmod(ep, layout.chunks_size)
+        where = (placements[i] if placements is not None
+                 else layout.own_files_placement(ep, n, fps=fps, video_keys=video_keys))  # fmt: skip
         row: dict[str, Any] = {
             "episode_index": ep,
             "tasks": r["tasks"],
             "length": n,
-            "data/chunk_index": c,
-            "data/file_index": f,
+            "data/chunk_index": where.data[0],
+            "data/file_index": where.data[1],
             "dataset_from_index": start,
             "dataset_to_index": start + n,
         }
         for k in video_keys:
-            row[f"videos/{k}/chunk_index"] = c
-            row[f"videos/{k}/file_index"] = f
-            row[f"videos/{k}/from_timestamp"] = 0.0
-            row[f"videos/{k}/to_timestamp"] = n / fps
+            span = where.videos[k]
+            row[f"videos/{k}/chunk_index"] = span.chunk_index
+            row[f"videos/{k}/file_index"] = span.file_index
+            row[f"videos/{k}/from_timestamp"] = span.from_timestamp
+            row[f"videos/{k}/to_timestamp"] = span.to_timestamp
         for feat, s in r["stats"].items():
             for name, v in s.items():
                 row[f"stats/{feat}/{name}"] = v if isinstance(v, list) else [v]

@@ -34,6 +34,7 @@ from .episode_data import EpisodeData
 from .layout import DEFAULT_CHUNK_SIZE, DatasetLayout, Version, check_codebase_version
 from .meta import dataset_json, write_meta
 from .schema import dataset_features
+from .shards import PACKED_SETTING
 from .video import encode_view, views_executor
 
 __all__ = ["ExportResult", "LeRobotWriter"]
@@ -84,6 +85,9 @@ class LeRobotWriter:
         self.content = json.loads(json.dumps(content or {}))  # as the manifest will read it back
         self.root.mkdir(parents=True, exist_ok=True)
         self.manifest = Manifest.load(self.root, codebase_version)
+        if PACKED_SETTING in self.manifest.settings:
+            # its files hold several episodes each: appending one file per episode would overwrite them
+            raise ValueError(f"{self.root} is a packed dataset (pack_datasets); export into a shard and pack again")
         settings = self._export_settings()
         if self.manifest.entries and self.manifest.settings.get("export") != settings:
             raise ValueError(f"{self.root} was exported with {self.manifest.settings.get('export')}, not {settings}")
