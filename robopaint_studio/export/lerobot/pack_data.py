@@ -31,13 +31,24 @@ def parquet_size_mb(metadata: pq.FileMetaData) -> float:
     return total / MIB
 
 
+def _as_written(table: pa.Table) -> pa.Table:
+    """``table`` with the list columns' value field named as :func:`~.data.fixed_size_list` names it ("item"; a
+    parquet reader names it "element"), so a rewritten file has the writer's schema, byte for byte."""
+    fields = []
+    for f in table.schema:
+        if pa.types.is_fixed_size_list(f.type):
+            f = f.with_type(pa.list_(f.type.value_field.with_name("item"), f.type.list_size))
+        fields.append(f)
+    return table.cast(pa.schema(fields, metadata=table.schema.metadata))
+
+
 def renumbered_episode(
     path: Path, *, source_episode: int, length: int, episode_index: int, start: int, task_map: np.ndarray
 ) -> pa.Table:
     """The rows of episode ``source_episode`` (``length`` frames) of the data file ``path`` as episode
     ``episode_index`` of the merged dataset whose first frame is its ``start``-th; ``task_map[old]`` is the merged
     task index of the shard's task ``old``. ValueError naming the file when its rows are not that episode's."""
-    table = pq.read_table(path)
+    table = _as_written(pq.read_table(path))
     names = table.column_names
     for col in ("episode_index", "index", "task_index", "frame_index"):
         if col not in names:
