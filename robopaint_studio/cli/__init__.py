@@ -20,6 +20,10 @@
     robopaint-studio retarget EPISODE -o OUT_dh13.hdf5 [--preset NAME] [--set key=value ...]
                      [--hand-urdf PATH] [--glove-urdf PATH] [--link-cameras]
                                           retarget both hands to the DexH13 and write DF-2R
+    robopaint-studio batch PATH -o OUT [--steps check,retarget,export] [--format lerobot|df2r|both]
+                     [--status approved|any] [--address auto|HOST:PORT] [--workers N] [--dashboard]
+                                          a whole collection with Ray (one task per episode), on this machine or
+                                          a cluster: resumable, one packed LeRobot v3.0 dataset, a run report
 
 serve, check, export, render and log take ``--state-dir DIR``: the review store, the sidecars and the GUI's outputs
 are kept in DIR instead of the data folder (which is then only read; a read-only folder served without it is
@@ -29,8 +33,8 @@ Errors about the user's data are one line naming the file, the HDF5 path and wha
 code is non-zero. Progress goes to stderr: a bar per stage on a terminal, one plain line per stage elsewhere.
 
 One module per command group (:mod:`.episodes`: sample, inspect; :mod:`.check`; :mod:`.serve`; :mod:`.render`;
-:mod:`.export`; :mod:`.log`; :mod:`.retarget`), each with its ``cmd_*`` functions and a ``register`` that adds
-its subcommands; :mod:`.common` holds what they share, :mod:`.progress` the progress bar.
+:mod:`.export`; :mod:`.log`; :mod:`.retarget`; :mod:`.batch`), each with its ``cmd_*`` functions and a
+``register`` that adds its subcommands; :mod:`.common` holds what they share, :mod:`.progress` the progress bar.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import RobopaintError
-from . import check, episodes, export, log, render, retarget, serve
+from . import batch, check, episodes, export, log, render, retarget, serve
 from .common import BUNDLED_SAMPLE_SEED, UsageError, bundled_sample_path, full_sample_path
 from .progress import ProgressBar
 from .serve import limit_malloc_arenas
@@ -69,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.register(sub.add_parser)
     log.register(sub.add_parser)
     retarget.register(sub.add_parser)
+    batch.register(sub.add_parser)
     return parser
 
 

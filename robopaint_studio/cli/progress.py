@@ -15,10 +15,10 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-__all__ = ["ProgressBar"]
+__all__ = ["ProgressBar", "is_terminal"]
 
 
-def _is_terminal(stream: TextIO) -> bool:
+def is_terminal(stream: TextIO) -> bool:
     try:
         return stream.isatty()
     except (AttributeError, ValueError):  # no isatty, or a closed stream
@@ -43,7 +43,7 @@ class ProgressBar:
 
     def __init__(self, stream: TextIO | None = None) -> None:
         self.stream = stream if stream is not None else sys.stderr
-        self.interactive = _is_terminal(self.stream)
+        self.interactive = is_terminal(self.stream)
         self._stage: str | None = None
         self._bar: tqdm | None = None
         self._done = self._total = 0

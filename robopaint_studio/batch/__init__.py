@@ -1,0 +1,39 @@
+"""A whole collection on a cluster: check, retarget and export thousands of episodes with Ray
+(``robopaint-studio batch``).
+
+The parts: :mod:`.driver` (:func:`run_batch`: plan, submit, collect, pack), :mod:`.task` (one episode, one Ray
+task, running the commands' own per-episode code), :mod:`.cluster` (Ray started or joined; what a task asks
+for), :mod:`.shards` (each episode's one-episode LeRobot dataset under ``OUT/.batch/shards``, committed by
+rename), :mod:`.manifest` (the driver's resumable record), :mod:`.pack_step` (the shards merged into
+``OUT/lerobot``), :mod:`.outcome` and :mod:`.report` (per episode and per run).
+"""
+
+from __future__ import annotations
+
+from .cluster import MAX_RETRIES, BatchClusterError, RayCluster, task_resources
+from .driver import STEPS, BatchError, BatchFormat, run_batch
+from .manifest import BatchManifest, BatchManifestError
+from .outcome import DONE, FAILED, EpisodeOutcome
+from .report import REPORT_NAME, BatchCounts, BatchReport
+from .task import EpisodeJob, run_episode
+
+__all__ = [
+    "DONE",
+    "FAILED",
+    "MAX_RETRIES",
+    "REPORT_NAME",
+    "STEPS",
+    "BatchClusterError",
+    "BatchCounts",
+    "BatchError",
+    "BatchFormat",
+    "BatchManifest",
+    "BatchManifestError",
+    "BatchReport",
+    "EpisodeJob",
+    "EpisodeOutcome",
+    "RayCluster",
+    "run_batch",
+    "run_episode",
+    "task_resources",
+]

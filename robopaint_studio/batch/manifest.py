@@ -1,0 +1,75 @@
+"""The driver's record of a batch, ``OUT/.batch/manifest.json``: the run's settings and each finished episode's
+outcome, rewritten atomically after each one, so a driver killed at any point loses at most the episodes in
+flight; re-running the same batch skips those done and ends with the same dataset as an uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..atomic import atomic_write_text
+from ..errors import RobopaintError
+from .outcome import EpisodeOutcome
+from .shards import batch_dir
+
+__all__ = ["BatchManifest", "BatchManifestError"]
+
+_VERSION = 1
+
+
+class BatchManifestError(RobopaintError, ValueError):
+    """``OUT/.batch/manifest.json`` is unreadable, or belongs to a batch run with other settings."""
+
+
+@dataclass
+class BatchManifest:
+    """The batch at ``out``: its ``settings`` (what decides the outputs) and the ``episodes`` finished, by key."""
+
+    out: Path
+    settings: dict[str, Any]
+    episodes: dict[str, EpisodeOutcome] = field(default_factory=dict)
+
+    @property
+    def path(self) -> Path:
+        return batch_dir(self.out) / "manifest.json"
+
+    @classmethod
+    def open(cls, out: Path, settings: dict[str, Any]) -> BatchManifest:
+        """The manifest of ``out`` (a new one when there is none); refused when it was made with other
+        ``settings`` (JSON-able), which would mix two exports in one dataset."""
+        manifest = cls(Path(out), json.loads(json.dumps(settings)))
+        try:
+            text = manifest.path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return manifest
+        try:
+            data = json.loads(text)
+            kept = data["settings"]
+            episodes = {k: EpisodeOutcome.from_json(v) for k, v in data["episodes"].items()}
+        except (ValueError, KeyError, TypeError) as exc:
+            raise BatchManifestError(f"{manifest.path}: not a batch manifest ({exc})") from exc
+        if kept != manifest.settings:
+            raise BatchManifestError(
+                f"{manifest.path}: this output was made by a batch with other settings ({kept}, not "
+                f"{manifest.settings}): use another -o OUT, or remove {batch_dir(out)} to start again"
+            )
+        manifest.episodes = episodes
+        return manifest
+
+    def done(self, episode: str) -> EpisodeOutcome | None:
+        """The outcome of ``episode`` when it finished every step (its outputs are committed), else None."""
+        outcome = self.episodes.get(episode)
+        return outcome if outcome is not None and outcome.ok else None
+
+    def record(self, outcome: EpisodeOutcome) -> None:
+        """Keep ``outcome`` and write the manifest (atomically)."""
+        self.episodes[outcome.episode] = outcome
+        self.save()
+
+    def save(self) -> None:
+        data = {"version": _VERSION, "settings": self.settings,
+                "episodes": {k: self.episodes[k].to_json() for k in sorted(self.episodes)}}  # fmt: skip
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.path, json.dumps(data, indent=1, sort_keys=True, allow_nan=True) + "\n")

@@ -1,0 +1,151 @@
+"""One episode of a batch, as one Ray task: :func:`run_episode` (its job: :class:`EpisodeJob`).
+
+The task runs the same per-episode code as the commands: the check step is ``check``'s
+:func:`~robopaint_studio.triage.episode_check.check_episode`, the retarget / export steps ``export``'s
+:func:`~robopaint_studio.export.episode_task.export_episode`, here with a one-episode LeRobot shard
+(:mod:`.shards`) and the DF-2R file renamed into ``OUT/df2r`` (atomically, as the export always writes it). The
+views are painted inside the task, one after the other (a task holds one CPU). A bad episode is an outcome with
+its error, never an exception: only a worker that dies (killed, out of memory) fails the task, which Ray then
+retries. The review store is not touched here: the check comes back as a value and the driver stores it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import time
+import traceback
+from concurrent.futures import Executor, ThreadPoolExecutor
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..episode import open_episode
+from ..errors import RobopaintError
+from ..export.episode import nominal_fps
+from ..export.episode_task import EpisodeExportOptions, export_episode
+from ..export.lerobot import LeRobotWriter
+from ..export.plan import PlannedEpisode
+from ..retarget.pipeline import df2r_path_for
+from ..review.state import StateDir
+from ..triage.episode_check import CheckOptions, check_episode, peak_rss_mb
+from .outcome import DONE, FAILED, EpisodeOutcome
+from .shards import attempts_file, commit_shard, committed_shard, new_shard_folder, remove_partial_shards, shard_name
+
+__all__ = ["EpisodeJob", "run_episode", "shard_content"]
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """Everything a task needs for one episode (picklable: it travels to the worker)."""
+
+    #: the episode file (absolute; on a cluster, on the shared filesystem)
+    file: Path
+    #: the export plan's entry (review, parameters, views); its ``path`` is the store key
+    planned: PlannedEpisode
+    #: the folder's review state (sidecars are read from it)
+    state: StateDir
+    #: the batch's output folder (shared filesystem)
+    out: Path
+    #: run the check step
+    check: bool
+    #: write the LeRobot shard
+    lerobot: bool
+    #: write the DF-2R file into ``OUT/df2r``
+    df2r: bool
+    export_options: EpisodeExportOptions
+    check_options: CheckOptions
+
+
+def shard_content(job: EpisodeJob) -> dict[str, object]:
+    """What else decides a shard's content (the export's ``content``): views, size, fit, arm."""
+    o = job.export_options
+    return {"views": list(job.planned.views), "size": o.size, "fit": o.fit, "arm": o.arm}
+
+
+def run_episode(job: EpisodeJob) -> EpisodeOutcome:
+    """Run ``job``'s steps; the outcome says what was done or why it failed (never raises for a bad episode)."""
+    t0 = time.perf_counter()
+    # Mesa's software GL draws with one thread: a task holds one CPU (before this process's first GL context)
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+    key = job.planned.path
+    tries = attempts_file(job.out, key)
+    tries.parent.mkdir(parents=True, exist_ok=True)
+    with tries.open("a", encoding="utf-8") as f:  # one line per try: the driver counts them
+        f.write(f"{os.getpid()} {socket.gethostname()}\n")
+    outcome = EpisodeOutcome(episode=key, status=DONE, node=socket.gethostname())
+    try:
+        if job.check:
+            outcome.check = check_episode(job.file, key=key, state=job.state, options=job.check_options,
+                                          status=job.planned.status)  # fmt: skip
+            outcome.frames = outcome.check.frames
+            if outcome.check.error is not None:
+                raise _StepFailed(f"check: {outcome.check.error}")
+        if job.lerobot or job.df2r:
+            if job.planned.refused is not None:
+                raise _StepFailed(job.planned.refused if job.planned.error else f"refused: {job.planned.refused}")
+            _export(job, outcome)
+    except _StepFailed as exc:
+        outcome.status, outcome.error = FAILED, str(exc)
+    except Exception as exc:  # noqa: BLE001 - one bad episode fails alone, with its error in the report
+        outcome.status = FAILED
+        message = str(exc) or type(exc).__name__
+        outcome.error = message if isinstance(exc, RobopaintError | OSError) else f"{type(exc).__name__}: {message}"
+        if not isinstance(exc, RobopaintError | OSError | ValueError):
+            outcome.warnings.append(traceback.format_exc(limit=8))
+    outcome.seconds = time.perf_counter() - t0
+    outcome.worker_peak_rss_mb = peak_rss_mb()
+    return outcome
+
+
+class _StepFailed(Exception):
+    """A step reported its own failure (its message is the whole error)."""
+
+
+def _export(job: EpisodeJob, outcome: EpisodeOutcome) -> None:
+    """The retarget / export steps: the LeRobot shard committed (or found committed) and the DF-2R file."""
+    params = job.planned.params
+    assert params is not None
+    with open_episode(job.file) as episode:
+        rate = nominal_fps(float(episode.fps))
+        outcome.frames = int(episode.n_frames)
+    with ExitStack() as stack:
+        writer, partial, name = None, None, None
+        if job.lerobot:
+            probe = new_shard_folder(job.out, "probe")
+            try:
+                hashed = _shard_writer(probe, rate, job).export_hash(params.hash())
+            finally:
+                shutil.rmtree(probe, ignore_errors=True)
+            name = shard_name(job.planned.path, hashed)
+            remove_partial_shards(job.out, name)
+            outcome.shard = name
+            if committed_shard(job.out, name) is not None and not job.df2r:
+                outcome.export = "skipped"  # a try before this one committed it
+                return
+            if committed_shard(job.out, name) is None:
+                partial = new_shard_folder(job.out, name)
+                stack.callback(shutil.rmtree, partial, ignore_errors=True)
+                writer = _shard_writer(partial, rate, job)
+
+        def plates(n: int) -> Executor:
+            # one CPU per task: the plates are made by a thread while this one retargets (video decoding lets go
+            # of the interpreter), and the views painted one after another
+            return stack.enter_context(ThreadPoolExecutor(1))
+
+        df2r = job.out / "df2r" if job.df2r else None
+        if df2r is not None:
+            df2r.mkdir(parents=True, exist_ok=True)
+        result = export_episode(file=job.file, planned=job.planned, state=job.state, options=job.export_options,
+                                lerobot=None if writer is None else (lambda _rate: writer),
+                                df2r=df2r, plate_pool=plates, warnings=outcome.warnings)  # fmt: skip
+        outcome.export = result.state
+        if df2r is not None:
+            outcome.df2r = f"df2r/{df2r_path_for(job.file).name}"
+        if partial is not None and name is not None:
+            commit_shard(partial, job.out, name)
+
+
+def _shard_writer(root: Path, rate: float, job: EpisodeJob) -> LeRobotWriter:
+    return LeRobotWriter(root, fps=rate, codebase_version="v3.0", content=shard_content(job))
