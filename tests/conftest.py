@@ -38,3 +38,12 @@ def models(episode):
     from robopaint_studio.overlay.overlay_models import OverlayModels
 
     return OverlayModels.for_episode(episode)
+
+
+@pytest.fixture(scope="session")
+def short_sample(tmp_path_factory) -> Path:
+    """A 1.5 s sample episode (seed 0), generated once per test session: for tests that run many episodes."""
+    from robopaint_studio.sample.generate import SampleOptions, generate_sample
+
+    return generate_sample(tmp_path_factory.mktemp("short_sample") / "episode_000000_000000_R3_S01_glove.hdf5",
+                           SampleOptions(seed=0, duration_s=1.5))
