@@ -52,7 +52,8 @@ def connect(*, address: str | None, workers: int | None, dashboard: bool) -> Ite
     if not ray.is_initialized():
         try:
             if address is None:
-                context = ray.init(num_cpus=workers, include_dashboard=dashboard, log_to_driver=False,
+                # "local": a new Ray here even where RAY_ADDRESS or a `ray start` on this machine names another
+                context = ray.init(address="local", num_cpus=workers, include_dashboard=dashboard, log_to_driver=False,
                                    configure_logging=False)  # fmt: skip
             else:
                 context = ray.init(address=address, log_to_driver=False, configure_logging=False)
