@@ -44,7 +44,7 @@ class EpisodeOutcome:
     warnings: list[str] = field(default_factory=list)
     #: MB, the peak resident memory of the worker process that ran it, so far
     worker_peak_rss_mb: float | None = None
-    #: the node (host name) that ran it
+    #: the Ray node id that ran it (its host name when run outside Ray)
     node: str = ""
     #: the check step's record (kept out of the JSON: the review store holds it)
     check: EpisodeCheck | None = None

@@ -70,9 +70,9 @@ def remove_partial_shards(out: Path, name: str) -> list[Path]:
 
 
 def new_shard_folder(out: Path, name: str) -> Path:
-    """A fresh temporary folder to build shard ``name`` in (unique to this try)."""
+    """A fresh (empty, created) temporary folder to build shard ``name`` in (unique to this try)."""
     path = shards_dir(out) / f"{_PARTIAL}{name}.{uuid.uuid4().hex[:12]}"
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path.mkdir(parents=True)
     return path
 
 

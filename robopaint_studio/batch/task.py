@@ -21,6 +21,8 @@ from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
+import ray
+
 from ..episode import open_episode
 from ..errors import RobopaintError
 from ..export.episode import nominal_fps
@@ -74,7 +76,7 @@ def run_episode(job: EpisodeJob) -> EpisodeOutcome:
     tries.parent.mkdir(parents=True, exist_ok=True)
     with tries.open("a", encoding="utf-8") as f:  # one line per try: the driver counts them
         f.write(f"{os.getpid()} {socket.gethostname()}\n")
-    outcome = EpisodeOutcome(episode=key, status=DONE, node=socket.gethostname())
+    outcome = EpisodeOutcome(episode=key, status=DONE, node=_node())
     try:
         if job.check:
             outcome.check = check_episode(job.file, key=key, state=job.state, options=job.check_options,
@@ -97,6 +99,13 @@ def run_episode(job: EpisodeJob) -> EpisodeOutcome:
     outcome.seconds = time.perf_counter() - t0
     outcome.worker_peak_rss_mb = peak_rss_mb()
     return outcome
+
+
+def _node() -> str:
+    """The Ray node running this task (its id), else this host's name (the task run outside Ray)."""
+    if ray.is_initialized():
+        return str(ray.get_runtime_context().get_node_id())
+    return socket.gethostname()
 
 
 class _StepFailed(Exception):
