@@ -1,5 +1,5 @@
 """The batch manifest ``OUT/.batch/manifest.json``: outcomes kept across a re-open, only finished ones count as
-done, written atomically; a batch with other settings, or a file that is not a manifest, is refused."""
+done, written atomically (at the first episode, then at most once a second, and when saved); a batch with other settings, or a file that is not a manifest, is refused."""
 
 from __future__ import annotations
 
@@ -18,6 +18,9 @@ def test_outcomes_survive_a_reopen_and_only_done_ones_count(tmp_path: Path) -> N
     assert manifest.episodes == {} and not manifest.path.exists()
     manifest.record(EpisodeOutcome(episode="a.hdf5", status="done", seconds=1.5, frames=45, shard="a-0123"))
     manifest.record(EpisodeOutcome(episode="b.hdf5", status="failed", error="b.hdf5: broken"))
+    # written at the first episode, then at most once a second: b is not in the file yet
+    assert list(BatchManifest.open(tmp_path, SETTINGS).episodes) == ["a.hdf5"]
+    manifest.save()
     assert [p.name for p in manifest.path.parent.iterdir()] == ["manifest.json"]  # no temporary left
     again = BatchManifest.open(tmp_path, dict(SETTINGS))
     done = again.done("a.hdf5")

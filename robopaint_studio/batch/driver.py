@@ -124,6 +124,7 @@ def run_batch(
             _run_jobs(jobs, plan, report, manifest, limit=max(1, limit), user=user or getpass.getuser(),
                       store=store, check_options=check_options, progress=progress, on_result=on_result)  # fmt: skip
         finally:
+            manifest.save()  # what the last second's results left unwritten
             if store is not None:
                 store.close()
     report.episodes = {k: report.episodes[k] for k in sorted(report.episodes)}

@@ -1,10 +1,14 @@
 """The driver's record of a batch, ``OUT/.batch/manifest.json``: the run's settings and each finished episode's
-outcome, rewritten atomically after each one, so a driver killed at any point loses at most the episodes in
-flight; re-running the same batch skips those done and ends with the same dataset as an uninterrupted run."""
+outcome, rewritten atomically after an episode finishes (at most once per ``save_every_s``, and at the end: with
+thousands of workers a rewrite per episode would be the driver's bottleneck), so a driver killed at any point
+loses at most the episodes of the last second and those in flight; their shards are committed, so a re-run's
+task finds them at once. Re-running the same batch skips those done and ends with the same dataset as an
+uninterrupted run."""
 
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +34,9 @@ class BatchManifest:
     out: Path
     settings: dict[str, Any]
     episodes: dict[str, EpisodeOutcome] = field(default_factory=dict)
+    #: s, the least time between two rewrites of the file (0: after every episode)
+    save_every_s: float = 1.0
+    _saved_at: float = field(default=float("-inf"), repr=False)
 
     @property
     def path(self) -> Path:
@@ -64,11 +71,15 @@ class BatchManifest:
         return outcome if outcome is not None and outcome.ok else None
 
     def record(self, outcome: EpisodeOutcome) -> None:
-        """Keep ``outcome`` and write the manifest (atomically)."""
+        """Keep ``outcome``; write the manifest (atomically) unless it was written less than ``save_every_s`` ago
+        (:meth:`save` at the end writes what is left)."""
         self.episodes[outcome.episode] = outcome
-        self.save()
+        if time.monotonic() - self._saved_at >= self.save_every_s:
+            self.save()
 
     def save(self) -> None:
+        """Write the manifest now (atomically)."""
+        self._saved_at = time.monotonic()
         data = {"version": _VERSION, "settings": self.settings,
                 "episodes": {k: self.episodes[k].to_json() for k in sorted(self.episodes)}}  # fmt: skip
         self.path.parent.mkdir(parents=True, exist_ok=True)
