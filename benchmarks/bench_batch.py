@@ -1,0 +1,211 @@
+"""Benchmark ``robopaint-studio batch`` (Ray) on this machine, and project it to a cluster.
+
+    .venv/bin/python benchmarks/bench_batch.py [--episodes 8] [--seconds 2] [--size 96] [--rss 10,100]
+
+Prints, against the budgets of issue 14:
+- throughput of ``--episodes`` sample episodes (copies of one ``--seconds`` sample, each a real export as
+  ``export`` does it: retargeting, physics check, base ranking, arm IK, occlusion, painting, encoding) with 1 and 2
+  workers: episodes/min, frames/s, the ratio (budget >= 1.7x);
+- the per-episode scheduling overhead: a task's wall time seen by the driver minus its time inside the task
+  (budget <= 0.3 s), median and max, first tasks on each fresh worker (its imports) shown apart;
+- a 100-episode synthetic export's file counts (budget <= 5 data files, <= 5 video files per view): one-episode
+  shards written by the LeRobotWriter a task uses, from synthetic frames, merged by the batch's pack step;
+- the driver's peak RSS for a batch of 10 vs 100 episodes (``--rss``; the retarget step only, DF-2R files, so it
+  runs in minutes), each in a fresh process, and the driver's CPU time per episode;
+- a projection to 100 nodes x 16 cores from those figures (a projection, not a measurement).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+RATIO_BUDGET = 1.7
+OVERHEAD_BUDGET_S = 0.3
+FILES_BUDGET = 5
+
+
+def sample(seconds: float) -> Path:
+    """A ``seconds`` sample episode (seed 0) in the user cache, generated on first use."""
+    from robopaint_studio.paths import cache_dir
+    from robopaint_studio.sample.generate import SampleOptions, generate_sample
+
+    path = cache_dir("samples") / f"bench_batch_{seconds:g}s_glove.hdf5"
+    if not path.exists():
+        print(f"generating a {seconds:g} s sample episode into {path} ...", flush=True)
+        generate_sample(path, SampleOptions(seed=0, duration_s=seconds))
+    return path
+
+
+def folder_of(src: Path, folder: Path, n: int, *, based: bool) -> Path:
+    """``n`` approved copies of ``src``; ``based``: the robot base placed in each sidecar (no base ranking)."""
+    from tests.batch_folder import episode_name, make_folder
+
+    if based:
+        return make_folder(src, folder, [episode_name(i) for i in range(n)])
+    from robopaint_studio.review.store import ReviewStore
+
+    folder.mkdir(parents=True)
+    with ReviewStore.open(folder) as store:
+        for i in range(n):
+            shutil.copy(src, folder / episode_name(i))
+            store.set_status(episode_name(i), "approved", user="bench")  # its preset
+    return folder
+
+
+def throughput(args: argparse.Namespace, tmp: Path) -> None:
+    from robopaint_studio.batch import run_batch
+
+    src = sample(args.seconds)
+    folder = folder_of(src, tmp / "episodes", args.episodes, based=False)
+    rates = {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        report = run_batch(path=folder, out=tmp / f"out{workers}", steps=("export",), size=args.size,
+                           workers=workers)  # fmt: skip
+        wall = time.perf_counter() - t0
+        assert not report.failed, {k: report.episodes[k].error for k in report.failed}
+        frames = report.totals()["frames"]
+        rates[workers] = (60 * args.episodes / wall, frames / wall)
+        inside = [o.seconds for o in report.episodes.values()]
+        print(f"{workers} worker(s): {args.episodes} episodes, {frames} frames in {wall:.1f} s (Ray start and pack "
+              f"included; pack {report.pack['seconds'] if report.pack else 0:.1f} s): {rates[workers][0]:.2f} "
+              f"episodes/min, {rates[workers][1]:.1f} frames/s; per episode inside its task: median "
+              f"{statistics.median(inside):.1f} s")  # fmt: skip
+        if workers == 2:
+            order = sorted(report.episodes.values(), key=lambda o: o.wall_seconds - o.seconds)
+            over = [o.wall_seconds - o.seconds for o in report.episodes.values()]
+            warm = sorted(over)[: max(1, len(over) - 2)]  # less the first task of each of the 2 fresh workers
+            print(f"scheduling overhead per episode (driver's wall - inside the task): median "
+                  f"{statistics.median(over):.3f} s, max {max(over):.3f} s; warm workers: median "
+                  f"{statistics.median(warm):.3f} s, max {max(warm):.3f} s (budget <= {OVERHEAD_BUDGET_S} s); "
+                  f"largest: {order[-1].episode}")  # fmt: skip
+            args.task_seconds = statistics.median(inside)
+            args.overhead = statistics.median(warm)
+    ratio = rates[2][0] / rates[1][0]
+    print(f"2 workers / 1 worker: {ratio:.2f}x (budget >= {RATIO_BUDGET}x){'' if ratio >= RATIO_BUDGET else '  OVER'}")
+    args.per_worker_eps_min = rates[2][0] / 2
+    args.frames_per_episode = rates[2][1] / rates[2][0] * 60
+
+
+def synthetic_shards(tmp: Path, n: int, seconds: float, size: int) -> list[Path]:
+    """``n`` one-episode shards from synthetic frames (``seconds`` at 30 fps, one ``size`` px view)."""
+    from robopaint_studio.export import EpisodeData, HandArrays, LeRobotWriter
+
+    frames = int(round(seconds * 30))
+    shards = []
+    for e in range(n):
+        rng = np.random.default_rng(e)
+        hands = {}
+        for side in ("right", "left"):
+            T = np.tile(np.eye(4), (frames, 1, 1))
+            T[:, :3, 3] = rng.normal(0, 0.2, (frames, 3))
+            hands[side] = HandArrays(T_world_wrist=T, q=rng.uniform(-1, 1, (frames, 16)))
+        images = {"view0": (rng.integers(0, 255, (size, size, 3), dtype=np.uint8) for _ in range(frames))}
+        data = EpisodeData(task="pour the cup", fps=30.0, hands=hands, images=images, T_world_robotbase=np.eye(4),
+                           arm_q=rng.uniform(-3, 3, (frames, 6)), arm_joint_names=tuple(f"j{i}" for i in range(6)),
+                           tactile=rng.uniform(0, 5, (frames, 11)),
+                           tactile_names=tuple(f"pad_{i}" for i in range(11)))  # fmt: skip
+        root = tmp / "shards" / f"episode_{e:06d}"
+        LeRobotWriter(root, fps=30.0).add_episode(data, source=f"synthetic/{e:06d}", params_hash="bench")
+        shards.append(root)
+    return shards
+
+
+def file_counts(tmp: Path, size: int) -> None:
+    from robopaint_studio.batch.pack_step import pack_shards
+
+    t0 = time.perf_counter()
+    shards = synthetic_shards(tmp, 100, 2.0, size)
+    t1 = time.perf_counter()
+    packed = pack_shards(shards=shards, out=tmp / "packed")
+    mb = sum(p.stat().st_size for p in (tmp / "packed").rglob("*") if p.is_file()) / 2**20
+    worst = max(packed.video_files.values())
+    ok = packed.data_files <= FILES_BUDGET and worst <= FILES_BUDGET
+    print(f"100-episode synthetic export (2 s x 30 fps, 1 view at {size} px; shards {t1 - t0:.1f} s, pack "
+          f"{packed.seconds:.1f} s, {mb:.1f} MB): {packed.episodes} episodes, {packed.data_files} data file(s), "
+          f"video files per view {packed.video_files} (budget <= {FILES_BUDGET} each){'' if ok else '  OVER'}")
+    args_pack = packed.seconds / packed.episodes
+    print(f"  pack: {1000 * args_pack:.1f} ms per episode")
+
+
+def driver_rss(n: int, seconds: float) -> dict[str, float]:
+    """Run a batch of ``n`` episodes (retarget step) in a fresh process; its driver's peak RSS and CPU time."""
+    out = subprocess.run([sys.executable, __file__, "--driver-child", str(n), "--seconds", str(seconds)],
+                         capture_output=True, text=True, cwd=REPO, check=True)  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def driver_child(n: int, seconds: float) -> None:
+    from robopaint_studio.batch import run_batch
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = folder_of(sample(seconds), Path(tmp) / "episodes", n, based=True)
+        cpu0, t0 = time.process_time(), time.perf_counter()
+        report = run_batch(path=folder, out=Path(tmp) / "out", steps=("retarget",), workers=2)
+        cpu, wall = time.process_time() - cpu0, time.perf_counter() - t0
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(json.dumps({"episodes": n, "failed": len(report.failed), "peak_rss_mb": peak, "driver_cpu_s": cpu,
+                          "wall_s": wall}))  # fmt: skip
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--episodes", type=int, default=8)
+    p.add_argument("--seconds", type=float, default=2.0, help="length of the sample episode (s)")
+    p.add_argument("--size", type=int, default=96, help="the painted view's size (px)")
+    p.add_argument("--rss", default="10,100", help="episode counts whose driver RSS is measured")
+    p.add_argument("--skip", default="", help="comma-separated parts to skip: throughput,files,rss")
+    p.add_argument("--driver-child", type=int, default=0, help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.driver_child:
+        driver_child(args.driver_child, args.seconds)
+        return
+    skip = set(args.skip.split(","))
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
+    args.per_worker_eps_min = args.task_seconds = args.overhead = args.frames_per_episode = float("nan")
+    with tempfile.TemporaryDirectory() as tmp:
+        if "throughput" not in skip:
+            throughput(args, Path(tmp) / "throughput")
+        if "files" not in skip:
+            file_counts(Path(tmp) / "files", 64)
+    per_episode_cpu = float("nan")
+    if "rss" not in skip:
+        runs = [driver_rss(int(n), args.seconds) for n in args.rss.split(",")]
+        for r in runs:
+            print(f"driver, {r['episodes']:.0f} episodes (retarget step, 2 workers): peak RSS {r['peak_rss_mb']:.0f} "
+                  f"MB, CPU {r['driver_cpu_s']:.1f} s ({r['driver_cpu_s'] / r['episodes'] * 1000:.0f} ms/episode), "
+                  f"wall {r['wall_s']:.0f} s, failed {r['failed']:.0f}")  # fmt: skip
+        if len(runs) >= 2:
+            a, b = runs[0], runs[-1]
+            print(f"driver peak RSS {b['episodes']:.0f} vs {a['episodes']:.0f} episodes: "
+                  f"{b['peak_rss_mb'] - a['peak_rss_mb']:+.0f} MB ({b['peak_rss_mb'] / a['peak_rss_mb']:.2f}x)")
+            per_episode_cpu = (b["driver_cpu_s"] - a["driver_cpu_s"]) / (b["episodes"] - a["episodes"])
+    cores = 100 * 16
+    cluster = cores * args.per_worker_eps_min
+    cap = 60.0 / per_episode_cpu if per_episode_cpu > 0 else float("inf")
+    print(f"PROJECTION (not measured) to 100 nodes x 16 cores: {cores} workers x {args.per_worker_eps_min:.2f} "
+          f"episodes/min per worker (as measured with 2 here) = {cluster:.0f} episodes/min "
+          f"({cluster * args.frames_per_episode / 60:.0f} frames/s); the driver's own CPU, "
+          f"{per_episode_cpu * 1000:.0f} ms/episode, caps it at {cap:.0f} episodes/min; the scheduling overhead "
+          f"({args.overhead:.3f} s per {args.task_seconds:.1f} s task) costs "
+          f"{100 * args.overhead / max(args.task_seconds, 1e-9):.1f} % of each worker; 10,000 such episodes: "
+          f"{10000 / max(min(cluster, cap), 1e-9):.1f} min, plus the pack (serial, in the driver)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
