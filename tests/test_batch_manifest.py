@@ -1,5 +1,6 @@
 """The batch manifest ``OUT/.batch/manifest.json``: outcomes kept across a re-open, only finished ones count as
-done, written atomically (at the first episode, then at most once a second, and when saved); a batch with other settings, or a file that is not a manifest, is refused."""
+done, written atomically (at the first episode, then at most once a second, and when saved); a batch with other
+settings, or a file that is not a manifest, is refused."""
 
 from __future__ import annotations
 
