@@ -75,13 +75,14 @@ def run_batch(
     status is ``status`` ("any": all), one Ray task each, into ``out`` (on a cluster: a path every node sees).
 
     ``check``: the triage of ``robopaint-studio check`` (its numbers into the review store); ``retarget``: the
-    DF-2R file (``OUT/df2r``); ``export``: the outputs of ``format`` (``OUT/lerobot``, v3.0, packed into files of
-    up to ``data_files_size_in_mb`` / ``video_files_size_in_mb``; ``OUT/df2r``), each episode retargeted once
-    with the parameters it was approved with (``params``). ``address``: a Ray cluster to join ("auto", or
-    "HOST:PORT"), None: a local Ray with ``workers`` CPUs (default: this machine's; the dashboard with
-    ``dashboard``). ``workers``: at most this many episodes at once (default: every CPU of the cluster).
-    ``views`` / ``size`` / ``fit`` / ``arm``: as ``export``'s. ``progress(counts)`` after each change;
-    ``on_result(outcome)`` per finished episode. A bad episode fails alone (its error in the report)."""
+    retargeting with the parameters each episode was approved with (``params``), which without ``export`` writes
+    the DF-2R files (``OUT/df2r``); ``export``: the outputs of ``format`` (``OUT/lerobot``, v3.0, packed into
+    files of up to ``data_files_size_in_mb`` / ``video_files_size_in_mb``; ``OUT/df2r``) from one retargeting.
+    ``address``: a Ray cluster to join ("auto", or "HOST:PORT"), None: a local Ray with ``workers`` CPUs
+    (default: this machine's; the dashboard with ``dashboard``). ``workers``: at most this many episodes at once
+    (default: every CPU of the cluster). ``views`` / ``size`` / ``fit`` / ``arm``: as ``export``'s.
+    ``progress(counts)`` after each change; ``on_result(outcome)`` per finished episode. A bad episode fails
+    alone (its error in the report)."""
     wanted = _check_steps(steps)
     if format not in ("lerobot", "df2r", "both"):
         raise BatchError(f"format must be lerobot, df2r or both, not {format!r}")

@@ -100,8 +100,9 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("-o", "--out", type=Path, required=True,
                    help="output folder: lerobot/, df2r/, batch_report.json (on a cluster: a shared path)")
     p.add_argument("--steps", default="check,retarget,export",
-                   help="comma-separated, of check (triage into the review store), retarget (DF-2R files), export "
-                        "(--format); default: all three")  # fmt: skip
+                   help="comma-separated, of check (triage into the review store), retarget (with the approved "
+                        "parameters; without export: DF-2R files), export (--format, from that retargeting); "
+                        "default: all three")  # fmt: skip
     p.add_argument("--format", choices=["lerobot", "df2r", "both"], default="lerobot")
     p.add_argument("--status", choices=["approved", "any"], default="approved",
                    help="which episodes, by review status (default: approved)")
