@@ -51,6 +51,11 @@ def sample(seconds: float) -> Path:
     return path
 
 
+def _import_task() -> None:
+    """What a worker imports for its first episode (done once per worker process)."""
+    import robopaint_studio.batch.task  # noqa: F401
+
+
 def folder_of(src: Path, folder: Path, n: int, *, based: bool) -> Path:
     """``n`` approved copies of ``src``; ``based``: the robot base placed in each sidecar (no base ranking)."""
     from tests.batch_folder import episode_name, make_folder
@@ -68,34 +73,46 @@ def folder_of(src: Path, folder: Path, n: int, *, based: bool) -> Path:
 
 
 def throughput(args: argparse.Namespace, tmp: Path) -> None:
+    import ray
+
     from robopaint_studio.batch import run_batch
 
     src = sample(args.seconds)
     folder = folder_of(src, tmp / "episodes", args.episodes, based=False)
     rates = {}
     for workers in (1, 2):
+        # a cluster is started once and its workers stay: Ray's start and each worker's first imports are timed
+        # apart from the batch
         t0 = time.perf_counter()
-        report = run_batch(path=folder, out=tmp / f"out{workers}", steps=("export",), size=args.size,
-                           workers=workers)  # fmt: skip
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        warm = ray.remote(_import_task)
+        ray.get([warm.remote() for _ in range(workers)])
+        print(f"{workers} worker(s): Ray started and its workers' imports done in {time.perf_counter() - t0:.1f} s "
+              "(not counted below)")  # fmt: skip
+        t0 = time.perf_counter()
+        try:
+            report = run_batch(path=folder, out=tmp / f"out{workers}", steps=("export",), size=args.size,
+                               workers=workers)  # fmt: skip
+        finally:
+            ray.shutdown()
         wall = time.perf_counter() - t0
         assert not report.failed, {k: report.episodes[k].error for k in report.failed}
         frames = report.totals()["frames"]
         rates[workers] = (60 * args.episodes / wall, frames / wall)
         inside = [o.seconds for o in report.episodes.values()]
-        print(f"{workers} worker(s): {args.episodes} episodes, {frames} frames in {wall:.1f} s (Ray start and pack "
+        print(f"{workers} worker(s): {args.episodes} episodes, {frames} frames in {wall:.1f} s (plan and pack "
               f"included; pack {report.pack['seconds'] if report.pack else 0:.1f} s): {rates[workers][0]:.2f} "
               f"episodes/min, {rates[workers][1]:.1f} frames/s; per episode inside its task: median "
               f"{statistics.median(inside):.1f} s")  # fmt: skip
         if workers == 2:
             order = sorted(report.episodes.values(), key=lambda o: o.wall_seconds - o.seconds)
             over = [o.wall_seconds - o.seconds for o in report.episodes.values()]
-            warm = sorted(over)[: max(1, len(over) - 2)]  # less the first task of each of the 2 fresh workers
+            ok = statistics.median(over) <= OVERHEAD_BUDGET_S
             print(f"scheduling overhead per episode (driver's wall - inside the task): median "
-                  f"{statistics.median(over):.3f} s, max {max(over):.3f} s; warm workers: median "
-                  f"{statistics.median(warm):.3f} s, max {max(warm):.3f} s (budget <= {OVERHEAD_BUDGET_S} s); "
-                  f"largest: {order[-1].episode}")  # fmt: skip
+                  f"{statistics.median(over):.3f} s, max {max(over):.3f} s ({order[-1].episode}) "
+                  f"(budget <= {OVERHEAD_BUDGET_S} s){'' if ok else '  OVER'}")  # fmt: skip
             args.task_seconds = statistics.median(inside)
-            args.overhead = statistics.median(warm)
+            args.overhead = statistics.median(over)
     ratio = rates[2][0] / rates[1][0]
     print(f"2 workers / 1 worker: {ratio:.2f}x (budget >= {RATIO_BUDGET}x){'' if ratio >= RATIO_BUDGET else '  OVER'}")
     args.per_worker_eps_min = rates[2][0] / 2
@@ -126,7 +143,8 @@ def synthetic_shards(tmp: Path, n: int, seconds: float, size: int) -> list[Path]
     return shards
 
 
-def file_counts(tmp: Path, size: int) -> None:
+def file_counts(tmp: Path, size: int) -> float:
+    """Print the file counts of a packed 100-episode synthetic export; returns the pack's seconds per episode."""
     from robopaint_studio.batch.pack_step import pack_shards
 
     t0 = time.perf_counter()
@@ -139,28 +157,27 @@ def file_counts(tmp: Path, size: int) -> None:
     print(f"100-episode synthetic export (2 s x 30 fps, 1 view at {size} px; shards {t1 - t0:.1f} s, pack "
           f"{packed.seconds:.1f} s, {mb:.1f} MB): {packed.episodes} episodes, {packed.data_files} data file(s), "
           f"video files per view {packed.video_files} (budget <= {FILES_BUDGET} each){'' if ok else '  OVER'}")
-    args_pack = packed.seconds / packed.episodes
-    print(f"  pack: {1000 * args_pack:.1f} ms per episode")
+    return packed.seconds / packed.episodes
 
 
-def driver_rss(n: int, seconds: float) -> dict[str, float]:
-    """Run a batch of ``n`` episodes (retarget step) in a fresh process; its driver's peak RSS and CPU time."""
-    out = subprocess.run([sys.executable, __file__, "--driver-child", str(n), "--seconds", str(seconds)],
-                         capture_output=True, text=True, cwd=REPO, check=True)  # fmt: skip
+def driver_rss(n: int, seconds: float, tmp: Path) -> dict[str, float]:
+    """A batch of ``n`` episodes (retarget step) run by a fresh process: its driver's peak RSS, plan time and CPU
+    time (the folder is made here, so the child's memory is the driver's alone)."""
+    folder = folder_of(sample(seconds), tmp / f"rss{n}" / "episodes", n, based=True)
+    out = subprocess.run([sys.executable, __file__, "--driver-child", str(folder)], capture_output=True, text=True,
+                         cwd=REPO, check=True)  # fmt: skip
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def driver_child(n: int, seconds: float) -> None:
+def driver_child(folder: Path) -> None:
     from robopaint_studio.batch import run_batch
 
-    with tempfile.TemporaryDirectory() as tmp:
-        folder = folder_of(sample(seconds), Path(tmp) / "episodes", n, based=True)
-        cpu0, t0 = time.process_time(), time.perf_counter()
-        report = run_batch(path=folder, out=Path(tmp) / "out", steps=("retarget",), workers=2)
-        cpu, wall = time.process_time() - cpu0, time.perf_counter() - t0
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(json.dumps({"episodes": n, "failed": len(report.failed), "peak_rss_mb": peak, "driver_cpu_s": cpu,
-                          "wall_s": wall}))  # fmt: skip
+    t0 = time.perf_counter()
+    report = run_batch(path=folder, out=folder.parent / "out", steps=("retarget",), workers=2)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"episodes": len(report.episodes), "failed": len(report.failed), "peak_rss_mb": peak,
+                      "plan_s": report.plan_seconds, "loop_cpu_s": report.driver_cpu_seconds, "wall_s": wall}))
 
 
 def main() -> None:
@@ -170,10 +187,10 @@ def main() -> None:
     p.add_argument("--size", type=int, default=96, help="the painted view's size (px)")
     p.add_argument("--rss", default="10,100", help="episode counts whose driver RSS is measured")
     p.add_argument("--skip", default="", help="comma-separated parts to skip: throughput,files,rss")
-    p.add_argument("--driver-child", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--driver-child", type=Path, default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
-    if args.driver_child:
-        driver_child(args.driver_child, args.seconds)
+    if args.driver_child is not None:
+        driver_child(args.driver_child)
         return
     skip = set(args.skip.split(","))
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
@@ -181,30 +198,37 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         if "throughput" not in skip:
             throughput(args, Path(tmp) / "throughput")
+        args.pack_per_episode = float("nan")
         if "files" not in skip:
-            file_counts(Path(tmp) / "files", 64)
-    per_episode_cpu = float("nan")
-    if "rss" not in skip:
-        runs = [driver_rss(int(n), args.seconds) for n in args.rss.split(",")]
-        for r in runs:
-            print(f"driver, {r['episodes']:.0f} episodes (retarget step, 2 workers): peak RSS {r['peak_rss_mb']:.0f} "
-                  f"MB, CPU {r['driver_cpu_s']:.1f} s ({r['driver_cpu_s'] / r['episodes'] * 1000:.0f} ms/episode), "
-                  f"wall {r['wall_s']:.0f} s, failed {r['failed']:.0f}")  # fmt: skip
-        if len(runs) >= 2:
-            a, b = runs[0], runs[-1]
-            print(f"driver peak RSS {b['episodes']:.0f} vs {a['episodes']:.0f} episodes: "
-                  f"{b['peak_rss_mb'] - a['peak_rss_mb']:+.0f} MB ({b['peak_rss_mb'] / a['peak_rss_mb']:.2f}x)")
-            per_episode_cpu = (b["driver_cpu_s"] - a["driver_cpu_s"]) / (b["episodes"] - a["episodes"])
-    cores = 100 * 16
+            args.pack_per_episode = file_counts(Path(tmp) / "files", 64)
+        per_episode_cpu = plan_per_episode = float("nan")
+        if "rss" not in skip:
+            runs = [driver_rss(int(n), args.seconds, Path(tmp)) for n in args.rss.split(",")]
+            for r in runs:
+                n = r["episodes"]
+                print(f"driver, {n:.0f} episodes (retarget step, 2 workers): peak RSS {r['peak_rss_mb']:.0f} MB; plan "
+                      f"{r['plan_s']:.1f} s ({r['plan_s'] / n * 1000:.0f} ms/episode); CPU while the tasks ran "
+                      f"{r['loop_cpu_s']:.2f} s ({r['loop_cpu_s'] / n * 1000:.1f} ms/episode); wall "
+                      f"{r['wall_s']:.0f} s, failed {r['failed']:.0f}")  # fmt: skip
+            if len(runs) >= 2:
+                a, b = runs[0], runs[-1]
+                print(f"driver peak RSS {b['episodes']:.0f} vs {a['episodes']:.0f} episodes: "
+                      f"{b['peak_rss_mb'] - a['peak_rss_mb']:+.0f} MB ({b['peak_rss_mb'] / a['peak_rss_mb']:.2f}x)")
+                per_episode_cpu = b["loop_cpu_s"] / b["episodes"]
+                plan_per_episode = b["plan_s"] / b["episodes"]
+    cores, n = 100 * 16, 10_000
     cluster = cores * args.per_worker_eps_min
     cap = 60.0 / per_episode_cpu if per_episode_cpu > 0 else float("inf")
+    rate = min(cluster, cap)
     print(f"PROJECTION (not measured) to 100 nodes x 16 cores: {cores} workers x {args.per_worker_eps_min:.2f} "
           f"episodes/min per worker (as measured with 2 here) = {cluster:.0f} episodes/min "
-          f"({cluster * args.frames_per_episode / 60:.0f} frames/s); the driver's own CPU, "
-          f"{per_episode_cpu * 1000:.0f} ms/episode, caps it at {cap:.0f} episodes/min; the scheduling overhead "
-          f"({args.overhead:.3f} s per {args.task_seconds:.1f} s task) costs "
-          f"{100 * args.overhead / max(args.task_seconds, 1e-9):.1f} % of each worker; 10,000 such episodes: "
-          f"{10000 / max(min(cluster, cap), 1e-9):.1f} min, plus the pack (serial, in the driver)")  # fmt: skip
+          f"({cluster * args.frames_per_episode / 60:.0f} frames/s); the driver's CPU per result, "
+          f"{per_episode_cpu * 1000:.1f} ms, caps it at {cap:.0f} episodes/min; scheduling overhead "
+          f"{args.overhead:.3f} s per {args.task_seconds:.1f} s task "
+          f"({100 * args.overhead / max(args.task_seconds, 1e-9):.1f} % of a worker). {n:,} such episodes: plan "
+          f"{n * plan_per_episode / 60:.1f} min (serial, before the first task) + tasks {n / max(rate, 1e-9):.1f} "
+          f"min + pack (serial, {args.pack_per_episode * 1000:.0f} ms/episode of these small views) "
+          f"{n * args.pack_per_episode / 60:.1f} min")  # fmt: skip
 
 
 if __name__ == "__main__":

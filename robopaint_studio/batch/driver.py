@@ -21,11 +21,10 @@ from typing import Any, Literal
 import ray
 from ray.exceptions import RayError
 
-from ..episode.catalog import scan_folder
 from ..errors import RobopaintError
 from ..export.episode import Fit, check_fit
 from ..export.episode_task import EpisodeExportOptions
-from ..export.plan import ExportPlan, ParamsSource, PlannedEpisode, plan_export
+from ..export.plan import ParamsSource, PlannedEpisode, plan_export
 from ..review.state import StateDir
 from ..review.store import open_store
 from ..triage import store_check
@@ -94,6 +93,7 @@ def run_batch(
     t0 = time.perf_counter()
     out = Path(out).expanduser().resolve()
     plan = plan_export(path, status=None if status == "any" else status, views=views, params=params, state=state)
+    plan_seconds = time.perf_counter() - t0
     folder_state = plan.state if plan.state is not None else StateDir(plan.folder)
     lerobot = "export" in wanted and format in ("lerobot", "both")
     df2r = ("export" in wanted and format in ("df2r", "both")) or ("retarget" in wanted and "export" not in wanted)
@@ -103,7 +103,7 @@ def run_batch(
                 "fit": fit, "arm": str(arm), "params": params, "folder": str(plan.folder)}  # fmt: skip
     manifest = BatchManifest.open(out, settings)
     report = BatchReport(folder=plan.folder, out=out, steps=wanted, lerobot=out / "lerobot" if lerobot else None,
-                         df2r=out / "df2r" if df2r else None)  # fmt: skip
+                         df2r=out / "df2r" if df2r else None, plan_seconds=plan_seconds)  # fmt: skip
     jobs: list[EpisodeJob] = []
     for planned in sorted(plan.episodes, key=lambda e: e.path):
         kept = manifest.done(planned.path)
@@ -122,7 +122,7 @@ def run_batch(
         limit = min(workers or cluster.cpus, cluster.cpus) if address is None else (workers or cluster.cpus)
         store = open_store(folder_state) if "check" in wanted else None
         try:
-            _run_jobs(jobs, plan, report, manifest, limit=max(1, limit), user=user or getpass.getuser(),
+            _run_jobs(jobs, report, manifest, limit=max(1, limit), user=user or getpass.getuser(),
                       store=store, check_options=check_options, progress=progress, on_result=on_result)  # fmt: skip
         finally:
             manifest.save()  # what the last second's results left unwritten
@@ -155,12 +155,12 @@ def _check_steps(steps: Sequence[str]) -> tuple[str, ...]:
     return tuple(s for s in STEPS if s in steps)
 
 
-def _run_jobs(jobs: list[EpisodeJob], plan: ExportPlan, report: BatchReport, manifest: BatchManifest, *,
+def _run_jobs(jobs: list[EpisodeJob], report: BatchReport, manifest: BatchManifest, *,
               limit: int, user: str, store: Any, check_options: CheckOptions,
               progress: Callable[[BatchCounts], object] | None,
               on_result: Callable[[EpisodeOutcome], object] | None) -> None:  # fmt: skip
     """Submit ``jobs`` (at most ``limit`` in flight), take each result as it comes: store, manifest, report."""
-    frames = {e.path: e.frames for e in scan_folder(plan.folder)} if jobs else {}
+    cpu0 = time.process_time()
     task = ray.remote(run_episode)
     pending = list(reversed(jobs))
     in_flight: dict[Any, tuple[EpisodeJob, float]] = {}
@@ -177,7 +177,7 @@ def _run_jobs(jobs: list[EpisodeJob], plan: ExportPlan, report: BatchReport, man
         while pending and len(in_flight) < limit:
             job = pending.pop()
             attempts_file(job.out, job.planned.path).unlink(missing_ok=True)  # this run's tries only
-            asks = task_resources(frames=frames.get(job.planned.path, 0), views=len(job.planned.views) or 1,
+            asks = task_resources(frames=job.planned.frames, views=len(job.planned.views) or 1,
                                   size=job.export_options.size)  # fmt: skip
             ref = task.options(**asks, max_retries=MAX_RETRIES, retry_exceptions=False).remote(job)
             in_flight[ref] = (job, time.perf_counter())
@@ -200,6 +200,7 @@ def _run_jobs(jobs: list[EpisodeJob], plan: ExportPlan, report: BatchReport, man
                 on_result(outcome)
     if progress is not None:
         progress(counts())
+    report.driver_cpu_seconds = time.process_time() - cpu0
 
 
 def _result(ref: Any, job: EpisodeJob) -> EpisodeOutcome:

@@ -55,8 +55,12 @@ class BatchReport:
     seconds: float = 0.0
     #: CPUs and nodes of the Ray it ran on, its dashboard's URL
     cluster: dict[str, Any] = field(default_factory=dict)
-    #: the pack's figures (episodes, frames, files), None when nothing was packed
+    #: the pack's figures (episodes, frames, files, seconds), None when nothing was packed
     pack: dict[str, Any] | None = None
+    #: s, planning (every episode's review, parameters and views read) before the first task
+    plan_seconds: float = 0.0
+    #: s, the driver's CPU time while the tasks ran (submitting, collecting, the store, the manifest)
+    driver_cpu_seconds: float = 0.0
 
     @property
     def failed(self) -> list[str]:
@@ -72,6 +76,7 @@ class BatchReport:
             "lerobot": None if self.lerobot is None else str(self.lerobot),
             "df2r": None if self.df2r is None else str(self.df2r),
             "resumed": self.resumed, "seconds": self.seconds, "cluster": self.cluster, "pack": self.pack,
+            "plan_seconds": self.plan_seconds, "driver_cpu_seconds": self.driver_cpu_seconds,
             "totals": self.totals(),
             "episodes": {k: self.episodes[k].to_json() for k in sorted(self.episodes)},
         }  # fmt: skip

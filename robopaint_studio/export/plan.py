@@ -62,6 +62,8 @@ class PlannedEpisode:
     warning: str | None = None
     refused: str | None = None
     error: str | None = None
+    #: the episode's frames (of its reference clock), as the folder's listing read them (0: unreadable)
+    frames: int = 0
 
 
 @dataclass(frozen=True)
@@ -212,7 +214,7 @@ def plan_export(
         values = choice.params if refused is None else None
         plan.episodes.append(PlannedEpisode(
             entry.path, review.status, review, values, None if values is None else values.hash(), choice.preset,
-            choice.source, names, choice.warning, refused,
+            choice.source, names, choice.warning, refused, frames=entry.frames,
         ))  # fmt: skip
     return plan
 
