@@ -83,6 +83,13 @@ def throughput(args: argparse.Namespace, tmp: Path) -> None:
     for workers in (1, 2):
         # a cluster is started once and its workers stay: Ray's start and each worker's first imports are timed
         # apart from the batch
+        # a cold per-episode cache each run (clean plates, object colours: else the second run reuses the first's);
+        # the objects' convex pieces kept (computed once per object, shared by a whole collection)
+        from robopaint_studio.paths import cache_dir
+
+        convex = cache_dir("convex")
+        os.environ["ROBOPAINT_CACHE"] = str(tmp / f"cache{workers}")
+        shutil.copytree(convex, cache_dir("convex"), dirs_exist_ok=True)
         t0 = time.perf_counter()
         ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
         warm = ray.remote(_import_task)
