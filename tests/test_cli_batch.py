@@ -32,3 +32,21 @@ def test_progress_off_a_terminal_is_one_line_per_finished_episode() -> None:
     assert lines[1] == "batch: 1/4 (done 1, failed 0, running 2, 2 frames/s, 2.0 episodes/min, ETA 1.5 min)"
     assert lines[2] == "batch: 2/4 (done 1, failed 1, running 1, 1 frames/s, 2.7 episodes/min, ETA 0.8 min)"
     assert len(lines) == 3
+
+
+class _Terminal(io.StringIO):
+    """A stream that says it is a terminal (as a real one would)."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_on_a_terminal_is_one_bar_with_the_counts() -> None:
+    stream = _Terminal()
+    with BatchBar(stream) as bar:
+        bar(BatchCounts(total=4, done=0, failed=0, running=2, frames=0, seconds=1.0))
+        bar(BatchCounts(total=4, done=1, failed=1, running=2, frames=45, seconds=30.0))
+        bar.item("     done  episode_000000.hdf5 (45 frames, 9.0 s)")
+    text = stream.getvalue()
+    assert "batch:  50%" in text and "2/4" in text and "done 1, failed 1, running 2, 2 frames/s" in text
+    assert "episode_000000.hdf5 (45 frames, 9.0 s)\n" in text

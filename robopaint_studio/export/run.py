@@ -9,7 +9,8 @@ instead), then
 - LeRobot: the hand replayed on the arm (IK), painted into the ``views`` at ``size`` (fitted by ``fit``), with
   the per-pad totals of its synthesised DexH13 tactile signals, appended to the dataset ``OUT/lerobot`` (v3.0 or
   v2.1) by :class:`~robopaint_studio.export.lerobot.LeRobotWriter`.
-One retargeting (:func:`~robopaint_studio.retarget.pipeline.retarget_episode`) serves both formats.
+One retargeting (:func:`~robopaint_studio.retarget.pipeline.retarget_episode`) serves both formats. Each episode is
+exported by :func:`~.episode_task.export_episode`, the function a ``batch`` task on Ray calls too.
 The robot base, unless the episode's sidecar places it, is chosen for the views painted
 (:func:`~robopaint_studio.render.base_choice.rank_robot_bases`: where the arm hides the least of the hand and the
 objects); then, before anything of the episode is written, the arm's occlusion is measured in those views every
