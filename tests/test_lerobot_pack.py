@@ -7,7 +7,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,9 +18,7 @@ from robopaint_studio.export.lerobot.file_packing import MIB
 from robopaint_studio.export.lerobot.pack_data import parquet_size_mb
 from robopaint_studio.export.manifest import Manifest
 from robopaint_studio.export.stats import aggregate_stats, from_json
-
-sys.path.insert(0, str(Path(__file__).parent))
-from lerobot_shards import FPS, TASKS, VIEWS, EpisodeSpec, decode, episode, source, tree, write_shard  # noqa: E402
+from tests.lerobot_shards import FPS, TASKS, VIEWS, EpisodeSpec, decode, episode, source, tree, write_shard
 
 REPO = Path(__file__).resolve().parents[1]
 KEYS = [f"observation.images.{v}" for v in VIEWS]
