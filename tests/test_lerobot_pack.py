@@ -7,13 +7,15 @@ import json
 import os
 import shutil
 import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from robopaint_studio.export.lerobot import LeRobotWriter, ShardError, pack_datasets
+from robopaint_studio.export.lerobot import LeRobotWriter, PackOutputError, ShardError, pack_datasets
 from robopaint_studio.export.lerobot.file_packing import MIB
 from robopaint_studio.export.lerobot.pack_data import parquet_size_mb
 from robopaint_studio.export.manifest import Manifest
@@ -130,13 +132,17 @@ def test_videos_hold_each_episode_between_its_timestamps(packed: Path, shards: l
                 np.testing.assert_array_equal(a, b)
 
 
-def test_meta_equals_one_export_of_the_same_episodes(packed: Path, tmp_path: Path) -> None:
+def test_meta_equals_one_export_of_the_same_episodes(packed: Path, shards: list[Path], tmp_path: Path) -> None:
     direct = tmp_path / "direct"
     w = LeRobotWriter(direct, fps=FPS, chunks_size=CHUNKS)
     for spec in SPECS:
         w.add_episode(episode(spec), source=source(spec.seed), params_hash="p1")
     for rel in ("meta/stats.json", "meta/tasks.parquet"):
         assert (packed / rel).read_bytes() == (direct / rel).read_bytes(), rel
+    # with LeRobot's default limits everything fits one file per kind, and info.json is the export's own
+    one = pack_datasets(shards=shards, out=tmp_path / "defaults")
+    assert (one.data_files, one.video_files) == (1, {k: 1 for k in KEYS})
+    assert (tmp_path / "defaults/meta/info.json").read_bytes() == (direct / "meta/info.json").read_bytes()
     for e in range(len(SPECS)):
         rec = f".export/episodes/episode_{e:06d}.json"
         assert json.loads((packed / rec).read_text()) == json.loads((direct / rec).read_text())
@@ -182,6 +188,45 @@ def test_failed_pack_leaves_previous_out(packed: Path, shards: list[Path], tmp_p
         pack_datasets(shards=[shards[0], broken], out=out)
     assert tree(out, ["."]) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken", "out"]  # no build folder left behind
+
+
+def pack_in_child(shards: list[str], out: str) -> None:
+    """Run in a subprocess: packs until it blocks on the FIFO the test gave it for a video."""
+    pack_datasets(shards=[Path(s) for s in shards], out=Path(out))
+
+
+def test_killed_pack_leaves_previous_out_and_is_cleaned_up(packed: Path, shards: list[Path], tmp_path: Path) -> None:
+    out = shutil.copytree(packed, tmp_path / "out")
+    before = tree(out, ["."])
+    stuck = shutil.copytree(shards[1], tmp_path / "stuck")
+    _shard_file(stuck, 0, KEYS[0]).unlink()
+    os.mkfifo(_shard_file(stuck, 0, KEYS[0]))  # opening it blocks: the pack stops there, mid-build
+    args = [str(shards[0]), str(stuck)], str(out)
+    code = f"from tests.test_lerobot_pack import pack_in_child; pack_in_child(*{args!r})"
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    try:
+        build = tmp_path / f".out.build-robopaint-{proc.pid}"
+        deadline = time.monotonic() + 60
+        while not (build / "data/chunk-000/file-000.parquet").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, "the pack did not reach the FIFO"
+            time.sleep(0.05)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert build.is_dir() and tree(out, ["."]) == before  # half a dataset, but not where out is
+    pack_datasets(shards=shards[:2], out=out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "stuck"]
+    assert Manifest.load(out, "v3.0").entries[-1].source == source(2)
+
+
+def test_out_that_is_not_ours_is_refused(shards: list[Path], tmp_path: Path) -> None:
+    (tmp_path / "home").mkdir()
+    (tmp_path / "home" / "thesis.tex").write_text("years of work")
+    with pytest.raises(PackOutputError, match="holds files not written by this exporter"):
+        pack_datasets(shards=shards[:1], out=tmp_path / "home")
+    assert (tmp_path / "home" / "thesis.tex").read_text() == "years of work"
+    with pytest.raises(PackOutputError, match="one of the shards"):
+        pack_datasets(shards=shards[:1], out=shards[0])
 
 
 def test_mismatched_shards_refused(shards: list[Path], tmp_path: Path) -> None:

@@ -57,7 +57,7 @@ from .layout import (
 )
 from .meta import dataset_json, write_episodes_parquet, write_meta, write_tasks_parquet
 from .mp4_concat import VideoConcatError, concat_mp4
-from .pack import PACK_RECORD, PackReport, pack_datasets
+from .pack import PACK_RECORD, PackOutputError, PackReport, pack_datasets
 from .schema import ACTION_INFO, DEFAULT_FEATURES, STATE_INFO, dataset_features, fps_value
 from .shards import ShardError
 from .video import encode_view, views_executor
@@ -78,6 +78,7 @@ __all__ = [
     "ExportResult",
     "LeRobotWriter",
     "PACK_RECORD",
+    "PackOutputError",
     "PackReport",
     "ShardError",
     "Version",

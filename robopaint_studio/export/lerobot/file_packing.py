@@ -6,6 +6,11 @@ current file's size plus the episode's own size reaches the limit (``dst + src >
 the next file (:func:`~.layout.next_chunk_file`). An episode is never split, so an episode larger than the limit
 still gets a file, alone unless it is the first of one. Sizes are in MiB (bytes / 1024²), as LeRobot measures
 them: a parquet file by the uncompressed size of its column chunks, an MP4 by its size on disk.
+
+What the current file holds is counted as its episodes' written sizes: for data, the size of each episode's row
+group, which is what LeRobot measures on the written file (column chunks are encoded per row group); for
+videos, the sum of the episodes' MP4 sizes (LeRobot measures the joined file, which has one index instead of
+several, so a few hundred bytes less per episode: a file may close that much earlier than LeRobot's would).
 """
 
 from __future__ import annotations

@@ -31,9 +31,10 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from robopaint_studio.atomic import atomic_write_text
+from robopaint_studio.errors import RobopaintError
 
 from .. import stats as st
-from ..manifest import Manifest, ManifestEntry, content_hash
+from ..manifest import MANIFEST_NAME, Manifest, ManifestEntry, content_hash
 from .file_packing import MIB, FilePacker
 from .folder_swap import replaced_folder
 from .layout import DATA_FILES_SIZE_IN_MB, PATHS, VIDEO_FILES_SIZE_IN_MB, EpisodePlacement, VideoSpan
@@ -42,10 +43,15 @@ from .mp4_concat import concat_mp4
 from .pack_data import PackedDataWriter, parquet_size_mb, renumbered_episode
 from .shards import PACKED_SETTING, Shard, ShardError, load_shards
 
-__all__ = ["PACK_RECORD", "PackReport", "pack_datasets"]
+__all__ = ["PACK_RECORD", "PackOutputError", "PackReport", "pack_datasets"]
 
 #: the record of a pack, relative to the merged dataset's root
 PACK_RECORD = ".export/pack.json"
+
+
+class PackOutputError(RobopaintError):
+    """The merged dataset's folder cannot be (re)placed: it is a shard, or holds something this exporter did not
+    write (replacing it would delete it)."""
 
 
 @dataclass(frozen=True)
@@ -123,7 +129,7 @@ def _pack_videos(build: Path, eps: list[_Episode], key: str, *, limit_mb: float,
     groups: dict[tuple[int, int], list[_Episode]] = {}
     for ep in eps:
         src = ep.shard.root / ep.shard.layout.video_path(ep.entry.episode_index, key)
-        if not src.is_file():
+        if not src.exists():
             raise ShardError(f"shard {ep.shard.root}: {src.relative_to(ep.shard.root)} is missing")
         groups.setdefault(packer.place(src.stat().st_size / MIB), []).append(ep)
     spans: list[VideoSpan] = []
@@ -215,6 +221,17 @@ def _pack_record(shards: list[Shard], eps: list[_Episode], data_mb: float, video
     }
 
 
+def _check_out(out: Path, shards: list[Shard]) -> None:
+    """``out`` is missing, an empty folder or a dataset this exporter wrote, and none of the shards."""
+    if any(out.resolve() == s.root.resolve() or out.resolve() in s.root.resolve().parents for s in shards):
+        raise PackOutputError(f"{out}: is (or holds) one of the shards; pack into another folder")
+    if out.exists() and not out.is_dir():
+        raise PackOutputError(f"{out}: not a folder (expected the merged dataset's folder)")
+    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST_NAME).is_file():
+        raise PackOutputError(f"{out}: holds files not written by this exporter (no {MANIFEST_NAME}); packing "
+                              "would replace them: choose another folder")  # fmt: skip
+
+
 def pack_datasets(
     *,
     shards: Sequence[Path],
@@ -224,12 +241,12 @@ def pack_datasets(
 ) -> PackReport:
     """Merge ``shards`` (datasets written by LeRobotWriter, in the wanted episode order, all of one codebase
     version, fps, features and export settings) into the dataset ``out``, replacing it as a whole (see the module
-    docstring). ShardError naming the shard when one cannot be merged; ``out`` is then left as it was."""
+    docstring). ShardError naming the shard when one cannot be merged, PackOutputError when ``out`` is not a
+    folder it may replace; ``out`` is then left as it was."""
     t0 = time.perf_counter()
     loaded = load_shards([Path(s) for s in shards])
     out = Path(out)
-    if any(out.resolve() == s.root.resolve() for s in loaded):
-        raise ShardError(f"{out}: is one of the shards; pack into another folder")
+    _check_out(out, loaded)
     with replaced_folder(out) as build:
         n_data, n_videos = _build(build, loaded, data_mb=float(data_files_size_in_mb),
                                   video_mb=float(video_files_size_in_mb))  # fmt: skip
