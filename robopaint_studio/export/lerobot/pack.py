@@ -37,7 +37,14 @@ from .. import stats as st
 from ..manifest import MANIFEST_NAME, Manifest, ManifestEntry, content_hash
 from .file_packing import MIB, FilePacker
 from .folder_swap import replaced_folder
-from .layout import DATA_FILES_SIZE_IN_MB, PATHS, VIDEO_FILES_SIZE_IN_MB, EpisodePlacement, VideoSpan
+from .layout import (
+    DATA_FILES_SIZE_IN_MB,
+    PATHS,
+    VIDEO_FILES_SIZE_IN_MB,
+    DatasetLayout,
+    EpisodePlacement,
+    VideoSpan,
+)
 from .meta import dataset_json, write_meta
 from .mp4_concat import concat_mp4
 from .pack_data import PackedDataWriter, parquet_size_mb, renumbered_episode
@@ -142,6 +149,39 @@ def _pack_videos(build: Path, eps: list[_Episode], key: str, *, limit_mb: float,
     return spans, len(groups)
 
 
+def _copy_v21(build: Path, ep: _Episode, table: Any, layout: DatasetLayout, keys: list[str]) -> list[str]:
+    """v2.1: the episode's rows and its own MP4s under its new index; returns their relative paths."""
+    rel = layout.data_path(ep.episode_index)
+    (build / rel).parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(table, build / rel)
+    own = [rel]
+    for key in keys:
+        new = layout.video_path(ep.episode_index, key)
+        (build / new).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(ep.shard.root / ep.shard.layout.video_path(ep.entry.episode_index, key), build / new)
+        own.append(new)
+    return own
+
+
+def _placements(
+    build: Path,
+    eps: list[_Episode],
+    keys: list[str],
+    data_where: list[tuple[int, int]],
+    *,
+    video_mb: float,
+    chunks_size: int,
+    fps: float,
+) -> tuple[list[EpisodePlacement], dict[str, int]]:
+    """v3.0: the packed videos written; returns where each episode is and the video files per key."""
+    spans: dict[str, list[VideoSpan]] = {}
+    n_videos: dict[str, int] = {}
+    for key in keys:
+        spans[key], n_videos[key] = _pack_videos(build, eps, key, limit_mb=video_mb, chunks_size=chunks_size,
+                                                 fps=fps)  # fmt: skip
+    return [EpisodePlacement(data_where[i], {k: spans[k][i] for k in keys}) for i in range(len(eps))], n_videos
+
+
 def _build(build: Path, shards: list[Shard], *, data_mb: float, video_mb: float) -> tuple[int, dict[str, int]]:
     """Write the merged dataset into ``build``; returns (data files, video files per key)."""
     first = shards[0]
@@ -149,8 +189,7 @@ def _build(build: Path, shards: list[Shard], *, data_mb: float, video_mb: float)
     fps = float(first.export_settings.get("fps", first.info["fps"]))
     eps, tasks, keys = _episodes(shards), _merged_tasks(shards), first.video_keys
     records: list[dict[str, Any]] = []
-    files: list[list[str]] = [[] for _ in eps]
-    placements: list[EpisodePlacement] | None = None
+    files: list[list[str]] = []
     data = PackedDataWriter(build, limit_mb=data_mb, chunks_size=layout.chunks_size)
     data_where: list[tuple[int, int]] = []
     try:
@@ -159,30 +198,21 @@ def _build(build: Path, shards: list[Shard], *, data_mb: float, video_mb: float)
             records.append(record)
             if version == "v3.0":
                 data_where.append(data.add(table, source_mb=source_mb))
-                files[ep.episode_index].append(data.files[-1])
-                continue
-            rel = layout.data_path(ep.episode_index)
-            (build / rel).parent.mkdir(parents=True, exist_ok=True)
-            pq.write_table(table, build / rel)
-            files[ep.episode_index].append(rel)
-            for key in keys:  # v2.1: the episode's own MP4, under its new name
-                new = layout.video_path(ep.episode_index, key)
-                (build / new).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(ep.shard.root / ep.shard.layout.video_path(ep.entry.episode_index, key), build / new)
-                files[ep.episode_index].append(new)
+                files.append([data.files[-1]])
+            else:
+                files.append(_copy_v21(build, ep, table, layout, keys))
     finally:
         data.close()
-    n_videos = {k: len(eps) for k in keys}
+    placements: list[EpisodePlacement] | None = None
+    n_data, n_videos = len(eps), {k: len(eps) for k in keys}
     if version == "v3.0":
-        spans: dict[str, list[VideoSpan]] = {}
-        for key in keys:
-            spans[key], n_videos[key] = _pack_videos(build, eps, key, limit_mb=video_mb,
-                                                     chunks_size=layout.chunks_size, fps=fps)  # fmt: skip
-        placements = [EpisodePlacement(data_where[i], {k: spans[k][i] for k in keys}) for i in range(len(eps))]
+        n_data = len(data.files)
+        placements, n_videos = _placements(build, eps, keys, data_where, video_mb=video_mb,
+                                           chunks_size=layout.chunks_size, fps=fps)  # fmt: skip
         video = PATHS["v3.0"]["video"]
-        for i, p in enumerate(placements):
-            files[i] += [video.format(video_key=k, chunk_index=s.chunk_index, file_index=s.file_index)
-                         for k, s in p.videos.items()]  # fmt: skip
+        for own, p in zip(files, placements, strict=True):
+            own += [video.format(video_key=k, chunk_index=s.chunk_index, file_index=s.file_index)
+                    for k, s in p.videos.items()]  # fmt: skip
 
     settings = dict(first.manifest.settings)
     if version == "v3.0":
@@ -198,7 +228,7 @@ def _build(build: Path, shards: list[Shard], *, data_mb: float, video_mb: float)
     write_meta(build, manifest, records, tasks, layout=layout, robot_type=str(first.info.get("robot_type")), fps=fps,
                placements=placements, data_files_size_in_mb=data_mb, video_files_size_in_mb=video_mb)  # fmt: skip
     atomic_write_text(build / PACK_RECORD, dataset_json(_pack_record(shards, eps, data_mb, video_mb)))
-    return len(data.files) if version == "v3.0" else len(eps), n_videos
+    return n_data, n_videos
 
 
 def _pack_record(shards: list[Shard], eps: list[_Episode], data_mb: float, video_mb: float) -> dict[str, Any]:
