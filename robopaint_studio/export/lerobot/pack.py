@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from robopaint_studio.atomic import atomic_write_text
@@ -110,7 +111,7 @@ def _merged_tasks(shards: list[Shard]) -> list[str]:
     return tasks
 
 
-def _renumbered(ep: _Episode, tasks: list[str]) -> tuple[Any, float, dict[str, Any]]:
+def _renumbered(ep: _Episode, tasks: list[str]) -> tuple[pa.Table, float, dict[str, Any]]:
     """The episode's rows renumbered, its shard file's size (MiB, LeRobot's measure) and its record's new
     statistics of the renumbered columns."""
     path = ep.shard.root / ep.shard.layout.data_path(ep.entry.episode_index)
@@ -149,7 +150,7 @@ def _pack_videos(build: Path, eps: list[_Episode], key: str, *, limit_mb: float,
     return spans, len(groups)
 
 
-def _copy_v21(build: Path, ep: _Episode, table: Any, layout: DatasetLayout, keys: list[str]) -> list[str]:
+def _copy_v21(build: Path, ep: _Episode, table: pa.Table, layout: DatasetLayout, keys: list[str]) -> list[str]:
     """v2.1: the episode's rows and its own MP4s under its new index; returns their relative paths."""
     rel = layout.data_path(ep.episode_index)
     (build / rel).parent.mkdir(parents=True, exist_ok=True)
