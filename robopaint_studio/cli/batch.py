@@ -110,7 +110,8 @@ def register(add_command: AddCommand) -> None:
                    help="join this Ray cluster (auto: the one `ray start` made here); default: a local Ray")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="episodes at once (default: every CPU; without --address, the local Ray's CPUs)")
-    p.add_argument("--dashboard", action="store_true", help="start the Ray dashboard with the local Ray")
+    p.add_argument("--dashboard", action="store_true",
+                   help="start the Ray dashboard with the local Ray (needs `pip install \"ray[default]\"`)")
     p.add_argument("--view", action="append", help="a camera or virtual view painted into the dataset; repeatable")
     p.add_argument("--size", type=int, default=224, help="image size of the dataset's views (square, px)")
     p.add_argument("--fit", choices=["pad", "crop", "stretch"], default="pad")
