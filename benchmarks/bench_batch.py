@@ -204,7 +204,12 @@ def main() -> None:
     args.per_worker_eps_min = args.task_seconds = args.overhead = args.frames_per_episode = float("nan")
     with tempfile.TemporaryDirectory() as tmp:
         if "throughput" not in skip:
+            cache = os.environ.get("ROBOPAINT_CACHE")
             throughput(args, Path(tmp) / "throughput")
+            if cache is None:  # the user's cache again (the sample episode is there)
+                os.environ.pop("ROBOPAINT_CACHE", None)
+            else:
+                os.environ["ROBOPAINT_CACHE"] = cache
         args.pack_per_episode = float("nan")
         if "files" not in skip:
             args.pack_per_episode = file_counts(Path(tmp) / "files", 64)
