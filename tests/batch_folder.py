@@ -22,8 +22,8 @@ def episode_name(i: int) -> str:
 def make_folder(sample: Path, folder: Path, names: Sequence[str], *, corrupt: Sequence[str] = ()) -> Path:
     """``folder`` with a copy of ``sample`` per name, approved and based; those in ``corrupt`` get NaN tactile in
     frames 5-7 (read fine, refused by the export)."""
-    from robopaint_studio.episode import open_episode
-    from robopaint_studio.render.placement import episode_robot_base, estimate_table_pose
+    from robopaint_studio.episode import estimate_table_pose, open_episode
+    from robopaint_studio.render.placement import episode_robot_base
     from robopaint_studio.retarget.presets import load_preset, preset_for_object
     from robopaint_studio.review.sidecar import EpisodeSidecar
     from robopaint_studio.review.store import ReviewStore
