@@ -23,6 +23,7 @@ __all__ = [
     "atomic_path",
     "atomic_write_text",
     "is_temporary_name",
+    "process_alive",
     "remove_stale_temporaries",
     "remove_stale_temporaries_under",
     "temporary_writer",
@@ -48,11 +49,11 @@ def is_temporary_name(name: str) -> bool:
     return temporary_writer(name) is not None
 
 
-def _writer_alive(pid: int, thread: int) -> bool:
-    """Whether the writer of a temporary may still be writing it. In this process: its thread still runs. Another
-    process: it exists (a reused pid keeps a dead writer's file one run longer, which is safe)."""
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (this one included; a reused pid counts as alive, which keeps a dead
+    writer's leftovers one run longer: safe)."""
     if pid == os.getpid():
-        return any(t.ident == thread for t in threading.enumerate())
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -60,6 +61,14 @@ def _writer_alive(pid: int, thread: int) -> bool:
     except OSError:  # EPERM: it runs, as another user
         return True
     return True
+
+
+def _writer_alive(pid: int, thread: int) -> bool:
+    """Whether the writer of a temporary may still be writing it. In this process: its thread still runs. Another
+    process: it exists."""
+    if pid == os.getpid():
+        return any(t.ident == thread for t in threading.enumerate())
+    return process_alive(pid)
 
 
 def remove_stale_temporaries(path: str | Path) -> list[Path]:

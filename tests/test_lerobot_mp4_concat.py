@@ -9,6 +9,7 @@ import pytest
 
 from robopaint_studio.export.lerobot import VideoConcatError, concat_mp4
 from robopaint_studio.video.encode import VideoEncoder
+from tests.lerobot_shards import decode
 
 
 def _mp4(path: Path, n: int, seed: int, size: tuple[int, int] = (32, 48), fps: float = 30.0) -> Path:
@@ -21,23 +22,14 @@ def _mp4(path: Path, n: int, seed: int, size: tuple[int, int] = (32, 48), fps: f
     return path
 
 
-def _decode(path: Path) -> list[tuple[float, np.ndarray]]:
-    import av
-
-    with av.open(str(path)) as c:
-        s = c.streams.video[0]
-        assert s.time_base is not None
-        return [(float(f.pts * s.time_base), f.to_ndarray(format="rgb24")) for f in c.decode(s)]
-
-
 @pytest.mark.parametrize("fps", [30.0, 25.0])
 def test_joined_frames_are_the_sources_at_continuous_times(tmp_path: Path, fps: float) -> None:
     counts = [30, 45, 31]
     sources = [_mp4(tmp_path / f"s{i}.mp4", n, seed=i, fps=fps) for i, n in enumerate(counts)]
     starts = concat_mp4(sources=sources, out=tmp_path / "out.mp4", frame_counts=counts, fps=fps)
     assert starts == [0.0, 30 / fps, 75 / fps]
-    joined = _decode(tmp_path / "out.mp4")
-    expected = [px for s in sources for _, px in _decode(s)]
+    joined = decode(tmp_path / "out.mp4")
+    expected = [px for s in sources for _, px in decode(s)]
     assert len(joined) == sum(counts) == len(expected)
     for i, ((t, a), b) in enumerate(zip(joined, expected, strict=True)):
         assert t == pytest.approx(i / fps, abs=1e-6)

@@ -17,6 +17,8 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
+from robopaint_studio.atomic import process_alive
+
 __all__ = ["clean_stale_siblings", "replaced_folder"]
 
 _TAG = "robopaint"
@@ -24,18 +26,6 @@ _TAG = "robopaint"
 
 def _sibling(target: Path, kind: str) -> Path:
     return target.with_name(f".{target.name}.{kind}-{_TAG}-{os.getpid()}")
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # EPERM: it runs, as another user
-        return True
-    return True
 
 
 def clean_stale_siblings(target: Path) -> None:
@@ -47,7 +37,7 @@ def clean_stale_siblings(target: Path) -> None:
     stale = []
     for entry in sorted(os.scandir(target.parent), key=lambda e: e.name):
         m = pattern.match(entry.name)
-        if m is not None and not _alive(int(m.group(2))):
+        if m is not None and not process_alive(int(m.group(2))):
             stale.append((m.group(1), Path(entry.path)))
     for kind, path in stale:
         if kind == "old" and not target.exists():
