@@ -43,3 +43,11 @@ def test_a_bad_physics_table_names_the_file_and_the_key():
 def test_an_unknown_preset_lists_the_available_ones():
     with pytest.raises(PhysicsInputError, match="available"):
         physics_params_for_preset("no_such_preset")
+
+
+def test_an_unknown_preset_may_take_the_defaults_but_a_bad_table_never_does():
+    assert physics_params_for_preset("custom", unknown_ok=True) == PhysicsParams()
+    path = user_preset_dir() / "bad_physics.toml"
+    path.write_text("[physics]\nfriction = -1\n")
+    with pytest.raises(PhysicsInputError, match=r"bad_physics\.toml.*friction"):
+        physics_params_for_preset("bad_physics", unknown_ok=True)

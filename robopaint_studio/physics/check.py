@@ -94,18 +94,16 @@ def check_physics(
 ) -> PhysicsCheck:
     """Replay ``result`` (a retargeting of ``episode``) with its object in MuJoCo and measure it.
 
-    ``params``: default the ``[physics]`` table of the preset the result was made with (else the defaults).
+    ``params``: default the ``[physics]`` table of the preset the result was made with (the defaults for a
+    preset that does not exist, e.g. "custom"; :class:`PhysicsInputError` naming the file for a bad table).
     ``side``: default :func:`manipulated_hand`. ``object_meshes``: ``{track name: mesh file}`` (default
     ``assets/objects/<name>.*``). ``T_world_table``: default
     :func:`~robopaint_studio.episode.estimate_table_pose`. ``cancel()`` / ``progress(done, total)``
     as :func:`~.replay.replay`. :class:`PhysicsInputError` when the episode cannot be simulated.
     """
     t0 = time.perf_counter()
-    if params is None:
-        try:
-            params = physics_params_for_preset(result.preset)
-        except PhysicsInputError:
-            params = PhysicsParams()
+    if params is None:  # a bad [physics] table is refused, never replaced by the defaults behind the user's back
+        params = physics_params_for_preset(result.preset, unknown_ok=True)
     side = side or manipulated_hand(result)
     if side not in result.hands:
         raise PhysicsInputError(f"{episode.path}: no retargeted {side} hand (have {', '.join(result.hands)})")

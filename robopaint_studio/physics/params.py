@@ -82,12 +82,17 @@ class PhysicsParams:
 _POSITIVE = {"object_mass_kg", "finger_kp", "finger_max_torque", "wrist_timeconst_s", "timestep_s"}
 
 
-def physics_params_for_preset(name: str) -> PhysicsParams:
+def physics_params_for_preset(name: str, *, unknown_ok: bool = False) -> PhysicsParams:
     """The :class:`PhysicsParams` of preset ``name`` (its ``[physics]`` table over the defaults).
-    :class:`PhysicsInputError` naming the file when the table is bad or the preset does not exist."""
+    :class:`PhysicsInputError` naming the file when the table is bad, or when the preset does not exist unless
+    ``unknown_ok`` (then the defaults: a retargeting made with "custom" weights names no preset file)."""
     try:
         table, path = load_preset_physics(name)
-    except (KeyError, ValueError) as exc:
+    except KeyError as exc:
+        if unknown_ok:
+            return PhysicsParams()
+        raise PhysicsInputError(str(exc.args[0]) if exc.args else str(exc)) from None
+    except ValueError as exc:
         raise PhysicsInputError(str(exc.args[0]) if exc.args else str(exc)) from None
     try:
         return PhysicsParams.from_dict(table)

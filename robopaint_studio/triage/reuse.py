@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
-from ..physics import PhysicsInputError, PhysicsParams, physics_params_for_preset
+from ..physics import PhysicsInputError, physics_params_for_preset
 from ..retarget import RetargetInputError, resolve_params
 from ..review import ReviewStore
 from .episode_check import CheckOptions
@@ -38,9 +38,9 @@ def _expected_hashes(objects: tuple[str, ...]) -> tuple[str, str] | None:
     except RetargetInputError:
         return None
     try:
-        physics = physics_params_for_preset(preset)
-    except PhysicsInputError:  # check_physics falls back to the defaults the same way
-        physics = PhysicsParams()
+        physics = physics_params_for_preset(preset, unknown_ok=True)  # what check_physics will use
+    except PhysicsInputError:  # a bad [physics] table: the check will fail on it, nothing to reuse
+        return None
     return params.hash(), physics.hash()
 
 
