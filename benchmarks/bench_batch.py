@@ -152,12 +152,12 @@ def synthetic_shards(tmp: Path, n: int, seconds: float, size: int) -> list[Path]
 
 def file_counts(tmp: Path, size: int) -> float:
     """Print the file counts of a packed 100-episode synthetic export; returns the pack's seconds per episode."""
-    from robopaint_studio.batch.pack_step import pack_shards
+    from robopaint_studio.export.lerobot import pack_datasets
 
     t0 = time.perf_counter()
     shards = synthetic_shards(tmp, 100, 2.0, size)
     t1 = time.perf_counter()
-    packed = pack_shards(shards=shards, out=tmp / "packed")
+    packed = pack_datasets(shards=shards, out=tmp / "packed")
     mb = sum(p.stat().st_size for p in (tmp / "packed").rglob("*") if p.is_file()) / 2**20
     worst = max(packed.video_files.values())
     ok = packed.data_files <= FILES_BUDGET and worst <= FILES_BUDGET

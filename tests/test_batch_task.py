@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from robopaint_studio.batch import EpisodeJob, run_episode
-from robopaint_studio.batch.shards import attempts_file, new_shard_folder, shards_dir
+from robopaint_studio.export.episode_shards import attempts_file, new_shard_folder, shards_dir
 from robopaint_studio.export.episode_task import EpisodeExportOptions
 from robopaint_studio.export.plan import plan_export
 from robopaint_studio.review.state import StateDir

@@ -1,11 +1,11 @@
 """A whole collection on a cluster: check, retarget and export thousands of episodes with Ray
 (``robopaint-studio batch``).
+Each episode is exported into its own shard and the shards packed into ``OUT/lerobot`` by
+:mod:`robopaint_studio.export.shard_export`, the path ``export`` takes too.
 
 The parts: :mod:`.driver` (:func:`run_batch`: plan, submit, collect, pack), :mod:`.task` (one episode, one Ray
 task, running the commands' own per-episode code), :mod:`.cluster` (Ray started or joined; what a task asks
-for), :mod:`.shards` (each episode's one-episode LeRobot dataset under ``OUT/.batch/shards``, committed by
-rename), :mod:`.manifest` (the driver's resumable record), :mod:`.pack_step` (the shards merged into
-``OUT/lerobot``), :mod:`.outcome` and :mod:`.report` (per episode and per run).
+for), :mod:`.manifest` (the driver's resumable record), :mod:`.outcome` and :mod:`.report` (per episode and per run).
 """
 
 from __future__ import annotations

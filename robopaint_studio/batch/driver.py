@@ -5,7 +5,8 @@ views), submits one task per episode (:mod:`.task`: CPUs and memory asked for, r
 at most as many at once as there are workers (so its memory does not grow with the collection), and takes their
 results as they come: each is put in the review store (only the driver writes it) and in the batch manifest
 (:mod:`.manifest`, atomically) before the next. At the end the episodes' shards, in sorted source order, are
-packed into ``OUT/lerobot`` (:mod:`.pack_step`), so the dataset does not depend on which worker finished first,
+packed into ``OUT/lerobot`` (:func:`~robopaint_studio.export.shard_export.pack_episode_shards`, as
+``export`` does), so the dataset does not depend on which worker finished first,
 and the run report is written (:mod:`.report`). A re-run of the same batch skips the episodes its manifest has
 done and ends with the same dataset.
 """
@@ -23,8 +24,10 @@ from ray.exceptions import RayError
 
 from ..errors import RobopaintError
 from ..export.episode import Fit, check_fit
+from ..export.episode_shards import attempts_file
 from ..export.episode_task import EpisodeExportOptions
 from ..export.plan import ParamsSource, PlannedEpisode, plan_export
+from ..export.shard_export import pack_episode_shards
 from ..review.state import StateDir
 from ..review.store import open_store
 from ..triage import store_check
@@ -32,9 +35,7 @@ from ..triage.episode_check import CheckOptions
 from .cluster import MAX_RETRIES, connect, task_resources
 from .manifest import BatchManifest
 from .outcome import FAILED, EpisodeOutcome
-from .pack_step import pack_shards
 from .report import BatchCounts, BatchReport
-from .shards import attempts_file, shards_dir
 from .task import EpisodeJob, run_episode
 
 __all__ = ["STEPS", "BatchError", "BatchFormat", "run_batch"]
@@ -130,10 +131,10 @@ def run_batch(
                 store.close()
     report.episodes = {k: report.episodes[k] for k in sorted(report.episodes)}
     if lerobot:
-        shards = [shards_dir(out) / o.shard for o in report.episodes.values() if o.ok and o.shard is not None]
+        shards = {key: o.shard for key, o in report.episodes.items() if o.ok and o.shard is not None}
         if shards:
-            packed = pack_shards(shards=shards, out=out / "lerobot", data_files_size_in_mb=data_files_size_in_mb,
-                                 video_files_size_in_mb=video_files_size_in_mb)  # fmt: skip
+            packed = pack_episode_shards(out=out, shards=shards, data_files_size_in_mb=data_files_size_in_mb,
+                                         video_files_size_in_mb=video_files_size_in_mb)  # fmt: skip
             report.pack = {"episodes": packed.episodes, "frames": packed.frames, "data_files": packed.data_files,
                            "video_files": packed.video_files, "seconds": packed.seconds}  # fmt: skip
     report.seconds = time.perf_counter() - t0

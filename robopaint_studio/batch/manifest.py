@@ -15,8 +15,8 @@ from typing import Any
 
 from ..atomic import atomic_write_text
 from ..errors import RobopaintError
+from ..export.episode_shards import batch_dir
 from .outcome import EpisodeOutcome
-from .shards import batch_dir
 
 __all__ = ["BatchManifest", "BatchManifestError"]
 

@@ -2,8 +2,8 @@
 
 The task runs the same per-episode code as the commands: the check step is ``check``'s
 :func:`~robopaint_studio.triage.episode_check.check_episode`, the retarget / export steps ``export``'s
-:func:`~robopaint_studio.export.episode_task.export_episode`, here with a one-episode LeRobot shard
-(:mod:`.shards`) and the DF-2R file renamed into ``OUT/df2r`` (atomically, as the export always writes it). The
+:func:`~robopaint_studio.export.shard_export.export_episode_shard` (a one-episode LeRobot shard committed under
+``OUT/.batch/shards``; the DF-2R file renamed into ``OUT/df2r``, atomically, as the export always writes it). The
 views are painted inside the task, one after the other (a task holds one CPU). A bad episode is an outcome with
 its error, never an exception: only a worker that dies (killed, out of memory) fails the task, which Ray then
 retries. The review store is not touched here: the check comes back as a value and the driver stores it.
@@ -12,7 +12,6 @@ retries. The review store is not touched here: the check comes back as a value a
 from __future__ import annotations
 
 import os
-import shutil
 import socket
 import time
 import traceback
@@ -23,19 +22,17 @@ from pathlib import Path
 
 import ray
 
-from ..episode import open_episode
 from ..errors import RobopaintError
-from ..export.episode import nominal_fps
-from ..export.episode_task import EpisodeExportOptions, export_episode
-from ..export.lerobot import LeRobotWriter
+from ..export.episode_shards import attempts_file
+from ..export.episode_task import EpisodeExportOptions
 from ..export.plan import PlannedEpisode
+from ..export.shard_export import export_episode_shard
 from ..retarget.pipeline import df2r_path_for
 from ..review.state import StateDir
 from ..triage.episode_check import CheckOptions, check_episode, peak_rss_mb
 from .outcome import DONE, FAILED, EpisodeOutcome
-from .shards import attempts_file, commit_shard, committed_shard, new_shard_folder, remove_partial_shards, shard_name
 
-__all__ = ["EpisodeJob", "run_episode", "shard_content"]
+__all__ = ["EpisodeJob", "run_episode"]
 
 
 @dataclass(frozen=True)
@@ -58,12 +55,6 @@ class EpisodeJob:
     df2r: bool
     export_options: EpisodeExportOptions
     check_options: CheckOptions
-
-
-def shard_content(job: EpisodeJob) -> dict[str, object]:
-    """What else decides a shard's content (the export's ``content``): views, size, fit, arm."""
-    o = job.export_options
-    return {"views": list(job.planned.views), "size": o.size, "fit": o.fit, "arm": o.arm}
 
 
 def run_episode(job: EpisodeJob) -> EpisodeOutcome:
@@ -114,29 +105,7 @@ class _StepFailed(Exception):
 
 def _export(job: EpisodeJob, outcome: EpisodeOutcome) -> None:
     """The retarget / export steps: the LeRobot shard committed (or found committed) and the DF-2R file."""
-    params = job.planned.params
-    assert params is not None
-    with open_episode(job.file) as episode:
-        rate = nominal_fps(float(episode.fps))
-        outcome.frames = int(episode.n_frames)
     with ExitStack() as stack:
-        writer, partial, name = None, None, None
-        if job.lerobot:
-            probe = new_shard_folder(job.out, "probe")
-            try:
-                hashed = _shard_writer(probe, rate, job).export_hash(params.hash())
-            finally:
-                shutil.rmtree(probe, ignore_errors=True)
-            name = shard_name(job.planned.path, hashed)
-            remove_partial_shards(job.out, name)
-            outcome.shard = name
-            if committed_shard(job.out, name) is not None and not job.df2r:
-                outcome.export = "skipped"  # a try before this one committed it
-                return
-            if committed_shard(job.out, name) is None:
-                partial = new_shard_folder(job.out, name)
-                stack.callback(shutil.rmtree, partial, ignore_errors=True)
-                writer = _shard_writer(partial, rate, job)
 
         def plates(n: int) -> Executor:
             # one CPU per task: the plates are made by a thread while this one retargets (video decoding lets go
@@ -146,15 +115,9 @@ def _export(job: EpisodeJob, outcome: EpisodeOutcome) -> None:
         df2r = job.out / "df2r" if job.df2r else None
         if df2r is not None:
             df2r.mkdir(parents=True, exist_ok=True)
-        result = export_episode(file=job.file, planned=job.planned, state=job.state, options=job.export_options,
-                                lerobot=None if writer is None else (lambda _rate: writer),
-                                df2r=df2r, plate_pool=plates, warnings=outcome.warnings)  # fmt: skip
-        outcome.export = result.state
+        result = export_episode_shard(file=job.file, planned=job.planned, state=job.state, out=job.out,
+                                      options=job.export_options, lerobot=job.lerobot, df2r=df2r,
+                                      plate_pool=plates, warnings=outcome.warnings)  # fmt: skip
+        outcome.frames, outcome.shard, outcome.export = result.frames, result.shard, result.state
         if df2r is not None:
             outcome.df2r = f"df2r/{df2r_path_for(job.file).name}"
-        if partial is not None and name is not None:
-            commit_shard(partial, job.out, name)
-
-
-def _shard_writer(root: Path, rate: float, job: EpisodeJob) -> LeRobotWriter:
-    return LeRobotWriter(root, fps=rate, codebase_version="v3.0", content=shard_content(job))

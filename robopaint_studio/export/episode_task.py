@@ -1,8 +1,8 @@
 """One episode of an export, in the formats asked for: :func:`export_episode`.
 
-The one per-episode export: :func:`~.run.export_episodes` (``robopaint-studio export``, the GUI's export) calls it
-for each episode of its plan, appending to one dataset; a batch's Ray task (:mod:`robopaint_studio.batch.task`)
-calls it with a one-episode shard dataset of its own. The caller gives the LeRobot writer (made from the
+The one per-episode export: :func:`~.shard_export.export_episode_shard` calls it with a one-episode shard dataset
+of the episode's own, for :func:`~.run.export_episodes` (``robopaint-studio export``, the GUI's export) and a
+batch's Ray task (:mod:`robopaint_studio.batch.task`) alike. The caller gives the LeRobot writer (made from the
 episode's rate, when the first episode says it) and the pool the views' clean plates are made in, so that each
 keeps those across episodes or per task as suits it.
 """
@@ -31,7 +31,7 @@ from .occlusion import OCCLUSION_STRIDE, OccludedEpisode, occlusion_record, occl
 from .outputs import check_space, estimate_df2r_bytes, write_df2r_isolated, writing
 from .plan import PlannedEpisode, select_views
 
-__all__ = ["EpisodeExportOptions", "EpisodeExportResult", "Progress", "export_episode"]
+__all__ = ["EpisodeExportOptions", "EpisodeExportResult", "Progress", "check_rate", "export_episode"]
 
 #: a progress callback: (stage, done, total); what it returns is ignored
 Progress = Callable[[str, int, int], object]
@@ -88,8 +88,7 @@ def export_episode(
         raise ValueError(f"{file}: refused: {planned.refused}")
     with open_episode(file) as episode:
         rate = nominal_fps(float(episode.fps))
-        if options.fps is not None and abs(float(options.fps) - rate) > 1e-6:
-            raise ValueError(f"--fps {options.fps} differs from the episode's {rate:g} Hz (no resampling)")
+        check_rate(options, rate)
         sidecar = EpisodeSidecar.load(file, state=state)
         if sidecar.extrinsics_convention is not None:
             episode.set_extrinsics_convention(sidecar.extrinsics_convention)
@@ -161,6 +160,12 @@ def export_episode(
                 f.cancel()
             raise
         return EpisodeExportResult("exported", int(episode.n_frames), export_hash)
+
+
+def check_rate(options: EpisodeExportOptions, rate: float) -> None:
+    """ValueError unless ``options.fps`` (when given) is the episode's nominal ``rate`` (Hz): no resampling."""
+    if options.fps is not None and abs(float(options.fps) - rate) > 1e-6:
+        raise ValueError(f"--fps {options.fps} differs from the episode's {rate:g} Hz (no resampling)")
 
 
 def _stage(progress: Progress | None, stage: str, done: int) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from robopaint_studio.batch.shards import (
+from robopaint_studio.export.episode_shards import (
     attempts_file,
     commit_shard,
     committed_shard,

@@ -1,8 +1,10 @@
-"""Where a batch's episodes write their LeRobot output: one one-episode dataset (a *shard*) per episode under
-``OUT/.batch/shards/<name>-<exporthash>/``, built under a temporary name beside it and committed by renaming the
-folder, so a retried task finds either nothing or a complete shard: a committed shard is returned as it is, a
-partial one (its task died) is removed. Paths are under OUT only: on a cluster that is a shared filesystem, and
-nothing assumes a worker sees the driver's temporary folder."""
+"""Where an export's episodes write their LeRobot output (``export`` and a ``batch``'s Ray tasks alike): one
+one-episode dataset (a *shard*) per episode under ``OUT/.batch/shards/<name>-<exporthash>/``, built under a
+temporary name beside it and committed by renaming the folder, so a retry or a re-run finds either nothing or a
+complete shard: a committed shard is returned as it is, a partial one (its process died) is removed. Paths are
+under OUT only: on a cluster that is a shared filesystem, and nothing assumes a worker sees the driver's temporary
+folder. The shards are kept after the pack (:mod:`.shard_export`), so a re-run or a larger collection does not
+recompute an episode already exported with the same export hash."""
 
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ __all__ = [
     "shards_dir",
 ]
 
-#: the batch's own state, under OUT
+#: the export's and batch's own state (shards, manifest, attempts), under OUT
 BATCH_DIR = ".batch"
 _PARTIAL = ".partial-"
 
