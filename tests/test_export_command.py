@@ -139,13 +139,22 @@ def test_nominal_fps_rounds_a_measured_rate() -> None:
 
 
 def _dataset_files(root: Path) -> dict[str, bytes]:
-    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    """Every file's bytes; the pack record's shard folders by name (they are under each export's own OUT)."""
+    files = {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    if ".export/pack.json" in files:
+        record = json.loads(files[".export/pack.json"])
+        for shard in record["shards"]:
+            shard["root"] = Path(shard["root"]).name
+        files[".export/pack.json"] = json.dumps(record, sort_keys=True).encode()
+    return files
 
 
 @pytest.mark.slow
 def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Path) -> None:
-    """Two approved episodes; the command is killed (SIGKILL) while it works on the second, then run again: the
-    dataset ends byte-identical to an uninterrupted export and the first episode is not redone."""
+    """Two approved episodes; the command is killed (SIGKILL) while it works on the second, once the first one's
+    shard is committed: no dataset is visible (the pack is the last step and replaces ``OUT/lerobot`` as a whole),
+    the run again keeps the first shard as it was and ends with a dataset byte-identical to an uninterrupted
+    export."""
     from robopaint_studio.review.store import ReviewStore
 
     folder = tmp_path / "episodes"
@@ -166,13 +175,12 @@ def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Pat
     assert done.returncode == 0, done.stdout + done.stderr
 
     cut = tmp_path / "cut"
-    manifest = cut / "lerobot" / "manifest.json"
     proc = subprocess.Popen([*cmd, "-o", str(cut)], cwd=REPO, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
     try:
         deadline = time.monotonic() + 600
         while time.monotonic() < deadline and proc.poll() is None:
-            if manifest.exists() and len(json.loads(manifest.read_text())["episodes"]) == 1:
+            if _committed_shards(cut):
                 break
             time.sleep(0.05)
         time.sleep(1.0)  # into the second episode: retargeting, painting or encoding it
@@ -180,16 +188,23 @@ def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Pat
         os.killpg(proc.pid, signal.SIGKILL)  # the exporter and its view workers
     finally:
         proc.wait(30)
-    partial = json.loads(manifest.read_text())
-    assert [e["episode_index"] for e in partial["episodes"]] == [0]
-    first = {k: v for k, v in _dataset_files(cut / "lerobot").items() if k.startswith(("data/", "videos/"))}
+    committed = _committed_shards(cut)
+    assert [p.name.rsplit("-", 1)[0] for p in committed] == [names[0].removesuffix(".hdf5")]
+    assert not (cut / "lerobot" / "manifest.json").exists()  # no partial dataset
+    first = _dataset_files(committed[0])
 
     again = subprocess.run([*cmd, "-o", str(cut)], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"skipped  {names[0]}" in again.stdout and f"exported  {names[1]}" in again.stdout
-    resumed = _dataset_files(cut / "lerobot")
-    assert all(resumed[k] == v for k, v in first.items())  # the first episode kept as it was
-    assert resumed == _dataset_files(ref / "lerobot")
+    assert _dataset_files(committed[0]) == first  # the first episode kept as it was
+    assert _dataset_files(cut / "lerobot") == _dataset_files(ref / "lerobot")
+
+
+def _committed_shards(out: Path) -> list[Path]:
+    from robopaint_studio.export.episode_shards import shards_dir
+
+    base = shards_dir(out)
+    return sorted(p for p in base.glob("*") if not p.name.startswith(".")) if base.is_dir() else []
 
 
 def _approve(folder: Path, name: str) -> None:

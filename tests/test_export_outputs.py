@@ -23,6 +23,8 @@ from pathlib import Path
 import h5py
 import pytest
 
+from robopaint_studio.export.episode_shards import shards_dir
+
 REPO = Path(__file__).resolve().parents[1]
 #: a finished stage as the CLI's progress bar writes it when stderr is not a terminal (cli/progress.py)
 _PROGRESS = re.compile(r"^[^:]+: \d+/\d+ \(\d+%\) in [\d.]+ s$")
@@ -119,7 +121,8 @@ def test_a_full_disk_stops_the_export_with_one_line(sample: Path, tmp_path: Path
 
         _fill(disk, leave=32_000)
         full = _export(folder, out, "--format", "lerobot")
-        _assert_stopped(full, out / "lerobot", "no space left on device")
+        # the episode is written into its shard (then packed into OUT/lerobot): the shard's write is what fails
+        _assert_stopped(full, shards_dir(out), "no space left on device while writing the LeRobot dataset")
         assert not _temporaries(out) and _digest(out) == before
 
 

@@ -39,7 +39,8 @@ def cmd_export(args: argparse.Namespace) -> int:
                                      link_cameras=args.link_cameras, occlusion_threshold=args.occlusion_threshold,
                                      refuse_occluded=args.refuse_occluded, skip_bad_frames=args.skip_bad_frames,
                                      overwrite=args.overwrite, accept_anomalies=args.accept_anomalies,
-                                     progress=bar)  # fmt: skip
+                                     data_files_size_in_mb=args.data_files_size_in_mb,
+                                     video_files_size_in_mb=args.video_files_size_in_mb, progress=bar)  # fmt: skip
         except OutputError as exc:  # found before any work: nothing written
             raise UsageError(str(exc)) from None
     for name, state in report.episodes.items():
@@ -57,7 +58,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     print(export_totals(report, plan))
     if report.stopped is not None:  # the one line that says why (the summary above says what was done)
         print(f"error: {report.stopped}", file=sys.stderr)
-    return 1 if report.failed else 0
+    return 1 if report.failed or report.stopped is not None else 0
 
 
 def export_totals(report: ExportReport, plan: ExportPlan) -> str:
@@ -103,6 +104,10 @@ def register(add_command: AddCommand) -> None:
                    help="export episodes whose data the reader had to ignore or could not lay out (a stream of the "
                         "wrong shape, tactile without its layout, a clock that goes back, unusable calibration: "
                         "`inspect` lists them) as read, instead of refusing them")  # fmt: skip
+    p.add_argument("--data-files-size-in-mb", type=float, default=100, metavar="MB",
+                   help="LeRobot v3.0 data files are packed up to this size (default 100; as batch's)")
+    p.add_argument("--video-files-size-in-mb", type=float, default=200, metavar="MB",
+                   help="LeRobot v3.0 video files are packed up to this size (default 200; as batch's)")
     p.add_argument("--dry-run", action="store_true", help="print what would be exported, write nothing")
     add_state_dir(p)
     p.set_defaults(func=cmd_export)

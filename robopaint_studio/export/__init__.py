@@ -2,7 +2,9 @@
 ``export`` command's run over a folder's reviewed episodes (LeRobot and / or DF-2R).
 
 The parts: :mod:`.plan` (what an export will write: :func:`plan_export`), :mod:`.preflight` (the outputs checked
-before any work), :mod:`.run` (:func:`export_episodes`: the episodes one by one, the report), :mod:`.occlusion`
+before any work), :mod:`.run` (:func:`export_episodes`: the episodes one by one, the report),
+:mod:`.shard_export` (each episode into its shard, :mod:`.episode_shards`, then the shards packed: the path
+``batch`` takes too), :mod:`.occlusion`
 (how much the arm hides), :mod:`.lerobot_episode` and :mod:`.df2r` (the steps of each format), :mod:`.finite`
 (non-finite frames), :mod:`.outputs` (write failures), :mod:`.workers` (the view workers), :mod:`.episode` (a
 replayed episode as the writer's input, the image fit). The LeRobot writer and the on-disk layouts:

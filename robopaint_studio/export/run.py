@@ -7,10 +7,14 @@ instead), then
   with provenance (tool version, parameters and hash: the retargeting's own attributes) and the review
   record (``review_record`` root attribute, JSON);
 - LeRobot: the hand replayed on the arm (IK), painted into the ``views`` at ``size`` (fitted by ``fit``), with
-  the per-pad totals of its synthesised DexH13 tactile signals, appended to the dataset ``OUT/lerobot`` (v3.0 or
-  v2.1) by :class:`~robopaint_studio.export.lerobot.LeRobotWriter`.
+  the per-pad totals of its synthesised DexH13 tactile signals, written by
+  :class:`~robopaint_studio.export.lerobot.LeRobotWriter` as a one-episode dataset (a *shard*, v3.0 or v2.1) under
+  ``OUT/.batch/shards``; at the end the plan's committed shards, sorted by source, are packed into ``OUT/lerobot``
+  (v3.0: into files up to ``data_files_size_in_mb`` / ``video_files_size_in_mb``).
 One retargeting (:func:`~robopaint_studio.retarget.pipeline.retarget_episode`) serves both formats. Each episode is
-exported by :func:`~.episode_task.export_episode`, the function a ``batch`` task on Ray calls too.
+exported by :func:`~.shard_export.export_episode_shard` and the shards packed by
+:func:`~.shard_export.pack_episode_shards`, as a ``batch`` on Ray does (its task calls the same function): the same
+folder and options give byte-identical ``data/`` and ``meta/`` with either command.
 The robot base, unless the episode's sidecar places it, is chosen for the views painted
 (:func:`~robopaint_studio.render.base_choice.rank_robot_bases`: where the arm hides the least of the hand and the
 objects); then, before anything of the episode is written, the arm's occlusion is measured in those views every
@@ -20,9 +24,11 @@ episode fails instead of being written (the LeRobot steps: :mod:`.lerobot_episod
 :func:`~.plan.plan_export` says, before anything is written, which episodes, parameters (hash and preset) and views
 an export will write, and which it refuses (an approval whose parameters are not known): the CLI prints it and the
 GUI shows it before it starts.
-Both are resumable: a DF-2R file is written under a temporary name and renamed; an episode already in the
-LeRobot manifest with the same source and parameters is skipped; a DF-2R file that exists is kept unless its
-parameter hash differs.
+Both are resumable: a DF-2R file is written under a temporary name and renamed, and one that exists is kept unless
+its parameter hash differs; a shard is committed by renaming its folder, and an episode whose shard is committed
+with the same export hash is skipped (the shards are kept: a re-run only packs again). The pack replaces
+``OUT/lerobot`` as a whole, so a killed export leaves the previous dataset (or none), never a partial one; an
+export stopped by a failed write does not pack.
 
 Every file under the folder is accounted for: in the plan (exported, or refused: unreadable, unknown
 parameters), or skipped with its reason (another review status, not a DF-2 episode). An episode whose exported
@@ -41,13 +47,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .episode import Fit, check_fit
-from .episode_task import EpisodeExportOptions, Progress, export_episode
+from .episode_task import EpisodeExportOptions, Progress
 from .finite import BadFramesError
-from .lerobot import LeRobotWriter, check_codebase_version
+from .lerobot import DATA_FILES_SIZE_IN_MB, VIDEO_FILES_SIZE_IN_MB, check_codebase_version
 from .occlusion import OccludedEpisode
 from .outputs import OutputError, write_failure, writing
 from .plan import ExportPlan, ParamsSource, PlannedEpisode, plan_export
 from .preflight import Format, check_outputs
+from .shard_export import export_episode_shard, pack_episode_shards
 from .workers import view_pool
 
 __all__ = ["ExportReport", "Progress", "export_episodes"]
@@ -92,6 +99,8 @@ def export_episodes(
     skip_bad_frames: bool = False,
     overwrite: bool = False,
     accept_anomalies: bool = False,
+    data_files_size_in_mb: float = DATA_FILES_SIZE_IN_MB,
+    video_files_size_in_mb: float = VIDEO_FILES_SIZE_IN_MB,
     progress: Progress | None = None,
 ) -> ExportReport:
     """Export the episodes of ``path`` (a folder, or one episode file: its folder's review store applies)
@@ -106,7 +115,8 @@ def export_episodes(
     episode with non-finite values in some frames is exported without them (LeRobot; the DF-2R file keeps every
     frame, aligned with its cameras, and lists them in its ``bad_frames`` attribute) instead of being refused.
     ``overwrite``: replace DF-2R files at the output paths that this program did not write. ``accept_anomalies``:
-    see :func:`plan_export`. A refused or failing
+    see :func:`plan_export`. ``data_files_size_in_mb`` / ``video_files_size_in_mb``: v3.0's packing, as
+    ``batch``'s (episodes per data file / per view's video file up to these sizes). A refused or failing
     episode is reported ("failed: ...") and the export goes on with the next; a failed write to the outputs (disk
     full, ...) stops it (``report.stopped``). Raises :class:`~.outputs.OutputError` before any work when the
     outputs cannot be written (see :func:`check_outputs`)."""
@@ -119,27 +129,16 @@ def export_episodes(
     out = Path(out)
     check_outputs(plan, out, format=format, lerobot_version=lerobot_version, overwrite=overwrite)
     report = ExportReport()
-    writer: LeRobotWriter | None = None
     pool: Executor | None = None
     if format in ("lerobot", "both"):
         report.lerobot = out / "lerobot"
     if format in ("df2r", "both"):
         report.df2r = out / "df2r"
-
+    version = check_codebase_version(lerobot_version)
     options = EpisodeExportOptions(fps=fps, size=size, fit=fit, arm=str(arm), link_cameras=link_cameras,
                                    occlusion_threshold=occlusion_threshold, refuse_occluded=refuse_occluded,
                                    skip_bad_frames=skip_bad_frames)  # fmt: skip
-
-    def dataset(rate: float) -> LeRobotWriter:
-        """The one dataset every episode is appended to, made when the first episode says its rate."""
-        nonlocal writer
-        if writer is None:
-            assert report.lerobot is not None
-            content = {"views": list(views), "size": size, "fit": fit, "arm": str(arm)}
-            with writing(report.lerobot, "the LeRobot dataset"):
-                version = check_codebase_version(lerobot_version)
-                writer = LeRobotWriter(report.lerobot, fps=rate, codebase_version=version, content=content)
-        return writer
+    shards: dict[str, str] = {}  # episode key -> its committed shard, packed at the end
 
     def export_one(file: Path, planned: PlannedEpisode, workers: contextlib.ExitStack) -> str:
         """One episode in the formats asked for: ``exported`` or ``skipped`` (all there already)."""
@@ -152,9 +151,13 @@ def export_episodes(
 
         found: list[str] = []
         try:
-            return export_episode(file=file, planned=planned, state=plan.state, options=options,
-                                  lerobot=None if report.lerobot is None else dataset, df2r=report.df2r,
-                                  plate_pool=plate_pool, warnings=found, progress=progress).state  # fmt: skip
+            result = export_episode_shard(file=file, planned=planned, state=plan.state, out=out, options=options,
+                                          lerobot_version=version, lerobot=report.lerobot is not None,
+                                          df2r=report.df2r, plate_pool=plate_pool, warnings=found,
+                                          progress=progress)  # fmt: skip
+            if result.shard is not None:
+                shards[planned.path] = result.shard
+            return result.state
         finally:
             if found:
                 report.warnings[planned.path] = found
@@ -184,7 +187,25 @@ def export_episodes(
                 report.stopped = stop  # a full disk fails every later episode too: stop at the first
     if progress is not None:
         progress("episodes", len(chosen), len(chosen))
+    if report.lerobot is not None and shards and report.stopped is None:
+        _pack(report, out, shards, data_files_size_in_mb, video_files_size_in_mb, progress)
     return report
+
+
+def _pack(report: ExportReport, out: Path, shards: dict[str, str], data_mb: float, video_mb: float,
+          progress: Progress | None) -> None:  # fmt: skip
+    """The episodes' shards packed into ``OUT/lerobot`` (replaced as a whole); a failure stops the export
+    (``report.stopped``) and leaves the previous dataset, the shards kept for a re-run."""
+    if progress is not None:
+        progress("packing the dataset", 0, 1)
+    try:
+        with writing(out / "lerobot", "the LeRobot dataset"):
+            pack_episode_shards(out=out, shards=shards, data_files_size_in_mb=data_mb, video_files_size_in_mb=video_mb)
+    except Exception as exc:  # noqa: BLE001 - said in the report, as a failed write of an episode is
+        report.stopped = _stop_reason(exc, out) or f"{out / 'lerobot'}: packing the dataset failed: {exc}"
+        return
+    if progress is not None:
+        progress("packing the dataset", 1, 1)
 
 
 def _stop_reason(exc: Exception, out: Path) -> str | None:
