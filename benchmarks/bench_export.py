@@ -105,7 +105,8 @@ def real(args: argparse.Namespace) -> None:
                                      fit=args.fit, lerobot_version=args.version, progress=progress)  # fmt: skip
             total = time.perf_counter() - t0
             assert list(report.episodes.values()) == ["exported"], report.episodes
-            size_mb = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 2**20
+            # the packed dataset; its shard (kept under OUT/.batch for re-runs) is about as big again
+            size_mb = sum(p.stat().st_size for p in (out / "lerobot").rglob("*") if p.is_file()) / 2**20
             stages, prev = [], t0
             for t, stage in marks:
                 stages.append(f"{stage} {t - prev:.2f}")
