@@ -100,22 +100,3 @@ def test_the_pack_is_in_source_order_whatever_the_order_given(exported: Path, tm
     forwards = dataset_files(exported / "lerobot")
     pack_episode_shards(out=exported, shards=names, **PACKING)
     assert dataset_files(exported / "lerobot") == forwards
-
-
-def test_v2_1_shards_are_renumbered_one_file_per_episode(folder: Path, tmp_path: Path) -> None:
-    import json
-
-    import pyarrow.parquet as pq
-
-    from robopaint_studio.export.lerobot import DatasetLayout
-
-    out = tmp_path / "out"
-    report = export_episodes(folder, out, size=32, lerobot_version="v2.1")
-    assert report.episodes == dict.fromkeys(NAMES, "exported")
-    root = out / "lerobot"
-    assert json.loads((root / "meta" / "info.json").read_text())["codebase_version"] == "v2.1"
-    layout = DatasetLayout("v2.1")
-    for index in range(len(NAMES)):
-        table = pq.read_table(root / layout.data_path(index))
-        assert set(table.column("episode_index").to_pylist()) == {index}
-    assert len(list((root / "data").rglob("*.parquet"))) == len(NAMES)

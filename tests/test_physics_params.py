@@ -47,6 +47,7 @@ def test_an_unknown_preset_lists_the_available_ones():
 
 def test_an_unknown_preset_may_take_the_defaults_but_a_bad_table_never_does():
     assert physics_params_for_preset("custom", unknown_ok=True) == PhysicsParams()
+    assert physics_params_for_preset("approved values", unknown_ok=True) == PhysicsParams()  # not a preset name
     path = user_preset_dir() / "bad_physics.toml"
     path.write_text("[physics]\nfriction = -1\n")
     with pytest.raises(PhysicsInputError, match=r"bad_physics\.toml.*friction"):

@@ -17,7 +17,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from ..retarget import load_preset_physics
+from ..retarget import list_presets, load_preset_physics
 from .errors import PhysicsInputError
 
 __all__ = ["PhysicsParams", "physics_params_for_preset"]
@@ -85,14 +85,13 @@ _POSITIVE = {"object_mass_kg", "finger_kp", "finger_max_torque", "wrist_timecons
 def physics_params_for_preset(name: str, *, unknown_ok: bool = False) -> PhysicsParams:
     """The :class:`PhysicsParams` of preset ``name`` (its ``[physics]`` table over the defaults).
     :class:`PhysicsInputError` naming the file when the table is bad, or when the preset does not exist unless
-    ``unknown_ok`` (then the defaults: a retargeting made with "custom" weights names no preset file)."""
+    ``unknown_ok`` (then the defaults: a retargeting made with "custom" or "approved values" names no preset
+    file)."""
+    if unknown_ok and name not in {p.name for p in list_presets()}:
+        return PhysicsParams()
     try:
         table, path = load_preset_physics(name)
-    except KeyError as exc:
-        if unknown_ok:
-            return PhysicsParams()
-        raise PhysicsInputError(str(exc.args[0]) if exc.args else str(exc)) from None
-    except ValueError as exc:
+    except (KeyError, ValueError) as exc:
         raise PhysicsInputError(str(exc.args[0]) if exc.args else str(exc)) from None
     try:
         return PhysicsParams.from_dict(table)
