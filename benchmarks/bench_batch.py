@@ -107,10 +107,11 @@ def throughput(args: argparse.Namespace, tmp: Path) -> None:
         frames = report.totals()["frames"]
         rates[workers] = (60 * args.episodes / wall, frames / wall)
         inside = [o.seconds for o in report.episodes.values()]
+        cores = sum(o.cpu_seconds for o in report.episodes.values()) / sum(inside)
         print(f"{workers} worker(s): {args.episodes} episodes, {frames} frames in {wall:.1f} s (plan and pack "
               f"included; pack {report.pack['seconds'] if report.pack else 0:.1f} s): {rates[workers][0]:.2f} "
               f"episodes/min, {rates[workers][1]:.1f} frames/s; per episode inside its task: median "
-              f"{statistics.median(inside):.1f} s")  # fmt: skip
+              f"{statistics.median(inside):.1f} s, using {cores:.2f} CPUs on average")  # fmt: skip
         if workers == 2:
             order = sorted(report.episodes.values(), key=lambda o: o.wall_seconds - o.seconds)
             over = [o.wall_seconds - o.seconds for o in report.episodes.values()]

@@ -16,10 +16,13 @@ import ray
 
 from ..errors import RobopaintError
 
-__all__ = ["MAX_RETRIES", "BatchClusterError", "RayCluster", "connect", "task_resources"]
+__all__ = ["MAX_RETRIES", "TASK_CPUS", "BatchClusterError", "RayCluster", "connect", "task_resources"]
 
 #: tries after the first when the worker process running an episode dies (killed, out of memory, node lost)
 MAX_RETRIES = 3
+
+#: CPUs one episode's task asks for, and keeps to (its work is one thread: see :mod:`robopaint_studio.cpus`)
+TASK_CPUS = 1
 
 #: bytes a task takes whatever its episode: the interpreter, MuJoCo, the models, the renderer
 _BASE_MEMORY = 768 * 2**20
@@ -78,4 +81,4 @@ def task_resources(*, frames: int, views: int, size: int) -> dict[str, float]:
     """What one episode's task asks Ray for: one CPU (its work is one thread) and the memory its episode needs
     (bytes: a base, per frame, per painted pixel), so that Ray places no more tasks on a node than fit."""
     memory = _BASE_MEMORY + frames * _PER_FRAME + views * size * size * 3 * _PER_PIXEL
-    return {"num_cpus": 1, "memory": float(memory)}
+    return {"num_cpus": TASK_CPUS, "memory": float(memory)}

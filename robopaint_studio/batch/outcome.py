@@ -28,6 +28,8 @@ class EpisodeOutcome:
     error: str | None = None
     #: s, wall-clock time inside the task (its own work)
     seconds: float = 0.0
+    #: s, CPU time of the task (all its threads and child processes): over ``seconds`` it used more than one CPU
+    cpu_seconds: float = 0.0
     #: s, from the driver's submission to its result back in the driver (queueing, scheduling, transfer included)
     wall_seconds: float = 0.0
     #: source frames of the episode (0 when it could not be read)

@@ -4,7 +4,8 @@ The task runs the same per-episode code as the commands: the check step is ``che
 :func:`~robopaint_studio.triage.episode_check.check_episode`, the retarget / export steps ``export``'s
 :func:`~robopaint_studio.export.shard_export.export_episode_shard` (a one-episode LeRobot shard committed under
 ``OUT/.batch/shards``; the DF-2R file renamed into ``OUT/df2r``, atomically, as the export always writes it). The
-views are painted inside the task, one after the other (a task holds one CPU). A bad episode is an outcome with
+views are painted inside the task, one after the other: a task keeps to the one CPU it asked for
+(:func:`~robopaint_studio.cpus.keep_to_cpus`). A bad episode is an outcome with
 its error, never an exception: only a worker that dies (killed, out of memory) fails the task, which Ray then
 retries. The review store is not touched here: the check comes back as a value and the driver stores it.
 """
@@ -12,16 +13,16 @@ retries. The review store is not touched here: the check comes back as a value a
 from __future__ import annotations
 
 import os
+import resource
 import socket
 import time
 import traceback
-from concurrent.futures import Executor, ThreadPoolExecutor
-from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
 import ray
 
+from ..cpus import keep_to_cpus
 from ..errors import RobopaintError
 from ..export.episode_shards import attempts_file
 from ..export.episode_task import EpisodeExportOptions
@@ -30,6 +31,7 @@ from ..export.shard_export import export_episode_shard
 from ..retarget.pipeline import df2r_path_for
 from ..review.state import StateDir
 from ..triage.episode_check import CheckOptions, check_episode, peak_rss_mb
+from .cluster import TASK_CPUS
 from .outcome import DONE, FAILED, EpisodeOutcome
 
 __all__ = ["EpisodeJob", "run_episode"]
@@ -59,9 +61,9 @@ class EpisodeJob:
 
 def run_episode(job: EpisodeJob) -> EpisodeOutcome:
     """Run ``job``'s steps; the outcome says what was done or why it failed (never raises for a bad episode)."""
-    t0 = time.perf_counter()
-    # Mesa's software GL draws with one thread: a task holds one CPU (before this process's first GL context)
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
+    # the task holds the CPUs it asked Ray for, no more: the video threads, OpenCV's and Mesa's keep to them
+    keep_to_cpus(TASK_CPUS)
     key = job.planned.path
     tries = attempts_file(job.out, key)
     tries.parent.mkdir(parents=True, exist_ok=True)
@@ -88,8 +90,15 @@ def run_episode(job: EpisodeJob) -> EpisodeOutcome:
         if not isinstance(exc, RobopaintError | OSError | ValueError):
             outcome.warnings.append(traceback.format_exc(limit=8))
     outcome.seconds = time.perf_counter() - t0
+    outcome.cpu_seconds = _cpu_seconds() - cpu0
     outcome.worker_peak_rss_mb = peak_rss_mb()
     return outcome
+
+
+def _cpu_seconds() -> float:
+    """s, CPU time of this process's threads and of its waited-for children, user and system."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def _node() -> str:
@@ -104,20 +113,15 @@ class _StepFailed(Exception):
 
 
 def _export(job: EpisodeJob, outcome: EpisodeOutcome) -> None:
-    """The retarget / export steps: the LeRobot shard committed (or found committed) and the DF-2R file."""
-    with ExitStack() as stack:
-
-        def plates(n: int) -> Executor:
-            # one CPU per task: the plates are made by a thread while this one retargets (video decoding lets go
-            # of the interpreter), and the views painted one after another
-            return stack.enter_context(ThreadPoolExecutor(1))
-
-        df2r = job.out / "df2r" if job.df2r else None
-        if df2r is not None:
-            df2r.mkdir(parents=True, exist_ok=True)
-        result = export_episode_shard(file=job.file, planned=job.planned, state=job.state, out=job.out,
-                                      options=job.export_options, lerobot=job.lerobot, df2r=df2r,
-                                      plate_pool=plates, warnings=outcome.warnings)  # fmt: skip
-        outcome.frames, outcome.shard, outcome.export = result.frames, result.shard, result.state
-        if df2r is not None:
-            outcome.df2r = f"df2r/{df2r_path_for(job.file).name}"
+    """The retarget / export steps: the LeRobot shard committed (or found committed) and the DF-2R file. The
+    views' clean plates are made as each is painted, not in a thread beside the retargeting: a task keeps to its
+    one CPU, so that Ray's placement holds (two tasks on a node's two CPUs, not two and a half)."""
+    df2r = job.out / "df2r" if job.df2r else None
+    if df2r is not None:
+        df2r.mkdir(parents=True, exist_ok=True)
+    result = export_episode_shard(file=job.file, planned=job.planned, state=job.state, out=job.out,
+                                  options=job.export_options, lerobot=job.lerobot, df2r=df2r, plate_pool=None,
+                                  warnings=outcome.warnings)  # fmt: skip
+    outcome.frames, outcome.shard, outcome.export = result.frames, result.shard, result.state
+    if df2r is not None:
+        outcome.df2r = f"df2r/{df2r_path_for(job.file).name}"

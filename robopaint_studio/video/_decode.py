@@ -15,6 +15,7 @@ import av
 import numpy as np
 from av.video.codeccontext import VideoCodecContext
 
+from ..cpus import cpu_budget
 from .h5io import ByteSource, H5ByteReader
 from .index import FrameIndex
 
@@ -66,7 +67,7 @@ class DecodeCursor:
         self.skip_nonref = skip_nonref
         self._payload = payload
         self._j = j
-        self._threads = threads
+        self._threads = threads or cpu_budget() or 0
         self.frames: Generator[tuple[int, av.VideoFrame], None, None] | None = (
             self._annexb() if payload.index.annexb else self._container()
         )
@@ -74,7 +75,7 @@ class DecodeCursor:
     def _ctx(self, ctx: av.CodecContext) -> av.CodecContext:
         if self._threads != 1:
             ctx.thread_type = "AUTO"
-            ctx.thread_count = self._threads
+        ctx.thread_count = self._threads  # 1 said, not left to FFmpeg's default (a thread per core)
         return ctx
 
     def _annexb(self) -> Generator[tuple[int, av.VideoFrame], None, None]:

@@ -12,6 +12,7 @@ import av
 import numpy as np
 from av.video.stream import VideoStream as AvVideoStream
 
+from ..cpus import cpu_budget
 from .errors import VideoError
 
 _ENCODER = {"hevc": "libx265", "h264": "libx264"}
@@ -59,6 +60,7 @@ class VideoEncoder:
             raise VideoError(f"{_ENCODER[codec]} did not open a video stream")
         st.width, st.height, st.pix_fmt = self.width, self.height, "yuv420p"
         st.time_base = 1 / rate
+        threads = threads if threads is not None else cpu_budget()
         if threads is not None:
             st.codec_context.thread_count = threads
         opts: dict[str, str] = {"preset": preset, "crf": str(crf)}

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from ..atomic import atomic_open
+from ..cpus import cpu_budget
 from ..paths import cache_dir as user_cache_dir
 from ._decode import DecodeCursor, IndexedPayload, scaled_size
 from .h5io import H5ByteReader
@@ -116,7 +117,8 @@ class ProxyBuilder:
                     if not 0 <= d < n or offsets[d] >= 0:
                         continue
                     img = vf.reformat(
-                        width=self.width, height=self.height, format="bgr24", interpolation="AREA"
+                        width=self.width, height=self.height, format="bgr24", interpolation="AREA",
+                        threads=cpu_budget(),
                     ).to_ndarray()
                     ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self._quality])
                     if not ok:

@@ -22,6 +22,7 @@ from typing import Any
 import av
 import numpy as np
 
+from ..cpus import cpu_budget
 from ._decode import DecodeCursor, IndexedPayload, scaled_size
 from .errors import VideoError
 from .h5io import ByteSource, H5ByteReader
@@ -201,10 +202,12 @@ class VideoStream:
             return arr
 
     def _convert(self, vf: av.VideoFrame, mw: int | None) -> np.ndarray:
+        # swscale's threads (PyAV >= 17 reformats multithreaded) keep to the process's CPU budget, when it has one
+        threads = cpu_budget()
         if mw is None:
-            return vf.to_ndarray(format="rgb24")
+            return vf.to_ndarray(format="rgb24", threads=threads)
         w, h = scaled_size(self.width, self.height, mw)
-        return vf.reformat(width=w, height=h, format="rgb24", interpolation="AREA").to_ndarray()
+        return vf.reformat(width=w, height=h, format="rgb24", interpolation="AREA", threads=threads).to_ndarray()
 
     def _decode_to(self, k: int) -> av.VideoFrame:
         if self._held is not None and self._held[0] == k:

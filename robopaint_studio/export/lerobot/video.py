@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from robopaint_studio.atomic import atomic_path
+from robopaint_studio.cpus import cpu_budget
 from robopaint_studio.video.encode import VideoEncoder
 
 from ..stats import ImageStatsAccumulator
@@ -61,10 +62,11 @@ def encode_view(
 def views_executor(
     images: dict[str, Iterable[np.ndarray]], executor: Executor | None
 ) -> AbstractContextManager[Executor]:
-    """Where the views are painted and encoded, one worker each (at most one per core): worker processes when
+    """Where the views are painted and encoded, one worker each (at most one per core, or per CPU of the
+    process's :func:`~robopaint_studio.cpus.cpu_budget`): worker processes when
     every frame source is ``spawnable`` (picklable, e.g. :class:`~robopaint_studio.export.episode.PaintedFrames`;
     ``executor`` when given, else a pool of its own), else threads (OpenCV and x264 release the interpreter)."""
-    workers = max(1, min(len(images), os.cpu_count() or 1))
+    workers = max(1, min(len(images), cpu_budget() or os.cpu_count() or 1))
     if all(getattr(f, "spawnable", False) for f in images.values()):
         if executor is not None:
             return nullcontext(executor)
