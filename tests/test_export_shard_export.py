@@ -1,7 +1,7 @@
 """The one LeRobot export path, on real sample episodes: ``export_episodes`` (the ``export`` command, the GUI's)
-and ``run_batch`` (Ray) on the same folder and options give byte-identical ``data/`` and ``meta/``; each episode
-is a shard committed under ``OUT/.batch/shards`` that a re-run skips and another export hash does not; the pack
-sorts the shards by source whatever order they are given in."""
+and ``run_batch`` (Ray; its views as sub-tasks) on the same folder and options give byte-identical ``data/`` and
+``meta/``; each episode is a shard committed under ``OUT/.batch/shards`` that a re-run skips and another export
+hash does not; the pack sorts the shards by source whatever order they are given in."""
 
 from __future__ import annotations
 
@@ -45,7 +45,9 @@ def local_ray() -> Iterator[None]:
 
 def test_export_and_batch_give_the_same_dataset(exported: Path, folder: Path, local_ray: None,
                                                 tmp_path: Path) -> None:  # fmt: skip
-    batch = run_batch(path=folder, out=tmp_path / "out", steps=("export",), size=32, workers=2, **PACKING)
+    # the batch with its views as Ray sub-tasks (--view-tasks): the same dataset still
+    batch = run_batch(path=folder, out=tmp_path / "out", steps=("export",), size=32, workers=2, view_tasks=True,
+                      **PACKING)  # fmt: skip
     assert all(o.ok for o in batch.episodes.values()), batch.episodes
     ours, theirs = dataset_files(exported / "lerobot"), dataset_files(tmp_path / "out" / "lerobot")
     assert ours == theirs

@@ -16,7 +16,7 @@ import ray
 
 from ..errors import RobopaintError
 
-__all__ = ["MAX_RETRIES", "TASK_CPUS", "BatchClusterError", "RayCluster", "connect", "task_resources"]
+__all__ = ["MAX_RETRIES", "TASK_CPUS", "BatchClusterError", "RayCluster", "connect", "task_resources", "view_resources"]
 
 #: tries after the first when the worker process running an episode dies (killed, out of memory, node lost)
 MAX_RETRIES = 3
@@ -82,3 +82,9 @@ def task_resources(*, frames: int, views: int, size: int) -> dict[str, float]:
     (bytes: a base, per frame, per painted pixel), so that Ray places no more tasks on a node than fit."""
     memory = _BASE_MEMORY + frames * _PER_FRAME + views * size * size * 3 * _PER_PIXEL
     return {"num_cpus": TASK_CPUS, "memory": float(memory)}
+
+
+def view_resources(*, size: int) -> dict[str, float]:
+    """What one view's sub-task (``--view-tasks``: its clean plate, or its painting and encoding) asks Ray for:
+    one CPU and the memory of a task with one ``size`` px view (its episode's replay travels with it)."""
+    return task_resources(frames=0, views=1, size=size)

@@ -60,6 +60,7 @@ def run_batch(
     workers: int | None = None,
     dashboard: bool = False,
     views: Sequence[str] = (),
+    view_tasks: bool = False,
     size: int = 224,
     fit: Fit = "pad",
     arm: str = "ur5",
@@ -80,7 +81,8 @@ def run_batch(
     files of up to ``data_files_size_in_mb`` / ``video_files_size_in_mb``; ``OUT/df2r``) from one retargeting.
     ``address``: a Ray cluster to join ("auto", or "HOST:PORT"), None: a local Ray with ``workers`` CPUs
     (default: this machine's; the dashboard with ``dashboard``). ``workers``: at most this many episodes at once
-    (default: every CPU of the cluster). ``views`` / ``size`` / ``fit`` / ``arm``: as ``export``'s.
+    (default: every CPU of the cluster). ``views`` / ``size`` / ``fit`` / ``arm``: as ``export``'s;
+    ``view_tasks``: the views painted as Ray sub-tasks (:mod:`.view_tasks`), not one after the other.
     ``progress(counts)`` after each change; ``on_result(outcome)`` per finished episode. A bad episode fails
     alone (its error in the report)."""
     wanted = _check_steps(steps)
@@ -117,7 +119,8 @@ def run_batch(
         else:
             jobs.append(EpisodeJob(file=plan.folder / planned.path, planned=planned, state=folder_state, out=out,
                                    check="check" in wanted, lerobot=lerobot, df2r=df2r,
-                                   export_options=export_options, check_options=check_options))  # fmt: skip
+                                   export_options=export_options, check_options=check_options,
+                                   view_tasks=view_tasks))  # fmt: skip
     with connect(address=address, workers=workers, dashboard=dashboard) as cluster:
         report.cluster = {"cpus": cluster.cpus, "nodes": cluster.nodes, "dashboard": cluster.dashboard}
         limit = min(workers or cluster.cpus, cluster.cpus) if address is None else (workers or cluster.cpus)

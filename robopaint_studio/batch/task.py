@@ -33,6 +33,7 @@ from ..review.state import StateDir
 from ..triage.episode_check import CheckOptions, check_episode, peak_rss_mb
 from .cluster import TASK_CPUS
 from .outcome import DONE, FAILED, EpisodeOutcome
+from .view_tasks import RayViewExecutor
 
 __all__ = ["EpisodeJob", "run_episode"]
 
@@ -57,6 +58,8 @@ class EpisodeJob:
     df2r: bool
     export_options: EpisodeExportOptions
     check_options: CheckOptions
+    #: paint the views as Ray sub-tasks (:mod:`.view_tasks`), not one after the other in this task
+    view_tasks: bool = False
 
 
 def run_episode(job: EpisodeJob) -> EpisodeOutcome:
@@ -115,12 +118,15 @@ class _StepFailed(Exception):
 def _export(job: EpisodeJob, outcome: EpisodeOutcome) -> None:
     """The retarget / export steps: the LeRobot shard committed (or found committed) and the DF-2R file. The
     views' clean plates are made as each is painted, not in a thread beside the retargeting: a task keeps to its
-    one CPU, so that Ray's placement holds (two tasks on a node's two CPUs, not two and a half)."""
+    one CPU, so that Ray's placement holds (two tasks on a node's two CPUs, not two and a half). With
+    ``view_tasks`` the plates and views are Ray sub-tasks of a CPU each instead."""
+    views = RayViewExecutor(size=job.export_options.size) if job.view_tasks else None
     df2r = job.out / "df2r" if job.df2r else None
     if df2r is not None:
         df2r.mkdir(parents=True, exist_ok=True)
     result = export_episode_shard(file=job.file, planned=job.planned, state=job.state, out=job.out,
-                                  options=job.export_options, lerobot=job.lerobot, df2r=df2r, plate_pool=None,
+                                  options=job.export_options, lerobot=job.lerobot, df2r=df2r,
+                                  plate_pool=None if views is None else (lambda _n: views),
                                   warnings=outcome.warnings)  # fmt: skip
     outcome.frames, outcome.shard, outcome.export = result.frames, result.shard, result.state
     if df2r is not None:

@@ -79,7 +79,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         try:
             report = run_batch(path=args.path, out=args.out, steps=steps, format=args.format, status=args.status,
                                address=args.address, workers=args.workers, dashboard=args.dashboard,
-                               views=args.view or (), size=args.size, fit=args.fit,
+                               views=args.view or (), view_tasks=args.view_tasks, size=args.size, fit=args.fit,
                                state=state_for(args.path, args.state_dir), progress=bar,
                                on_result=lambda o: bar.item(_describe(o)),
                                data_files_size_in_mb=args.data_files_size_in_mb,
@@ -113,6 +113,9 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("--dashboard", action="store_true",
                    help="start the Ray dashboard with the local Ray (needs `pip install \"ray[default]\"`)")
     p.add_argument("--view", action="append", help="a camera or virtual view painted into the dataset; repeatable")
+    p.add_argument("--view-tasks", action="store_true",
+                   help="paint each episode's views as Ray tasks of their own (side by side on free CPUs), not "
+                        "one after the other in the episode's task")  # fmt: skip
     p.add_argument("--size", type=int, default=224, help="image size of the dataset's views (square, px)")
     p.add_argument("--fit", choices=["pad", "crop", "stretch"], default="pad")
     p.add_argument("--data-files-size-in-mb", type=float, default=100, metavar="MB",
