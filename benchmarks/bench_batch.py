@@ -6,6 +6,8 @@ Prints, against the budgets of issue 14:
 - throughput of ``--episodes`` sample episodes (copies of one ``--seconds`` sample, each a real export as
   ``export`` does it: retargeting, physics check, base ranking, arm IK, occlusion, painting, encoding) with 1 and 2
   workers: episodes/min, frames/s, the ratio (budget >= 1.7x);
+- an episode's views painted inside its task vs as Ray sub-tasks (``--view-tasks``), 2 views, 2 CPUs: with
+  ``--episodes`` episodes and with one;
 - the per-episode scheduling overhead: a task's wall time seen by the driver minus its time inside the task
   (budget <= 0.3 s), median and max, first tasks on each fresh worker (its imports) shown apart;
 - a 100-episode synthetic export's file counts (budget <= 5 data files, <= 5 video files per view): one-episode
@@ -27,6 +29,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +55,20 @@ def sample(seconds: float) -> Path:
     return path
 
 
+@contextmanager
+def users_cache_after() -> Iterator[None]:
+    """The user's cache again once the block (which runs batches on caches of their own) is done: the sample
+    episode is there."""
+    cache = os.environ.get("ROBOPAINT_CACHE")
+    try:
+        yield
+    finally:
+        if cache is None:
+            os.environ.pop("ROBOPAINT_CACHE", None)
+        else:
+            os.environ["ROBOPAINT_CACHE"] = cache
+
+
 def _import_task() -> None:
     """What a worker imports for its first episode (done once per worker process)."""
     import robopaint_studio.batch.task  # noqa: F401
@@ -72,38 +90,42 @@ def folder_of(src: Path, folder: Path, n: int, *, based: bool) -> Path:
     return folder
 
 
-def throughput(args: argparse.Namespace, tmp: Path) -> None:
+def timed_batch(tmp: Path, folder: Path, label: str, *, workers: int, **options: object) -> tuple[float, object]:
+    """``run_batch`` of ``folder`` (export step) on a fresh local Ray of ``workers`` CPUs: (wall s, report).
+
+    Ray's start and each worker's first imports are timed apart from the batch; the per-episode cache is cold
+    (clean plates, object colours: else a run reuses the one before's), the objects' convex pieces kept
+    (computed once per object, shared by a whole collection)."""
     import ray
 
     from robopaint_studio.batch import run_batch
+    from robopaint_studio.paths import cache_dir
 
+    convex = cache_dir("convex")
+    os.environ["ROBOPAINT_CACHE"] = str(tmp / f"cache-{label}")
+    shutil.copytree(convex, cache_dir("convex"), dirs_exist_ok=True)
+    t0 = time.perf_counter()
+    ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    warm = ray.remote(_import_task)
+    ray.get([warm.remote() for _ in range(workers)])
+    print(f"{label}: Ray started and its workers' imports done in {time.perf_counter() - t0:.1f} s "
+          "(not counted below)")  # fmt: skip
+    t0 = time.perf_counter()
+    try:
+        report = run_batch(path=folder, out=tmp / f"out-{label}", steps=("export",), workers=workers,
+                           **options)  # type: ignore[arg-type]  # fmt: skip
+    finally:
+        ray.shutdown()
+    assert not report.failed, {k: report.episodes[k].error for k in report.failed}
+    return time.perf_counter() - t0, report
+
+
+def throughput(args: argparse.Namespace, tmp: Path) -> None:
     src = sample(args.seconds)
     folder = folder_of(src, tmp / "episodes", args.episodes, based=False)
     rates = {}
     for workers in (1, 2):
-        # a cluster is started once and its workers stay: Ray's start and each worker's first imports are timed
-        # apart from the batch
-        # a cold per-episode cache each run (clean plates, object colours: else the second run reuses the first's);
-        # the objects' convex pieces kept (computed once per object, shared by a whole collection)
-        from robopaint_studio.paths import cache_dir
-
-        convex = cache_dir("convex")
-        os.environ["ROBOPAINT_CACHE"] = str(tmp / f"cache{workers}")
-        shutil.copytree(convex, cache_dir("convex"), dirs_exist_ok=True)
-        t0 = time.perf_counter()
-        ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        warm = ray.remote(_import_task)
-        ray.get([warm.remote() for _ in range(workers)])
-        print(f"{workers} worker(s): Ray started and its workers' imports done in {time.perf_counter() - t0:.1f} s "
-              "(not counted below)")  # fmt: skip
-        t0 = time.perf_counter()
-        try:
-            report = run_batch(path=folder, out=tmp / f"out{workers}", steps=("export",), size=args.size,
-                               workers=workers)  # fmt: skip
-        finally:
-            ray.shutdown()
-        wall = time.perf_counter() - t0
-        assert not report.failed, {k: report.episodes[k].error for k in report.failed}
+        wall, report = timed_batch(tmp, folder, f"{workers} worker(s)", workers=workers, size=args.size)
         frames = report.totals()["frames"]
         rates[workers] = (60 * args.episodes / wall, frames / wall)
         inside = [o.seconds for o in report.episodes.values()]
@@ -125,6 +147,24 @@ def throughput(args: argparse.Namespace, tmp: Path) -> None:
     print(f"2 workers / 1 worker: {ratio:.2f}x (budget >= {RATIO_BUDGET}x){'' if ratio >= RATIO_BUDGET else '  OVER'}")
     args.per_worker_eps_min = rates[2][0] / 2
     args.frames_per_episode = rates[2][1] / rates[2][0] * 60
+
+
+def views_compare(args: argparse.Namespace, tmp: Path) -> None:
+    """An episode's views inside its task vs as Ray sub-tasks (``--view-tasks``), with 2 CPUs: ``--episodes``
+    episodes (every CPU busy with episodes), and one episode (CPUs free beside it)."""
+    views = [v for v in args.views.split(",") if v]
+    src = sample(args.seconds)
+    for n in (args.episodes, 1):
+        folder = folder_of(src, tmp / f"views{n}" / "episodes", n, based=False)
+        walls = {}
+        for view_tasks in (False, True):
+            how = "views as sub-tasks" if view_tasks else "views inside the task"
+            wall, report = timed_batch(tmp, folder, f"{n} episode(s), {how}", workers=2, size=args.size,
+                                       views=views, view_tasks=view_tasks)  # fmt: skip
+            walls[view_tasks] = wall
+            print(f"{n} episode(s) x {len(views)} views, 2 CPUs, {how}: {wall:.1f} s, "
+                  f"{60 * n / wall:.2f} episodes/min")  # fmt: skip
+        print(f"{n} episode(s): sub-tasks / inside: {walls[False] / walls[True]:.2f}x the throughput")
 
 
 def synthetic_shards(tmp: Path, n: int, seconds: float, size: int) -> list[Path]:
@@ -193,8 +233,9 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=8)
     p.add_argument("--seconds", type=float, default=2.0, help="length of the sample episode (s)")
     p.add_argument("--size", type=int, default=96, help="the painted view's size (px)")
+    p.add_argument("--views", default="RGB_Camera0,RGB_Camera2", help="the views of the views comparison")
     p.add_argument("--rss", default="10,100", help="episode counts whose driver RSS is measured")
-    p.add_argument("--skip", default="", help="comma-separated parts to skip: throughput,files,rss")
+    p.add_argument("--skip", default="", help="comma-separated parts to skip: throughput,views,files,rss")
     p.add_argument("--driver-child", type=Path, default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.driver_child is not None:
@@ -205,12 +246,11 @@ def main() -> None:
     args.per_worker_eps_min = args.task_seconds = args.overhead = args.frames_per_episode = float("nan")
     with tempfile.TemporaryDirectory() as tmp:
         if "throughput" not in skip:
-            cache = os.environ.get("ROBOPAINT_CACHE")
-            throughput(args, Path(tmp) / "throughput")
-            if cache is None:  # the user's cache again (the sample episode is there)
-                os.environ.pop("ROBOPAINT_CACHE", None)
-            else:
-                os.environ["ROBOPAINT_CACHE"] = cache
+            with users_cache_after():
+                throughput(args, Path(tmp) / "throughput")
+        if "views" not in skip:
+            with users_cache_after():
+                views_compare(args, Path(tmp) / "views")
         args.pack_per_episode = float("nan")
         if "files" not in skip:
             args.pack_per_episode = file_counts(Path(tmp) / "files", 64)
