@@ -8,21 +8,36 @@ leaves it running. A Ray already initialised in this process (a test's, a notebo
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import math
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import TypeVar
 
 import ray
 
 from ..errors import RobopaintError
 
-__all__ = ["MAX_RETRIES", "TASK_CPUS", "BatchClusterError", "RayCluster", "connect", "task_resources", "view_resources"]
+__all__ = [
+    "MAX_RETRIES",
+    "PLAN_CHUNK",
+    "TASK_CPUS",
+    "BatchClusterError",
+    "RayCluster",
+    "connect",
+    "ray_map",
+    "task_resources",
+    "view_resources",
+]
 
 #: tries after the first when the worker process running an episode dies (killed, out of memory, node lost)
 MAX_RETRIES = 3
 
 #: CPUs one episode's task asks for, and keeps to (its work is one thread: see :mod:`robopaint_studio.cpus`)
 TASK_CPUS = 1
+
+#: files per planning task at most: a task's start is small against its files, and a big folder spreads out
+PLAN_CHUNK = 16
 
 #: bytes a task takes whatever its episode: the interpreter, MuJoCo, the models, the renderer
 _BASE_MEMORY = 768 * 2**20
@@ -88,3 +103,24 @@ def view_resources(*, size: int) -> dict[str, float]:
     """What one view's sub-task (``--view-tasks``: its clean plate, or its painting and encoding) asks Ray for:
     one CPU and the memory of a task with one ``size`` px view (its episode's replay travels with it)."""
     return task_resources(frames=0, views=1, size=size)
+
+
+_In = TypeVar("_In")
+_Out = TypeVar("_Out")
+
+
+def _map_chunk(fn: Callable[[_In], _Out], items: Sequence[_In]) -> list[_Out]:
+    return [fn(item) for item in items]
+
+
+def ray_map(fn: Callable[[_In], _Out], items: Sequence[_In]) -> list[_Out]:
+    """``[fn(i) for i in items]`` as Ray tasks of one CPU (a batch's plan: describing the files, reading their
+    views; a :data:`~robopaint_studio.episode.catalog.FileMap`), spread over the cluster's CPUs in chunks of at
+    most :data:`PLAN_CHUNK` items, results in order."""
+    if not items:
+        return []
+    cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    chunk = max(1, min(PLAN_CHUNK, math.ceil(len(items) / cpus)))
+    remote = ray.remote(_map_chunk).options(num_cpus=TASK_CPUS, max_retries=MAX_RETRIES)
+    refs = [remote.remote(fn, list(items[i : i + chunk])) for i in range(0, len(items), chunk)]
+    return [out for part in ray.get(refs) for out in part]

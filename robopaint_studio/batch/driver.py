@@ -32,7 +32,7 @@ from ..review.state import StateDir
 from ..review.store import open_store
 from ..triage import store_check
 from ..triage.episode_check import CheckOptions
-from .cluster import MAX_RETRIES, connect, task_resources
+from .cluster import MAX_RETRIES, connect, ray_map, task_resources
 from .manifest import BatchManifest
 from .outcome import FAILED, EpisodeOutcome
 from .report import BatchCounts, BatchReport
@@ -95,33 +95,37 @@ def run_batch(
     check_fit(fit)
     t0 = time.perf_counter()
     out = Path(out).expanduser().resolve()
-    plan = plan_export(path, status=None if status == "any" else status, views=views, params=params, state=state)
-    plan_seconds = time.perf_counter() - t0
-    folder_state = plan.state if plan.state is not None else StateDir(plan.folder)
-    lerobot = "export" in wanted and format in ("lerobot", "both")
-    df2r = ("export" in wanted and format in ("df2r", "both")) or ("retarget" in wanted and "export" not in wanted)
-    export_options = EpisodeExportOptions(size=size, fit=fit, arm=str(arm))
-    check_options = CheckOptions(arm=str(arm))
-    settings = {"steps": list(wanted), "format": format, "status": status, "views": list(views), "size": size,
-                "fit": fit, "arm": str(arm), "params": params, "folder": str(plan.folder)}  # fmt: skip
-    manifest = BatchManifest.open(out, settings)
-    report = BatchReport(folder=plan.folder, out=out, steps=wanted, lerobot=out / "lerobot" if lerobot else None,
-                         df2r=out / "df2r" if df2r else None, plan_seconds=plan_seconds)  # fmt: skip
-    jobs: list[EpisodeJob] = []
-    for planned in sorted(plan.episodes, key=lambda e: e.path):
-        kept = manifest.done(planned.path)
-        if kept is not None:
-            report.episodes[planned.path] = kept
-            report.resumed += 1
-        elif planned.error is not None or (planned.refused is not None and wanted != ("check",)):
-            why = planned.refused if planned.error is not None else f"refused: {planned.refused}"
-            report.episodes[planned.path] = manifest_failure(manifest, planned, str(why))
-        else:
-            jobs.append(EpisodeJob(file=plan.folder / planned.path, planned=planned, state=folder_state, out=out,
-                                   check="check" in wanted, lerobot=lerobot, df2r=df2r,
-                                   export_options=export_options, check_options=check_options,
-                                   view_tasks=view_tasks))  # fmt: skip
     with connect(address=address, workers=workers, dashboard=dashboard) as cluster:
+        # the plan's per-file work (describing the files, reading their views) as Ray tasks: it spreads over the
+        # cluster as the episodes do, so a big collection is not planned file by file here
+        t_plan = time.perf_counter()
+        plan = plan_export(path, status=None if status == "any" else status, views=views, params=params, state=state,
+                           map_files=ray_map)  # fmt: skip
+        plan_seconds = time.perf_counter() - t_plan
+        folder_state = plan.state if plan.state is not None else StateDir(plan.folder)
+        lerobot = "export" in wanted and format in ("lerobot", "both")
+        df2r = ("export" in wanted and format in ("df2r", "both")) or ("retarget" in wanted and "export" not in wanted)
+        export_options = EpisodeExportOptions(size=size, fit=fit, arm=str(arm))
+        check_options = CheckOptions(arm=str(arm))
+        settings = {"steps": list(wanted), "format": format, "status": status, "views": list(views), "size": size,
+                    "fit": fit, "arm": str(arm), "params": params, "folder": str(plan.folder)}  # fmt: skip
+        manifest = BatchManifest.open(out, settings)
+        report = BatchReport(folder=plan.folder, out=out, steps=wanted, lerobot=out / "lerobot" if lerobot else None,
+                             df2r=out / "df2r" if df2r else None, plan_seconds=plan_seconds)  # fmt: skip
+        jobs: list[EpisodeJob] = []
+        for planned in sorted(plan.episodes, key=lambda e: e.path):
+            kept = manifest.done(planned.path)
+            if kept is not None:
+                report.episodes[planned.path] = kept
+                report.resumed += 1
+            elif planned.error is not None or (planned.refused is not None and wanted != ("check",)):
+                why = planned.refused if planned.error is not None else f"refused: {planned.refused}"
+                report.episodes[planned.path] = manifest_failure(manifest, planned, str(why))
+            else:
+                jobs.append(EpisodeJob(file=plan.folder / planned.path, planned=planned, state=folder_state, out=out,
+                                       check="check" in wanted, lerobot=lerobot, df2r=df2r,
+                                       export_options=export_options, check_options=check_options,
+                                       view_tasks=view_tasks))  # fmt: skip
         report.cluster = {"cpus": cluster.cpus, "nodes": cluster.nodes, "dashboard": cluster.dashboard}
         limit = min(workers or cluster.cpus, cluster.cpus) if address is None else (workers or cluster.cpus)
         store = open_store(folder_state) if "check" in wanted else None

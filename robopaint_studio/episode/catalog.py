@@ -15,10 +15,10 @@ import contextlib
 import hashlib
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path, PurePath
-from typing import Any
+from typing import Any, TypeVar
 
 from ..atomic import atomic_write_text
 from ..paths import cache_dir
@@ -30,6 +30,17 @@ CATALOG_VERSION = 3
 EPISODE_SUFFIXES = (".hdf5", ".h5")
 
 Progress = Callable[[int, int], None]
+
+_In = TypeVar("_In")
+_Out = TypeVar("_Out")
+#: how a listing or a plan runs its per-file work: ``map_files(fn, items)`` gives ``[fn(i) for i in items]``, in
+#: order (``fn`` module-level and the items picklable, so that it may run them elsewhere: a batch's Ray tasks)
+FileMap = Callable[[Callable[[_In], _Out], Sequence[_In]], list[_Out]]
+
+
+def serial_map(fn: Callable[[_In], _Out], items: Sequence[_In]) -> list[_Out]:
+    """The per-file work run here, one file after the other (the default :data:`FileMap`)."""
+    return [fn(item) for item in items]
 
 
 @dataclass(frozen=True)
@@ -121,6 +132,11 @@ def _kind(episode: Episode) -> str:
     return "DF-2"
 
 
+def _describe(item: tuple[Path, str, int, int]) -> EpisodeEntry:
+    folder, relative, size, mtime_ns = item
+    return describe_file(folder, relative, size=size, mtime_ns=mtime_ns)
+
+
 def describe_file(folder: Path, relative: str, *, size: int, mtime_ns: int) -> EpisodeEntry:
     """Open one episode (cheaply) and summarise it; any failure becomes the entry's ``error``."""
     base = EpisodeEntry(path=relative, size=size, mtime_ns=mtime_ns)
@@ -196,12 +212,19 @@ def _load_cache(path: Path, root: Path) -> dict[str, EpisodeEntry]:
 
 
 def scan_folder(
-    folder: str | Path, *, recursive: bool = True, use_cache: bool = True, progress: Progress | None = None
+    folder: str | Path,
+    *,
+    recursive: bool = True,
+    use_cache: bool = True,
+    progress: Progress | None = None,
+    map_files: FileMap = serial_map,
 ) -> list[EpisodeEntry]:
     """Every DF-2 / DF-2R file under ``folder`` (sorted by relative path), described by :func:`describe_file`.
 
-    Files whose (path, size, mtime) match the cache are not opened. ``progress(done, total)`` is called as
-    files are described. Raises ``NotADirectoryError`` when ``folder`` is not a folder.
+    Files whose (path, size, mtime) match the cache are not opened; the others are described by ``map_files``
+    (here, one after the other; a batch's: Ray tasks). ``progress(done, total)`` is called as files are
+    described (with a ``map_files`` of another's, once they all are). Raises ``NotADirectoryError`` when
+    ``folder`` is not a folder.
     """
     root = Path(folder).resolve()
     if not root.is_dir():
@@ -209,23 +232,30 @@ def scan_folder(
     cache_path = catalog_cache_path(root)
     cached = _load_cache(cache_path, root) if use_cache else {}
     files = _candidates(root, recursive)
-    entries: list[EpisodeEntry] = []
-    changed = False
-    for i, (relative, path) in enumerate(files):
+    found: dict[str, EpisodeEntry] = {}
+    todo: list[tuple[Path, str, int, int]] = []
+    for relative, path in files:
         try:
             st = path.stat()
         except OSError as exc:  # a dangling symlink, or the file went away while listing
-            entries.append(EpisodeEntry(path=relative, size=0, mtime_ns=0, error=f"{relative}: {exc}"))
-            changed = True
+            found[relative] = EpisodeEntry(path=relative, size=0, mtime_ns=0, error=f"{relative}: {exc}")
             continue
         hit = cached.get(relative)
         if hit is not None and hit.size == st.st_size and hit.mtime_ns == st.st_mtime_ns:
-            entries.append(hit)
+            found[relative] = hit
         else:
-            entries.append(describe_file(root, relative, size=st.st_size, mtime_ns=st.st_mtime_ns))
-            changed = True
-        if progress is not None:
-            progress(i + 1, len(files))
+            todo.append((root, relative, st.st_size, st.st_mtime_ns))
+    changed = bool(todo) or len(found) < len(files)
+    if map_files is serial_map:
+        for i, item in enumerate(todo):
+            found[item[1]] = _describe(item)
+            if progress is not None:
+                progress(len(files) - len(todo) + i + 1, len(files))
+    else:
+        found.update((e.path, e) for e in map_files(_describe, todo))
+    if progress is not None and (not todo or map_files is not serial_map):
+        progress(len(files), len(files))
+    entries = [found[relative] for relative, _ in files]
     if use_cache and (changed or set(cached) != {e.path for e in entries}):
         payload = {"version": CATALOG_VERSION, "folder": str(root), "entries": [e.to_json() for e in entries]}
         with contextlib.suppress(OSError):  # an unwritable cache only costs speed

@@ -18,7 +18,7 @@ from typing import Literal, NamedTuple
 
 from ..camera import Camera
 from ..episode import Episode, open_episode
-from ..episode.catalog import EpisodeEntry, scan_folder
+from ..episode.catalog import EpisodeEntry, FileMap, scan_folder, serial_map
 from ..render.views import episode_views, find_view, has_video
 from ..retarget.params import RetargetParams
 from ..retarget.pipeline import resolve_params
@@ -168,12 +168,14 @@ def plan_export(
     params: ParamsSource = "approved",
     accept_anomalies: bool = False,
     state: StateDir | None = None,
+    map_files: FileMap = serial_map,
 ) -> ExportPlan:
     """What an export of ``path`` (a folder, or one episode of it) will write: see :class:`ExportPlan`.
     ``views``: the views asked for (none: each episode's first colour camera), checked per episode. An episode
     with an anomaly that would make the export write wrong data (a stream ignored or without its layout, a clock
     that goes back, unusable calibration: :func:`~..episode.inspect.blocks_export`) is refused, unless
-    ``accept_anomalies`` (then it is exported as the reader reads it, with a warning)."""
+    ``accept_anomalies`` (then it is exported as the reader reads it, with a warning). ``map_files``: how the
+    per-file work (describing the files, reading their views) runs: here, or a batch's Ray tasks."""
     if status is not None and status not in STATUSES:
         raise ValueError(f"status must be one of {', '.join(STATUSES)} (or None for any), not {status!r}")
     if params not in PARAMS_SOURCES:
@@ -181,24 +183,23 @@ def plan_export(
     src = Path(path).resolve()
     folder = src if src.is_dir() else src.parent
     only = None if src.is_dir() else src.name
-    entries = [e for e in scan_folder(folder) if only is None or e.path == only]
+    entries = [e for e in scan_folder(folder, map_files=map_files) if only is None or e.path == only]
     # the state is only read (read-only where it cannot be written: data on a read-only mount); ``state`` may
     # belong to a folder above this one (--state-dir), whose store keys are relative to it
     state = state if state is not None else StateDir(folder)
     with open_store(state) as store:
         chosen = [(e, store.get(state.relative(folder / e.path))) for e in entries]
     plan = ExportPlan(folder, status, params, state=state)
+    wanted: list[tuple[EpisodeEntry, EpisodeReview, _ParamsChoice, str | None]] = []
     for entry, review in chosen:
         skipped = _skip_reason(entry, review, status)
         if skipped is not None:
             plan.skipped.append(skipped)
             continue
         if not entry.ok:  # its status is asked for, but it cannot be read: a failure, not a silent omission
-            plan.episodes.append(PlannedEpisode(entry.path, review.status, review, None, None, "", "",
-                                                refused=f"unreadable: {entry.error}", error=entry.error))
-            continue  # fmt: skip
+            wanted.append((entry, review, _ParamsChoice(None, "", ""), f"unreadable: {entry.error}"))
+            continue
         choice = _choose_params(review, entry.objects, params)
-        names: tuple[str, ...] = ()
         refused = choice.refused
         if entry.blocking and refused is None:
             found = "; ".join(entry.blocking)
@@ -206,15 +207,23 @@ def plan_export(
                 refused = f"its data would be written wrong: {found} (--accept-anomalies exports it as read)"
             else:
                 choice = choice._replace(warning="; ".join(w for w in (choice.warning, f"exported with {found}") if w))
-        if refused is None:
-            try:
-                names = _view_names(folder / entry.path, views, state)
-            except (KeyError, OSError, ValueError) as exc:
-                refused = f"views: {exc.args[0] if isinstance(exc, KeyError) and exc.args else exc}"
+        wanted.append((entry, review, choice, refused))
+    # the views are read from each episode (opened again): by ``map_files``, as the listing was
+    asked = [i for i, (_, _, _, refused) in enumerate(wanted) if refused is None]
+    names = dict(zip(asked, map_files(_view_names, [(folder / wanted[i][0].path, tuple(views), state)
+                                                     for i in asked]), strict=True))  # fmt: skip
+    for i, (entry, review, choice, refused) in enumerate(wanted):
+        if not entry.ok:
+            plan.episodes.append(PlannedEpisode(entry.path, review.status, review, None, None, "", "",
+                                                refused=refused, error=entry.error))
+            continue  # fmt: skip
+        views_found, views_error = names.get(i, ((), None))
+        if refused is None and views_error is not None:
+            refused = f"views: {views_error}"
         values = choice.params if refused is None else None
         plan.episodes.append(PlannedEpisode(
             entry.path, review.status, review, values, None if values is None else values.hash(), choice.preset,
-            choice.source, names, choice.warning, refused, frames=entry.frames,
+            choice.source, views_found if refused is None else (), choice.warning, refused, frames=entry.frames,
         ))  # fmt: skip
     return plan
 
@@ -229,11 +238,16 @@ def _skip_reason(entry: EpisodeEntry, review: EpisodeReview, status: str | None)
     return None
 
 
-def _view_names(file: Path, names: Sequence[str], state: StateDir | None = None) -> tuple[str, ...]:
-    """The views an episode's LeRobot export paints (KeyError naming those there are for a missing one)."""
-    with open_episode(file) as episode:
-        sidecar = EpisodeSidecar.load(file, state=state)
-        return tuple(v.name for v in select_views(episode, sidecar, names, label=str(file)))
+def _view_names(item: tuple[Path, tuple[str, ...], StateDir | None]) -> tuple[tuple[str, ...], str | None]:
+    """The views an episode's LeRobot export paints, or why they cannot be (a missing one: the message names
+    those there are), for ``(file, names asked, state)``: a value either way, so one file's failure is its own."""
+    file, names, state = item
+    try:
+        with open_episode(file) as episode:
+            sidecar = EpisodeSidecar.load(file, state=state)
+            return tuple(v.name for v in select_views(episode, sidecar, names, label=str(file))), None
+    except (KeyError, OSError, ValueError) as exc:
+        return (), str(exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
 
 
 def select_views(episode: Episode, sidecar: EpisodeSidecar, names: Sequence[str], *, label: str) -> list[Camera]:
