@@ -132,8 +132,11 @@ class ExportRunning(WorkstationCore):
             failed = report.failed
             # viser's ``value`` setter is not next to its getter, so mypy takes it as read-only
             h.export_progress.value = 100.0  # type: ignore[misc]
+            # a stopped export (a full disk, a pack that failed) says so first: the dataset was not replaced
+            stopped = "" if report.stopped is None else f"**Export stopped:** {md_text(report.stopped)}  \n"
             h.export_status.content = (
-                f"{done} exported, {skipped} already there, {len(failed)} failed into {md_code(out)}"
+                stopped
+                + f"{done} exported, {skipped} already there, {len(failed)} failed into {md_code(out)}"
                 + (f"  \nfailed: {', '.join(md_text(f) + ': ' + md_text(report.episodes[f]) for f in failed)}"
                    if failed else "")
                 + f"  \n{plan_text[0]}"
