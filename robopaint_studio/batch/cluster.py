@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import ray
 
@@ -121,6 +121,6 @@ def ray_map(fn: Callable[[_In], _Out], items: Sequence[_In]) -> list[_Out]:
         return []
     cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
     chunk = max(1, min(PLAN_CHUNK, math.ceil(len(items) / cpus)))
-    remote = ray.remote(_map_chunk).options(num_cpus=TASK_CPUS, max_retries=MAX_RETRIES)
+    remote: Any = ray.remote(_map_chunk).options(num_cpus=TASK_CPUS, max_retries=MAX_RETRIES)
     refs = [remote.remote(fn, list(items[i : i + chunk])) for i in range(0, len(items), chunk)]
     return [out for part in ray.get(refs) for out in part]
