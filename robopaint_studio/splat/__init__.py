@@ -1,0 +1,48 @@
+"""3D Gaussian Splatting scenes on the CPU: load and write the INRIA ``.ply`` layout (:mod:`.ply`) into a
+:class:`GaussianSplat` (:mod:`.gaussians`), align it to the world by a similarity fitted to corresponding points
+(:mod:`.align`), and render colour, coverage and depth for any :class:`~robopaint_studio.camera.Camera`
+(:mod:`.raster`: EWA projection in :mod:`.projection`, SH colour in :mod:`.sh`, tile compositing in
+:mod:`.tiles`, lens distortion in :mod:`.distortion`)."""
+
+from .align import Similarity, fit_similarity, transform_splat
+from .distortion import DistortionWarp, distortion_warp, warp_image
+from .errors import SplatError
+from .gaussians import GaussianSplat, sh_degree_of
+from .ply import load_ply, save_ply
+from .projection import LOW_PASS_PX2, MIN_ALPHA, ScreenGaussians, project_gaussians
+from .raster import SplatImage, render_splat
+from .sh import SH_C0, SH_C1, SH_C2, SH_C3, rotate_sh, sh_basis, sh_colors, view_colors
+from .tiles import MAX_ALPHA, TILE, TRANSMITTANCE_STOP, bin_to_tiles, composite_tiles
+
+__all__ = [
+    "LOW_PASS_PX2",
+    "MAX_ALPHA",
+    "MIN_ALPHA",
+    "SH_C0",
+    "SH_C1",
+    "SH_C2",
+    "SH_C3",
+    "TILE",
+    "TRANSMITTANCE_STOP",
+    "DistortionWarp",
+    "GaussianSplat",
+    "ScreenGaussians",
+    "Similarity",
+    "SplatError",
+    "SplatImage",
+    "bin_to_tiles",
+    "composite_tiles",
+    "distortion_warp",
+    "fit_similarity",
+    "load_ply",
+    "project_gaussians",
+    "render_splat",
+    "rotate_sh",
+    "save_ply",
+    "sh_basis",
+    "sh_colors",
+    "sh_degree_of",
+    "transform_splat",
+    "view_colors",
+    "warp_image",
+]
