@@ -1,10 +1,10 @@
 """Rendering for a camera with lens distortion: render a pinhole image (same focal lengths, a canvas large enough
 to hold every undistorted ray of the distorted image), then warp it to the distorted image with OpenCV.
 
-For each pixel centre of the distorted image, ``cv2.undistortPoints`` (iterated to convergence) gives its undistorted ray; ``K`` of the
-canvas puts that ray at ``map_x, map_y``; ``cv2.remap`` samples the canvas there (bilinear for colour and coverage,
-nearest for depth, whose camera z is the same for the distorted and the pinhole projection of a point). The
-maps of the last few camera models are kept.
+For each pixel centre of the distorted image, ``cv2.undistortPoints`` (iterated to convergence) gives its
+undistorted ray; ``K`` of the canvas puts that ray at ``map_x, map_y``; ``cv2.remap`` samples the canvas there
+(bilinear for colour and coverage, nearest for depth, whose camera z is the same for the distorted and the pinhole
+projection of a point). The maps of the last few lenses are kept.
 """
 
 from __future__ import annotations
