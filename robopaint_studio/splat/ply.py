@@ -181,7 +181,8 @@ def save_ply(splat: GaussianSplat, *, path: str | Path) -> None:
             block = np.zeros((part.stop - part.start, row), dtype="<f4")
             block[:, 0:3] = splat.positions[part]
             block[:, 6:9] = splat.sh[part, 0, :]
-            block[:, 9 : 9 + n_rest] = splat.sh[part, 1:, :].transpose(0, 2, 1).reshape(-1, n_rest)
+            if n_rest:  # channel-major, as the INRIA code writes it
+                block[:, 9 : 9 + n_rest] = splat.sh[part, 1:, :].transpose(0, 2, 1).reshape(-1, n_rest)
             opacity = np.clip(splat.opacities[part].astype(np.float64), 1e-7, 1.0 - 1e-7)
             block[:, 9 + n_rest] = np.log(opacity) - np.log1p(-opacity)
             block[:, 10 + n_rest : 13 + n_rest] = np.log(np.maximum(splat.scales[part].astype(np.float64), 1e-30))
