@@ -1,4 +1,5 @@
-"""3D Gaussian Splatting scenes on the CPU: load and write the INRIA ``.ply`` layout (:mod:`.ply`) into a
+"""3D Gaussian Splatting scenes on the CPU: load and write the INRIA ``.ply`` layout (:mod:`.ply`; the compact
+``.splat`` in :mod:`.splat_file`, either by name in :mod:`.reader`) into a
 :class:`GaussianSplat` (:mod:`.gaussians`), align it to the world by a similarity fitted to corresponding points
 (:mod:`.align`), and render colour, coverage and depth for any :class:`~robopaint_studio.camera.Camera`
 (:mod:`.raster`: EWA projection in :mod:`.projection`, SH colour in :mod:`.sh`, tile compositing in
@@ -11,7 +12,9 @@ from .gaussians import GaussianSplat, sh_degree_of
 from .ply import load_ply, save_ply
 from .projection import LOW_PASS_PX2, MIN_ALPHA, ScreenGaussians, project_gaussians
 from .raster import SplatImage, render_splat
+from .reader import SPLAT_SUFFIXES, load_gaussians
 from .sh import SH_C0, SH_C1, SH_C2, SH_C3, rotate_sh, sh_basis, sh_colors, view_colors
+from .splat_file import SPLAT_RECORD, load_splat_file, save_splat_file
 from .tiles import MAX_ALPHA, TILE, TRANSMITTANCE_STOP, bin_to_tiles, composite_tiles
 
 __all__ = [
@@ -22,6 +25,8 @@ __all__ = [
     "SH_C1",
     "SH_C2",
     "SH_C3",
+    "SPLAT_RECORD",
+    "SPLAT_SUFFIXES",
     "TILE",
     "TRANSMITTANCE_STOP",
     "DistortionWarp",
@@ -34,11 +39,14 @@ __all__ = [
     "composite_tiles",
     "distortion_warp",
     "fit_similarity",
+    "load_gaussians",
     "load_ply",
+    "load_splat_file",
     "project_gaussians",
     "render_splat",
     "rotate_sh",
     "save_ply",
+    "save_splat_file",
     "sh_basis",
     "sh_colors",
     "sh_degree_of",
