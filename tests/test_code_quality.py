@@ -52,7 +52,7 @@ def test_import_graph_check_fails_on_a_loop_and_a_reach_in(tmp_path):
     assert "robopaint_studio.b: from robopaint_studio.a.two import _hidden" in result.stdout
 
 
-@pytest.mark.parametrize("package", ["export", "render", "review", "sample"])
+@pytest.mark.parametrize("package", ["export", "render", "review", "sample", "splat"])
 def test_every_public_name_of_a_lazy_package_resolves(package: str) -> None:
     """These packages import a submodule on first use of one of its names (robopaint_studio.lazy_exports): each
     name they list must come from the submodule their table names, and an unknown name is an AttributeError."""

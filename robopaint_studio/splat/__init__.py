@@ -3,19 +3,68 @@
 :class:`GaussianSplat` (:mod:`.gaussians`), align it to the world by a similarity fitted to corresponding points
 (:mod:`.align`), and render colour, coverage and depth for any :class:`~robopaint_studio.camera.Camera`
 (:mod:`.raster`: EWA projection in :mod:`.projection`, SH colour in :mod:`.sh`, tile compositing in
-:mod:`.tiles`, lens distortion in :mod:`.distortion`)."""
+:mod:`.tiles`, lens distortion in :mod:`.distortion`).
 
-from .align import Similarity, fit_similarity, transform_splat
-from .distortion import DistortionWarp, distortion_warp, warp_image
-from .errors import SplatError
-from .gaussians import GaussianSplat, sh_degree_of
-from .ply import load_ply, save_ply
-from .projection import LOW_PASS_PX2, MIN_ALPHA, ScreenGaussians, project_gaussians
-from .raster import SplatImage, render_splat
-from .reader import SPLAT_SUFFIXES, load_gaussians
-from .sh import SH_C0, SH_C1, SH_C2, SH_C3, rotate_sh, sh_basis, sh_colors, view_colors
-from .splat_file import SPLAT_RECORD, load_splat_file, save_splat_file
-from .tiles import MAX_ALPHA, TILE, TRANSMITTANCE_STOP, bin_to_tiles, composite_tiles
+Names are imported on first use: ``import robopaint_studio.splat.ply`` does not compile or load numba's kernels.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from ..lazy_exports import lazy_getattr
+
+if TYPE_CHECKING:
+    from .align import Similarity, fit_similarity, transform_splat
+    from .distortion import DistortionWarp, distortion_warp, warp_image
+    from .errors import SplatError
+    from .gaussians import GaussianSplat, sh_degree_of
+    from .ply import load_ply, save_ply
+    from .projection import LOW_PASS_PX2, MIN_ALPHA, ScreenGaussians, project_gaussians
+    from .raster import SplatImage, render_splat
+    from .reader import SPLAT_SUFFIXES, load_gaussians
+    from .sh import SH_C0, SH_C1, SH_C2, SH_C3, rotate_sh, sh_basis, sh_colors, view_colors
+    from .splat_file import SPLAT_RECORD, load_splat_file, save_splat_file
+    from .tiles import MAX_ALPHA, TILE, TRANSMITTANCE_STOP, bin_to_tiles, composite_tiles
+
+#: public name -> the module of this package that defines it
+_MODULE_OF: dict[str, str] = {
+    "DistortionWarp": ".distortion",
+    "GaussianSplat": ".gaussians",
+    "LOW_PASS_PX2": ".projection",
+    "MAX_ALPHA": ".tiles",
+    "MIN_ALPHA": ".projection",
+    "SH_C0": ".sh",
+    "SH_C1": ".sh",
+    "SH_C2": ".sh",
+    "SH_C3": ".sh",
+    "SPLAT_RECORD": ".splat_file",
+    "SPLAT_SUFFIXES": ".reader",
+    "ScreenGaussians": ".projection",
+    "Similarity": ".align",
+    "SplatError": ".errors",
+    "SplatImage": ".raster",
+    "TILE": ".tiles",
+    "TRANSMITTANCE_STOP": ".tiles",
+    "bin_to_tiles": ".tiles",
+    "composite_tiles": ".tiles",
+    "distortion_warp": ".distortion",
+    "fit_similarity": ".align",
+    "load_gaussians": ".reader",
+    "load_ply": ".ply",
+    "load_splat_file": ".splat_file",
+    "project_gaussians": ".projection",
+    "render_splat": ".raster",
+    "rotate_sh": ".sh",
+    "save_ply": ".ply",
+    "save_splat_file": ".splat_file",
+    "sh_basis": ".sh",
+    "sh_colors": ".sh",
+    "sh_degree_of": ".gaussians",
+    "transform_splat": ".align",
+    "view_colors": ".sh",
+    "warp_image": ".distortion",
+}
 
 __all__ = [
     "LOW_PASS_PX2",
@@ -54,3 +103,6 @@ __all__ = [
     "view_colors",
     "warp_image",
 ]
+
+
+__getattr__ = lazy_getattr(__name__, _MODULE_OF)
