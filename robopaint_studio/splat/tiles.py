@@ -4,7 +4,8 @@ Binning: the image is cut into ``TILE`` x ``TILE`` pixel tiles; each Gaussian is
 footprint box meets, by a counting sort over the Gaussians in depth order, so each tile's list is front to back
 without sorting (tile, depth) keys.
 
-Compositing, per tile, Gaussian by Gaussian over the pixels of its box: ``alpha = min(0.99, o exp(-q/2))``,
+Compositing, per tile, Gaussian by Gaussian over the pixels of its box (each row cut to the ellipse where its
+alpha can reach 1/255): ``alpha = min(0.99, o exp(-q/2))``,
 skipped below 1/255; colour += T alpha c; T *= 1 - alpha. A pixel stops once its transmittance T falls below
 1e-4 *after* adding the Gaussian that took it there (the INRIA code stops before it, dropping up to ~1 % of a
 pixel's colour); a tile stops when all its pixels have. Depth accumulates T alpha z the same way.
@@ -77,9 +78,19 @@ def composite_tiles(
                 ca, cb, cc = conics[g, 0], conics[g, 1], conics[g, 2]
                 o, z = opacities[g], depths[g]
                 r, gr, bl = colors[g, 0], colors[g, 1], colors[g, 2]
+                q_max = 2.0 * np.log(o / min_alpha)
                 for y in range(max(ty0, boxes[g, 2]), min(ty1, boxes[g, 3]) + 1):
                     dy = y - v
-                    for x in range(max(tx0, boxes[g, 0]), min(tx1, boxes[g, 1]) + 1):
+                    # this row's span of the ellipse q <= q_max (outside it alpha < min_alpha): a thin tilted
+                    # Gaussian fills little of its box; the alpha test below stays the exact criterion
+                    half_b = cb * dy
+                    disc = half_b * half_b - ca * (cc * dy * dy - q_max)
+                    if disc < 0.0:
+                        continue
+                    root = np.sqrt(disc)
+                    x_lo = max(tx0, boxes[g, 0], int(np.floor(u + (-half_b - root) / ca)))
+                    x_hi = min(tx1, boxes[g, 1], int(np.ceil(u + (-half_b + root) / ca)))
+                    for x in range(x_lo, x_hi + 1):
                         T = transmittance[y, x]
                         if T < TRANSMITTANCE_STOP:
                             continue
