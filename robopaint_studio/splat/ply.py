@@ -95,10 +95,15 @@ def _rest_count(path: Path, names: set[str]) -> int:
     return count
 
 
+def _fields(body: np.ndarray, names: list[str]) -> np.ndarray:
+    """(N, len(names)) of the mapped body: a strided view when the fields share a type (the INRIA layout), a
+    copy of just these fields otherwise."""
+    return recfunctions.structured_to_unstructured(body[names])
+
+
 def _columns(body: np.ndarray, names: list[str]) -> np.ndarray:
     """(N, len(names)) float32, a fresh array (one pass over the mapped body)."""
-    view = recfunctions.structured_to_unstructured(body[names])  # a strided view when the fields are uniform
-    return np.array(view, dtype=np.float32, order="C")
+    return np.array(_fields(body, names), dtype=np.float32, order="C")
 
 
 def _refuse_non_finite(path: Path, what: str, values: np.ndarray) -> None:
@@ -140,10 +145,10 @@ def load_ply(*, path: str | Path) -> GaussianSplat:
     opacities = _columns(body, ["opacity"])[:, 0]
     k = 1 + n_rest // 3
     sh = np.empty((count, k, 3), dtype=np.float32)
-    sh[:, 0, :] = _columns(body, ["f_dc_0", "f_dc_1", "f_dc_2"])
-    if n_rest:  # channel-major in the file: (N, 3, K - 1) -> (N, K - 1, 3)
-        rest = _columns(body, [f"f_rest_{i}" for i in range(n_rest)])
-        sh[:, 1:, :] = rest.reshape(count, 3, k - 1).transpose(0, 2, 1)
+    sh[:, 0, :] = _fields(body, ["f_dc_0", "f_dc_1", "f_dc_2"])
+    for channel in range(3 if n_rest else 0):  # channel-major in the file: all of red's, then green's, then blue's
+        names_c = [f"f_rest_{channel * (k - 1) + j}" for j in range(k - 1)]
+        sh[:, 1:, channel] = _fields(body, names_c)  # straight from the map: no (N, 45) intermediate
     for what, values in (("positions", positions), ("scales", scales), ("rotations", rotations),
                          ("opacities", opacities), ("SH coefficients", sh)):  # fmt: skip
         _refuse_non_finite(path, what, values)
