@@ -1,7 +1,8 @@
 """3D Gaussian Splatting scenes on the CPU: load and write the INRIA ``.ply`` layout (:mod:`.ply`; the compact
 ``.splat`` in :mod:`.splat_file`, either by name in :mod:`.reader`) into a
 :class:`GaussianSplat` (:mod:`.gaussians`), align it to the world by a similarity fitted to corresponding points
-(:mod:`.align`), and render colour, coverage and depth for any :class:`~robopaint_studio.camera.Camera`
+(:mod:`.align`; a room's alignment saved beside its data in :mod:`.scene`), and render colour, coverage and
+depth for any :class:`~robopaint_studio.camera.Camera`
 (:mod:`.raster`: EWA projection in :mod:`.projection`, SH colour in :mod:`.sh`, tile compositing in
 :mod:`.tiles`, lens distortion in :mod:`.distortion`).
 
@@ -23,6 +24,7 @@ if TYPE_CHECKING:
     from .projection import LOW_PASS_PX2, MIN_ALPHA, ScreenGaussians, project_gaussians
     from .raster import SplatImage, render_splat
     from .reader import SPLAT_SUFFIXES, load_gaussians
+    from .scene import SCENE_FILE, SCENE_VERSION, SplatScene, find_splat_scene
     from .sh import SH_C0, SH_C1, SH_C2, SH_C3, rotate_sh, sh_basis, sh_colors, view_colors
     from .splat_file import SPLAT_RECORD, load_splat_file, save_splat_file
     from .tiles import MAX_ALPHA, TILE, TRANSMITTANCE_STOP, bin_to_tiles, composite_tiles
@@ -38,18 +40,22 @@ _MODULE_OF: dict[str, str] = {
     "SH_C1": ".sh",
     "SH_C2": ".sh",
     "SH_C3": ".sh",
+    "SCENE_FILE": ".scene",
+    "SCENE_VERSION": ".scene",
     "SPLAT_RECORD": ".splat_file",
     "SPLAT_SUFFIXES": ".reader",
     "ScreenGaussians": ".projection",
     "Similarity": ".align",
     "SplatError": ".errors",
     "SplatImage": ".raster",
+    "SplatScene": ".scene",
     "TILE": ".tiles",
     "TRANSMITTANCE_STOP": ".tiles",
     "bin_to_tiles": ".tiles",
     "composite_tiles": ".tiles",
     "distortion_warp": ".distortion",
     "fit_similarity": ".align",
+    "find_splat_scene": ".scene",
     "load_gaussians": ".reader",
     "load_ply": ".ply",
     "load_splat_file": ".splat_file",
@@ -70,6 +76,8 @@ __all__ = [
     "LOW_PASS_PX2",
     "MAX_ALPHA",
     "MIN_ALPHA",
+    "SCENE_FILE",
+    "SCENE_VERSION",
     "SH_C0",
     "SH_C1",
     "SH_C2",
@@ -84,9 +92,11 @@ __all__ = [
     "Similarity",
     "SplatError",
     "SplatImage",
+    "SplatScene",
     "bin_to_tiles",
     "composite_tiles",
     "distortion_warp",
+    "find_splat_scene",
     "fit_similarity",
     "load_gaussians",
     "load_ply",
