@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
+import shutil
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -13,14 +16,36 @@ os.environ["ROBOPAINT_CACHE"] = tempfile.mkdtemp(prefix="robopaint_test_cache_")
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ["ROBOPAINT_CONFIG"] = tempfile.mkdtemp(prefix="robopaint_test_config_")
 
+SAMPLE_NAME = "episode_000000_000000_R3_S01_glove.hdf5"
+#: processes rendering a sample's streams: the generating worker has the machine to itself while the other xdist
+#: workers wait for the same sample (CI: 2 cores, 2 workers); the content does not depend on it
+RENDER_PROCESSES = 2
 
-@pytest.fixture(scope="session")
-def sample(tmp_path_factory) -> Path:
-    """The default sample episode (seed 0, as bundled), generated once per test session."""
+
+def generated_once(tmp_path_factory: pytest.TempPathFactory, name: str, **options: Any) -> Path:
+    """The sample episode ``options`` describe (:class:`SampleOptions` fields), as a file of this process's own
+    folder ``name``. Under xdist it is generated once per run, not once per worker: the first worker to ask renders
+    it into the run's shared temporary folder (under a lock, the others wait for it), and each worker takes its own
+    copy of those bytes, so a test writing beside it (a sidecar, a review state) touches its worker's folder only."""
     from robopaint_studio.sample.generate import SampleOptions, generate_sample
 
-    return generate_sample(tmp_path_factory.mktemp("sample") / "episode_000000_000000_R3_S01_glove.hdf5",
-                           SampleOptions(seed=0))
+    mine = tmp_path_factory.mktemp(name) / SAMPLE_NAME
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        return generate_sample(mine, SampleOptions(**options, workers=RENDER_PROCESSES))
+    shared = tmp_path_factory.getbasetemp().parent / f"shared_{name}"  # every worker's basetemp is in it
+    shared.mkdir(exist_ok=True)
+    with open(shared / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if the worker dies
+        if not (shared / SAMPLE_NAME).exists():  # generate_sample renames a finished file into place
+            generate_sample(shared / SAMPLE_NAME, SampleOptions(**options, workers=RENDER_PROCESSES))
+    shutil.copyfile(shared / SAMPLE_NAME, mine)
+    return mine
+
+
+@pytest.fixture(scope="session")
+def sample(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The default sample episode (seed 0, as bundled), generated once per test run."""
+    return generated_once(tmp_path_factory, "sample", seed=0)
 
 
 @pytest.fixture(scope="module")
@@ -41,9 +66,7 @@ def models(episode):
 
 
 @pytest.fixture(scope="session")
-def short_sample(tmp_path_factory) -> Path:
-    """A 1.5 s sample episode (seed 0), generated once per test session: for tests that run many episodes."""
-    from robopaint_studio.sample.generate import SampleOptions, generate_sample
-
-    return generate_sample(tmp_path_factory.mktemp("short_sample") / "episode_000000_000000_R3_S01_glove.hdf5",
-                           SampleOptions(seed=0, duration_s=1.5))
+def short_sample(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 1.5 s sample episode (seed 0, 45 frames), generated once per test run: for tests that run many
+    episodes."""
+    return generated_once(tmp_path_factory, "short_sample", seed=0, duration_s=1.5)

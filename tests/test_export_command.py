@@ -150,7 +150,7 @@ def _dataset_files(root: Path) -> dict[str, bytes]:
 
 
 @pytest.mark.slow
-def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Path) -> None:
+def test_a_killed_export_resumes_to_the_same_dataset(short_sample: Path, tmp_path: Path) -> None:
     """Two approved episodes; the command is killed (SIGKILL) while it works on the second, once the first one's
     shard is committed: no dataset is visible (the pack is the last step and replaces ``OUT/lerobot`` as a whole),
     the run again keeps the first shard as it was and ends with a dataset byte-identical to an uninterrupted
@@ -159,9 +159,9 @@ def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Pat
 
     folder = tmp_path / "episodes"
     folder.mkdir()
-    names = [sample.name, "episode_000002_000000_R3_S01_glove.hdf5"]
+    names = [short_sample.name, "episode_000002_000000_R3_S01_glove.hdf5"]
     for name in names:
-        shutil.copy(sample, folder / name)
+        shutil.copy(short_sample, folder / name)
     with ReviewStore.open(folder) as store:
         for name in names:
             store.set_status(name, "approved", user="alice")  # no parameters recorded: the preset, with a warning

@@ -31,18 +31,8 @@ from robopaint_studio.retarget import (
     retarget_episode,
     write_df2r,
 )
-from robopaint_studio.sample.generate import SampleOptions, generate_sample
 
 SIDES = ("right", "left")
-
-
-@pytest.fixture(scope="session")
-def short_sample(tmp_path_factory) -> Path:
-    """A 1.5 s sample episode (45 frames), generated once per session."""
-    return generate_sample(
-        tmp_path_factory.mktemp("retarget") / "episode_000000_000000_R3_S01_glove.hdf5",
-        SampleOptions(seed=0, duration_s=1.5),
-    )
 
 
 @pytest.fixture(scope="module")

@@ -244,10 +244,15 @@ def test_reprojection_through_the_reader_lands_on_rendered_pixels(sample, scene)
     assert checked["bottle"] >= 10 and checked["glove"] >= 20, checked
 
 
-def test_deterministic_per_seed(tmp_path):
-    a = generate_sample(tmp_path / "a_glove.hdf5", SampleOptions(seed=3, duration_s=1.2))
-    b = generate_sample(tmp_path / "b_glove.hdf5", SampleOptions(seed=3, duration_s=1.2))
-    c = generate_sample(tmp_path / "c_glove.hdf5", SampleOptions(seed=4, duration_s=1.2))
+def test_deterministic_per_seed(short_sample, tmp_path):
+    """The same options write the same datasets, every one: the session's short sample (its streams rendered in
+    worker processes) against one generated here in this process; another seed moves the hand."""
+    with h5py.File(short_sample) as f:
+        gt = f[GROUND_TRUTH_GROUP].attrs
+        seed, duration = int(gt["seed"]), float(gt["duration_s"])
+    a = short_sample
+    b = generate_sample(tmp_path / "b_glove.hdf5", SampleOptions(seed=seed, duration_s=duration))
+    c = generate_sample(tmp_path / "c_glove.hdf5", SampleOptions(seed=seed + 4, duration_s=duration))
     def datasets(path):
         out = {}
         with h5py.File(path) as f:
