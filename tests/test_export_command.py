@@ -1,6 +1,7 @@
 """``robopaint-studio export``: a folder's approved episodes (the sample) to DF-2R and LeRobot v3.0; the
 review record lands in the DF-2R file; a re-run skips what is done; unreviewed episodes are left out; an export
-killed half-way and run again ends identical to an uninterrupted one."""
+killed half-way and run again ends identical to an uninterrupted one. Tests whose outcome does not depend on the
+episode's length (what the occlusion and the half-written kill need) export the 1.5 s sample: minutes less CI."""
 
 from __future__ import annotations
 
@@ -23,27 +24,28 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
+def test_export_approved_episodes(short_sample: Path, tmp_path: Path, capsys) -> None:
     from robopaint_studio.cli import main
     from robopaint_studio.retarget.presets import load_preset, preset_for_object
     from robopaint_studio.review.store import ReviewStore
 
     folder = tmp_path / "episodes"
     folder.mkdir()
-    shutil.copy(sample, folder / sample.name)
-    shutil.copy(sample, folder / "episode_000009_000000_R3_S01_glove.hdf5")  # left unreviewed
+    shutil.copy(short_sample, folder / short_sample.name)
+    shutil.copy(short_sample, folder / "episode_000009_000000_R3_S01_glove.hdf5")  # left unreviewed
     out = tmp_path / "out"
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
     assert "no episodes" in capsys.readouterr().out  # nothing approved yet
     preset = load_preset(preset_for_object("bottle"))
     with ReviewStore.open(folder) as store:
-        store.set_status(sample.name, "approved", user="alice", params_hash=preset.hash(), params=preset.to_dict())
-        store.add_tag(sample.name, "good", user="alice")
+        store.set_status(short_sample.name, "approved", user="alice", params_hash=preset.hash(),
+                         params=preset.to_dict())
+        store.add_tag(short_sample.name, "good", user="alice")
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
     printed = capsys.readouterr().out
-    assert f"exported  {sample.name}" in printed and "episode_000009" not in printed
+    assert f"exported  {short_sample.name}" in printed and "episode_000009" not in printed
 
-    df2r = out / "df2r" / sample.name.replace("_glove.hdf5", "_dh13.hdf5")
+    df2r = out / "df2r" / short_sample.name.replace("_glove.hdf5", "_dh13.hdf5")
     with h5py.File(df2r) as f:
         root = f.get("dataset", f)
         record = json.loads(root.attrs["review_record"])
@@ -68,7 +70,7 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     rows = np.stack(frames).astype(int).mean(axis=(0, 2, 3))
     assert rows[:10].max() < 12 and rows[-10:].max() < 12 and rows[30:66].min() > 30, rows
     manifest = json.loads((out / "lerobot" / "manifest.json").read_text())
-    assert json.dumps(manifest).count(sample.name) >= 1
+    assert json.dumps(manifest).count(short_sample.name) >= 1
     # the physics check's summary with the episode, as valid JSON (no NaN), and in the DF-2R metrics
     physics = manifest["episodes"][0]["physics"]
     assert physics["physics_object"] == "bottle" and isinstance(physics["physics_success"], bool)
@@ -82,7 +84,7 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
 
     before = contents()
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
-    assert f"skipped  {sample.name}" in capsys.readouterr().out
+    assert f"skipped  {short_sample.name}" in capsys.readouterr().out
     assert contents() == before  # the same files, byte for byte (the dataset's meta is rebuilt identically)
 
 
