@@ -1,7 +1,8 @@
 """``robopaint-studio export``: a folder's approved episodes (the sample) to DF-2R and LeRobot v3.0; the
 review record lands in the DF-2R file; a re-run skips what is done; unreviewed episodes are left out; an export
-killed half-way and run again ends identical to an uninterrupted one. Tests whose outcome does not depend on the
-episode's length (what the occlusion and the half-written kill need) export the 1.5 s sample: minutes less CI."""
+killed half-way and run again ends identical to an uninterrupted one. The export and the killed export run on the
+1.5 s sample (what they check does not depend on the length, and it halves them); the occlusion tests measure the
+5 s one, and the half-written kill keeps it (its writer's window; the short one saved no time there)."""
 
 from __future__ import annotations
 
