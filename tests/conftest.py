@@ -32,7 +32,10 @@ def generated_once(tmp_path_factory: pytest.TempPathFactory, name: str, **option
     mine = tmp_path_factory.mktemp(name) / SAMPLE_NAME
     if os.environ.get("PYTEST_XDIST_WORKER") is None:
         return generate_sample(mine, SampleOptions(**options, workers=RENDER_PROCESSES))
-    shared = tmp_path_factory.getbasetemp().parent / f"shared_{name}"  # every worker's basetemp is in it
+    # every worker's basetemp is in that folder; the run's id keeps a --basetemp reused across runs from handing
+    # this run a sample an older one generated
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID", "run")
+    shared = tmp_path_factory.getbasetemp().parent / f"shared_{name}_{run}"
     shared.mkdir(exist_ok=True)
     with open(shared / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if the worker dies
