@@ -1,6 +1,8 @@
 """``robopaint-studio export``: a folder's approved episodes (the sample) to DF-2R and LeRobot v3.0; the
 review record lands in the DF-2R file; a re-run skips what is done; unreviewed episodes are left out; an export
-killed half-way and run again ends identical to an uninterrupted one."""
+killed half-way and run again ends identical to an uninterrupted one. The export and the killed export run on the
+1.5 s sample (what they check does not depend on the length, and it halves them); the occlusion tests measure the
+5 s one, and the half-written kill keeps it (its writer's window; the short one saved no time there)."""
 
 from __future__ import annotations
 
@@ -23,27 +25,28 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
+def test_export_approved_episodes(short_sample: Path, tmp_path: Path, capsys) -> None:
     from robopaint_studio.cli import main
     from robopaint_studio.retarget.presets import load_preset, preset_for_object
     from robopaint_studio.review.store import ReviewStore
 
     folder = tmp_path / "episodes"
     folder.mkdir()
-    shutil.copy(sample, folder / sample.name)
-    shutil.copy(sample, folder / "episode_000009_000000_R3_S01_glove.hdf5")  # left unreviewed
+    shutil.copy(short_sample, folder / short_sample.name)
+    shutil.copy(short_sample, folder / "episode_000009_000000_R3_S01_glove.hdf5")  # left unreviewed
     out = tmp_path / "out"
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
     assert "no episodes" in capsys.readouterr().out  # nothing approved yet
     preset = load_preset(preset_for_object("bottle"))
     with ReviewStore.open(folder) as store:
-        store.set_status(sample.name, "approved", user="alice", params_hash=preset.hash(), params=preset.to_dict())
-        store.add_tag(sample.name, "good", user="alice")
+        store.set_status(short_sample.name, "approved", user="alice", params_hash=preset.hash(),
+                         params=preset.to_dict())
+        store.add_tag(short_sample.name, "good", user="alice")
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
     printed = capsys.readouterr().out
-    assert f"exported  {sample.name}" in printed and "episode_000009" not in printed
+    assert f"exported  {short_sample.name}" in printed and "episode_000009" not in printed
 
-    df2r = out / "df2r" / sample.name.replace("_glove.hdf5", "_dh13.hdf5")
+    df2r = out / "df2r" / short_sample.name.replace("_glove.hdf5", "_dh13.hdf5")
     with h5py.File(df2r) as f:
         root = f.get("dataset", f)
         record = json.loads(root.attrs["review_record"])
@@ -68,7 +71,7 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
     rows = np.stack(frames).astype(int).mean(axis=(0, 2, 3))
     assert rows[:10].max() < 12 and rows[-10:].max() < 12 and rows[30:66].min() > 30, rows
     manifest = json.loads((out / "lerobot" / "manifest.json").read_text())
-    assert json.dumps(manifest).count(sample.name) >= 1
+    assert json.dumps(manifest).count(short_sample.name) >= 1
     # the physics check's summary with the episode, as valid JSON (no NaN), and in the DF-2R metrics
     physics = manifest["episodes"][0]["physics"]
     assert physics["physics_object"] == "bottle" and isinstance(physics["physics_success"], bool)
@@ -82,7 +85,7 @@ def test_export_approved_episodes(sample: Path, tmp_path: Path, capsys) -> None:
 
     before = contents()
     assert main(["export", str(folder), "-o", str(out), "--format", "both", "--size", "96"]) == 0
-    assert f"skipped  {sample.name}" in capsys.readouterr().out
+    assert f"skipped  {short_sample.name}" in capsys.readouterr().out
     assert contents() == before  # the same files, byte for byte (the dataset's meta is rebuilt identically)
 
 
@@ -150,7 +153,7 @@ def _dataset_files(root: Path) -> dict[str, bytes]:
 
 
 @pytest.mark.slow
-def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Path) -> None:
+def test_a_killed_export_resumes_to_the_same_dataset(short_sample: Path, tmp_path: Path) -> None:
     """Two approved episodes; the command is killed (SIGKILL) while it works on the second, once the first one's
     shard is committed: no dataset is visible (the pack is the last step and replaces ``OUT/lerobot`` as a whole),
     the run again keeps the first shard as it was and ends with a dataset byte-identical to an uninterrupted
@@ -159,9 +162,9 @@ def test_a_killed_export_resumes_to_the_same_dataset(sample: Path, tmp_path: Pat
 
     folder = tmp_path / "episodes"
     folder.mkdir()
-    names = [sample.name, "episode_000002_000000_R3_S01_glove.hdf5"]
+    names = [short_sample.name, "episode_000002_000000_R3_S01_glove.hdf5"]
     for name in names:
-        shutil.copy(sample, folder / name)
+        shutil.copy(short_sample, folder / name)
     with ReviewStore.open(folder) as store:
         for name in names:
             store.set_status(name, "approved", user="alice")  # no parameters recorded: the preset, with a warning
