@@ -268,7 +268,9 @@ def main() -> None:
                 print(f"driver peak RSS {b['episodes']:.0f} vs {a['episodes']:.0f} episodes: "
                       f"{b['peak_rss_mb'] - a['peak_rss_mb']:+.0f} MB ({b['peak_rss_mb'] / a['peak_rss_mb']:.2f}x)")
                 per_episode_cpu = b["loop_cpu_s"] / b["episodes"]
-                plan_per_episode = b["plan_s"] / b["episodes"]
+                # the plan's files are read by Ray tasks on the 2 CPUs: CPU-seconds per episode, spread over a
+                # cluster's CPUs as the episodes are
+                plan_per_episode = 2 * b["plan_s"] / b["episodes"]
     cores, n = 100 * 16, 10_000
     cluster = cores * args.per_worker_eps_min
     cap = 60.0 / per_episode_cpu if per_episode_cpu > 0 else float("inf")
@@ -279,7 +281,8 @@ def main() -> None:
           f"{per_episode_cpu * 1000:.1f} ms, caps it at {cap:.0f} episodes/min; scheduling overhead "
           f"{args.overhead:.3f} s per {args.task_seconds:.1f} s task "
           f"({100 * args.overhead / max(args.task_seconds, 1e-9):.1f} % of a worker). {n:,} such episodes: plan "
-          f"{n * plan_per_episode / 60:.1f} min (serial, before the first task) + tasks {n / max(rate, 1e-9):.1f} "
+          f"{n * plan_per_episode / cores / 60:.2f} min ({plan_per_episode * 1000:.0f} CPU-ms per episode, in Ray "
+          f"tasks over the {cores} CPUs) + tasks {n / max(rate, 1e-9):.1f} "
           f"min + pack (serial, {args.pack_per_episode * 1000:.0f} ms/episode of these small views) "
           f"{n * args.pack_per_episode / 60:.1f} min")  # fmt: skip
 
