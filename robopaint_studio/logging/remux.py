@@ -5,7 +5,8 @@ remuxes Matroska (packet timestamps kept) and HEVC Annex-B (no timestamps: prese
 the slice headers' picture order counts, :mod:`.hevc_poc`) into an in-memory MP4 with PyAV. H.264 Annex-B
 is not remuxed (its POC types are not parsed here): :class:`RemuxError`, and the caller falls back to
 images. The returned MP4's frames are in the payload's display order; each one's presentation time is what
-``rr.AssetVideo(...).read_frame_timestamps_nanos()`` reports.
+``rr.AssetVideo(...).read_frame_timestamps_nanos()`` reports. HEVC sync samples (``stss``) are set from the
+NAL unit types (:mod:`.hevc_sync`): only IDR pictures and CRA/BLA pictures a decoder can start at.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from ..errors import RobopaintError
 from ..video.h5io import H5ByteReader
 from ..video.sniff import detect_container
 from .hevc_poc import hevc_display_order
+from .hevc_sync import hevc_sync_plan, hevc_vcl_types
 
 __all__ = ["RemuxError", "RemuxedVideo", "mp4_for_rerun"]
 
@@ -65,6 +67,12 @@ def _decode_ts(pts: np.ndarray) -> np.ndarray:
     return dts - shift
 
 
+def _nal_length_size(stream: Any) -> int | None:
+    """Bytes of each NAL's length prefix in the stream's packets (``hvcC``), None for Annex-B packets."""
+    extra = bytes(stream.codec_context.extradata or b"")
+    return (extra[21] & 3) + 1 if len(extra) > 22 and extra[0] == 1 else None
+
+
 def _open_out(buf: io.BytesIO) -> av.container.OutputContainer:
     return av.open(buf, mode="w", format="mp4")
 
@@ -75,6 +83,11 @@ def _remux_container(source: Any, container: str) -> RemuxedVideo:
         ist = src.streams.video[0]
         codec = str(ist.codec_context.name)
         packets = [p for p in src.demux(ist) if p.size]
+        sync = None
+        if codec == "hevc":  # the source's key flags may mark a CRA whose RASL pictures need earlier ones
+            plan = hevc_sync_plan([hevc_vcl_types(bytes(p), length_size=_nal_length_size(ist)) for p in packets])
+            packets = [p for p, k in zip(packets, plan.keep, strict=True) if k]
+            sync = plan.sync[plan.keep]
         if any(p.pts is None for p in packets):
             raise RemuxError(f"{container} payload has packets without timestamps")
         pts = np.asarray([p.pts for p in packets], dtype=np.int64)
@@ -87,8 +100,10 @@ def _remux_container(source: Any, container: str) -> RemuxedVideo:
             ost = out.add_stream_from_template(ist)
             if codec == "hevc":
                 ost.codec_tag = "hvc1"
-            for p, d in zip(packets, dts, strict=True):
+            for i, (p, d) in enumerate(zip(packets, dts, strict=True)):
                 p.dts = int(d)
+                if sync is not None:
+                    p.is_keyframe = bool(sync[i])
                 p.stream = ost
                 out.mux(p)
     return RemuxedVideo(buf.getvalue(), container, codec, True, len(packets))
@@ -102,6 +117,12 @@ def _remux_hevc_annexb(source: Any, fps: float) -> RemuxedVideo:
             rank = hevc_display_order(aus)
         except (ValueError, KeyError) as exc:
             raise RemuxError(f"cannot read HEVC picture order counts: {exc}") from exc
+        plan = hevc_sync_plan([hevc_vcl_types(au) for au in aus])
+        if not plan.keep.any():
+            raise RemuxError("HEVC payload has no IRAP picture to start decoding at")
+        aus = [au for au, k in zip(aus, plan.keep, strict=True) if k]
+        sync = plan.sync[plan.keep]
+        rank = np.argsort(np.argsort(rank[plan.keep]))  # display ranks among the pictures kept
         step = max(1, round(1.0 / (fps * float(ANNEXB_TIME_BASE)))) if fps > 0 else 3000
         pts = rank * step
         dts = _decode_ts(pts)
@@ -110,9 +131,12 @@ def _remux_hevc_annexb(source: Any, fps: float) -> RemuxedVideo:
             ost = out.add_stream_from_template(ist)
             ost.codec_tag = "hvc1"
             ost.time_base = ANNEXB_TIME_BASE
-            for au, p, d in zip(aus, pts, dts, strict=True):
+            for au, p, d, key in zip(aus, pts, dts, sync, strict=True):
                 pkt = av.Packet(au)
                 pkt.pts, pkt.dts, pkt.duration = int(p), int(d), step
+                # the muxer writes stss from these flags; with none set it writes no stss, which makes every
+                # sample a sync sample (the viewer then sends P/B pictures to WebCodecs as key chunks)
+                pkt.is_keyframe = bool(key)
                 pkt.time_base = ANNEXB_TIME_BASE
                 pkt.stream = ost
                 out.mux(pkt)
