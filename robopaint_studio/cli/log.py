@@ -16,7 +16,20 @@ if TYPE_CHECKING:
     from ..render.playback import RobotPlayback
     from ..render.preview import Painter
 
-__all__ = ["cmd_log", "register"]
+__all__ = ["VIDEO_CHOICES", "VIDEO_HELP", "cmd_log", "register"]
+
+#: ``--video``: the choices and their cost, said here (not imported: ``robopaint_studio.logging`` loads Rerun,
+#: and ``--help`` stays quick); the default is :data:`robopaint_studio.logging.DEFAULT_VIDEO_MODE`'s, why there.
+#: Figures: ``benchmarks/bench_rerun_video.py``.
+VIDEO_CHOICES = ("av1", "h264", "copy")
+VIDEO_HELP = (
+    "how camera videos go into the recording. av1 (default): re-encoded to AV1, plays in the web viewer "
+    "(Chromium has no HEVC decoder) and in the native viewer without ffmpeg, about the size of the HEVC "
+    "source; h264: re-encoded to H.264, plays in every web viewer, several times larger; copy: the payloads "
+    "as they are, seconds instead of minutes, but HEVC cameras show decode errors where the viewer has no "
+    "HEVC decoder. Re-encoding runs at about 50 frames/s of 1920x1200 on 2 cores: ~4-5 min for the 30 s "
+    "14-camera episode (copy: ~10 s)"
+)
 
 
 def cmd_log(args: argparse.Namespace) -> int:
@@ -52,7 +65,9 @@ def cmd_log(args: argparse.Namespace) -> int:
                 stack.callback(painter.close)
                 painters.append((name, painter))
         out = log_episode(episode, args.out, spawn=args.spawn, solution=solution, robot=robot, painted=painters,
-                          overlays=not args.no_overlays, progress=lambda d, n: bar("logging", d, n))  # fmt: skip
+                          overlays=not args.no_overlays, progress=lambda d, n: bar("logging", d, n),
+                          video=args.video,
+                          video_progress=lambda cam, d, n: bar(f"{args.video} {cam}", d, n))  # fmt: skip
     if out is not None:
         print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
     return 0
@@ -68,5 +83,6 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("--no-overlays", action="store_true", help="skip the 2D overlays on the camera images")
     p.add_argument("--robot", action="store_true", help="also replay the hand on the arm (retargeting + arm IK)")
     p.add_argument("--paint", action="append", metavar="CAMERA", help="also log the robot painted into CAMERA")
+    p.add_argument("--video", choices=VIDEO_CHOICES, default=VIDEO_CHOICES[0], help=VIDEO_HELP)
     add_state_dir(p)
     p.set_defaults(func=cmd_log)

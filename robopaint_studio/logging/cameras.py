@@ -13,6 +13,7 @@ from ._columns import frame_column, time_column
 from .blueprint import camera_entity
 from .images import log_image_frames
 from .remux import RemuxError, mp4_for_rerun
+from .transcode import TranscodeProgress, VideoMode, transcode_for_rerun
 
 if TYPE_CHECKING:
     from ..episode import CameraStream, Episode
@@ -53,15 +54,30 @@ def camera_fps(cam: CameraStream) -> float:
 
 
 def log_camera_video(
-    rec: rr.RecordingStream, ep: Episode, cam: CameraStream, *, image_max_width: int, jpeg_quality: int
+    rec: rr.RecordingStream,
+    ep: Episode,
+    cam: CameraStream,
+    *,
+    image_max_width: int,
+    jpeg_quality: int,
+    video: VideoMode = "copy",
+    progress: TranscodeProgress | None = None,
 ) -> tuple[str, str]:
-    """AssetVideo + frame references (returns ("video", source container)) or JPEG frames ("images", why)."""
+    """AssetVideo + frame references (returns ("video", source container)) or JPEG frames ("images", why).
+
+    ``video``: "copy" puts the payload in as it is (remuxed to MP4), "h264" / "av1" re-encode it
+    (:mod:`.transcode`; ``progress(done, total)`` per picture) unless it already is that codec.
+    """
     ent = camera_entity(cam.name) + "/video"
     ds = cam.payload()  # the payload dataset, read in blocks by the remuxer
     cam_ts = cam.timestamps_us
     obs_ts = ep.timestamps_us
     try:
-        mp4 = mp4_for_rerun(ds, fps=camera_fps(cam))
+        if video in ("h264", "av1") and video != cam.video().codec:
+            mp4 = transcode_for_rerun(ds, codec=video, fps=camera_fps(cam), n_frames=cam.video().num_frames,
+                                      progress=progress)  # fmt: skip
+        else:
+            mp4 = mp4_for_rerun(ds, fps=camera_fps(cam))
         asset = rr.AssetVideo(contents=mp4.data, media_type="video/mp4")
         pts_ns = np.asarray(asset.read_frame_timestamps_nanos(), np.int64)
         stream_frames = cam.video().num_frames
@@ -80,9 +96,9 @@ def log_camera_video(
         return "video", mp4.container
     except (RemuxError, VideoError, RuntimeError, ValueError) as exc:
         why = str(exc)
-    video = cam.video()  # a payload that cannot be decoded at all fails here, naming the file and HDF5 path
+    stream = cam.video()  # a payload that cannot be decoded at all fails here, naming the file and HDF5 path
     al = cam.alignment()
     frames = np.arange(ep.n_frames)
-    images = (video.frame(int(k), max_width=image_max_width) for k in al.frame)
+    images = (stream.frame(int(k), max_width=image_max_width) for k in al.frame)
     log_image_frames(rec, ent, images, frames=frames, times_us=obs_ts, jpeg_quality=jpeg_quality)
     return "images", why

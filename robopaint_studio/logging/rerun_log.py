@@ -10,7 +10,8 @@ microsecond clock; video frames carry their own camera clock). Entity tree (``<c
 ``<side>`` ``right``/``left``)::
 
     world/cameras/<cam>                  Transform3D T_world_cam (static), Pinhole (K, size, RDF = OpenCV)
-    world/cameras/<cam>/video            AssetVideo (MP4, stream copy) + VideoFrameReference per video frame
+    world/cameras/<cam>/video            AssetVideo (MP4: stream copy or re-encoded, ``video=``) +
+                                         VideoFrameReference per video frame
                                          (or EncodedImage JPEGs per observation frame where remux is impossible)
     world/cameras/<cam>/overlay/glove_<side>/skeleton   LineStrips2D per frame (pixels, distorted image)
     world/cameras/<cam>/overlay/glove_<side>/contacts   Points2D of taxels in contact, coloured by force
@@ -33,6 +34,7 @@ chunks of frames with ``rr.send_columns``: memory is bounded by one chunk plus o
 from __future__ import annotations
 
 import contextlib
+import functools
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -50,16 +52,19 @@ from .hands import DEX_RGB, GLOVE_RGB, HandLog, glove_forces, log_glove_overlays
 from .images import log_image_frames
 from .retargeting import SolutionArg, log_solution_series, resolve_solutions
 from .robot import log_painted, log_robot
+from .transcode import VideoMode
 
 if TYPE_CHECKING:
     from ..episode import CameraStream, Episode
     from ..render.playback import RobotPlayback
     from ..render.preview import Painter
 
-__all__ = ["LogStats", "ProgressFn", "log_episode", "log_image_frames"]
+__all__ = ["CameraProgressFn", "LogStats", "ProgressFn", "log_episode", "log_image_frames"]
 
 #: ``progress(done, total)``: observation frames logged so far.
 ProgressFn = Callable[[int, int], Any]
+#: ``progress(camera, done, total)``: pictures of that camera re-encoded so far.
+CameraProgressFn = Callable[[str, int, int], Any]
 
 
 @dataclass
@@ -106,6 +111,8 @@ def log_episode(
     stats: dict[str, LogStats] | None = None,
     robot: RobotPlayback | None = None,
     painted: Sequence[tuple[str, Painter]] = (),
+    video: VideoMode = "copy",
+    video_progress: CameraProgressFn | None = None,
 ) -> Path | None:
     """Log ``episode`` (a path or an open :class:`Episode`) to ``out`` (``.rrd``) and/or a spawned viewer.
 
@@ -118,6 +125,9 @@ def log_episode(
     ``stats``: filled with a :class:`LogStats` under ``"stats"``. ``robot``: a
     :class:`~robopaint_studio.render.playback.RobotPlayback` (the arm and DexH13 as MuJoCo draws them, and the
     arm IK's errors); ``painted``: ``[(camera name, Painter)]`` painted renders logged under that camera.
+    ``video``: how camera videos go in (:data:`~.transcode.VIDEO_MODES`): "copy" (stream copy, the payload's
+    codec), "h264" or "av1" (every camera re-encoded to that codec unless it already is);
+    ``video_progress(camera, done, total)``: pictures re-encoded of each camera.
     Returns the ``.rrd`` path (written atomically: temporary name, then rename) or None when only spawning.
     """
     if out is None and not spawn:
@@ -147,7 +157,7 @@ def log_episode(
             st = _log_all(
                 rec, ep, cams, solution=solution, progress=progress, overlays=overlays, taxels=taxels,
                 chunk_frames=max(8, chunk_frames), image_max_width=image_max_width,
-                jpeg_quality=jpeg_quality,
+                jpeg_quality=jpeg_quality, video=video, video_progress=video_progress,
             )  # fmt: skip
             if robot is not None:
                 log_robot(rec, robot, ep.timestamps_us, chunk=max(8, chunk_frames))
@@ -174,6 +184,8 @@ def _log_all(
     chunk_frames: int,
     image_max_width: int,
     jpeg_quality: int,
+    video: VideoMode,
+    video_progress: CameraProgressFn | None,
 ) -> LogStats:
     from ..overlay.overlay_models import OverlayModels
 
@@ -192,7 +204,9 @@ def _log_all(
     how: dict[str, str] = {}
     for cam in cams:
         log_camera_static(rec, cam)
-        kind, info = log_camera_video(rec, ep, cam, image_max_width=image_max_width, jpeg_quality=jpeg_quality)
+        per_camera = None if video_progress is None else functools.partial(video_progress, cam.name)
+        kind, info = log_camera_video(rec, ep, cam, image_max_width=image_max_width, jpeg_quality=jpeg_quality,
+                                      video=video, progress=per_camera)  # fmt: skip
         (video_assets if kind == "video" else image_cams).append(cam.name)
         how[cam.name] = info
     secs["cameras"] = time.perf_counter() - t

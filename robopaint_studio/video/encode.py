@@ -1,8 +1,9 @@
-"""Incremental H.265/H.264 encoding to Annex-B, Matroska or MP4 through PyAV (closed, long GOPs)."""
+"""Incremental H.265/H.264/AV1 encoding to Annex-B, Matroska or MP4 through PyAV (closed, long GOPs)."""
 
 from __future__ import annotations
 
 import io
+import os
 from collections.abc import Iterable
 from fractions import Fraction
 from pathlib import Path
@@ -15,7 +16,10 @@ from av.video.stream import VideoStream as AvVideoStream
 from ..cpus import cpu_budget
 from .errors import VideoError
 
-_ENCODER = {"hevc": "libx265", "h264": "libx264"}
+_ENCODER = {"hevc": "libx265", "h264": "libx264", "av1": "libsvtav1"}
+#: SVT-AV1's speed presets for x26x's names (13 is its fastest; "ultrafast" maps to 12, nearly as fast and
+#: noticeably smaller)
+_SVT_PRESET = {"ultrafast": "12", "superfast": "11", "veryfast": "10", "faster": "9", "fast": "8", "medium": "6"}
 
 
 class VideoEncoder:
@@ -23,14 +27,15 @@ class VideoEncoder:
 
     Closed GOPs of exactly ``gop`` frames (x265 ``open-gop=0``, x264 ``open_gop=0``, scene-cut keyframes off
     unless ``scenecut=True``), so decoding from any keyframe yields that keyframe's display index onwards.
-    ``bframes=None`` keeps the encoder's preset default.
+    ``bframes=None`` keeps the encoder's preset default. AV1 (SVT-AV1, MP4 or Matroska only): key frames every
+    ``gop`` frames, ``preset`` as x26x names it (mapped to SVT's numbers) or SVT's own number, no ``bframes``.
     """
 
     def __init__(
         self,
         out: BinaryIO | str | Path,
         *,
-        codec: Literal["hevc", "h264"],
+        codec: Literal["hevc", "h264", "av1"],
         container: Literal["annexb", "matroska", "mp4"],
         width: int,
         height: int,
@@ -43,7 +48,9 @@ class VideoEncoder:
         threads: int | None = None,
     ) -> None:
         if codec not in _ENCODER:
-            raise VideoError(f"expected codec 'hevc' or 'h264', got {codec!r}")
+            raise VideoError(f"expected codec 'hevc', 'h264' or 'av1', got {codec!r}")
+        if codec == "av1" and container == "annexb":
+            raise VideoError("AV1 has no Annex-B stream here: expected container 'matroska' or 'mp4'")
         if container not in ("annexb", "matroska", "mp4"):
             raise VideoError(f"expected container 'annexb', 'matroska' or 'mp4', got {container!r}")
         if width % 2 or height % 2 or width <= 0 or height <= 0:
@@ -60,6 +67,7 @@ class VideoEncoder:
             raise VideoError(f"{_ENCODER[codec]} did not open a video stream")
         st.width, st.height, st.pix_fmt = self.width, self.height, "yuv420p"
         st.time_base = 1 / rate
+        self._time_base = 1 / rate
         threads = threads if threads is not None else cpu_budget()
         if threads is not None:
             st.codec_context.thread_count = threads
@@ -73,6 +81,11 @@ class VideoEncoder:
             opts["x265-params"] = ":".join(params)
             if container == "mp4":
                 st.codec_context.codec_tag = "hvc1"
+        elif codec == "av1":
+            os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its whole configuration at level 3 (info)
+            opts["preset"] = _SVT_PRESET.get(preset, preset)
+            # SVT-AV1 keyframes: every gop frames, no scene-change ones (so every GOP is the same length)
+            opts["svtav1-params"] = f"keyint={gop}:scd={int(scenecut)}"
         else:
             params = [f"keyint={gop}", f"min-keyint={gop}", "open-gop=0"]
             if not scenecut:
@@ -99,6 +112,20 @@ class VideoEncoder:
             raise VideoError(f"expected a ({self.height}, {self.width}, 3) uint8 RGB frame, got {a.shape} {a.dtype}")
         vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(a), format="rgb24")
         vf.pts = self._n
+        self._n += 1
+        for pkt in self._st.encode(vf):
+            self._oc.mux(pkt)
+
+    def add_video_frame(self, frame: av.VideoFrame) -> None:
+        """Encode one decoded picture as it is (no RGB round trip: a transcode's frames go straight in)."""
+        if self._closed:
+            raise VideoError("encoder already closed")
+        if (frame.width, frame.height) != (self.width, self.height):
+            raise VideoError(f"expected a {self.width}x{self.height} picture, got {frame.width}x{frame.height}")
+        vf = frame if frame.format.name == "yuv420p" else frame.reformat(format="yuv420p")
+        vf.pts = self._n
+        vf.time_base = self._time_base  # else PyAV rescales the pts from the source's clock
+        vf.pict_type = av.video.frame.PictureType.NONE  # the source's I/P/B choice is not ours to keep
         self._n += 1
         for pkt in self._st.encode(vf):
             self._oc.mux(pkt)

@@ -135,8 +135,8 @@ class Studio(StudioPhysics, StudioCameras, StudioReview):
     def write_rerun(self, *, progress: Callable[[int, int], Any] | None = None) -> Path:
         """The open episode as a Rerun recording ``FOLDER/.robopaint/rerun/<stem>.rrd`` (``--state-dir DIR``:
         ``DIR/rerun/``; written atomically), with the DexH13 of the current parameters, and the robot, when the
-        episode has been solved with them."""
-        from ...logging import log_episode
+        episode has been solved with them. Camera videos are re-encoded (``DEFAULT_VIDEO_MODE``)."""
+        from ...logging import DEFAULT_VIDEO_MODE, log_episode
 
         ep = self._require()
         self._writable()
@@ -146,7 +146,8 @@ class Studio(StudioPhysics, StudioCameras, StudioReview):
         robot = self.robot if solved else None
         if robot is not None:  # its own MjData: the frame renderer poses the shared one meanwhile
             robot = robot.with_own_data()
-        result = log_episode(ep.path, out, solution=solved, robot=robot, progress=progress)
+        # re-encoded as `log` does by default, so the recording plays in a browser without HEVC
+        result = log_episode(ep.path, out, solution=solved, robot=robot, progress=progress, video=DEFAULT_VIDEO_MODE)
         assert result is not None
         return result
 
