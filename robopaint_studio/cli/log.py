@@ -20,15 +20,15 @@ __all__ = ["VIDEO_CHOICES", "VIDEO_HELP", "cmd_log", "register"]
 
 #: ``--video``: the choices and their cost, said here (not imported: ``robopaint_studio.logging`` loads Rerun,
 #: and ``--help`` stays quick); the default is :data:`robopaint_studio.logging.DEFAULT_VIDEO_MODE`'s, why there.
-#: Figures: ``benchmarks/bench_rerun_video.py``.
+#: Figures: ``benchmarks/bench_rerun_log.py --video copy,av1,h264``.
 VIDEO_CHOICES = ("av1", "h264", "copy")
 VIDEO_HELP = (
     "how camera videos go into the recording. av1 (default): re-encoded to AV1, plays in the web viewer "
     "(Chromium has no HEVC decoder) and in the native viewer without ffmpeg, about the size of the HEVC "
-    "source; h264: re-encoded to H.264, plays in every web viewer, several times larger; copy: the payloads "
-    "as they are, seconds instead of minutes, but HEVC cameras show decode errors where the viewer has no "
-    "HEVC decoder. Re-encoding runs at about 50 frames/s of 1920x1200 on 2 cores: ~4-5 min for the 30 s "
-    "14-camera episode (copy: ~10 s)"
+    "source; h264: re-encoded to H.264, plays in every web viewer, several times larger than av1; copy: the "
+    "payloads as they are, fastest, but HEVC cameras show decode errors where the viewer has no HEVC decoder. "
+    "Cost on 2 cores: the 5 s sample's 9 cameras take 0.5 s (copy), 2.4 s (av1), 0.8 s (h264); at 1920x1200 "
+    "either codec re-encodes ~50 frames/s, so the 30 s 14-camera episode takes minutes, not seconds"
 )
 
 
