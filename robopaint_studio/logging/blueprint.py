@@ -35,12 +35,13 @@ def camera_entity(name: str) -> str:
 
 
 def episode_blueprint(
-    cameras: Sequence[str] = DEFAULT_RIG_CAMERAS, *, sides: Sequence[str] = ("right", "left")
+    cameras: Sequence[str] = DEFAULT_RIG_CAMERAS, *, sides: Sequence[str] = ("right", "left"), retarget: bool = True
 ) -> rrb.Blueprint:
     """Camera grid (left), 3D scene over the glove / tactile / retargeting series (right).
 
     ``cameras``: camera names (``CameraStream.name``) in grid order; RGB-D stereo eyes are best left out (they
-    stay reachable in the entity tree).
+    stay reachable in the entity tree). ``retarget``: include the retargeting series pane (False for a
+    recording logged without a solution, where it would be an empty pane).
     """
     cols = max(1, math.ceil(math.sqrt(len(cameras))))
     grid = rrb.Grid(
@@ -48,12 +49,13 @@ def episode_blueprint(
         grid_columns=cols,
         name="cameras",
     )
-    series = rrb.Vertical(
+    plots = [
         rrb.TimeSeriesView(origin="series/glove", name="glove joints (rad)"),
         rrb.TimeSeriesView(origin="series/tactile", name="tactile pad totals (N)"),
-        rrb.TimeSeriesView(origin="series/retarget", name="retargeting"),
-        name="series",
-    )
+    ]
+    if retarget:
+        plots.append(rrb.TimeSeriesView(origin="series/retarget", name="retargeting"))
+    series = rrb.Vertical(*plots, name="series")
     right = rrb.Vertical(rrb.Spatial3DView(origin="world", name="scene"), series, row_shares=[3, 2])
     return rrb.Blueprint(
         rrb.Horizontal(grid, right, column_shares=[3, 2]),

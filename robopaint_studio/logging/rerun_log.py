@@ -139,8 +139,11 @@ def log_episode(
             missing = set(cameras) - {c.name for c in cams}
             if missing:
                 raise KeyError(f"{ep.label}: no cameras {sorted(missing)} with video")
+        # no retargeting pane without a solution: not solving by default keeps `log` to what was asked (a
+        # solve with default parameters would show a DexH13 the reviewed parameters may not give)
         bp = episode_blueprint([c.name for c in cams if c.kind == "rgb" or c.stream == "color"] or
-                               [c.name for c in cams], sides=list(ep.hands))  # fmt: skip
+                               [c.name for c in cams], sides=list(ep.hands),
+                               retarget=solution is not None)  # fmt: skip
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=ep.stem, send_properties=False)
         tmp = None
         if out_path is not None:
