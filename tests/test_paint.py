@@ -14,8 +14,8 @@ from robopaint_studio.camera import Camera  # noqa: E402
 from robopaint_studio.geometry import look_at  # noqa: E402
 from robopaint_studio.render.background import (  # noqa: E402
     clean_plate_from_stream,
+    rgbd_background,
     sample_indices,
-    splat_background,
     temporal_median,
 )
 from robopaint_studio.render.camera import CameraRenderer  # noqa: E402
@@ -203,13 +203,13 @@ def test_colour_swap_and_restore(scene):
     restore_geom_appearance(model, saved)
 
 
-def test_splat_background_into_novel_view(scene):
+def test_rgbd_background_into_novel_view(scene):
     model, data, r, view = scene
     src = r.render(data, view, rgb=True, depth=True, segmentation=True)
     # A static RGB-D frame (table only visible far away is fine); re-project into a nearby novel view.
     dst = view.with_pose(look_at([0.37, -0.31, 0.36], [0.0, 0.0, 0.08]))
     depth = np.where(src.segmentation >= 0, src.depth, 0.0).astype(np.float32)
-    rgb, d = splat_background(src.rgb, depth, view, dst)
+    rgb, d = rgbd_background(src.rgb, depth, view, dst)
     ref = r.render(data, dst, rgb=True, depth=True, segmentation=True)
     seen = (ref.segmentation >= 0) & np.isfinite(d)
     assert seen.sum() > 0.9 * (ref.segmentation >= 0).sum()

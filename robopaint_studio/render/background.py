@@ -1,4 +1,5 @@
-"""Backgrounds to paint rendered robots over: clean plates of calibrated cameras, and RGB-D splats for novel views.
+"""Backgrounds to paint rendered robots over: clean plates of calibrated cameras, and RGB-D re-projections for
+novel views (a room's 3D Gaussian Splatting render: :mod:`.splat_plate`).
 
 Clean plate: the per-pixel temporal median of ``n`` frames sampled evenly across a video stream, decoded
 downscaled to the preview width (``VideoStream.frame(k, max_width=...)``), so memory stays at ``n`` preview
@@ -7,7 +8,7 @@ camera are cached as PNG in the user cache (``paths.cache_dir("clean_plates")``,
 
 Novel (virtual) views: :func:`static_rgbd` takes the median colour and median valid depth of an RGB-D camera
 over frames (the static scene as a coloured point cloud, in the colour camera's frame), and
-:func:`splat_background` re-projects it into another calibrated view with a z-buffer and fills holes.
+:func:`rgbd_background` re-projects it into another calibrated view with a z-buffer and fills holes.
 Images are (H, W, 3) uint8 RGB; depth (H, W) float32 metres along the optical axis, 0 or NaN = unknown in
 inputs, ``inf`` = unknown in outputs. ``T_world_cam`` maps camera coordinates to world (OpenCV optical frame).
 """
@@ -39,7 +40,7 @@ __all__ = [
     "hand_mask",
     "masked_temporal_median",
     "sample_indices",
-    "splat_background",
+    "rgbd_background",
     "static_rgbd",
     "temporal_median",
 ]
@@ -259,13 +260,13 @@ def _unproject(depth: np.ndarray, view: Camera) -> tuple[np.ndarray, np.ndarray]
     return np.concatenate([norm * z[:, None], z[:, None]], axis=1), idx
 
 
-def splat_background(
+def rgbd_background(
     colour: np.ndarray,
     depth: np.ndarray,
     src: Camera,
     dst: Camera,
     *,
-    splat_px: int = 1,
+    point_px: int = 1,
     fill_iterations: int = 8,
     inpaint: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -273,8 +274,8 @@ def splat_background(
 
     ``colour`` (H, W, 3) uint8 and ``depth`` (H, W) float32 metres (camera z; 0/NaN unknown) of ``src``;
     returns (rgb (h, w, 3) uint8, depth (h, w) float32, inf = unknown) at ``dst``'s calibration size.
-    Points are splatted on their nearest pixel with a z-buffer (nearest wins), pixels left empty take the nearest
-    point landing within ``splat_px`` pixels, then holes are
+    Points are drawn on their nearest pixel with a z-buffer (nearest wins), pixels left empty take the nearest
+    point landing within ``point_px`` pixels, then holes are
     filled by ``fill_iterations`` nearest-depth dilations and, if ``inpaint``, ``cv2.inpaint`` of what is left.
     """
     if colour.shape[:2] != depth.shape:
@@ -293,7 +294,7 @@ def splat_background(
     out_depth = np.full((H, W), np.inf, dtype=np.float32)
     out_rgb = np.zeros((H, W, 3), dtype=np.uint8)
     offsets = [(0, 0)] + [
-        (du, dv) for dv in range(-splat_px, splat_px + 1) for du in range(-splat_px, splat_px + 1) if du or dv
+        (du, dv) for dv in range(-point_px, point_px + 1) for du in range(-point_px, point_px + 1) if du or dv
     ]
     for du, dv in offsets:
         uu, vv = ui + du, vi + dv
@@ -313,9 +314,9 @@ def splat_background(
 def _fill_holes(rgb: np.ndarray, depth: np.ndarray, iterations: int, inpaint: bool) -> None:
     """In place: grow known pixels into unknown ones, then inpaint what is left.
 
-    Holes in a re-projected view are mostly disocclusions (scene behind a nearer object) and splat gaps, so a
-    hole takes the farthest known depth of its 3x3 neighbourhood and the mean colour of the neighbours that are
-    on that far side (within 5 % of their own neighbourhood's farthest depth).
+    Holes in a re-projected view are mostly disocclusions (scene behind a nearer object) and gaps between
+    re-projected points, so a hole takes the farthest known depth of its 3x3 neighbourhood and the mean colour of
+    the neighbours that are on that far side (within 5 % of their own neighbourhood's farthest depth).
     """
     kernel = np.ones((3, 3), np.uint8)
     for _ in range(iterations):

@@ -1,4 +1,5 @@
-"""Painting: composite rendered robot and object pixels over a background (clean plate or novel-view splat).
+"""Painting: composite rendered robot and object pixels over a background (clean plate, RGB-D re-projection or
+3DGS render).
 
 ``paint(background, rgb, mask)`` replaces the background where ``mask`` is set, with a feathered (anti-aliased)
 edge. The mask comes from a segmentation (``paint_mask(seg, classes)``: the painted geom ids) or from a render of

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..episode import Episode
-from .background import clean_plate, splat_background, static_rgbd
+from .background import clean_plate, rgbd_background, static_rgbd
 from .camera import CameraRenderer
 from .camera_maps import CameraMaps
 from .paint import occluded, paint
@@ -115,7 +115,7 @@ class Painter:
                 bg = clean_plate(self.episode, view.name, max_width=view.width)
             else:
                 colour, depth, src = self._static_scene()
-                bg = splat_background(colour, depth, src, view)[0]
+                bg = rgbd_background(colour, depth, src, view)[0]
             self._backgrounds[key] = bg
         return bg
 
