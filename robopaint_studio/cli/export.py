@@ -38,6 +38,7 @@ def cmd_export(args: argparse.Namespace) -> int:
                                      size=args.size, fit=args.fit, lerobot_version=version,
                                      link_cameras=args.link_cameras, occlusion_threshold=args.occlusion_threshold,
                                      refuse_occluded=args.refuse_occluded, skip_bad_frames=args.skip_bad_frames,
+                                     background=args.background,
                                      overwrite=args.overwrite, accept_anomalies=args.accept_anomalies,
                                      data_files_size_in_mb=args.data_files_size_in_mb,
                                      video_files_size_in_mb=args.video_files_size_in_mb, progress=bar)  # fmt: skip
@@ -72,6 +73,8 @@ def export_totals(report: ExportReport, plan: ExportPlan) -> str:
 
 def register(add_command: AddCommand) -> None:
     """The ``export`` subcommand."""
+    from ..render.background_choice import BACKGROUNDS
+
     p = add_command("export", help="export reviewed episodes as a LeRobot dataset and/or DF-2R files")
     p.add_argument("path", type=Path, help="a folder of episodes (or one episode)")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder (lerobot/ and df2r/ inside)")
@@ -84,6 +87,10 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("--fit", choices=["pad", "crop", "stretch"], default="pad",
                    help="how a view fills the square: whole with black bars (pad, default), its centre (crop), "
                         "or resized out of its aspect (stretch)")  # fmt: skip
+    p.add_argument("--background", choices=BACKGROUNDS, default="auto",
+                   help="what the views are painted over: auto (default: virtual views over the room's splat "
+                        "scene where there is one, else the RGB-D static scene; cameras over their clean plate), "
+                        "clean_plate, rgbd, or splat (the splat_scene.json found up from each episode)")
     p.add_argument("--lerobot-version", choices=["3.0", "2.1"], default="3.0")
     p.add_argument("--link-cameras", action="store_true", help="DF-2R: link the source's cameras instead of copying")
     p.add_argument("--params", choices=["approved", "preset"], default="approved",

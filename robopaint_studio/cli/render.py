@@ -12,6 +12,7 @@ __all__ = ["cmd_render", "register"]
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    from ..render.background_choice import BACKGROUNDS, check_background
     from ..render.episode_video import render_episode_video
 
     if args.out.suffix.lower() != ".mp4":
@@ -23,6 +24,12 @@ def cmd_render(args: argparse.Namespace) -> int:
             frames = slice(int(a) if a else None, int(b) if b else None)
         except ValueError:
             raise UsageError(f"--frames {args.frames!r}: expected START:STOP (frame indices)") from None
+    # --background names what the views are painted over, or an image drawn behind them all (a swap)
+    choice, image = "auto", None
+    if args.background in BACKGROUNDS:
+        choice = check_background(args.background)
+    elif args.background is not None:
+        image = Path(args.background)
     colors = {}
     for item in args.object_color or ():
         name, _, value = item.partition("=")
@@ -36,7 +43,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     with ProgressBar() as bar:
         try:
             out = render_episode_video(args.episode, args.out, views=args.view, preset=args.preset, arm=args.arm,
-                                       max_width=args.max_width, frames=frames, background=args.background,
+                                       max_width=args.max_width, frames=frames, background=image,
+                                       background_choice=choice,
                                        object_colors=colors, progress=bar,
                                        state=state_for(args.episode, args.state_dir))  # fmt: skip
         except (KeyError, ValueError) as exc:
@@ -56,8 +64,11 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("--arm", default="ur5", help="arm name (ur5, panda) or an arm URDF path")
     p.add_argument("--max-width", type=int, default=640, help="width of each view's tile (px) at most")
     p.add_argument("--frames", default=None, help="START:STOP observation frames (default: all)")
-    p.add_argument("--background", type=Path, default=None,
-                   help="an image behind every view instead of its clean plate (e.g. another scene's)")
+    p.add_argument("--background", default=None, metavar="auto|clean_plate|rgbd|splat|IMAGE",
+                   help="what the views are painted over: auto (default: virtual views over the room's splat "
+                        "scene where there is one, else the RGB-D static scene; cameras over their clean plate), "
+                        "clean_plate, rgbd, splat (the splat_scene.json found up from the episode), or an image "
+                        "behind every view (e.g. another scene's)")
     p.add_argument("--object-color", action="append", metavar="NAME=R,G,B",
                    help="recolour an object (values 0..1); repeatable")
     add_state_dir(p)

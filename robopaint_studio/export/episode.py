@@ -31,6 +31,7 @@ from .lerobot import EpisodeData
 
 if TYPE_CHECKING:
     from ..episode import Episode, ExtrinsicsConvention
+    from ..render.background_choice import BackgroundChoice
     from ..render.playback import RobotPlayback
 
 __all__ = [
@@ -106,6 +107,8 @@ class PaintedFrames:
     a worker process. ``offsamples``: MSAA samples (default 0: twice as fast on a CPU GL; the robot's outline is
     feathered into the plate by the painting anyway, and training images are small). ``frames``: the playback
     frames painted, in order (None: all); the others are left out of the episode (non-finite values).
+    ``background``: what the view is painted over (:mod:`~robopaint_studio.render.background_choice`; the splat
+    scene is the nearest ``splat_scene.json`` up from the episode).
     """
 
     episode_path: Path
@@ -116,6 +119,7 @@ class PaintedFrames:
     extrinsics_convention: ExtrinsicsConvention | None = None
     offsamples: int | None = 0
     frames: tuple[int, ...] | None = None
+    background: BackgroundChoice = "auto"
     spawnable: ClassVar[bool] = True
 
     @property
@@ -135,7 +139,8 @@ class PaintedFrames:
         with open_episode(self.episode_path) as episode:
             if self.extrinsics_convention is not None:
                 episode.set_extrinsics_convention(self.extrinsics_convention)
-            painter = Painter(episode, own, max_width=width, offsamples=self.offsamples)
+            painter = Painter(episode, own, max_width=width, offsamples=self.offsamples,
+                              background_choice=self.background)
             try:
                 for i in self._indices():
                     yield fit_frame(painter.frame(i, v), self.size, self.fit)
@@ -144,18 +149,28 @@ class PaintedFrames:
 
 
 def prepare_view(episode_path: Path, view: Camera, size: tuple[int, int], fit: Fit,
-                 extrinsics_convention: ExtrinsicsConvention | None = None) -> None:  # fmt: skip
-    """Make (and cache) the clean plate a :class:`PaintedFrames` of a calibrated ``view`` will paint over, ahead
-    of time: an exporter runs this in a worker while it retargets. Novel views need nothing."""
+                 extrinsics_convention: ExtrinsicsConvention | None = None,
+                 background: BackgroundChoice = "auto") -> None:  # fmt: skip
+    """Make (and cache on disk) the clean plate or the splat plate a :class:`PaintedFrames` of ``view`` will
+    paint over, ahead of time: an exporter runs this in a worker while it retargets. The RGB-D background
+    needs nothing."""
     from ..episode import open_episode
     from ..render.background import clean_plate
+    from ..render.background_choice import view_background
+    from ..render.splat_plate import SplatPlates
+    from ..splat import find_splat_scene
 
-    if view.is_virtual:
+    scene = find_splat_scene(episode_path)
+    kind = view_background(background, view=view, has_splat_scene=scene is not None)
+    width = render_width((view.width, view.height), size, fit)
+    if kind == "splat" and scene is not None:
+        SplatPlates(scene).plate(view.scaled(width))
+    if kind != "clean_plate":
         return
     with open_episode(episode_path) as episode:
         if extrinsics_convention is not None:
             episode.set_extrinsics_convention(extrinsics_convention)
-        clean_plate(episode, view.name, max_width=render_width((view.width, view.height), size, fit))
+        clean_plate(episode, view.name, max_width=width)
 
 
 def episode_data_from_playback(
@@ -170,13 +185,15 @@ def episode_data_from_playback(
     tactile_names: tuple[str, ...] = (),
     task: str | None = None,
     keep: np.ndarray | None = None,
+    background: BackgroundChoice = "auto",
 ) -> EpisodeData:
     """``episode`` (an open :class:`~robopaint_studio.episode.reader.Episode`), its ``playback``
     (:class:`~robopaint_studio.render.playback.RobotPlayback` of hand ``side``) and the ``views``
     (:class:`~robopaint_studio.camera.Camera`) to export as ``observation.images.<name>`` (``/`` in a
     name becomes ``_``), each a :class:`PaintedFrames` at ``size`` fitted by ``fit``. ``tactile``
     (n, n_pads): per-pad totals of the DexH13 tactile signals, optional. ``keep``: the frames exported, in order
-    (None: all); the others are left out of every feature and view alike."""
+    (None: all); the others are left out of every feature and view alike. ``background``: what the views are
+    painted over (:mod:`~robopaint_studio.render.background_choice`)."""
     check_fit(fit)
     scene = playback.scene
     path = Path(episode.path)
@@ -184,7 +201,8 @@ def episode_data_from_playback(
     frames = None if keep is None else tuple(int(i) for i in keep)
     sel = slice(None) if keep is None else np.asarray(keep, dtype=np.int64)
     images: dict[str, Iterable[np.ndarray]] = {
-        v.name.replace("/", "_"): PaintedFrames(path, playback, v, size, fit, convention, frames=frames)
+        v.name.replace("/", "_"): PaintedFrames(path, playback, v, size, fit, convention, frames=frames,
+                                                background=background)
         for v in views
     }  # fmt: skip
     return EpisodeData(

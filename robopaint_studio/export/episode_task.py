@@ -18,10 +18,12 @@ from typing import Any
 
 from ..episode import Episode, open_episode
 from ..physics import PhysicsInputError, attach_physics, check_physics
+from ..render.background_choice import BackgroundChoice, view_background
 from ..render.occlusion import measure_occlusion
 from ..retarget.pipeline import RetargetResult, df2r_path_for, retarget_episode
 from ..review.sidecar import EpisodeSidecar
 from ..review.state import StateDir
+from ..splat import find_splat_scene
 from .df2r import df2r_params_hash, review_record_json
 from .episode import Fit, nominal_fps, prepare_view
 from .finite import BadFrames, BadFramesError, find_bad_frames, frame_runs
@@ -42,7 +44,8 @@ class EpisodeExportOptions:
     """How an episode is exported (see :func:`~.run.export_episodes`, whose arguments these are): ``fps`` (None:
     the episode's; no resampling), ``size`` (px, square) and ``fit`` of the painted views, the ``arm`` replayed,
     DF-2R cameras linked (``link_cameras``) or copied, the ``occlusion_threshold`` (fraction) over which a frame
-    is flagged, ``refuse_occluded`` and ``skip_bad_frames``."""
+    is flagged, ``refuse_occluded``, ``skip_bad_frames`` and the ``background`` the views are painted over
+    (:mod:`~robopaint_studio.render.background_choice`)."""
 
     fps: float | None = None
     size: int = 224
@@ -52,6 +55,7 @@ class EpisodeExportOptions:
     occlusion_threshold: float = 0.3
     refuse_occluded: bool = False
     skip_bad_frames: bool = False
+    background: BackgroundChoice = "auto"
 
 
 @dataclass(frozen=True)
@@ -108,13 +112,16 @@ def export_episode(
         if df2r_done and lerobot_done:
             return EpisodeExportResult("skipped", int(episode.n_frames), export_hash)
         painted = [] if lerobot_done else select_views(episode, sidecar, planned.views, label=str(file))
+        has_scene = bool(painted) and find_splat_scene(file) is not None
+        for v in painted:  # a background a view cannot have is refused before the minutes of retargeting
+            view_background(options.background, view=v, has_splat_scene=has_scene)
         plates: list[Future] = []
         pool = None if not painted or plate_pool is None else plate_pool(len(painted))
         if pool is not None:
             # the clean plates are made in the workers while this process retargets and solves the arm
             convention = episode.extrinsics_convention
-            plates = [pool.submit(prepare_view, file, v, (options.size, options.size), options.fit, convention)
-                      for v in painted]  # fmt: skip
+            plates = [pool.submit(prepare_view, file, v, (options.size, options.size), options.fit, convention,
+                                  options.background) for v in painted]  # fmt: skip
         try:
             # one retargeting serves both formats
             result = retarget_episode(episode, params=params, preset=preset, progress=progress)
@@ -152,7 +159,8 @@ def export_episode(
                 _stage(progress, "painting and encoding", 0)
                 with writing(writer.root, "the LeRobot dataset"):
                     add_lerobot_episode(writer, episode, playback, review, file, result, views=painted,
-                                        size=options.size, fit=options.fit, plates=plates, executor=pool,
+                                        size=options.size, fit=options.fit, background=options.background,
+                                        plates=plates, executor=pool,
                                         occlusion=record, dropped=bad.frames, physics=physics)  # fmt: skip
                 _stage(progress, "painting and encoding", 1)
         except BaseException:

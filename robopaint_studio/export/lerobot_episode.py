@@ -13,6 +13,7 @@ import numpy as np
 from ..camera import Camera
 from ..episode import Episode
 from ..episode.tactile import decode_pad
+from ..render.background_choice import BackgroundChoice
 from ..render.playback import RobotPlayback
 from ..retarget.pipeline import RetargetResult
 from ..review.records import EpisodeReview
@@ -57,6 +58,7 @@ def add_lerobot_episode(
     views: list[Camera],
     size: int,
     fit: Fit,
+    background: BackgroundChoice = "auto",
     plates: Sequence[Future] = (),
     executor: Executor | None = None,
     occlusion: dict[str, dict[str, Any]] | None = None,
@@ -64,7 +66,8 @@ def add_lerobot_episode(
     physics: dict[str, Any] | None = None,
 ) -> None:
     """Paint ``views`` of ``playback`` (the replay of :func:`replay_on_arm`; in ``executor``'s workers, once their
-    ``plates`` are made) and add the episode, with its ``occlusion`` record, less the ``dropped`` frames."""
+    ``plates`` are made) over ``background`` and add the episode, with its ``occlusion`` record, less the
+    ``dropped`` frames."""
     side = playback.scene.hand_side
     hand = result.hands[side]
     pads = hand.tactile_layout.pads
@@ -75,6 +78,7 @@ def add_lerobot_episode(
         if not keep.size:
             raise BadFramesError(f"{file}: every frame has non-finite values: nothing left to export")
     data = episode_data_from_playback(episode, playback, views, side=side, size=(size, size), fit=fit,
+                                      background=background,
                                       tactile=tactile, tactile_names=tuple(p.name for p in pads),
                                       keep=keep)  # fmt: skip
     for f in plates:

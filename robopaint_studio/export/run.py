@@ -46,6 +46,7 @@ from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..render.background_choice import BackgroundChoice, check_background
 from .episode import Fit, check_fit
 from .episode_task import EpisodeExportOptions, Progress
 from .finite import BadFramesError
@@ -97,6 +98,7 @@ def export_episodes(
     occlusion_threshold: float = 0.3,
     refuse_occluded: bool = False,
     skip_bad_frames: bool = False,
+    background: BackgroundChoice = "auto",
     overwrite: bool = False,
     accept_anomalies: bool = False,
     data_files_size_in_mb: float = DATA_FILES_SIZE_IN_MB,
@@ -114,6 +116,7 @@ def export_episodes(
     with flagged frames fails ("failed: occluded: ...") and nothing of it is written. ``skip_bad_frames``: an
     episode with non-finite values in some frames is exported without them (LeRobot; the DF-2R file keeps every
     frame, aligned with its cameras, and lists them in its ``bad_frames`` attribute) instead of being refused.
+    ``background``: what the views are painted over (:mod:`~robopaint_studio.render.background_choice`).
     ``overwrite``: replace DF-2R files at the output paths that this program did not write. ``accept_anomalies``:
     see :func:`plan_export`. ``data_files_size_in_mb`` / ``video_files_size_in_mb``: v3.0's packing, as
     ``batch``'s (episodes per data file / per view's video file up to these sizes). A refused or failing
@@ -137,7 +140,8 @@ def export_episodes(
     version = check_codebase_version(lerobot_version)
     options = EpisodeExportOptions(fps=fps, size=size, fit=fit, arm=str(arm), link_cameras=link_cameras,
                                    occlusion_threshold=occlusion_threshold, refuse_occluded=refuse_occluded,
-                                   skip_bad_frames=skip_bad_frames)  # fmt: skip
+                                   skip_bad_frames=skip_bad_frames,
+                                   background=check_background(background))  # fmt: skip
     shards: dict[str, str] = {}  # episode key -> its committed shard, packed at the end
 
     def export_one(file: Path, planned: PlannedEpisode, workers: contextlib.ExitStack) -> str:

@@ -21,7 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..episode import open_episode
+from ..render.splat_plate import scene_identity
 from ..review.state import StateDir
+from ..splat import find_splat_scene
 from .episode import nominal_fps
 from .episode_shards import (
     commit_shard,
@@ -51,8 +53,18 @@ class ShardExportResult:
 
 
 def shard_content(planned: PlannedEpisode, options: EpisodeExportOptions) -> dict[str, object]:
-    """What else decides a shard's content (the writer's ``content``, in its export hash): views, size, fit, arm."""
-    return {"views": list(planned.views), "size": options.size, "fit": options.fit, "arm": options.arm}
+    """What else decides a shard's content (the writer's ``content``, in its export hash): views, size, fit, arm,
+    and, where they can change the painting, the background asked for and the splat scene's identity (its
+    splat's content and ``S_world_splat``: a re-aligned or re-captured room re-exports). Left out when they
+    cannot (no splat scene, the default background), so that the shards of rooms without one keep their hash."""
+    content: dict[str, object] = {"views": list(planned.views), "size": options.size, "fit": options.fit,
+                                  "arm": options.arm}  # fmt: skip
+    if options.background != "auto":
+        content["background"] = options.background
+    scene = None if options.background in ("clean_plate", "rgbd") else find_splat_scene(planned.path)
+    if scene is not None:
+        content["splat_scene"] = scene_identity(scene)
+    return content
 
 
 def export_episode_shard(

@@ -18,7 +18,9 @@ from ..retarget.jobs import RetargetSession
 from ..retarget.presets import load_preset, preset_for_object
 from ..review.sidecar import EpisodeSidecar
 from ..review.state import StateDir
+from ..splat import find_splat_scene
 from ..video.encode import VideoEncoder
+from .background_choice import BackgroundChoice, check_background, view_background
 from .base_choice import rank_robot_bases
 from .occlusion import ViewsArg
 from .paint import set_geom_appearance
@@ -101,11 +103,14 @@ def render_episode_video(
     object_colors: dict[str, tuple[float, float, float]] | None = None,
     progress: Progress | None = None,
     state: StateDir | None = None,
+    background_choice: BackgroundChoice = "auto",
 ) -> Path:
     """Render ``views`` of the episode to ``out`` (MP4, one tile per view, the episode's frame rate) and
     return the path. ``preset``: retargeting parameters (default: chosen by the episode's object).
     ``frames``: a range of observation frames (default: all). ``background``: an image file drawn behind every
-    view instead of its own (background swap); ``object_colors``: {object name: (r, g, b) in 0..1} recolours
+    view instead of its own (background swap); ``background_choice``: what the views are painted over otherwise
+    (:mod:`.background_choice`: ``auto``, ``clean_plate``, ``rgbd`` or ``splat``, the room's splat scene found
+    up from the episode); ``object_colors``: {object name: (r, g, b) in 0..1} recolours
     those objects. ``progress(stage, done, total)``. The robot stands where the sidecar says, else where it
     hides the least of the hand and the objects in ``views`` (:func:`replay_hand`). ``state``: where the
     episode's sidecar is (default: beside it; ``--state-dir``: :class:`~..review.state.StateDir`)."""
@@ -117,6 +122,9 @@ def render_episode_video(
         if sidecar.extrinsics_convention is not None:
             episode.set_extrinsics_convention(sidecar.extrinsics_convention)
         chosen = [find_view(episode_views(episode, sidecar), name, label=str(path)) for name in views]
+        splat_scene = find_splat_scene(path)
+        for v in chosen:
+            view_background(check_background(background_choice), view=v, has_splat_scene=splat_scene is not None)
         # everything that can be wrong with the request is checked before the minutes of work
         index = range(episode.n_frames)[frames or slice(None)]
         if not index:
@@ -142,7 +150,8 @@ def render_episode_video(
             if ids is None:
                 raise KeyError(f"no object {name!r} in {path}; it has {', '.join(playback.scene.object_names)}")
             set_geom_appearance(playback.scene.model, sorted(ids), rgba=(*rgb, 1.0))
-        painter = Painter(episode, playback, max_width=max_width, background=swap)
+        painter = Painter(episode, playback, max_width=max_width, background=swap,
+                          background_choice=background_choice, splat_scene=splat_scene)
         try:
             tiles = [painter.frame(index[0], v) for v in chosen]
             height = _even(min(t.shape[0] for t in tiles))
