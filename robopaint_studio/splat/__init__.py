@@ -1,7 +1,8 @@
 """3D Gaussian Splatting scenes on the CPU: load and write the INRIA ``.ply`` layout (:mod:`.ply`; the compact
 ``.splat`` in :mod:`.splat_file`, either by name in :mod:`.reader`) into a
 :class:`GaussianSplat` (:mod:`.gaussians`), align it to the world by a similarity fitted to corresponding points
-(:mod:`.align`; a room's alignment saved beside its data in :mod:`.scene`), and render colour, coverage and
+(:mod:`.align`; a room's alignment saved beside its data in :mod:`.scene`), show it in a browser
+(:mod:`.display`), and render colour, coverage and
 depth for any :class:`~robopaint_studio.camera.Camera`
 (:mod:`.raster`: EWA projection in :mod:`.projection`, SH colour in :mod:`.sh`, tile compositing in
 :mod:`.tiles`, lens distortion in :mod:`.distortion`).
@@ -17,6 +18,7 @@ from ..lazy_exports import lazy_getattr
 
 if TYPE_CHECKING:
     from .align import Similarity, fit_similarity, transform_splat
+    from .display import DisplayGaussians, display_gaussians, display_order
     from .distortion import DistortionWarp, distortion_warp, warp_image
     from .errors import SplatError
     from .gaussians import GaussianSplat, sh_degree_of
@@ -31,6 +33,7 @@ if TYPE_CHECKING:
 
 #: public name -> the module of this package that defines it
 _MODULE_OF: dict[str, str] = {
+    "DisplayGaussians": ".display",
     "DistortionWarp": ".distortion",
     "GaussianSplat": ".gaussians",
     "LOW_PASS_PX2": ".projection",
@@ -53,6 +56,8 @@ _MODULE_OF: dict[str, str] = {
     "TRANSMITTANCE_STOP": ".tiles",
     "bin_to_tiles": ".tiles",
     "composite_tiles": ".tiles",
+    "display_gaussians": ".display",
+    "display_order": ".display",
     "distortion_warp": ".distortion",
     "fit_similarity": ".align",
     "find_splat_scene": ".scene",
@@ -86,6 +91,7 @@ __all__ = [
     "SPLAT_SUFFIXES",
     "TILE",
     "TRANSMITTANCE_STOP",
+    "DisplayGaussians",
     "DistortionWarp",
     "GaussianSplat",
     "ScreenGaussians",
@@ -95,6 +101,8 @@ __all__ = [
     "SplatScene",
     "bin_to_tiles",
     "composite_tiles",
+    "display_gaussians",
+    "display_order",
     "distortion_warp",
     "find_splat_scene",
     "fit_similarity",

@@ -70,6 +70,8 @@ class WorkstationCore:
     banner_choice: Choice
     preview_on: viser.GuiCheckboxHandle
     preview_camera: Choice
+    #: what the painted preview is painted over (render.background_choice)
+    preview_background: Choice
     preview_image: viser.GuiImageHandle
     preview_status: viser.GuiMarkdownHandle
     views_folder: viser.GuiFolderHandle

@@ -15,15 +15,18 @@ from types import MappingProxyType
 import numpy as np
 import viser
 
+from ...render.background_choice import BackgroundError, check_background
 from ...render.preview import Painter
 from ..panels.physics import fill_physics_plot
 from ..panels.tuning import fill_plots
 from ..text import md_text
 from .core import WorkstationCore
 
-__all__ = ["NONE", "PLOT_PERIOD_S", "FrameRendering"]
+__all__ = ["BACKGROUND_NAMES", "NONE", "PLOT_PERIOD_S", "FrameRendering"]
 
 NONE = "(none)"
+#: what the preview status says a view was painted over
+BACKGROUND_NAMES = {"clean_plate": "its clean plate", "rgbd": "the RGB-D static scene", "splat": "the room splat"}
 #: plots are redrawn at most this often while scrubbing or playing (seconds)
 PLOT_PERIOD_S = 0.25
 
@@ -106,17 +109,23 @@ class FrameRendering(WorkstationCore):
             if self._painter is not None:
                 self._painter.close()
             self._painter = Painter(self.studio.current.episode, playback, max_width=self.studio.max_width)
+        self._painter.background_choice = check_background(self.preview_background.value)
         try:
             cam = self.studio.camera(name)
         except KeyError:
             self.preview_status.content = f"{md_text(name)}: no such camera in this episode (frame {frame} not painted)"
             return
         t0 = time.perf_counter()
-        image = self._painter.frame(frame, cam)
+        try:
+            image = self._painter.frame(frame, cam)
+        except BackgroundError as exc:  # e.g. a clean plate asked of a virtual view: said where it is asked
+            self.preview_status.content = f"{md_text(str(exc))} (frame {frame} not painted)"
+            return
         self.preview_image.image = image
         self.last_paint = image
         ms = (time.perf_counter() - t0) * 1000
-        self.preview_status.content = f"{md_text(name)}, frame {frame}: painted in {ms:.0f} ms"
+        over = BACKGROUND_NAMES[self._painter.background_kind(cam.scaled(self.studio.max_width))]
+        self.preview_status.content = f"{md_text(name)} over {over}, frame {frame}: painted in {ms:.0f} ms"
 
     def _show_images(self, images: dict[str, np.ndarray]) -> None:
         stale = set(self._image_handles) - set(images)

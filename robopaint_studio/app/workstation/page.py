@@ -16,12 +16,14 @@ import threading
 import numpy as np
 import viser
 
+from ...render.background_choice import BACKGROUNDS
 from ..offered import Choice
 from ..panels.cameras import build_cameras
 from ..panels.episodes import build_episodes
 from ..panels.physics import build_physics, build_physics_plot, clear_physics_plot, fill_physics_job
 from ..panels.review import build_review, fill_anomalies
 from ..panels.robot import build_robot, fill_occlusion
+from ..panels.splat import build_splat
 from ..panels.timeline import build_timeline, set_slider_marks
 from ..panels.tuning import build_tuning, fill_fields, fill_plots
 from ..player import Player
@@ -34,6 +36,7 @@ from .export import ExportRunning
 from .frames import NONE, FrameRendering
 from .physics import PhysicsChecking
 from .robot import RobotPlacement
+from .splat import SplatShowing
 from .tuning import ParameterTuning
 
 __all__ = ["KEY_HTML", "Workstation", "read_only_banner"]
@@ -62,7 +65,8 @@ def read_only_banner(reason: str) -> str:
     )
 
 
-class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTuning, FrameRendering, ExportRunning):
+class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTuning, FrameRendering, ExportRunning,
+                  SplatShowing):
     """The GUI of one :class:`Studio` on ``server``. ``initial``: an episode (path under the folder) to open
     at start (in the background). Public attributes hold the panels' handles (viser style).
 
@@ -86,6 +90,7 @@ class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTunin
         self._init_robot()
         self._init_rendering()
         self._init_physics()
+        self._init_splat()
         self.renderer = LatestWorker(self._render, name="frame-render", on_error=self._report)
 
         gui = server.gui
@@ -112,6 +117,8 @@ class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTunin
             self.physics = build_physics(gui, self)
         with tabs.add_tab("Cameras"):
             self.cameras = build_cameras(gui, self)
+            with gui.add_folder("Room splat (3DGS)"):
+                self.splat_controls = build_splat(gui, self)
         with tabs.add_tab("Robot"):
             self.robot = build_robot(gui, self)
         self.views_panel = gui.add_panel()
@@ -123,6 +130,9 @@ class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTunin
                 self.preview_on = gui.add_checkbox("Show painted preview", initial_value=True)
                 self.preview_camera = Choice(gui.add_dropdown("Preview camera", ("(none)",), initial_value="(none)"),
                                              on_refused=self.report_refused)
+                self.preview_background = Choice(gui.add_dropdown("Preview background", BACKGROUNDS,
+                                                                  initial_value="auto"),
+                                                 on_refused=self.report_refused)  # fmt: skip
                 self.preview_image = gui.add_image(np.zeros((2, 2, 3), np.uint8), label="painted", format="jpeg")
                 self.preview_status = gui.add_markdown("The robot is painted once the arm is solved.")
             self.views_folder = gui.add_folder("Camera views")
@@ -134,6 +144,7 @@ class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTunin
         self.enlarge.on_update(lambda _: self.show_enlarged(self.enlarge.value))
         self.preview_on.on_update(lambda _: self.renderer.submit(self.studio.frame))
         self.preview_camera.on_update(lambda _: self.renderer.submit(self.studio.frame))
+        self.preview_background.on_update(lambda _: self.renderer.submit(self.studio.frame))
         self.views_panel.dock_left()
         # one review session per server: every tab follows the same timeline and panels (documented follow mode)
         server.on_client_connect(lambda _: self._count_tabs())
@@ -190,6 +201,7 @@ class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTunin
             self._refresh_banner()
             fill_occlusion(self.robot, None, threshold=self.studio.occlusion_threshold)
             self._refresh_review()
+            self._on_episode_splat(ep)
         self._on_cameras()
         self.renderer.submit(0)
 
