@@ -7,7 +7,10 @@ The room is made like a capture: flat Gaussians (a few mm to a few cm across, ~1
 ceiling, a table and boxes, oriented with their surfaces, opacities mostly high, SH degree 3 with small
 higher-band coefficients. It is written as an INRIA .ply, loaded (timed), and rendered on one core from a camera
 in the room looking at the table. The first render's time (numba compile, or loading its cache) is printed apart.
-Budgets (issue 15): 640x480 <= 3 s per view, 224x224 <= 1 s. Figures only, no asserts.
+Then the painter's splat background of a 224x224 export view (render.splat_plate: rendered once, cached in memory
+and on disk; the splat file's content hash taken once per process) and what the workstation sends a browser
+(splat.display at its default cap). Budgets (issue 15): 640x480 <= 3 s per view, 224x224 <= 1 s. Figures only,
+no asserts.
 """
 
 from __future__ import annotations
@@ -116,6 +119,42 @@ def _stages(splat: GaussianSplat, camera: Camera) -> str:
     )
 
 
+def _plate_figures(path: Path, folder: Path) -> None:
+    """The 224x224 export view's splat background through :class:`SplatPlates`, and the browser's Gaussians."""
+    os.environ["ROBOPAINT_CACHE"] = str(folder / "cache")  # its own cache: the user's is never touched
+    from robopaint_studio.app.panels.splat import DEFAULT_SPLAT_CAP
+    from robopaint_studio.render.splat_plate import SplatPlates, splat_file_hash
+    from robopaint_studio.splat import Similarity, SplatScene, display_gaussians
+
+    scene = SplatScene(splat=path, S_world_splat=Similarity(scale=1.0, rotation=np.eye(3), translation=np.zeros(3)))
+    camera = _camera(224, 224, 190.0)
+    t = time.perf_counter()
+    splat_file_hash(path)
+    hashed = time.perf_counter() - t
+    plates = SplatPlates(scene)
+    t = time.perf_counter()
+    plates.world_splat()
+    loaded = time.perf_counter() - t
+    t = time.perf_counter()
+    plates.plate(camera)
+    first = time.perf_counter() - t
+    t = time.perf_counter()
+    SplatPlates(scene).plate(camera)
+    disk = time.perf_counter() - t
+    t = time.perf_counter()
+    plates.plate(camera)
+    memory = time.perf_counter() - t
+    print(f"export view 224x224 splat background: {first:.3f} s rendered and cached (budget 1 s, once per view), "
+          f"{disk * 1e3:.1f} ms from the disk cache, {memory * 1e6:.0f} us from memory; once per scene: content "
+          f"hash {hashed:.3f} s, load + align {loaded:.3f} s")  # fmt: skip
+    world = plates.world_splat()
+    t = time.perf_counter()
+    shown = display_gaussians(world, max_gaussians=DEFAULT_SPLAT_CAP)
+    print(f"workstation: {len(shown)} of {shown.total} Gaussians for the browser in {time.perf_counter() - t:.3f} s "
+          f"({(shown.centers.nbytes + shown.covariances.nbytes + shown.rgbs.nbytes) / 1e6:.0f} MB before viser packs "
+          f"them)")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--gaussians", type=int, default=500_000)
@@ -135,6 +174,7 @@ def main() -> None:
             splat = load_ply(path=path)
             times.append(time.perf_counter() - t)
         print(f"load_ply {size_mb:.0f} MB: median {statistics.median(times):.3f} s, best {min(times):.3f} s")
+        _plate_figures(path, Path(folder))
     for width, height, f, budget in ((640, 480, 525.0, 3.0), (224, 224, 190.0, 1.0)):
         camera = _camera(width, height, f)
         t = time.perf_counter()

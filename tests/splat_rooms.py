@@ -49,3 +49,16 @@ def virtual_view(*, width: int = 160, height: int = 120, f: float = 120.0) -> Ca
     K = np.array([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]])
     return Camera(name="virtual_front", kind="virtual", K=K, dist=np.zeros(5), width=width, height=height,
                   T_world_cam=look_at((0.0, -2.5, 0.5), (0.0, 0.0, 0.3)))  # fmt: skip
+
+
+def facing_wall(view: Camera, *, distance: float, spacing: float = 0.05) -> GaussianSplat:
+    """A :func:`wall` ``distance`` metres in front of ``view`` (world frame), square to its optical axis and
+    filling its field of view (with a margin)."""
+    half_w = 0.6 * distance * view.width / view.K[0, 0]
+    half_h = 0.6 * distance * view.height / view.K[1, 1]
+    # wall's (x, y, z) -> the camera's (x, z, -y): its plane y = distance becomes the camera's z = distance
+    wall_to_cam = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    T = np.asarray(view.T_world_cam, dtype=np.float64)
+    S_world_wall = Similarity(scale=1.0, rotation=T[:3, :3] @ wall_to_cam, translation=T[:3, 3])
+    flat = wall(y=distance, x=(-half_w, half_w), z=(-half_h, half_h), spacing=spacing)
+    return transform_splat(flat, S_world_splat=S_world_wall)

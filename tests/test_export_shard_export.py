@@ -102,3 +102,38 @@ def test_the_pack_is_in_source_order_whatever_the_order_given(exported: Path, tm
     forwards = dataset_files(exported / "lerobot")
     pack_episode_shards(out=exported, shards=names, **PACKING)
     assert dataset_files(exported / "lerobot") == forwards
+
+
+def test_the_splat_scene_enters_the_shard_hash(short_sample: Path, tmp_path: Path) -> None:
+    """A room re-aligned (or first given a splat scene) is another export hash, so its episodes re-export; a
+    background that does not use the splat keeps its hash whatever the scene."""
+    import numpy as np
+
+    from robopaint_studio.export.lerobot import LeRobotWriter
+    from robopaint_studio.export.shard_export import shard_content
+    from robopaint_studio.render.background_choice import BackgroundChoice
+    from robopaint_studio.splat import Similarity, SplatScene
+    from tests.splat_rooms import S_WORLD_SPLAT, save_room, wall
+
+    folder = make_folder(short_sample, tmp_path / "episodes", NAMES[:1])
+    planned = plan_export(folder).episodes[0]
+    assert planned.params is not None
+    file = folder / planned.path
+    probes = iter(range(100))
+
+    def export_hash(background: BackgroundChoice = "auto") -> str:
+        options = EpisodeExportOptions(size=32, background=background)
+        writer = LeRobotWriter(tmp_path / f"probe{next(probes)}", fps=30.0,
+                               content=shard_content(planned, options, file=file))  # fmt: skip
+        assert planned.params is not None
+        return writer.export_hash(planned.params.hash())
+
+    none, rgbd_none = export_hash(), export_hash("rgbd")
+    scene = save_room(folder, wall(y=1.0, x=(-0.5, 0.5), z=(0.0, 0.5), spacing=0.1))
+    first = export_hash()
+    assert first != none and export_hash() == first and export_hash("splat") not in (first, none)
+    moved = Similarity(scale=S_WORLD_SPLAT.scale, rotation=S_WORLD_SPLAT.rotation,
+                       translation=S_WORLD_SPLAT.translation + np.array([0.0, 0.0, 0.01]))  # fmt: skip
+    SplatScene(splat=scene.splat, S_world_splat=moved).save(folder)
+    assert export_hash() not in (first, none)
+    assert export_hash("rgbd") == rgbd_none  # the RGB-D background does not depend on the splat

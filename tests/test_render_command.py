@@ -89,3 +89,39 @@ def test_bad_requests_are_refused_before_the_work(sample: Path, tmp_path: Path, 
     assert main(["render", str(sample), "--view", "RGB_Camera0", "-o", str(tmp_path / "folder.mp4")]) == 2
     assert "is a folder" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_render_over_the_room_splat(short_sample: Path, tmp_path: Path) -> None:
+    """``--background splat``: a virtual view painted over the room's splat scene found beside the episode (a
+    wall behind everything, filling the view), frame by frame; without a scene it is refused before any work."""
+    import cv2
+
+    from robopaint_studio.cli import main
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.render.splat_plate import SplatPlates
+    from robopaint_studio.review.sidecar import EpisodeSidecar
+    from tests.splat_rooms import facing_wall, save_room
+
+    episode = tmp_path / "room" / short_sample.name
+    episode.parent.mkdir()
+    shutil.copy(short_sample, episode)
+    with open_episode(episode) as ep:
+        camera = ep.camera("RGB_Camera0").camera().scaled(160)
+    sidecar = EpisodeSidecar.load(episode)
+    view = sidecar.add_view("room", T_world_cam=camera.T_world_cam, K=camera.K, width=camera.width,
+                            height=camera.height, created_by="test").camera  # fmt: skip
+    sidecar.save()
+    out = tmp_path / "splat.mp4"
+    args = ["render", str(episode), "--view", "room", "-o", str(out), "--frames", "0:3", "--background", "splat"]
+    assert main(args) == 2 and not out.exists()  # no splat scene yet: a usage error, nothing written
+    scene = save_room(episode.parent, facing_wall(view, distance=4.0))
+    assert main(args) == 0
+    with av.open(str(out)) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    assert len(frames) == 3
+    plate = SplatPlates(scene).plate(view.scaled(640))
+    height, width = frames[0].shape[:2]
+    expected = cv2.resize(plate.rgb, (width, height), interpolation=cv2.INTER_AREA).astype(int)
+    # the wall everywhere the robot and the objects are not (H.264 changes a few levels)
+    close = np.abs(frames[0].astype(int) - expected).max(axis=2) < 24
+    assert close.mean() > 0.6, close.mean()

@@ -12,7 +12,7 @@ __all__ = ["cmd_render", "register"]
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from ..render.background_choice import BACKGROUNDS, check_background
+    from ..render.background_choice import BACKGROUNDS, BackgroundChoice, check_background
     from ..render.episode_video import render_episode_video
 
     if args.out.suffix.lower() != ".mp4":
@@ -25,7 +25,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         except ValueError:
             raise UsageError(f"--frames {args.frames!r}: expected START:STOP (frame indices)") from None
     # --background names what the views are painted over, or an image drawn behind them all (a swap)
-    choice, image = "auto", None
+    choice: BackgroundChoice = "auto"
+    image: Path | None = None
     if args.background in BACKGROUNDS:
         choice = check_background(args.background)
     elif args.background is not None:

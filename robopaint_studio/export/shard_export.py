@@ -52,16 +52,17 @@ class ShardExportResult:
     shard: str | None = None
 
 
-def shard_content(planned: PlannedEpisode, options: EpisodeExportOptions) -> dict[str, object]:
-    """What else decides a shard's content (the writer's ``content``, in its export hash): views, size, fit, arm,
-    and, where they can change the painting, the background asked for and the splat scene's identity (its
-    splat's content and ``S_world_splat``: a re-aligned or re-captured room re-exports). Left out when they
-    cannot (no splat scene, the default background), so that the shards of rooms without one keep their hash."""
+def shard_content(planned: PlannedEpisode, options: EpisodeExportOptions, *, file: Path) -> dict[str, object]:
+    """What else decides the shard's content of the episode ``file`` (the writer's ``content``, in its export
+    hash): views, size, fit, arm, and, where they can change the painting, the background asked for and the splat
+    scene's identity (its splat's content and ``S_world_splat``: a re-aligned or re-captured room re-exports).
+    Left out when they cannot (no splat scene, the default background), so that the shards of rooms without one
+    keep their hash."""
     content: dict[str, object] = {"views": list(planned.views), "size": options.size, "fit": options.fit,
                                   "arm": options.arm}  # fmt: skip
     if options.background != "auto":
         content["background"] = options.background
-    scene = None if options.background in ("clean_plate", "rgbd") else find_splat_scene(planned.path)
+    scene = None if options.background in ("clean_plate", "rgbd") else find_splat_scene(file)
     if scene is not None:
         content["splat_scene"] = scene_identity(scene)
     return content
@@ -102,7 +103,7 @@ def export_episode_shard(
 
     def shard_writer(root: Path) -> LeRobotWriter:
         return LeRobotWriter(root, fps=rate, codebase_version=lerobot_version,
-                             content=shard_content(planned, options))  # fmt: skip
+                             content=shard_content(planned, options, file=file))  # fmt: skip
 
     # the export hash is the writer's (its settings with the parameters): asked of one in a local, empty folder
     with tempfile.TemporaryDirectory(prefix="robopaint-shard-probe-") as probe:
