@@ -2,7 +2,8 @@
 in :mod:`.painted_mesh`), per-frame arm IK (:mod:`.arm_ik`) and the replay (:mod:`.playback`), the headless camera
 renderer (:mod:`.camera`, over :mod:`.gl_context` and :mod:`.camera_maps`) and the painting that draws that scene
 into an episode's :class:`~robopaint_studio.camera.Camera` s (:mod:`.preview`, :mod:`.paint`, :mod:`.background`,
-:mod:`.object_colours`), occlusion and the robot base choice (:mod:`.occlusion`, :mod:`.base_choice`,
+:mod:`.object_colours`; which background a view is painted over: :mod:`.background_choice`; a room's 3DGS
+splat as a view's background: :mod:`.splat_plate`), occlusion and the robot base choice (:mod:`.occlusion`, :mod:`.base_choice`,
 :mod:`.placement`), an episode's view set (:mod:`.views`) and rendered videos (:mod:`.episode_video`).
 
 Names are imported on first use: ``import robopaint_studio.render.placement`` does not load MuJoCo's GL.
@@ -26,6 +27,14 @@ if TYPE_CHECKING:
         sample_indices,
         static_rgbd,
         temporal_median,
+    )
+    from .background_choice import (
+        BACKGROUNDS,
+        BackgroundChoice,
+        BackgroundError,
+        BackgroundKind,
+        check_background,
+        view_background,
     )
     from .base_choice import (
         BaseCandidate,
@@ -74,10 +83,30 @@ if TYPE_CHECKING:
         RobotScene,
         default_T_flange_wrist,
     )
+    from .splat_plate import (
+        MIN_DEPTH_ALPHA,
+        SPLAT_PLATE_VERSION,
+        SplatPlate,
+        SplatPlates,
+        scene_identity,
+        splat_file_hash,
+    )
     from .views import episode_views, find_view, has_video
 
 #: public name -> the module of this package that defines it
 _MODULE_OF: dict[str, str] = {
+    "BACKGROUNDS": ".background_choice",
+    "BackgroundChoice": ".background_choice",
+    "BackgroundError": ".background_choice",
+    "BackgroundKind": ".background_choice",
+    "check_background": ".background_choice",
+    "view_background": ".background_choice",
+    "MIN_DEPTH_ALPHA": ".splat_plate",
+    "SPLAT_PLATE_VERSION": ".splat_plate",
+    "SplatPlate": ".splat_plate",
+    "SplatPlates": ".splat_plate",
+    "scene_identity": ".splat_plate",
+    "splat_file_hash": ".splat_plate",
     "ARMS": ".arms",
     "ARM_PREFIX": ".robot",
     "ArmIK": ".arm_ik",
@@ -161,6 +190,18 @@ _MODULE_OF: dict[str, str] = {
     "workspace_centre": ".base_choice",
 }
 __all__ = [
+    "BACKGROUNDS",
+    "BackgroundChoice",
+    "BackgroundError",
+    "BackgroundKind",
+    "check_background",
+    "view_background",
+    "MIN_DEPTH_ALPHA",
+    "SPLAT_PLATE_VERSION",
+    "SplatPlate",
+    "SplatPlates",
+    "scene_identity",
+    "splat_file_hash",
     "ARMS",
     "ARM_PREFIX",
     "ArmIK",

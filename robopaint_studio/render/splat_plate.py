@@ -23,10 +23,10 @@ from ..camera import Camera
 from ..paths import cache_dir
 from ..splat import GaussianSplat, SplatScene, load_gaussians, render_splat, transform_splat
 
-__all__ = ["MIN_DEPTH_ALPHA", "PLATE_VERSION", "SplatPlate", "SplatPlates", "scene_identity", "splat_file_hash"]
+__all__ = ["MIN_DEPTH_ALPHA", "SPLAT_PLATE_VERSION", "SplatPlate", "SplatPlates", "scene_identity", "splat_file_hash"]
 
 #: bump when the rendering or the plate layout changes: older cached plates are then never read
-PLATE_VERSION = 1
+SPLAT_PLATE_VERSION = 1
 #: a pixel's splat depth is trusted (hides what is behind it) only where the splat covers at least this much of
 #: it: a half-transparent fringe has a depth too, but the robot should show through it
 MIN_DEPTH_ALPHA = 0.5
@@ -72,7 +72,7 @@ def scene_identity(scene: SplatScene) -> str:
 
 
 def _view_key(identity: str, view: Camera, near: float) -> str:
-    h = hashlib.sha256(f"v{PLATE_VERSION}:{identity}:{view.width}x{view.height}:{near!r}:".encode())
+    h = hashlib.sha256(f"v{SPLAT_PLATE_VERSION}:{identity}:{view.width}x{view.height}:{near!r}:".encode())
     for a in (view.K, view.dist, view.T_world_cam):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
     return h.hexdigest()[:32]
