@@ -3,8 +3,9 @@ in :mod:`.painted_mesh`), per-frame arm IK (:mod:`.arm_ik`) and the replay (:mod
 renderer (:mod:`.camera`, over :mod:`.gl_context` and :mod:`.camera_maps`) and the painting that draws that scene
 into an episode's :class:`~robopaint_studio.camera.Camera` s (:mod:`.preview`, :mod:`.paint`, :mod:`.background`,
 :mod:`.object_colours`; which background a view is painted over: :mod:`.background_choice`; a room's 3DGS
-splat as a view's background: :mod:`.splat_plate`), occlusion and the robot base choice (:mod:`.occlusion`, :mod:`.base_choice`,
-:mod:`.placement`), an episode's view set (:mod:`.views`) and rendered videos (:mod:`.episode_video`).
+splat as a view's background: :mod:`.splat_plate`), occlusion and the robot base choice (:mod:`.occlusion`,
+:mod:`.base_choice`, :mod:`.placement`), an episode's view set (:mod:`.views`) and rendered videos
+(:mod:`.episode_video`).
 
 Names are imported on first use: ``import robopaint_studio.render.placement`` does not load MuJoCo's GL.
 """
