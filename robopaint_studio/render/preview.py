@@ -63,6 +63,7 @@ class Painter:
         splat_scene: SplatScene | None | Literal["nearest"] = "nearest",
     ) -> None:
         self.episode, self.playback, self.max_width = episode, playback, max_width
+        #: what views are painted over (may be changed between frames: the workstation's preview does)
         self.background_choice = check_background(background_choice)
         scene = find_splat_scene(episode.path) if isinstance(splat_scene, str) else splat_scene
         #: the splat scene's plates (None: the episode has no splat scene)
