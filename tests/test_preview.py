@@ -87,7 +87,9 @@ def test_a_splat_wall_between_camera_and_robot_hides_it(opened, playback, tmp_pa
     np.testing.assert_array_equal(image, plate.rgb)
 
 
-def test_without_a_scene_splat_is_refused_and_auto_keeps_the_rgbd_scene(opened, playback) -> None:
+def test_the_choice_per_view(opened, playback, tmp_path: Path) -> None:
+    """A calibrated camera keeps its clean plate unless the splat is chosen; without a scene a virtual view is
+    painted over the RGB-D static scene, and the splat asked for is refused."""
     from robopaint_studio.render.background_choice import BackgroundError
     from robopaint_studio.render.preview import Painter
 
@@ -96,6 +98,14 @@ def test_without_a_scene_splat_is_refused_and_auto_keeps_the_rgbd_scene(opened, 
     painter = Painter(opened, playback, max_width=None, splat_scene=None)
     try:
         assert painter.background_kind(view) == "rgbd" and painter.background_kind(camera) == "clean_plate"
+    finally:
+        painter.close()
+    scene = save_room(tmp_path, wall(y=1.0, x=(-1.5, 1.5), z=(-0.5, 1.5)))
+    painter = Painter(opened, playback, max_width=None, splat_scene=scene)
+    try:
+        assert painter.background_kind(camera) == "clean_plate"
+        painter.background_choice = "splat"
+        assert painter.background_kind(camera) == "splat" and painter.background_kind(view) == "splat"
     finally:
         painter.close()
     painter = Painter(opened, playback, max_width=None, splat_scene=None, background_choice="splat")

@@ -201,7 +201,7 @@ class Workstation(PhysicsChecking, RobotPlacement, CameraEditing, ParameterTunin
             self._refresh_banner()
             fill_occlusion(self.robot, None, threshold=self.studio.occlusion_threshold)
             self._refresh_review()
-            self._on_episode_splat(ep)
+        self._on_episode_splat(ep)  # outside the atomic block: a capture takes a second or two to load
         self._on_cameras()
         self.renderer.submit(0)
 
