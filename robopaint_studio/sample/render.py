@@ -29,6 +29,7 @@ from robopaint_studio.models.glove import GLOVE_JOINT_NAMES as _GLOVE_JOINTS  # 
 from robopaint_studio.paths import ASSETS_DIR  # noqa: E402
 from robopaint_studio.render.camera import CameraRenderer  # noqa: E402
 from robopaint_studio.render.camera_maps import CameraMaps  # noqa: E402
+from robopaint_studio.sample.aruco import aruco_scene_xml  # noqa: E402
 from robopaint_studio.sample.rig import TABLE_SIZE, TABLE_TOP_Z, CameraSpec, Rig  # noqa: E402
 from robopaint_studio.sample.script import ObjectSpec, SceneState  # noqa: E402
 
@@ -149,6 +150,7 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
         for sx in (-1, 1)
         for sy in (-1, 1)
     )
+    aruco_asset, aruco_geom = aruco_scene_xml()
     return f"""
 <mujoco model="robopaint_sample_scene">
   <compiler angle="radian"/>
@@ -171,6 +173,7 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
     <material name="mat_skin" rgba="0.85 0.66 0.55 1" specular="0.1"/>
     <material name="mat_sleeve" rgba="0.2 0.3 0.55 1" specular="0.05"/>
     {marker_mats}
+    {aruco_asset}
     {"".join(obj_assets)}
   </asset>
   <worldbody>
@@ -184,6 +187,7 @@ def _scene_xml(objects: list[ObjectSpec], tex: dict[str, Path], markers: bool) -
     <geom name="wall_e" type="box" size="0.02 4 1.5" pos="2.2 0 1.5" material="mat_wall" euler="0 0 0"/>
     <geom name="wall_w" type="box" size="0.02 4 1.5" pos="-2.2 0 1.5" material="mat_wall"/>
     <geom name="table_top" type="box" size="{tx / 2} {ty / 2} 0.02" pos="0 0 {top - 0.02}" material="mat_table"/>
+    {aruco_geom}
     {legs}
     {"".join(obj_bodies)}
     {arms}
