@@ -1,0 +1,224 @@
+"""A 3D Gaussian Splatting capture of the sample's room, made from the generator's own MuJoCo scene:
+:func:`make_room_splat`, :func:`write_room_splat`, and the truth it hides, :func:`room_splat_similarity`.
+
+What a capture would hold: the static room (walls, floor, table, the ArUco card, the objects that never move in
+the script), not the hands nor the objects they carry. How: the scene is rendered with colour and depth from
+many virtual pinhole viewpoints (rings around the table, as a person walking round with a phone would film, and
+views from the middle of the room out to the walls); every pixel is unprojected to a point with its surface
+normal; points are merged on a voxel grid (fine over the table, coarse elsewhere; a view only feeds a voxel its
+pixel footprint can resolve) into one flat Gaussian each: SH degree 0 from the mean colour, a disc in the
+surface's plane a little wider than the voxel, opacity high.
+
+The splat is written in its own *splat frame*, deliberately not the world, as structure from motion would leave
+it: ``p_world = s R p_splat + t`` with a scale, rotation and translation drawn from the seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from robopaint_studio.geometry import look_at
+from robopaint_studio.sample.render import SceneRenderer
+from robopaint_studio.sample.rig import TABLE_SIZE, TABLE_TOP_Z, CameraSpec, Rig, make_rig
+from robopaint_studio.sample.script import SampleScript, SceneState
+from robopaint_studio.splat.align import Similarity, transform_splat
+from robopaint_studio.splat.gaussians import GaussianSplat
+from robopaint_studio.splat.ply import save_ply
+from robopaint_studio.splat.sh import SH_C0
+
+__all__ = ["RoomSplatOptions", "make_room_splat", "room_splat_similarity", "write_room_splat"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RoomSplatOptions:
+    """How finely the room is captured."""
+
+    #: voxel edge (metres) over the table top and what stands on it
+    table_voxel: float = 0.0035
+    #: voxel edge (metres) within :attr:`near_radius` of the table's centre (floor round it, legs, sides)
+    near_voxel: float = 0.01
+    near_radius: float = 1.3
+    #: voxel edge (metres) further out (the walls, the far floor: metres from every camera)
+    far_voxel: float = 0.025
+    #: size of every virtual view (pixels) and its focal length as a fraction of the width
+    view_size: tuple[int, int] = (640, 400)
+    focal_fraction: float = 0.9
+    #: Gaussian std-dev in the surface plane per voxel edge: neighbours overlap so no background shows through
+    disc_sigma: float = 0.6
+    #: std-dev across the surface per voxel edge: flat, like an optimised splat of a plane
+    flat_sigma: float = 0.08
+    opacity: float = 0.98
+
+
+def room_splat_similarity(*, seed: int = 0) -> Similarity:
+    """The true ``S_world_splat`` of the room splat made with ``seed``: scale in [0.6, 1.7], any rotation,
+    a translation of up to 2 units per axis (what alignment has to recover)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5B1A7]))
+    rotation = Rotation.random(random_state=rng).as_matrix()
+    return Similarity(scale=float(rng.uniform(0.6, 1.7)), rotation=rotation,
+                      translation=rng.uniform(-2.0, 2.0, size=3))  # fmt: skip
+
+
+def _static_objects(script: SampleScript) -> list[str]:
+    """Objects whose pose is the same all episode long (a room capture would hold them)."""
+    times = np.linspace(0.0, script.duration_s, 25)
+    states = [script.state_at(float(t)) for t in times]
+    return [o.name for o in script.objects
+            if all(np.allclose(s.T_world_obj[o.name], states[0].T_world_obj[o.name], atol=1e-9) for s in states)]  # fmt: skip
+
+
+def _empty_room_state(script: SampleScript, keep: list[str]) -> SceneState:
+    state = script.state_at(0.0)
+    far = np.eye(4)
+    far[:3, 3] = [0.0, 0.0, -50.0]  # under the floor: out of every view
+    return SceneState(
+        t_s=0.0, joints_right=state.joints_right, joints_left=state.joints_left, T_world_wrist_right=far,
+        T_world_wrist_left=far, T_world_obj={k: v for k, v in state.T_world_obj.items() if k in keep},
+        obj_valid=state.obj_valid, grasp=0.0,
+    )  # fmt: skip
+
+
+def _viewpoints() -> list[np.ndarray]:
+    """T_room_cam of the virtual views (OpenCV optical frames)."""
+    poses: list[np.ndarray] = []
+    tx, ty = TABLE_SIZE
+    # around the table, looking at spots spread over its top: the table and what is on it, finely
+    for ring, (distance, height, count) in enumerate(((0.75, 1.25, 16), (1.2, 1.6, 16), (1.6, 1.15, 12))):
+        for k in range(count):
+            az = 2 * np.pi * (k + 0.5 * ring) / count
+            target = np.array([0.3 * tx * np.cos(3 * az), 0.3 * ty * np.sin(2 * az), TABLE_TOP_Z])
+            eye = np.array([distance * np.cos(az), distance * np.sin(az), height])
+            poses.append(look_at(eye, target))
+    # from the middle of the room out to the walls and down to the floor
+    for k in range(16):
+        az = 2 * np.pi * k / 16
+        for pitch_target_z in (1.6, 0.3):
+            eye = np.array([0.0, 0.0, 1.4])
+            target = np.array([2.0 * np.cos(az), 2.0 * np.sin(az), pitch_target_z])
+            poses.append(look_at(eye, target))
+    return poses
+
+
+def _view_points(
+    rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T_room_cam: np.ndarray, far: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(points room, colours [0, 1], unit normals room facing the camera, footprint metres per pixel)."""
+    h, w = depth.shape
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    z = depth.astype(np.float64)
+    P = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
+    # normals from central differences; a depth jump (an occluding edge) gives no trustworthy normal
+    dx, dy = P[1:-1, 2:] - P[1:-1, :-2], P[2:, 1:-1] - P[:-2, 1:-1]
+    n = np.cross(dx, dy)
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    inner = z[1:-1, 1:-1]
+    jumps = np.maximum.reduce([np.abs(z[1:-1, 2:] - z[1:-1, :-2]), np.abs(z[2:, 1:-1] - z[:-2, 1:-1])])
+    ok = (inner < 0.98 * far) & (inner > 0.05) & (jumps < 0.05 * inner)
+    P, n = P[1:-1, 1:-1][ok], n[ok]
+    n *= -np.sign((n * P).sum(axis=1, keepdims=True))  # towards the camera
+    R, t = T_room_cam[:3, :3], T_room_cam[:3, 3]
+    colours = rgb[1:-1, 1:-1][ok].astype(np.float64) / 255.0
+    return P @ R.T + t, colours, n @ R.T, inner[ok] / K[0, 0]
+
+
+def _tier(points: np.ndarray, options: RoomSplatOptions) -> np.ndarray:
+    """0 on the table top (and what stands on it), 1 near the table, 2 further out."""
+    tx, ty = TABLE_SIZE
+    on_table = ((np.abs(points[:, 0]) < tx / 2 - 0.002) & (np.abs(points[:, 1]) < ty / 2 - 0.002)
+                & (points[:, 2] > TABLE_TOP_Z - 0.002) & (points[:, 2] < TABLE_TOP_Z + 0.4))  # fmt: skip
+    near = np.hypot(points[:, 0], points[:, 1]) < options.near_radius
+    return np.where(on_table, 0, np.where(near, 1, 2))
+
+
+def _voxels(options: RoomSplatOptions) -> tuple[float, float, float]:
+    return options.table_voxel, options.near_voxel, options.far_voxel
+
+
+def _voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
+    # 21 bits per axis: +-1 M voxels, +-3 km at 3 mm
+    ijk = np.floor(points / voxel).astype(np.int64) + (1 << 20)
+    return (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
+
+
+def _merge(keys: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per unique key, the sum of ``values`` rows (the last column counts)."""
+    unique, inverse = np.unique(keys, return_inverse=True)
+    sums = np.stack([np.bincount(inverse, weights=values[:, c], minlength=len(unique))
+                     for c in range(values.shape[1])], axis=1)  # fmt: skip
+    return unique, sums
+
+
+def _quat_z_to_wxyz(normals: np.ndarray) -> np.ndarray:
+    """wxyz quaternions rotating +z onto each unit normal (the shortest arc)."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, normals)
+    w = 1.0 + normals[:, 2]
+    q = np.concatenate([w[:, None], axis], axis=1)
+    flipped = w < 1e-9  # normal = -z: any half turn about a horizontal axis
+    q[flipped] = [0.0, 1.0, 0.0, 0.0]
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def _room_gaussians_room_frame(rig: Rig, script: SampleScript, options: RoomSplatOptions) -> GaussianSplat:
+    keep = _static_objects(script)
+    renderer = SceneRenderer(rig, [o for o in script.objects if o.name in keep])
+    renderer.set_state(_empty_room_state(script, keep))
+    far = float(renderer.model.vis.map.zfar * renderer.model.stat.extent)
+    w, h = options.view_size
+    f = options.focal_fraction * w
+    K = np.array([[f, 0.0, (w - 1) / 2], [0.0, f, (h - 1) / 2], [0.0, 0.0, 1.0]])
+    tiers: list[list[tuple[np.ndarray, np.ndarray]]] = [[], [], []]
+    try:
+        for i, T_room_cam in enumerate(_viewpoints()):
+            spec = CameraSpec(name=f"capture_{i}", kind="rgb", width=w, height=h, K=K, dist=np.zeros(5),
+                              T_world_cam=rig.T_world_room @ T_room_cam)  # fmt: skip
+            rgb, depth = renderer.render(spec, depth=True)
+            assert depth is not None  # asked for with depth=True
+            points, colours, normals, footprint = _view_points(rgb, depth, K, T_room_cam, far)
+            tier = _tier(points, options)
+            for k, voxel in enumerate(_voxels(options)):
+                pick = (tier == k) & (footprint <= voxel)
+                values = np.concatenate([points[pick], colours[pick], normals[pick], np.ones((pick.sum(), 1))], 1)
+                tiers[k].append(_merge(_voxel_keys(points[pick], voxel), values))
+    finally:
+        renderer.close()
+    parts = []
+    for merged, voxel in zip(tiers, _voxels(options), strict=True):
+        keys, sums = _merge(np.concatenate([k for k, _ in merged]), np.concatenate([s for _, s in merged]))
+        del keys
+        # each view's voxel sums carry their own counts: a weighted mean over all pixels
+        count = sums[:, -1:]
+        mean = sums[:, :-1] / count
+        normals = mean[:, 6:9] / np.maximum(np.linalg.norm(mean[:, 6:9], axis=1, keepdims=True), 1e-12)
+        sigma = np.array([options.disc_sigma, options.disc_sigma, options.flat_sigma]) * voxel
+        parts.append((mean[:, :3], mean[:, 3:6], normals, np.broadcast_to(sigma, (len(mean), 3))))
+    positions, colours, normals, scales = (np.concatenate([p[i] for p in parts]) for i in range(4))
+    return GaussianSplat(
+        positions=positions, scales=scales, rotations_wxyz=_quat_z_to_wxyz(normals),
+        opacities=np.full(len(positions), options.opacity), sh=((colours - 0.5) / SH_C0)[:, None, :],
+    )  # fmt: skip
+
+
+def make_room_splat(*, seed: int = 0, duration_s: float = 5.0, options: RoomSplatOptions | None = None) -> GaussianSplat:
+    """The room of the sample made with ``seed`` (and ``duration_s``: which objects stay put) as Gaussians in
+    the splat frame (``p_world = S p_splat`` with ``S = room_splat_similarity(seed=seed)``). Small rig only."""
+    rig = make_rig(seed=seed)
+    script = SampleScript(seed=seed, duration_s=duration_s, rig=rig)
+    room = _room_gaussians_room_frame(rig, script, options or RoomSplatOptions())
+    T = rig.T_world_room
+    S_world_room = Similarity(scale=1.0, rotation=T[:3, :3], translation=T[:3, 3])
+    world = transform_splat(room, S_world_splat=S_world_room)
+    return transform_splat(world, S_world_splat=room_splat_similarity(seed=seed).inverse())
+
+
+def write_room_splat(
+    path: str | Path, *, seed: int = 0, duration_s: float = 5.0, options: RoomSplatOptions | None = None
+) -> Path:
+    """:func:`make_room_splat` written at ``path`` (INRIA ``.ply``, SH degree 0, atomically); returns it."""
+    target = Path(path)
+    save_ply(make_room_splat(seed=seed, duration_s=duration_s, options=options), path=target)
+    return target
