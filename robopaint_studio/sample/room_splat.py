@@ -3,8 +3,8 @@
 
 What a capture would hold: the static room (walls, floor, table, the ArUco card, the objects that never move in
 the script), not the hands nor the objects they carry. How: the scene is rendered with colour and depth from
-many virtual pinhole viewpoints (rings around the table, as a person walking round with a phone would film, and
-views from the middle of the room out to the walls); every pixel is unprojected to a point with its surface
+many virtual pinhole viewpoints (rings around the table, as a person walking round with a phone would film,
+looking across it to the walls and floor); every pixel is unprojected to a point with its surface
 normal; points are merged on a voxel grid (fine over the table, coarse elsewhere; a view only feeds a voxel its
 pixel footprint can resolve) into one flat Gaussian each: SH degree 0 from the mean colour, a disc in the
 surface's plane a little wider than the voxel, opacity high.
@@ -83,22 +83,21 @@ def _empty_room_state(script: SampleScript, keep: list[str]) -> SceneState:
 
 
 def _viewpoints() -> list[np.ndarray]:
-    """T_room_cam of the virtual views (OpenCV optical frames)."""
+    """T_room_cam of the virtual views (OpenCV optical frames): rings round the table, as a person filming
+    the room walks round it. Every view looks across the table, so the walls are filmed from where the rig's
+    cameras see them: MuJoCo's headlight follows the camera, and a degree-0 Gaussian can only hold the mean of
+    the shading it was filmed under (views straight at a wall, from the middle of the room, made the walls a
+    grazing camera sees brighter than it sees them)."""
     poses: list[np.ndarray] = []
     tx, ty = TABLE_SIZE
-    # around the table, looking at spots spread over its top: the table and what is on it, finely
-    for ring, (distance, height, count) in enumerate(((0.75, 1.25, 16), (1.2, 1.6, 16), (1.6, 1.15, 12))):
+    rings = ((0.75, 1.25, 16, TABLE_TOP_Z), (1.2, 1.6, 16, TABLE_TOP_Z), (1.6, 1.15, 12, TABLE_TOP_Z),
+             (1.3, 1.4, 12, 1.2), (1.0, 1.1, 12, 0.2))  # fmt: skip
+    for ring, (distance, height, count, target_z) in enumerate(rings):
         for k in range(count):
             az = 2 * np.pi * (k + 0.5 * ring) / count
-            target = np.array([0.3 * tx * np.cos(3 * az), 0.3 * ty * np.sin(2 * az), TABLE_TOP_Z])
+            # spots spread over the table top (and the far wall / floor through it for the last rings)
+            target = np.array([0.3 * tx * np.cos(3 * az), 0.3 * ty * np.sin(2 * az), target_z])
             eye = np.array([distance * np.cos(az), distance * np.sin(az), height])
-            poses.append(look_at(eye, target))
-    # from the middle of the room out to the walls and down to the floor
-    for k in range(16):
-        az = 2 * np.pi * k / 16
-        for pitch_target_z in (1.6, 0.3):
-            eye = np.array([0.0, 0.0, 1.4])
-            target = np.array([2.0 * np.cos(az), 2.0 * np.sin(az), pitch_target_z])
             poses.append(look_at(eye, target))
     return poses
 

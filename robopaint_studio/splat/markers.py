@@ -53,6 +53,9 @@ def detect_markers(
         grey = cv2.resize(grey, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC)
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    # threshold windows up to 63 px (OpenCV stops at 23): a marker a few hundred pixels across, as a close-up
+    # render of a splat has, has cells wider than 23 px
+    params.adaptiveThreshWinSizeMax = 63
     detector = cv2.aruco.ArucoDetector(aruco_dictionary(dictionary), params)
     corners, ids, _ = detector.detectMarkers(grey)
     found: dict[int, np.ndarray] = {}
