@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -39,6 +40,11 @@ class RoomSplatOptions:
 
     #: voxel edge (metres) over the table top and what stands on it
     table_voxel: float = 0.0035
+    #: voxel edge (metres) on the table where the colour changes sharply (the marker's edges, the cup's
+    #: outline): finer, as 3DGS densifies where its image gradients are large
+    edge_voxel: float = 0.0012
+    #: colour step (0-1, grey, between a pixel's neighbours) that makes it an edge
+    edge_step: float = 0.12
     #: voxel edge (metres) within :attr:`near_radius` of the table's centre (floor round it, legs, sides)
     near_voxel: float = 0.01
     near_radius: float = 1.3
@@ -90,7 +96,7 @@ def _viewpoints() -> list[np.ndarray]:
     grazing camera sees brighter than it sees them)."""
     poses: list[np.ndarray] = []
     tx, ty = TABLE_SIZE
-    rings = ((0.75, 1.25, 16, TABLE_TOP_Z), (1.2, 1.6, 16, TABLE_TOP_Z), (1.6, 1.15, 12, TABLE_TOP_Z),
+    rings = ((0.5, 1.1, 16, TABLE_TOP_Z), (0.75, 1.25, 16, TABLE_TOP_Z), (1.2, 1.6, 16, TABLE_TOP_Z), (1.6, 1.15, 12, TABLE_TOP_Z),
              (1.3, 1.4, 12, 1.2), (1.0, 1.1, 12, 0.2))  # fmt: skip
     for ring, (distance, height, count, target_z) in enumerate(rings):
         for k in range(count):
@@ -102,10 +108,20 @@ def _viewpoints() -> list[np.ndarray]:
     return poses
 
 
+def _edges(rgb: np.ndarray, step: float) -> np.ndarray:
+    """(H, W) pixels within 2 of a colour step above ``step``: a band wide enough that no coarse voxel
+    next to it mixes both sides."""
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
+    gx, gy = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3) / 8, cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3) / 8
+    strong = (np.hypot(gx, gy) * 2 > step).astype(np.uint8)
+    return cv2.dilate(strong, np.ones((5, 5), np.uint8)) > 0
+
+
 def _view_points(
-    rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T_room_cam: np.ndarray, far: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(points room, colours [0, 1], unit normals room facing the camera, footprint metres per pixel)."""
+    rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T_room_cam: np.ndarray, far: float, edge_step: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(points room, colours [0, 1], unit normals room facing the camera, footprint metres per pixel, on an
+    edge)."""
     h, w = depth.shape
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     z = depth.astype(np.float64)
@@ -121,20 +137,22 @@ def _view_points(
     n *= -np.sign((n * P).sum(axis=1, keepdims=True))  # towards the camera
     R, t = T_room_cam[:3, :3], T_room_cam[:3, 3]
     colours = rgb[1:-1, 1:-1][ok].astype(np.float64) / 255.0
-    return P @ R.T + t, colours, n @ R.T, inner[ok] / K[0, 0]
+    edges = _edges(rgb, edge_step)[1:-1, 1:-1][ok]
+    return P @ R.T + t, colours, n @ R.T, inner[ok] / K[0, 0], edges
 
 
-def _tier(points: np.ndarray, options: RoomSplatOptions) -> np.ndarray:
-    """0 on the table top (and what stands on it), 1 near the table, 2 further out."""
+def _tier(points: np.ndarray, edges: np.ndarray, options: RoomSplatOptions) -> np.ndarray:
+    """0 on an edge on the table, 1 elsewhere on the table top (and what stands on it), 2 near the table, 3
+    further out."""
     tx, ty = TABLE_SIZE
     on_table = ((np.abs(points[:, 0]) < tx / 2 - 0.002) & (np.abs(points[:, 1]) < ty / 2 - 0.002)
                 & (points[:, 2] > TABLE_TOP_Z - 0.002) & (points[:, 2] < TABLE_TOP_Z + 0.4))  # fmt: skip
     near = np.hypot(points[:, 0], points[:, 1]) < options.near_radius
-    return np.where(on_table, 0, np.where(near, 1, 2))
+    return np.where(on_table, np.where(edges, 0, 1), np.where(near, 2, 3))
 
 
-def _voxels(options: RoomSplatOptions) -> tuple[float, float, float]:
-    return options.table_voxel, options.near_voxel, options.far_voxel
+def _voxels(options: RoomSplatOptions) -> tuple[float, float, float, float]:
+    return options.edge_voxel, options.table_voxel, options.near_voxel, options.far_voxel
 
 
 def _voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
@@ -170,15 +188,16 @@ def _room_gaussians_room_frame(rig: Rig, script: SampleScript, options: RoomSpla
     w, h = options.view_size
     f = options.focal_fraction * w
     K = np.array([[f, 0.0, (w - 1) / 2], [0.0, f, (h - 1) / 2], [0.0, 0.0, 1.0]])
-    tiers: list[list[tuple[np.ndarray, np.ndarray]]] = [[], [], []]
+    tiers: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in _voxels(options)]
     try:
         for i, T_room_cam in enumerate(_viewpoints()):
             spec = CameraSpec(name=f"capture_{i}", kind="rgb", width=w, height=h, K=K, dist=np.zeros(5),
                               T_world_cam=rig.T_world_room @ T_room_cam)  # fmt: skip
             rgb, depth = renderer.render(spec, depth=True)
             assert depth is not None  # asked for with depth=True
-            points, colours, normals, footprint = _view_points(rgb, depth, K, T_room_cam, far)
-            tier = _tier(points, options)
+            points, colours, normals, footprint, edges = _view_points(rgb, depth, K, T_room_cam, far,
+                                                                      options.edge_step)  # fmt: skip
+            tier = _tier(points, edges, options)
             for k, voxel in enumerate(_voxels(options)):
                 pick = (tier == k) & (footprint <= voxel)
                 values = np.concatenate([points[pick], colours[pick], normals[pick], np.ones((pick.sum(), 1))], 1)
