@@ -24,6 +24,9 @@
                      [--status approved|any] [--address auto|HOST:PORT] [--workers N] [--dashboard]
                                           a whole collection with Ray (one task per episode), on this machine or
                                           a cluster: resumable, one packed LeRobot v3.0 dataset, a run report
+    robopaint-studio align-splat SPLAT.ply --episode EPISODE [--marker-size-mm 100] [--dictionary 4X4_50] [-o FOLDER]
+                                          align a room's Gaussian splat to the world by ArUco markers seen by the
+                                          episode's cameras; writes splat_scene.json (used by every episode below)
 
 serve, check, export, render and log take ``--state-dir DIR``: the review store, the sidecars and the GUI's outputs
 are kept in DIR instead of the data folder (which is then only read; a read-only folder served without it is
@@ -33,7 +36,7 @@ Errors about the user's data are one line naming the file, the HDF5 path and wha
 code is non-zero. Progress goes to stderr: a bar per stage on a terminal, one plain line per stage elsewhere.
 
 One module per command group (:mod:`.episodes`: sample, inspect; :mod:`.check`; :mod:`.serve`; :mod:`.render`;
-:mod:`.export`; :mod:`.log`; :mod:`.retarget`; :mod:`.batch`), each with its ``cmd_*`` functions and a
+:mod:`.export`; :mod:`.log`; :mod:`.retarget`; :mod:`.batch`; :mod:`.splat`), each with its ``cmd_*`` functions and a
 ``register`` that adds its subcommands; :mod:`.common` holds what they share, :mod:`.progress` the progress bar.
 """
 
@@ -44,7 +47,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import RobopaintError
-from . import batch, check, episodes, export, log, render, retarget, serve
+from . import batch, check, episodes, export, log, render, retarget, serve, splat
 from .common import BUNDLED_SAMPLE_SEED, UsageError, bundled_sample_path, full_sample_path
 from .progress import ProgressBar
 from .serve import limit_malloc_arenas
@@ -74,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     log.register(sub.add_parser)
     retarget.register(sub.add_parser)
     batch.register(sub.add_parser)
+    splat.register(sub.add_parser)
     return parser
 
 

@@ -73,8 +73,9 @@ def _static_objects(script: SampleScript) -> list[str]:
     """Objects whose pose is the same all episode long (a room capture would hold them)."""
     times = np.linspace(0.0, script.duration_s, 25)
     states = [script.state_at(float(t)) for t in times]
+    first = states[0].T_world_obj
     return [o.name for o in script.objects
-            if all(np.allclose(s.T_world_obj[o.name], states[0].T_world_obj[o.name], atol=1e-9) for s in states)]  # fmt: skip
+            if all(np.allclose(s.T_world_obj[o.name], first[o.name], atol=1e-9) for s in states)]  # fmt: skip
 
 
 def _empty_room_state(script: SampleScript, keep: list[str]) -> SceneState:
@@ -96,8 +97,9 @@ def _viewpoints() -> list[np.ndarray]:
     grazing camera sees brighter than it sees them)."""
     poses: list[np.ndarray] = []
     tx, ty = TABLE_SIZE
-    rings = ((0.5, 1.1, 16, TABLE_TOP_Z), (0.75, 1.25, 16, TABLE_TOP_Z), (1.2, 1.6, 16, TABLE_TOP_Z), (1.6, 1.15, 12, TABLE_TOP_Z),
-             (1.3, 1.4, 12, 1.2), (1.0, 1.1, 12, 0.2))  # fmt: skip
+    # (distance from the table's centre, height, views, height looked at)
+    rings = ((0.5, 1.1, 16, TABLE_TOP_Z), (0.75, 1.25, 16, TABLE_TOP_Z), (1.2, 1.6, 16, TABLE_TOP_Z),
+             (1.6, 1.15, 12, TABLE_TOP_Z), (1.3, 1.4, 12, 1.2), (1.0, 1.1, 12, 0.2))  # fmt: skip
     for ring, (distance, height, count, target_z) in enumerate(rings):
         for k in range(count):
             az = 2 * np.pi * (k + 0.5 * ring) / count
@@ -221,7 +223,9 @@ def _room_gaussians_room_frame(rig: Rig, script: SampleScript, options: RoomSpla
     )  # fmt: skip
 
 
-def make_room_splat(*, seed: int = 0, duration_s: float = 5.0, options: RoomSplatOptions | None = None) -> GaussianSplat:
+def make_room_splat(
+    *, seed: int = 0, duration_s: float = 5.0, options: RoomSplatOptions | None = None
+) -> GaussianSplat:
     """The room of the sample made with ``seed`` (and ``duration_s``: which objects stay put) as Gaussians in
     the splat frame (``p_world = S p_splat`` with ``S = room_splat_similarity(seed=seed)``). Small rig only."""
     rig = make_rig(seed=seed)

@@ -1,7 +1,9 @@
 """3D Gaussian Splatting scenes on the CPU: load and write the INRIA ``.ply`` layout (:mod:`.ply`; the compact
 ``.splat`` in :mod:`.splat_file`, either by name in :mod:`.reader`) into a
 :class:`GaussianSplat` (:mod:`.gaussians`), align it to the world by a similarity fitted to corresponding points
-(:mod:`.align`; a room's alignment saved beside its data in :mod:`.scene`), and render colour, coverage and
+(:mod:`.align`; by ArUco markers seen by calibrated cameras and in the splat in :mod:`.marker_align`, with
+:mod:`.markers`, :mod:`.triangulate`, :mod:`.splat_markers`; a room's alignment saved beside its data in
+:mod:`.scene`), and render colour, coverage and
 depth for any :class:`~robopaint_studio.camera.Camera`
 (:mod:`.raster`: EWA projection in :mod:`.projection`, SH colour in :mod:`.sh`, tile compositing in
 :mod:`.tiles`, lens distortion in :mod:`.distortion`).
@@ -20,6 +22,8 @@ if TYPE_CHECKING:
     from .distortion import DistortionWarp, distortion_warp, warp_image
     from .errors import SplatError
     from .gaussians import GaussianSplat, sh_degree_of
+    from .marker_align import MarkerAlignment, align_splat_by_markers
+    from .markers import DEFAULT_DICTIONARY, MarkerDetection, aruco_dictionary, detect_markers
     from .ply import load_ply, save_ply
     from .projection import LOW_PASS_PX2, MIN_ALPHA, ScreenGaussians, project_gaussians
     from .raster import SplatImage, render_splat
@@ -27,10 +31,24 @@ if TYPE_CHECKING:
     from .scene import SCENE_FILE, SCENE_VERSION, SplatScene, find_splat_scene
     from .sh import SH_C0, SH_C1, SH_C2, SH_C3, rotate_sh, sh_basis, sh_colors, view_colors
     from .splat_file import SPLAT_RECORD, load_splat_file, save_splat_file
+    from .splat_markers import SplatMarker, find_splat_markers
     from .tiles import MAX_ALPHA, TILE, TRANSMITTANCE_STOP, bin_to_tiles, composite_tiles
+    from .triangulate import TriangulatedMarker, TriangulatedPoint, triangulate_markers, triangulate_point
 
 #: public name -> the module of this package that defines it
 _MODULE_OF: dict[str, str] = {
+    "DEFAULT_DICTIONARY": ".markers",
+    "MarkerDetection": ".markers",
+    "aruco_dictionary": ".markers",
+    "detect_markers": ".markers",
+    "MarkerAlignment": ".marker_align",
+    "align_splat_by_markers": ".marker_align",
+    "SplatMarker": ".splat_markers",
+    "find_splat_markers": ".splat_markers",
+    "TriangulatedMarker": ".triangulate",
+    "TriangulatedPoint": ".triangulate",
+    "triangulate_markers": ".triangulate",
+    "triangulate_point": ".triangulate",
     "DistortionWarp": ".distortion",
     "GaussianSplat": ".gaussians",
     "LOW_PASS_PX2": ".projection",
@@ -73,6 +91,18 @@ _MODULE_OF: dict[str, str] = {
 }
 
 __all__ = [
+    "DEFAULT_DICTIONARY",
+    "MarkerDetection",
+    "aruco_dictionary",
+    "detect_markers",
+    "MarkerAlignment",
+    "align_splat_by_markers",
+    "SplatMarker",
+    "find_splat_markers",
+    "TriangulatedMarker",
+    "TriangulatedPoint",
+    "triangulate_markers",
+    "triangulate_point",
     "LOW_PASS_PX2",
     "MAX_ALPHA",
     "MIN_ALPHA",

@@ -115,7 +115,10 @@ def _lift(splat: GaussianSplat, camera: Camera, corners_px: np.ndarray) -> np.nd
 
 
 def find_splat_markers(
-    splat: GaussianSplat, *, dictionary: str = DEFAULT_DICTIONARY, background: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    splat: GaussianSplat,
+    *,
+    dictionary: str = DEFAULT_DICTIONARY,
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> dict[int, SplatMarker]:
     """The markers of ``dictionary`` on the splat's work surface (see the module), by id; empty when none is
     found. ``splat`` in its own frame (any units)."""
@@ -136,8 +139,9 @@ def find_splat_markers(
         if np.dot(marker_normal, up) < 0:
             marker_normal = -marker_normal
         distance = _CLOSE_FRAMING * side * _FOCAL_PER_WIDTH  # the side spans 1 / framing of the width
-        close = _pinhole(f"splat close-up of marker {coarse.marker_id}", _CLOSE_SIZE,
-                         _looking_down(marker_centre, marker_normal, distance, image_up=corners[0] - corners[3]))  # fmt: skip
+        # square to the image: the marker's top edge (corners 0 -> 1) along the image's rows
+        T_splat_close = _looking_down(marker_centre, marker_normal, distance, image_up=corners[0] - corners[3])
+        close = _pinhole(f"splat close-up of marker {coarse.marker_id}", _CLOSE_SIZE, T_splat_close)
         zoomed = render_splat(splat, camera=close, background=background)
         again = [d for d in detect_markers(zoomed.rgb_uint8(), dictionary=dictionary, upsample=1)
                  if d.marker_id == coarse.marker_id]  # fmt: skip

@@ -83,7 +83,8 @@ def triangulate_point(*, cameras: Sequence[Camera], pixels: Sequence[np.ndarray]
         if not np.isfinite(r).all():
             break
         point = point - np.linalg.lstsq(J, r, rcond=None)[0]
-    errors = np.array([np.linalg.norm(c.project(point[None])[0][0] - px) for c, px in zip(cameras, observed, strict=True)])
+    errors = np.array([np.linalg.norm(c.project(point[None])[0][0] - px)
+                       for c, px in zip(cameras, observed, strict=True)])  # fmt: skip
     return TriangulatedPoint(position=point, reprojection_px=errors)
 
 
