@@ -47,3 +47,21 @@ def short_sample(tmp_path_factory) -> Path:
 
     return generate_sample(tmp_path_factory.mktemp("short_sample") / "episode_000000_000000_R3_S01_glove.hdf5",
                            SampleOptions(seed=0, duration_s=1.5))
+
+
+@pytest.fixture(scope="session")
+def room_splat(tmp_path_factory) -> Path:
+    """The sample's room (seed 0) as a splat in its own frame (``.ply``), made once per test session (~1-2 min)."""
+    from robopaint_studio.sample.room_splat import write_room_splat
+
+    return write_room_splat(tmp_path_factory.mktemp("room_splat") / "room.ply", seed=0)
+
+
+@pytest.fixture(scope="session")
+def sample_plates(sample) -> dict:
+    """Each camera of the sample: (its calibrated Camera, its clean plate at the calibration size), by name."""
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.render.background import clean_plate
+
+    with open_episode(sample) as ep:
+        return {c.name: (c.camera(), clean_plate(ep, c.name, max_width=None)) for c in ep.cameras}
