@@ -2,12 +2,18 @@
 
     .venv/bin/python benchmarks/bench_splat.py                 # 500k Gaussians, SH degree 3
     .venv/bin/python benchmarks/bench_splat.py --gaussians 1000000 --repeats 5
+    .venv/bin/python benchmarks/bench_splat.py --sample         # also: the sample room's splat, aligned by markers
 
 The room is made like a capture: flat Gaussians (a few mm to a few cm across, ~1 mm thick) on the floor, walls,
 ceiling, a table and boxes, oriented with their surfaces, opacities mostly high, SH degree 3 with small
 higher-band coefficients. It is written as an INRIA .ply, loaded (timed), and rendered on one core from a camera
 in the room looking at the table. The first render's time (numba compile, or loading its cache) is printed apart.
 Budgets (issue 15): 640x480 <= 3 s per view, 224x224 <= 1 s. Figures only, no asserts.
+
+``--sample``: the sample episode (seed 0) and its room's splat (:mod:`robopaint_studio.sample.room_splat`,
+time to make and size), aligned by its ArUco markers from the episode's clean plates: the residual (budget
+<= 2 mm), the error of the recovered scale, rotation and translation against the true ``S_world_splat``, and the
+PSNR of the aligned splat rendered from every camera against that camera's clean plate (budget >= 25 dB).
 """
 
 from __future__ import annotations
@@ -120,6 +126,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--gaussians", type=int, default=500_000)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--sample", action="store_true", help="also the sample room's splat, aligned (minutes)")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (another user shares this machine)")
     t = time.perf_counter()
@@ -156,6 +163,49 @@ def main() -> None:
     t = time.perf_counter()
     render_splat(splat, camera=distorted)
     print(f"render 640x480 with distortion (k1 -0.25, maps cached): {time.perf_counter() - t:.3f} s")
+    if args.sample:
+        with tempfile.TemporaryDirectory() as folder:
+            sample_figures(Path(folder))
+
+
+def sample_figures(folder: Path) -> None:
+    """The figures of ``--sample`` (see the module), made in ``folder``."""
+    from robopaint_studio.episode import open_episode
+    from robopaint_studio.render.background import clean_plate
+    from robopaint_studio.sample.aruco import aruco_corners_world
+    from robopaint_studio.sample.generate import SampleOptions, generate_sample
+    from robopaint_studio.sample.room_splat import room_splat_similarity, write_room_splat
+    from robopaint_studio.splat import align_splat_by_markers, transform_splat
+
+    t = time.perf_counter()
+    episode_path = generate_sample(folder / "episode_000000_000000_R3_S01_glove.hdf5", SampleOptions(seed=0))
+    print(f"sample episode: {time.perf_counter() - t:.1f} s")
+    t = time.perf_counter()
+    splat_path = write_room_splat(folder / "room.ply", seed=0)
+    splat = load_ply(path=splat_path)
+    print(f"room splat: {len(splat)} Gaussians, SH degree {splat.sh_degree}, {splat_path.stat().st_size / 1e6:.1f} MB, "
+          f"made in {time.perf_counter() - t:.1f} s")  # fmt: skip
+    with open_episode(episode_path) as episode:
+        cameras = {c.name: c.camera() for c in episode.cameras}
+        t = time.perf_counter()
+        plates = {name: clean_plate(episode, name, max_width=None) for name in cameras}
+        print(f"clean plates of {len(plates)} cameras: {time.perf_counter() - t:.1f} s")
+    t = time.perf_counter()
+    result = align_splat_by_markers(splat=splat, splat_path=splat_path, images=plates, cameras=cameras,
+                                    marker_side=0.1, label="the sample")  # fmt: skip
+    S, truth = result.S_world_splat, room_splat_similarity(seed=0)
+    corners = np.concatenate(list(aruco_corners_world(seed=0).values()))
+    moved_mm = np.linalg.norm(S.apply(truth.inverse().apply(corners)) - corners, axis=1) * 1000
+    angle = np.degrees(Rotation.from_matrix(S.rotation @ truth.rotation.T).magnitude())
+    print(f"alignment ({time.perf_counter() - t:.1f} s, markers {result.fitted_ids}): residual "
+          f"{S.residual_rms_mm:.2f} mm RMS, {S.residual_max_mm:.2f} mm max (budget 2 mm); against the truth: scale "
+          f"{(S.scale / truth.scale - 1) * 100:+.3f} %, rotation {angle:.3f} deg, translation (over the markers) "
+          f"{moved_mm.max():.2f} mm max")  # fmt: skip
+    world = transform_splat(splat, S_world_splat=S)
+    for name, cam in cameras.items():
+        image = render_splat(world, camera=cam).rgb_uint8().astype(np.float64)
+        psnr = 10 * np.log10(255.0**2 / np.mean((image - plates[name].astype(np.float64)) ** 2))
+        print(f"    {name:14s} {cam.width}x{cam.height}: PSNR {psnr:.2f} dB against its clean plate (budget 25 dB)")
 
 
 if __name__ == "__main__":
