@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,12 +15,13 @@ from robopaint_studio.splat import find_splat_scene
 
 
 def test_align_splat_writes_the_scene_the_episode_finds(
-    room_splat: Path, sample: Path, sample_plates: dict, tmp_path: Path, capsys: pytest.CaptureFixture
+    room_splat: Path, sample: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
     room = tmp_path / "room"
     (room / "day1").mkdir(parents=True)
     episode = room / "day1" / sample.name
-    episode.symlink_to(sample)  # the same file: its clean plates are cached
+    # a hard link: the episode found in this folder (find_splat_scene resolves symbolic links)
+    os.link(sample, episode)
     assert main(["align-splat", str(room_splat), "--episode", str(episode), "-o", str(room)]) == 0
     out = capsys.readouterr().out
     assert "RGB_Camera2: markers 0, 1, 2, 3" in out and "residual" in out

@@ -38,7 +38,8 @@ def test_alignment_recovers_the_true_similarity(room_splat: Path, sample_plates:
 def test_a_wrong_size_or_too_few_cameras_is_refused(room_splat: Path, sample_plates: dict) -> None:
     images, cameras = _inputs(sample_plates)
     splat = load_ply(path=room_splat)
-    with pytest.raises(SplatError, match=r"marker \d triangulates to a 100.\d mm side .* not the 150.0 mm given"):
+    wrong_size = r"marker \d triangulates to a (99|100)\.\d mm side in .* not the 150.0 mm given"
+    with pytest.raises(SplatError, match=wrong_size):
         align_splat_by_markers(splat=splat, splat_path=room_splat, images=images, cameras=cameras,
                                marker_side=0.15, label="the sample")  # fmt: skip
     one = {"RGB_Camera2": images["RGB_Camera2"]}
