@@ -1,5 +1,6 @@
 """The synthetic sample episode: a camera rig (:mod:`.rig`), the choreography (:mod:`.script`, with its designed
-grasp in :mod:`.grasp`), the MuJoCo scene that films it (:mod:`.render`), glove tactile (:mod:`.tactile`) and the
+grasp in :mod:`.grasp`), the MuJoCo scene that films it (:mod:`.render`, with the ArUco markers on its table in
+:mod:`.aruco`), a splat of its room made on request (:mod:`.room_splat`), glove tactile (:mod:`.tactile`) and the
 DF-2 writer of the whole (:mod:`.generate`).
 
 Names are imported on first use (rendering loads MuJoCo's GL).
@@ -12,6 +13,15 @@ from typing import TYPE_CHECKING
 from ..lazy_exports import lazy_getattr
 
 if TYPE_CHECKING:
+    from .aruco import (
+        ARUCO_CENTERS_ROOM,
+        ARUCO_DICTIONARY,
+        ARUCO_SIDE,
+        aruco_corners_room,
+        aruco_corners_world,
+        aruco_scene_xml,
+        ensure_aruco_texture,
+    )
     from .generate import AUDIO_RATE, GROUND_TRUTH_GROUP, INSTRUCTION, OBS_FPS, RGB_FPS, SampleOptions, generate_sample
     from .grasp import GRASP_SQUEEZE, OPEN_CLEARANCE, design_grasp
     from .render import (
@@ -25,11 +35,23 @@ if TYPE_CHECKING:
         make_renderer,
     )
     from .rig import TABLE_SIZE, TABLE_TOP_Z, WORKSPACE_CENTER_ROOM, CameraSpec, RgbdSpec, Rig, make_rig
+    from .room_splat import RoomSplatOptions, make_room_splat, room_splat_similarity, write_room_splat
     from .script import OBJECTS_DIR, STANDOFF, ObjectSpec, SampleScript, SceneState, sample_objects
     from .tactile import CONTACT_THRESHOLD, DEFAULT_STUCK, glove_tactile, stuck_values
 
 #: public name -> the module of this package that defines it
 _MODULE_OF: dict[str, str] = {
+    "ARUCO_CENTERS_ROOM": ".aruco",
+    "ARUCO_DICTIONARY": ".aruco",
+    "ARUCO_SIDE": ".aruco",
+    "aruco_corners_room": ".aruco",
+    "aruco_corners_world": ".aruco",
+    "aruco_scene_xml": ".aruco",
+    "ensure_aruco_texture": ".aruco",
+    "RoomSplatOptions": ".room_splat",
+    "make_room_splat": ".room_splat",
+    "room_splat_similarity": ".room_splat",
+    "write_room_splat": ".room_splat",
     "AUDIO_RATE": ".generate",
     "CONTACT_THRESHOLD": ".tactile",
     "CameraSpec": ".rig",
@@ -67,6 +89,17 @@ _MODULE_OF: dict[str, str] = {
     "stuck_values": ".tactile",
 }
 __all__ = [
+    "ARUCO_CENTERS_ROOM",
+    "ARUCO_DICTIONARY",
+    "ARUCO_SIDE",
+    "aruco_corners_room",
+    "aruco_corners_world",
+    "aruco_scene_xml",
+    "ensure_aruco_texture",
+    "RoomSplatOptions",
+    "make_room_splat",
+    "room_splat_similarity",
+    "write_room_splat",
     "AUDIO_RATE",
     "CONTACT_THRESHOLD",
     "CameraSpec",
