@@ -167,7 +167,7 @@ def test_text_from_files_and_the_store_is_shown_never_run(sample: Path, tmp_path
                 _open_tab(page, tab)
             select_dropdown(page, "Preview camera", IFRAME)
             poll_until(lambda: "painted in" in ws.preview_status.content, timeout_s=60, what="the painted preview")
-            _shown(page, f"{IFRAME}, frame")
+            _shown(page, f"{IFRAME} over ")  # "<view> over <background>, frame N: painted in ..."
             screenshot_not_blank(page, shots / "timeline.png")
 
             # last (before the fix it showed, not ran): the decision's parameter hash from the store, in a code

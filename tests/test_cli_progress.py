@@ -105,8 +105,12 @@ def test_cli_with_stderr_not_a_terminal_writes_no_redraws(sample, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "\r" not in result.stderr
     stages = [m for m in map(STAGE_LINE.match, result.stderr.splitlines()) if m]
-    assert [m["stage"] for m in stages] == ["logging"], result.stderr
-    assert stages[0]["done"] == stages[0]["total"] and stages[0]["pct"] == "100"
+    # one line per stage, when it ends: the logging, and the default --video av1's re-encode of each camera
+    names = [m["stage"] for m in stages]
+    assert names.count("logging") == 1 and len(set(names)) == len(names), result.stderr
+    assert all(n == "logging" or n.startswith("av1 ") for n in names), names
+    assert len(names) > 1, "no re-encode stage: the default --video is av1"
+    assert all(m["done"] == m["total"] and m["pct"] == "100" for m in stages), result.stderr
     assert "wrote" in result.stdout
 
 
