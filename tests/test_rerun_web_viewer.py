@@ -10,6 +10,7 @@ box, and a pane's pixels are found by template matching the camera's decoded sou
 from __future__ import annotations
 
 import contextlib
+import shutil
 import socket
 import subprocess
 import sys
@@ -19,11 +20,18 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 import rerun_cli
 
 from robopaint_studio.episode import open_episode
-from tests.browser import browser_page, free_port, require_browser, screenshot
+from tests.browser import (
+    browser_page,
+    click_button,
+    free_port,
+    poll_until,
+    require_browser,
+    screenshot,
+    wait_for_viser_scene,
+)
 
 #: The viewer binary itself: the venv's ``rerun`` script is a Python wrapper whose child outlives a terminate.
 RERUN = Path(rerun_cli.__file__).parent / "rerun"
@@ -32,9 +40,11 @@ ERROR_BOX_RGB = (240, 210, 214)
 #: Small: SwiftShader draws the whole viewer in software, and each screenshot waits for a new frame (5-20 s
 #: here at 1280x800 on a busy 2-core machine).
 VIEWPORT = (1024, 640)
-#: Correlation of a pane with its camera's picture: 0.89-1.0 once drawn, 0.64-0.77 (the best place anywhere
-#: else) before, in the run that set it.
+#: Correlation of a pane with its camera's picture: 0.94-1.0 once drawn (the side panels closed), 0.61-0.74 (the
+#: best place anywhere else) before, in the run that set it.
 MATCH = 0.85
+#: The viewer's top-bar buttons that toggle its blueprint and selection panels (x from the right edge, rerun 0.46)
+PANEL_TOGGLES_X = (-111, -55)
 #: How long the viewer may take to load the recording and decode every pane's first pictures.
 LOAD_TIMEOUT_S = 150.0
 
@@ -81,29 +91,19 @@ def _best_match(shot: np.ndarray, picture: np.ndarray) -> tuple[float, tuple[int
     return best
 
 
-@pytest.fixture(scope="module")
-def recording(short_sample, tmp_path_factory) -> tuple[Path, dict[str, np.ndarray]]:
-    """The short sample logged by the ``log`` command with its default ``--video`` (no overlays: they would
-    cover the pictures compared), and each main camera's last picture (where the viewer's time cursor ends)."""
-    require_browser()
-    out = tmp_path_factory.mktemp("web") / "sample.rrd"
-    # the command as a user runs it, in its own process (in this one, playwright's driver later hung at launch
-    # after the recording was written here: not understood, see the issue's notes)
-    cmd = [sys.executable, "-m", "robopaint_studio.cli", "log", str(short_sample), "-o", str(out), "--no-overlays"]
-    subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+def _last_pictures(episode: Path) -> dict[str, np.ndarray]:
+    """Each main camera's last picture (where the viewer's time cursor ends)."""
     last = {}
-    with open_episode(short_sample) as ep:
+    with open_episode(episode) as ep:
         for cam in ep.cameras:
             if cam.has_video and (cam.kind == "rgb" or cam.stream == "color"):
-                stream = cam.video()
-                last[cam.name] = stream.frame(int(cam.alignment().frame[-1]))
-    return out, last
+                last[cam.name] = cam.video().frame(int(cam.alignment().frame[-1]))
+    return last
 
 
-def test_every_camera_pane_plays_in_the_web_viewer(recording, tmp_path):
-    """Before the fix every HEVC pane showed "Failed to decode video" (here: no HEVC decoder in Chromium at all,
-    OperationError: Unsupported configuration); re-encoded by default, all panes play."""
-    rrd, pictures = recording
+def _assert_every_pane_plays(rrd: Path, pictures: dict[str, np.ndarray], tmp_path: Path) -> None:
+    """``rrd`` served by ``rerun --serve-web`` and opened in Chromium: no decode error logged, no error box, and
+    every camera pane shows its camera's picture."""
     shots = tmp_path / "shots"
     with _served(rrd, tmp_path / "rerun.log") as url, browser_page(url, screenshot_dir=shots,
                                                                      viewport=VIEWPORT) as page:  # fmt: skip
@@ -112,6 +112,7 @@ def test_every_camera_pane_plays_in_the_web_viewer(recording, tmp_path):
         t0 = time.monotonic()
         scores: dict[str, float] = {}
         k = 0
+        panels_closed = False
         while True:
             time.sleep(2)
             shot = screenshot(page, shots / f"viewer_{k}.png")  # a screenshot waits for the next frame drawn
@@ -121,9 +122,54 @@ def test_every_camera_pane_plays_in_the_web_viewer(recording, tmp_path):
             scores = {name: _best_match(shot, pic)[0] for name, pic in pictures.items()}
             shown = ", ".join(f"{n} {v:.2f}" for n, v in scores.items())
             print(f"[web viewer] {time.monotonic() - t0:.1f} s: {shown}")
-            if min(scores.values()) > MATCH or time.monotonic() - t0 > LOAD_TIMEOUT_S:
+            if not panels_closed and max(scores.values()) > MATCH:
+                # the viewer is up: its blueprint and selection panels closed, the camera panes get the width (at
+                # 1024 px they are ~100 px thumbnails, the pictures cropped to the pane's shape)
+                for x in PANEL_TOGGLES_X:
+                    page.mouse.click(VIEWPORT[0] + x, 18)
+                panels_closed = True
+                continue
+            if (panels_closed and min(scores.values()) > MATCH) or time.monotonic() - t0 > LOAD_TIMEOUT_S:
                 break
     error_box = np.all(shot == np.asarray(ERROR_BOX_RGB, np.uint8), axis=-1).sum()
     assert error_box < 200, f"{error_box} pixels of the viewer's error box"
-    assert min(scores.values()) > MATCH, f"camera panes not showing their video (correlation): {scores}"
+    assert panels_closed and min(scores.values()) > MATCH, f"camera panes not showing their video: {scores}"
     print(f"[web viewer] all {len(scores)} camera panes matched after {k} screenshots: {scores}")
+
+
+def test_every_camera_pane_plays_in_the_web_viewer(short_sample, tmp_path):
+    """Before the fix every HEVC pane showed "Failed to decode video" (here: no HEVC decoder in Chromium at all,
+    OperationError: Unsupported configuration); re-encoded by default, all panes play. The recording is the
+    ``log`` command's with its default ``--video`` (no overlays: they would cover the pictures compared), run as
+    a user runs it, in its own process (in this one, playwright's driver once hung at launch after a recording
+    was written here)."""
+    require_browser()
+    rrd = tmp_path / "sample.rrd"
+    cmd = [sys.executable, "-m", "robopaint_studio.cli", "log", str(short_sample), "-o", str(rrd), "--no-overlays"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+    _assert_every_pane_plays(rrd, _last_pictures(short_sample), tmp_path)
+
+
+def test_the_workstations_rerun_button_writes_a_recording_that_plays(short_sample, tmp_path):
+    """The GUI's "Write Rerun recording (.rrd)" clicked in the page (the workstation serving the short sample,
+    as ``serve`` does), then what it wrote opened in the web viewer: the button's default video plays too."""
+    require_browser()
+    from robopaint_studio.app.server import start_studio
+
+    folder = tmp_path / "episodes"
+    folder.mkdir()
+    episode = folder / short_sample.name
+    shutil.copy(short_sample, episode)
+    running = start_studio(episode, port=free_port(), user="tester")
+    try:
+        ws = running.workstation
+        with browser_page(running.url, screenshot_dir=tmp_path / "gui") as page:
+            wait_for_viser_scene(page, timeout_s=120, nodes=["/episode"])
+            page.get_by_role("tab", name="Episodes", exact=True).click()
+            click_button(page, "Write Rerun recording (.rrd)")
+            rrd = poll_until(lambda: ws.last_rerun, timeout_s=180, what="the recording the button writes")
+            page.get_by_text("Rerun recording written").first.wait_for(timeout=30_000)
+    finally:
+        running.stop()
+    assert rrd.is_file() and rrd.is_relative_to(folder / ".robopaint")
+    _assert_every_pane_plays(rrd, _last_pictures(episode), tmp_path)
