@@ -6,8 +6,10 @@ the script), not the hands nor the objects they carry. How: the scene is rendere
 many virtual pinhole viewpoints (rings around the table, as a person walking round with a phone would film,
 looking across it to the walls and floor); every pixel is unprojected to a point with its surface
 normal; points are merged on a voxel grid (fine over the table, coarse elsewhere; a view only feeds a voxel its
-pixel footprint can resolve) into one flat Gaussian each: SH degree 0 from the mean colour, a disc in the
-surface's plane a little wider than the voxel, opacity high.
+pixel footprint can resolve) into one flat Gaussian each: a disc in the surface's plane a little wider than the
+voxel, opacity high, and SH degree 1 fitted by least squares to the colours the views saw it with (MuJoCo's
+headlight sits at the camera, so a surface's diffuse shading ``n . -d`` is linear in the view direction ``d``:
+exactly what degree 1 holds; with degree 0, the mean, the sample's cameras are 0.2-0.8 dB further off their plates).
 
 The splat is written in its own *splat frame*, deliberately not the world, as structure from motion would leave
 it: ``p_world = s R p_splat + t`` with a scale, rotation and translation drawn from the seed.
@@ -29,7 +31,7 @@ from robopaint_studio.sample.script import SampleScript, SceneState
 from robopaint_studio.splat.align import Similarity, transform_splat
 from robopaint_studio.splat.gaussians import GaussianSplat
 from robopaint_studio.splat.ply import save_ply
-from robopaint_studio.splat.sh import SH_C0
+from robopaint_studio.splat.sh import SH_C0, SH_C1
 
 __all__ = ["RoomSplatOptions", "make_room_splat", "room_splat_similarity", "write_room_splat"]
 
@@ -58,6 +60,9 @@ class RoomSplatOptions:
     #: std-dev across the surface per voxel edge: flat, like an optimised splat of a plane
     flat_sigma: float = 0.08
     opacity: float = 0.98
+    #: ridge on the degree-1 coefficients, per sample (a voxel seen from one side only keeps its mean colour
+    #: for views from elsewhere instead of extrapolating)
+    sh1_ridge: float = 0.02
 
 
 def room_splat_similarity(*, seed: int = 0) -> Similarity:
@@ -121,9 +126,9 @@ def _edges(rgb: np.ndarray, step: float) -> np.ndarray:
 
 def _view_points(
     rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T_room_cam: np.ndarray, far: float, edge_step: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(points room, colours [0, 1], unit normals room facing the camera, footprint metres per pixel, on an
-    edge)."""
+    edge, unit view directions room: from the camera's centre to the point)."""
     h, w = depth.shape
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     z = depth.astype(np.float64)
@@ -140,7 +145,45 @@ def _view_points(
     R, t = T_room_cam[:3, :3], T_room_cam[:3, 3]
     colours = rgb[1:-1, 1:-1][ok].astype(np.float64) / 255.0
     edges = _edges(rgb, edge_step)[1:-1, 1:-1][ok]
-    return P @ R.T + t, colours, n @ R.T, inner[ok] / K[0, 0], edges
+    view = P / np.linalg.norm(P, axis=1, keepdims=True)
+    return P @ R.T + t, colours, n @ R.T, inner[ok] / K[0, 0], edges, view @ R.T
+
+
+#: the degree-1 basis (without the constant) of unit directions, (k, 3): ``Y_1..Y_3`` of :mod:`~..splat.sh`
+def _sh1_basis(directions: np.ndarray) -> np.ndarray:
+    x, y, z = directions[:, 0], directions[:, 1], directions[:, 2]
+    return SH_C1 * np.stack([-y, z, -x], axis=1)
+
+
+_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def _sh_values(colours: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Per sample, what the voxel's least-squares SH fit sums: ``Y`` (3), ``Y_i Y_j`` (6), ``(c - 0.5) Y`` (9)."""
+    Y = _sh1_basis(directions)
+    c = colours - 0.5
+    return np.concatenate([Y, np.stack([Y[:, i] * Y[:, j] for i, j in _PAIRS], axis=1),
+                           (c[:, :, None] * Y[:, None, :]).reshape(-1, 9)], axis=1)  # fmt: skip
+
+
+def _fit_sh1(mean_colour: np.ndarray, sums: np.ndarray, count: np.ndarray, ridge: float) -> np.ndarray:
+    """(M, 4, 3) SH coefficients per voxel from its sample sums (:func:`_sh_values`, in that order): least squares
+    of ``c - 0.5 = a_0 C0 + sum_k a_k Y_k`` with a ridge on ``a_1..a_3``."""
+    m = len(count)
+    n = count[:, 0]
+    sum_y = sums[:, :3]
+    yy = np.zeros((m, 3, 3))
+    for col, (i, j) in enumerate(_PAIRS):
+        yy[:, i, j] = yy[:, j, i] = sums[:, 3 + col]
+    cy = sums[:, 9:18].reshape(m, 3, 3)  # [voxel, channel, k]
+    A = np.zeros((m, 4, 4))
+    A[:, 0, 0] = SH_C0**2 * n
+    A[:, 0, 1:] = A[:, 1:, 0] = SH_C0 * sum_y
+    A[:, 1:, 1:] = yy + ridge * n[:, None, None] * np.eye(3)
+    b = np.zeros((m, 4, 3))
+    b[:, 0, :] = SH_C0 * (mean_colour - 0.5) * n[:, None]
+    b[:, 1:, :] = np.transpose(cy, (0, 2, 1))
+    return np.linalg.solve(A, b)
 
 
 def _tier(points: np.ndarray, edges: np.ndarray, options: RoomSplatOptions) -> np.ndarray:
@@ -197,12 +240,13 @@ def _room_gaussians_room_frame(rig: Rig, script: SampleScript, options: RoomSpla
                               T_world_cam=rig.T_world_room @ T_room_cam)  # fmt: skip
             rgb, depth = renderer.render(spec, depth=True)
             assert depth is not None  # asked for with depth=True
-            points, colours, normals, footprint, edges = _view_points(rgb, depth, K, T_room_cam, far,
-                                                                      options.edge_step)  # fmt: skip
+            points, colours, normals, footprint, edges, view = _view_points(rgb, depth, K, T_room_cam, far,
+                                                                            options.edge_step)  # fmt: skip
             tier = _tier(points, edges, options)
             for k, voxel in enumerate(_voxels(options)):
                 pick = (tier == k) & (footprint <= voxel)
-                values = np.concatenate([points[pick], colours[pick], normals[pick], np.ones((pick.sum(), 1))], 1)
+                values = np.concatenate([points[pick], colours[pick], normals[pick],
+                                         _sh_values(colours[pick], view[pick]), np.ones((pick.sum(), 1))], 1)
                 tiers[k].append(_merge(_voxel_keys(points[pick], voxel), values))
     finally:
         renderer.close()
@@ -215,11 +259,12 @@ def _room_gaussians_room_frame(rig: Rig, script: SampleScript, options: RoomSpla
         mean = sums[:, :-1] / count
         normals = mean[:, 6:9] / np.maximum(np.linalg.norm(mean[:, 6:9], axis=1, keepdims=True), 1e-12)
         sigma = np.array([options.disc_sigma, options.disc_sigma, options.flat_sigma]) * voxel
-        parts.append((mean[:, :3], mean[:, 3:6], normals, np.broadcast_to(sigma, (len(mean), 3))))
-    positions, colours, normals, scales = (np.concatenate([p[i] for p in parts]) for i in range(4))
+        sh = _fit_sh1(mean[:, 3:6], sums[:, 9:27], count, options.sh1_ridge)
+        parts.append((mean[:, :3], sh, normals, np.broadcast_to(sigma, (len(mean), 3))))
+    positions, sh, normals, scales = (np.concatenate([p[i] for p in parts]) for i in range(4))
     return GaussianSplat(
         positions=positions, scales=scales, rotations_wxyz=_quat_z_to_wxyz(normals),
-        opacities=np.full(len(positions), options.opacity), sh=((colours - 0.5) / SH_C0)[:, None, :],
+        opacities=np.full(len(positions), options.opacity), sh=sh,
     )  # fmt: skip
 
 
@@ -240,7 +285,7 @@ def make_room_splat(
 def write_room_splat(
     path: str | Path, *, seed: int = 0, duration_s: float = 5.0, options: RoomSplatOptions | None = None
 ) -> Path:
-    """:func:`make_room_splat` written at ``path`` (INRIA ``.ply``, SH degree 0, atomically); returns it."""
+    """:func:`make_room_splat` written at ``path`` (INRIA ``.ply``, SH degree 1, atomically); returns it."""
     target = Path(path)
     save_ply(make_room_splat(seed=seed, duration_s=duration_s, options=options), path=target)
     return target
