@@ -27,8 +27,9 @@ VIDEO_HELP = (
     "(Chromium has no HEVC decoder) and in the native viewer without ffmpeg, about the size of the HEVC "
     "source; h264: re-encoded to H.264, plays in every web viewer, several times larger than av1; copy: the "
     "payloads as they are, fastest, but HEVC cameras show decode errors where the viewer has no HEVC decoder. "
-    "Cost on 2 cores: the 5 s sample's 9 cameras take 0.5 s (copy), 2.4 s (av1), 0.8 s (h264); at 1920x1200 "
-    "either codec re-encodes ~50 frames/s, so the 30 s 14-camera episode takes minutes, not seconds"
+    "Cost on 2 cores: the 5 s sample's 9 cameras take 0.5 s (copy), 2.4 s (av1), 0.8 s (h264); a 5 s episode "
+    "of the full rig (14 cameras, 11 at 1920x1200) 2.6 s / 18 MB (copy), 30 s / 16 MB (av1), 17 s / 34 MB "
+    "(h264): the 30 s episode takes ~15 s with copy, ~3 min with av1"
 )
 
 
