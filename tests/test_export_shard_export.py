@@ -58,6 +58,29 @@ def test_export_and_batch_give_the_same_dataset(exported: Path, folder: Path, lo
     )
 
 
+def test_the_batch_paints_over_the_background_asked_for(exported: Path, folder: Path, local_ray: None,
+                                                        tmp_path: Path) -> None:  # fmt: skip
+    """``batch --background`` reaches each episode's export: its shards carry the export hash of that choice
+    (the one ``export --background`` gives), not the default's."""
+    from robopaint_studio.export.lerobot import LeRobotWriter
+    from robopaint_studio.export.shard_export import shard_content
+
+    out = tmp_path / "out"
+    batch = run_batch(path=folder, out=out, steps=("export",), size=32, workers=2, background="clean_plate",
+                      **PACKING)  # fmt: skip
+    assert all(o.ok for o in batch.episodes.values()), batch.episodes
+    expected = set()
+    for planned in plan_export(folder).episodes:
+        assert planned.params is not None
+        content = shard_content(planned, EpisodeExportOptions(size=32, background="clean_plate"),
+                                file=folder / planned.path)  # fmt: skip
+        digest = LeRobotWriter(tmp_path / f"probe_{planned.path}", fps=30.0, content=content).export_hash(
+            planned.params.hash())
+        expected.add(f"{planned.path.removesuffix('.hdf5')}-{digest}")
+    assert sorted(p.name for p in shards_dir(out).iterdir()) == sorted(expected)
+    assert not expected & {p.name for p in shards_dir(exported).iterdir()}  # the default's are others
+
+
 def test_each_episode_is_one_committed_shard_and_the_dataset_is_packed(exported: Path) -> None:
     shards = sorted(p.name for p in shards_dir(exported).iterdir())
     assert len(shards) == len(NAMES) and not [s for s in shards if s.startswith(".")]

@@ -28,6 +28,7 @@ from ..export.episode_shards import attempts_file
 from ..export.episode_task import EpisodeExportOptions
 from ..export.plan import ParamsSource, PlannedEpisode, plan_export
 from ..export.shard_export import pack_episode_shards
+from ..render.background_choice import BackgroundChoice
 from ..review.state import StateDir
 from ..review.store import open_store
 from ..triage import store_check
@@ -63,6 +64,7 @@ def run_batch(
     view_tasks: bool = False,
     size: int = 224,
     fit: Fit = "pad",
+    background: BackgroundChoice = "auto",
     arm: str = "ur5",
     params: ParamsSource = "approved",
     state: StateDir | None = None,
@@ -81,7 +83,8 @@ def run_batch(
     files of up to ``data_files_size_in_mb`` / ``video_files_size_in_mb``; ``OUT/df2r``) from one retargeting.
     ``address``: a Ray cluster to join ("auto", or "HOST:PORT"), None: a local Ray with ``workers`` CPUs
     (default: this machine's; the dashboard with ``dashboard``). ``workers``: at most this many episodes at once
-    (default: every CPU of the cluster). ``views`` / ``size`` / ``fit`` / ``arm``: as ``export``'s;
+    (default: every CPU of the cluster). ``views`` / ``size`` / ``fit`` / ``background`` / ``arm``: as
+    ``export``'s;
     ``view_tasks``: the views painted as Ray sub-tasks (:mod:`.view_tasks`), not one after the other.
     ``progress(counts)`` after each change; ``on_result(outcome)`` per finished episode. A bad episode fails
     alone (its error in the report)."""
@@ -105,10 +108,11 @@ def run_batch(
         folder_state = plan.state if plan.state is not None else StateDir(plan.folder)
         lerobot = "export" in wanted and format in ("lerobot", "both")
         df2r = ("export" in wanted and format in ("df2r", "both")) or ("retarget" in wanted and "export" not in wanted)
-        export_options = EpisodeExportOptions(size=size, fit=fit, arm=str(arm))
+        export_options = EpisodeExportOptions(size=size, fit=fit, arm=str(arm), background=background)
         check_options = CheckOptions(arm=str(arm))
         settings = {"steps": list(wanted), "format": format, "status": status, "views": list(views), "size": size,
-                    "fit": fit, "arm": str(arm), "params": params, "folder": str(plan.folder)}  # fmt: skip
+                    "fit": fit, "background": background, "arm": str(arm), "params": params,
+                    "folder": str(plan.folder)}  # fmt: skip
         manifest = BatchManifest.open(out, settings)
         report = BatchReport(folder=plan.folder, out=out, steps=wanted, lerobot=out / "lerobot" if lerobot else None,
                              df2r=out / "df2r" if df2r else None, plan_seconds=plan_seconds)  # fmt: skip

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, TextIO
 
 from tqdm import tqdm
 
-from .common import AddCommand, UsageError, add_state_dir, state_for
+from .common import AddCommand, UsageError, add_background, add_state_dir, state_for
 from .progress import is_terminal
 
 if TYPE_CHECKING:
@@ -80,6 +80,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
             report = run_batch(path=args.path, out=args.out, steps=steps, format=args.format, status=args.status,
                                address=args.address, workers=args.workers, dashboard=args.dashboard,
                                views=args.view or (), view_tasks=args.view_tasks, size=args.size, fit=args.fit,
+                               background=args.background,
                                state=state_for(args.path, args.state_dir), progress=bar,
                                on_result=lambda o: bar.item(_describe(o)),
                                data_files_size_in_mb=args.data_files_size_in_mb,
@@ -118,6 +119,7 @@ def register(add_command: AddCommand) -> None:
                         "one after the other in the episode's task")  # fmt: skip
     p.add_argument("--size", type=int, default=224, help="image size of the dataset's views (square, px)")
     p.add_argument("--fit", choices=["pad", "crop", "stretch"], default="pad")
+    add_background(p)
     p.add_argument("--data-files-size-in-mb", type=float, default=100, metavar="MB",
                    help="LeRobot v3.0 data files are packed up to this size (default 100)")
     p.add_argument("--video-files-size-in-mb", type=float, default=200, metavar="MB",

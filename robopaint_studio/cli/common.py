@@ -78,3 +78,13 @@ def add_state_dir(p: argparse.ArgumentParser) -> None:
     p.add_argument("--state-dir", type=Path, default=None, metavar="DIR",
                    help="keep the review store, the sidecars and the GUI's outputs in DIR instead of the data folder "
                         "(which is then only read: for data on a read-only mount); one DIR per data folder")
+
+
+def add_background(p: argparse.ArgumentParser) -> None:
+    """The ``--background`` choice of export and batch: what the dataset's views are painted over."""
+    from ..render.background_choice import BACKGROUNDS
+
+    p.add_argument("--background", choices=BACKGROUNDS, default="auto",
+                   help="what the views are painted over: auto (default: virtual views over the room's splat "
+                        "scene where there is one, else the RGB-D static scene; cameras over their clean plate), "
+                        "clean_plate, rgbd, or splat (the splat_scene.json found up from each episode)")

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .common import AddCommand, UsageError, add_state_dir, state_for
+from .common import AddCommand, UsageError, add_background, add_state_dir, state_for
 from .progress import ProgressBar
 
 if TYPE_CHECKING:
@@ -73,8 +73,6 @@ def export_totals(report: ExportReport, plan: ExportPlan) -> str:
 
 def register(add_command: AddCommand) -> None:
     """The ``export`` subcommand."""
-    from ..render.background_choice import BACKGROUNDS
-
     p = add_command("export", help="export reviewed episodes as a LeRobot dataset and/or DF-2R files")
     p.add_argument("path", type=Path, help="a folder of episodes (or one episode)")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder (lerobot/ and df2r/ inside)")
@@ -87,10 +85,7 @@ def register(add_command: AddCommand) -> None:
     p.add_argument("--fit", choices=["pad", "crop", "stretch"], default="pad",
                    help="how a view fills the square: whole with black bars (pad, default), its centre (crop), "
                         "or resized out of its aspect (stretch)")  # fmt: skip
-    p.add_argument("--background", choices=BACKGROUNDS, default="auto",
-                   help="what the views are painted over: auto (default: virtual views over the room's splat "
-                        "scene where there is one, else the RGB-D static scene; cameras over their clean plate), "
-                        "clean_plate, rgbd, or splat (the splat_scene.json found up from each episode)")
+    add_background(p)
     p.add_argument("--lerobot-version", choices=["3.0", "2.1"], default="3.0")
     p.add_argument("--link-cameras", action="store_true", help="DF-2R: link the source's cameras instead of copying")
     p.add_argument("--params", choices=["approved", "preset"], default="approved",
