@@ -60,3 +60,54 @@ def test_a_process_kept_to_one_cpu_starts_no_codec_threads() -> None:
     if (os.cpu_count() or 1) >= 2:  # where FFmpeg and x264 have cores to thread over, unbudgeted they do
         before, most = _threads_while_coding("free")
         assert most > before, (before, most)
+
+
+#: encodes a few AV1 frames (the library alone, or through our VideoEncoder), then prints the calling thread's
+#: scheduling policy, how many of the process's threads are real-time, and a child process's policy
+_AV1_PROBE = """
+import io, os, subprocess, sys
+import av
+import numpy as np
+from robopaint_studio.cpus import realtime_threads
+from robopaint_studio.video.encode import VideoEncoder
+
+frames = [np.full((64, 64, 3), 40 * k, np.uint8) for k in range(5)]
+buf = io.BytesIO()
+if sys.argv[1] == "library":
+    out = av.open(buf, "w", format="mp4")
+    st = out.add_stream("libsvtav1", rate=30)
+    st.width, st.height, st.pix_fmt = 64, 64, "yuv420p"
+    for f in frames:
+        for p in st.encode(av.VideoFrame.from_ndarray(f, format="rgb24")):
+            out.mux(p)
+    for p in st.encode():
+        out.mux(p)
+    out.close()
+else:
+    with VideoEncoder(buf, codec="av1", container="mp4", width=64, height=64, fps=30) as enc:
+        for f in frames:
+            enc.add(f)
+child = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"], capture_output=True,
+                       text=True, check=True).stdout.strip()
+print(os.sched_getscheduler(0), len(realtime_threads()), child)
+"""
+
+
+def _av1_probe(how: str) -> tuple[int, int, int]:
+    env = {**os.environ, "SVT_LOG": "1"}
+    out = subprocess.run([sys.executable, "-c", _AV1_PROBE, how], capture_output=True, text=True, timeout=120,
+                         env=env, check=True).stdout  # fmt: skip
+    policy, realtime, child = (int(v) for v in out.split()[-3:])
+    return policy, realtime, child
+
+
+def test_an_av1_encode_leaves_no_thread_or_child_real_time() -> None:
+    """SVT-AV1 run as root switches the thread that opens it (and the threads and processes started after) to
+    SCHED_FIFO 99: a served workstation's Chromium, and a test run's browsers, then starved the machine (CI hung).
+    Our encoder puts every thread it made real-time back; measured in fresh processes, as the server runs it."""
+    if os.geteuid() == 0:  # where the library does it, show that it does (the check below could then fail)
+        policy, realtime, child = _av1_probe("library")
+        print(f"SVT-AV1 alone as root: calling thread policy {policy}, {realtime} real-time threads, child {child}")
+        assert policy == os.SCHED_FIFO and child == os.SCHED_FIFO
+    policy, realtime, child = _av1_probe("ours")
+    assert (policy, realtime, child) == (os.SCHED_OTHER, 0, os.SCHED_OTHER)

@@ -13,7 +13,7 @@ import av
 import numpy as np
 from av.video.stream import VideoStream as AvVideoStream
 
-from ..cpus import cpu_budget
+from ..cpus import cpu_budget, drop_realtime, realtime_threads
 from .errors import VideoError
 
 _ENCODER = {"hevc": "libx265", "h264": "libx264", "av1": "libsvtav1"}
@@ -97,6 +97,8 @@ class VideoEncoder:
         self._st = st
         self._n = 0
         self._closed = False
+        # SVT-AV1 opens (at the first frame) with real-time threads when run as root: put back after it
+        self._realtime_before = realtime_threads() if codec == "av1" else None
 
     @property
     def frames_added(self) -> int:
@@ -113,8 +115,13 @@ class VideoEncoder:
         vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(a), format="rgb24")
         vf.pts = self._n
         self._n += 1
-        for pkt in self._st.encode(vf):
+        self._encode(vf)
+
+    def _encode(self, frame: av.VideoFrame | None) -> None:
+        for pkt in self._st.encode(frame):
             self._oc.mux(pkt)
+        if self._realtime_before is not None and (self._n == 1 or frame is None):
+            drop_realtime(keep=self._realtime_before)
 
     def add_video_frame(self, frame: av.VideoFrame) -> None:
         """Encode one decoded picture as it is (no RGB round trip: a transcode's frames go straight in)."""
@@ -127,8 +134,7 @@ class VideoEncoder:
         vf.time_base = self._time_base  # else PyAV rescales the pts from the source's clock
         vf.pict_type = av.video.frame.PictureType.NONE  # the source's I/P/B choice is not ours to keep
         self._n += 1
-        for pkt in self._st.encode(vf):
-            self._oc.mux(pkt)
+        self._encode(vf)
 
     def close(self) -> None:
         """Flush the encoder and finish the container (closes ``out`` only if it was a path)."""
@@ -136,8 +142,7 @@ class VideoEncoder:
             return
         self._closed = True
         try:
-            for pkt in self._st.encode():
-                self._oc.mux(pkt)
+            self._encode(None)
         finally:
             self._oc.close()
             if self._own:
