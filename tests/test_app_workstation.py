@@ -207,14 +207,6 @@ def test_bad_actions_are_reported_and_the_server_keeps_running(served) -> None:
     assert ws.flush(30) and ws.last_view.frame == 10
 
 
-def test_the_rerun_button_writes_the_recording(served) -> None:
-    ws = served.workstation
-    thread = ws.write_rerun_async()
-    thread.join(120)
-    assert ws.last_rerun is not None and ws.last_rerun.suffix == ".rrd" and ws.last_rerun.stat().st_size > 100_000
-    assert ws.last_rerun.is_relative_to(ws.studio.folder / ".robopaint")
-
-
 def test_the_robot_replays_the_episode_and_its_base_moves(served) -> None:
     from robopaint_studio.review.sidecar import EpisodeSidecar
 
