@@ -105,9 +105,10 @@ def test_an_av1_encode_leaves_no_thread_or_child_real_time() -> None:
     """SVT-AV1 run as root switches the thread that opens it (and the threads and processes started after) to
     SCHED_FIFO 99: a served workstation's Chromium, and a test run's browsers, then starved the machine (CI hung).
     Our encoder puts every thread it made real-time back; measured in fresh processes, as the server runs it."""
-    if os.geteuid() == 0:  # where the library does it, show that it does (the check below could then fail)
-        policy, realtime, child = _av1_probe("library")
-        print(f"SVT-AV1 alone as root: calling thread policy {policy}, {realtime} real-time threads, child {child}")
-        assert policy == os.SCHED_FIFO and child == os.SCHED_FIFO
+    library = _av1_probe("library")
+    print(f"SVT-AV1 alone (euid {os.geteuid()}): calling thread policy {library[0]}, {library[1]} real-time "
+          f"threads, child {library[2]}")  # fmt: skip
+    if library[0] != os.SCHED_FIFO:  # not root, or no CAP_SYS_NICE: nothing for the check below to catch here
+        print("the library did not go real-time on this machine")
     policy, realtime, child = _av1_probe("ours")
     assert (policy, realtime, child) == (os.SCHED_OTHER, 0, os.SCHED_OTHER)
