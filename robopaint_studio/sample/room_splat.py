@@ -31,7 +31,7 @@ from robopaint_studio.sample.script import SampleScript, SceneState
 from robopaint_studio.splat.align import Similarity, transform_splat
 from robopaint_studio.splat.gaussians import GaussianSplat
 from robopaint_studio.splat.ply import save_ply
-from robopaint_studio.splat.sh import SH_C0, SH_C1
+from robopaint_studio.splat.sh import SH_C0, sh_basis
 
 __all__ = ["RoomSplatOptions", "make_room_splat", "room_splat_similarity", "write_room_splat"]
 
@@ -149,18 +149,12 @@ def _view_points(
     return P @ R.T + t, colours, n @ R.T, inner[ok] / K[0, 0], edges, view @ R.T
 
 
-#: the degree-1 basis (without the constant) of unit directions, (k, 3): ``Y_1..Y_3`` of :mod:`~..splat.sh`
-def _sh1_basis(directions: np.ndarray) -> np.ndarray:
-    x, y, z = directions[:, 0], directions[:, 1], directions[:, 2]
-    return SH_C1 * np.stack([-y, z, -x], axis=1)
-
-
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
 def _sh_values(colours: np.ndarray, directions: np.ndarray) -> np.ndarray:
     """Per sample, what the voxel's least-squares SH fit sums: ``Y`` (3), ``Y_i Y_j`` (6), ``(c - 0.5) Y`` (9)."""
-    Y = _sh1_basis(directions)
+    Y = sh_basis(directions, degree=1)[:, 1:]  # the degree-1 terms (the constant is fitted apart)
     c = colours - 0.5
     return np.concatenate([Y, np.stack([Y[:, i] * Y[:, j] for i, j in _PAIRS], axis=1),
                            (c[:, :, None] * Y[:, None, :]).reshape(-1, 9)], axis=1)  # fmt: skip
